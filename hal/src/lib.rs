@@ -1,0 +1,1 @@
+//! moca-hal: device traits and their sim and real backends; built by issue 5.

@@ -1,0 +1,309 @@
+//! The process supervisor: starts the configured processes (the `moca` binary re-executing
+//! itself, one subcommand per process), prefixes their output, forwards SIGINT/SIGTERM,
+//! reports each exit, removes the iceoryx2 resources of processes that died, and restarts
+//! the ones whose policy says so.
+
+use crate::signals;
+use crate::topic::cleanup_dead_nodes;
+use serde::{Deserialize, Serialize};
+use std::io::{BufRead, BufReader, Read};
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// What to do when a process exits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestartPolicy {
+    /// Leave it stopped; the others go on.
+    #[default]
+    Never,
+    /// Restart it when it died by a signal or exited non-zero.
+    OnFailure,
+}
+
+/// One process to supervise.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessSpec {
+    /// Name shown in logs; also the iceoryx2 node's process name.
+    pub name: String,
+    /// The `moca` subcommand and its arguments (`--instance` is added by the supervisor).
+    pub args: Vec<String>,
+    /// Restart policy.
+    #[serde(default)]
+    pub restart: RestartPolicy,
+    /// Restarts allowed before the supervisor gives up on the process.
+    #[serde(default = "default_max_restarts")]
+    pub max_restarts: u32,
+    /// When this process ends with success, stop the others too (the end of a scenario).
+    #[serde(default)]
+    pub stops_all: bool,
+}
+
+fn default_max_restarts() -> u32 {
+    3
+}
+
+/// A supervisor configuration error.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum SupervisorError {
+    /// No process given.
+    #[error("no process to start: the config has no [[process]] entry")]
+    Empty,
+    /// Two processes with one name.
+    #[error("process name `{0}` is used twice")]
+    DuplicateName(String),
+    /// A process without a subcommand.
+    #[error("process `{0}`: `args` is empty; it must start with the moca subcommand to run")]
+    NoArgs(String),
+    /// A name unfit for logs and iceoryx2.
+    #[error("process name `{0}` must be non-empty ASCII letters, digits, '_' or '-'")]
+    BadName(String),
+}
+
+/// Checks names and arguments before anything starts.
+pub fn validate(specs: &[ProcessSpec]) -> Result<(), SupervisorError> {
+    if specs.is_empty() {
+        return Err(SupervisorError::Empty);
+    }
+    for (i, s) in specs.iter().enumerate() {
+        if s.name.is_empty() || !s.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+            return Err(SupervisorError::BadName(s.name.clone()));
+        }
+        if s.args.is_empty() {
+            return Err(SupervisorError::NoArgs(s.name.clone()));
+        }
+        if specs[..i].iter().any(|o| o.name == s.name) {
+            return Err(SupervisorError::DuplicateName(s.name.clone()));
+        }
+    }
+    Ok(())
+}
+
+/// How one process ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ExitReport {
+    /// Process name.
+    pub name: String,
+    /// Its last pid.
+    pub pid: u32,
+    /// Exit code, if it exited.
+    pub code: Option<i32>,
+    /// Signal, if a signal killed it.
+    pub signal: Option<i32>,
+    /// Times it was restarted.
+    pub restarts: u32,
+}
+
+impl ExitReport {
+    /// True for exit code 0.
+    pub fn success(&self) -> bool {
+        self.code == Some(0)
+    }
+}
+
+fn describe(status: &ExitStatus) -> String {
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exited with code {c}"),
+        (None, Some(s)) => format!("killed by signal {s} ({})", signal_name(s)),
+        _ => "ended".to_owned(),
+    }
+}
+
+fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        libc::SIGINT => "SIGINT",
+        libc::SIGTERM => "SIGTERM",
+        libc::SIGKILL => "SIGKILL",
+        libc::SIGSEGV => "SIGSEGV",
+        libc::SIGABRT => "SIGABRT",
+        libc::SIGBUS => "SIGBUS",
+        _ => "?",
+    }
+}
+
+struct Running {
+    spec: ProcessSpec,
+    child: Option<Child>,
+    pid: u32,
+    restarts: u32,
+    exit: Option<ExitStatus>,
+}
+
+/// Options of a supervised run.
+#[derive(Debug, Clone)]
+pub struct SupervisorOptions {
+    /// The binary to re-execute (normally `std::env::current_exe()`).
+    pub exe: PathBuf,
+    /// Instance name passed to every process as `--instance`.
+    pub instance: String,
+    /// Time children get to stop after SIGTERM/SIGINT before SIGKILL.
+    pub grace: Duration,
+}
+
+/// Supervises `specs` until every process has ended; returns how each ended.
+///
+/// On SIGINT/SIGTERM to the supervisor (see [`signals::install_stop_handler`]) the same signal
+/// goes to every child, then SIGKILL after the grace period. Each child runs in its own process
+/// group, so a terminal's Ctrl-C reaches the children once, through the supervisor.
+pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<Vec<ExitReport>> {
+    let mut procs: Vec<Running> = Vec::new();
+    for spec in specs {
+        let (child, pid) = spawn(spec, opts)?;
+        procs.push(Running { spec: spec.clone(), child: Some(child), pid, restarts: 0, exit: None });
+    }
+
+    let mut stop_sent_at: Option<Instant> = None;
+    let mut killed = false;
+    loop {
+        if signals::stop_requested() && stop_sent_at.is_none() {
+            let sig = match signals::last_signal() {
+                0 => libc::SIGTERM,
+                s => s,
+            };
+            tracing::info!("stopping: sending {} to every process", signal_name(sig));
+            signal_all(&procs, sig);
+            stop_sent_at = Some(Instant::now());
+        }
+        if let Some(t) = stop_sent_at {
+            if !killed && t.elapsed() > opts.grace {
+                tracing::warn!("processes still running {:?} after the stop request: SIGKILL", opts.grace);
+                signal_all(&procs, libc::SIGKILL);
+                killed = true;
+            }
+        }
+
+        let mut stop_all = false;
+        for p in procs.iter_mut() {
+            let Some(child) = p.child.as_mut() else { continue };
+            let status = match child.try_wait()? {
+                Some(s) => s,
+                None => continue,
+            };
+            p.child = None;
+            p.exit = Some(status);
+            tracing::info!(process = %p.spec.name, pid = p.pid, "{}", describe(&status));
+            if !status.success() {
+                let (cleaned, failed) = cleanup_dead_nodes();
+                if cleaned + failed > 0 {
+                    tracing::info!("removed the iceoryx2 resources of {cleaned} dead node(s), {failed} failed");
+                }
+            }
+            let wants_restart = p.spec.restart == RestartPolicy::OnFailure && !status.success();
+            if stop_sent_at.is_none() && wants_restart {
+                if p.restarts < p.spec.max_restarts {
+                    p.restarts += 1;
+                    match spawn(&p.spec, opts) {
+                        Ok((c, pid)) => {
+                            tracing::info!(process = %p.spec.name, pid, "restarted ({} of {})", p.restarts, p.spec.max_restarts);
+                            p.child = Some(c);
+                            p.pid = pid;
+                            p.exit = None;
+                        }
+                        Err(e) => tracing::error!(process = %p.spec.name, "restart failed: {e}"),
+                    }
+                } else {
+                    tracing::error!(process = %p.spec.name, "gave up after {} restarts", p.restarts);
+                }
+            } else if p.spec.stops_all && status.success() {
+                stop_all = true;
+            }
+        }
+        if stop_all && stop_sent_at.is_none() {
+            tracing::info!("a process that ends the run finished: stopping the others");
+            signal_all(&procs, libc::SIGTERM);
+            stop_sent_at = Some(Instant::now());
+        }
+        if procs.iter().all(|p| p.child.is_none()) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Children that were killed leave their nodes behind; a clean stop leaves nothing.
+    cleanup_dead_nodes();
+    Ok(procs
+        .into_iter()
+        .map(|p| {
+            let status = p.exit.expect("every process has ended");
+            ExitReport {
+                name: p.spec.name,
+                pid: p.pid,
+                code: status.code(),
+                signal: status.signal(),
+                restarts: p.restarts,
+            }
+        })
+        .collect())
+}
+
+fn signal_all(procs: &[Running], sig: i32) {
+    for p in procs.iter().filter(|p| p.child.is_some()) {
+        // SAFETY: kill has no memory-safety preconditions; the pid is our own live child.
+        unsafe { libc::kill(p.pid as libc::pid_t, sig) };
+    }
+}
+
+fn spawn(spec: &ProcessSpec, opts: &SupervisorOptions) -> std::io::Result<(Child, u32)> {
+    let mut cmd = Command::new(&opts.exe);
+    cmd.args(&spec.args)
+        .arg("--instance")
+        .arg(&opts.instance)
+        .arg("--process-name")
+        .arg(&spec.name)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0);
+    let mut child = cmd.spawn()?;
+    let pid = child.id();
+    tracing::info!(process = %spec.name, pid, "started: {}", spec.args.join(" "));
+    if let Some(out) = child.stdout.take() {
+        forward(out, spec.name.clone(), false);
+    }
+    if let Some(err) = child.stderr.take() {
+        forward(err, spec.name.clone(), true);
+    }
+    Ok((child, pid))
+}
+
+fn forward(stream: impl Read + Send + 'static, name: String, is_err: bool) {
+    std::thread::spawn(move || {
+        for line in BufReader::new(stream).lines() {
+            let Ok(line) = line else { break };
+            if is_err {
+                eprintln!("[{name}] {line}");
+            } else {
+                println!("[{name}] {line}");
+            }
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(name: &str, args: &[&str]) -> ProcessSpec {
+        ProcessSpec {
+            name: name.into(),
+            args: args.iter().map(|s| s.to_string()).collect(),
+            restart: RestartPolicy::Never,
+            max_restarts: 3,
+            stops_all: false,
+        }
+    }
+
+    #[test]
+    fn validation_names_the_problem() {
+        assert_eq!(validate(&[]), Err(SupervisorError::Empty));
+        assert_eq!(
+            validate(&[spec("a", &["x"]), spec("a", &["y"])]),
+            Err(SupervisorError::DuplicateName("a".into()))
+        );
+        assert_eq!(validate(&[spec("a", &[])]), Err(SupervisorError::NoArgs("a".into())));
+        assert_eq!(validate(&[spec("a b", &["x"])]), Err(SupervisorError::BadName("a b".into())));
+        assert!(validate(&[spec("arm", &["demo-rt"])]).is_ok());
+    }
+}
