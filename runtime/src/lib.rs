@@ -5,6 +5,7 @@
 //! - [`clock`]: CLOCK_MONOTONIC and a virtual clock for lockstep runs;
 //! - [`periodic`]: the absolute-deadline loop with its overrun policy;
 //! - [`stats`]: per-loop hdrhistogram statistics and the exit table;
+//! - [`process`]: one periodic task on its own real-time thread, statistics published;
 //! - [`rt`]: SCHED_FIFO, pinning, memory locking, stack pre-faulting;
 //! - [`signals`]: SIGINT/SIGTERM as a stop flag;
 //! - [`supervisor`]: starts, watches, stops and restarts processes;
@@ -15,6 +16,7 @@ pub mod check;
 pub mod clock;
 pub mod msg;
 pub mod periodic;
+pub mod process;
 pub mod rt;
 pub mod signals;
 pub mod stats;

@@ -458,7 +458,8 @@ pub struct DemoState {
     pub values: [f64; 32],
     /// Sequence number of the last command the writer had received.
     pub last_command_seq: u64,
-    /// FNV-1a over every byte before this field.
+    /// FNV-1a over the sequence number and every byte between the header and this field
+    /// (the writer stamps the rest of the header after the checksum is sealed).
     pub checksum: u64,
 }
 
@@ -485,10 +486,14 @@ impl DemoState {
         self.checksum = self.compute_checksum();
     }
 
-    /// FNV-1a over the bytes before the checksum.
+    /// FNV-1a over the sequence number and the payload before the checksum.
     pub fn compute_checksum(&self) -> u64 {
         let bytes = self.as_bytes();
-        fnv1a(&bytes[..bytes.len() - core::mem::size_of::<u64>()])
+        let payload = &bytes[core::mem::size_of::<Header>()..bytes.len() - core::mem::size_of::<u64>()];
+        let mut buf = [0u8; 8 + 32 * 8 + 8];
+        buf[..8].copy_from_slice(&self.header.seq.to_le_bytes());
+        buf[8..].copy_from_slice(payload);
+        fnv1a(&buf)
     }
 
     /// True when the checksum matches and every value is the one `seq` implies.
@@ -572,6 +577,13 @@ mod tests {
         assert!(!torn.is_intact());
         let mut torn = s;
         torn.header.seq = 43;
+        assert!(!torn.is_intact());
+        let mut stamped = s;
+        stamped.header.stamp_ns = 123;
+        stamped.header.source = 9;
+        assert!(stamped.is_intact(), "stamping the header after sealing keeps it intact");
+        let mut torn = s;
+        torn.last_command_seq = 5;
         assert!(!torn.is_intact());
     }
 

@@ -37,6 +37,10 @@ pub struct ProcessSpec {
     /// Restarts allowed before the supervisor gives up on the process.
     #[serde(default = "default_max_restarts")]
     pub max_restarts: u32,
+    /// Milliseconds to wait before a restart (lets the survivors see the failure as staleness
+    /// and take their safe output, instead of racing a process that comes straight back).
+    #[serde(default = "default_restart_delay_ms")]
+    pub restart_delay_ms: u64,
     /// When this process ends with success, stop the others too (the end of a scenario).
     #[serde(default)]
     pub stops_all: bool,
@@ -44,6 +48,10 @@ pub struct ProcessSpec {
 
 fn default_max_restarts() -> u32 {
     3
+}
+
+fn default_restart_delay_ms() -> u64 {
+    500
 }
 
 /// A supervisor configuration error.
@@ -130,6 +138,7 @@ struct Running {
     pid: u32,
     restarts: u32,
     exit: Option<ExitStatus>,
+    restart_at: Option<Instant>,
 }
 
 /// Options of a supervised run.
@@ -152,7 +161,7 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
     let mut procs: Vec<Running> = Vec::new();
     for spec in specs {
         let (child, pid) = spawn(spec, opts)?;
-        procs.push(Running { spec: spec.clone(), child: Some(child), pid, restarts: 0, exit: None });
+        procs.push(Running { spec: spec.clone(), child: Some(child), pid, restarts: 0, exit: None, restart_at: None });
     }
 
     let mut stop_sent_at: Option<Instant> = None;
@@ -177,6 +186,23 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
 
         let mut stop_all = false;
         for p in procs.iter_mut() {
+            if let Some(at) = p.restart_at {
+                if stop_sent_at.is_some() {
+                    p.restart_at = None;
+                } else if Instant::now() >= at {
+                    p.restart_at = None;
+                    p.restarts += 1;
+                    match spawn(&p.spec, opts) {
+                        Ok((c, pid)) => {
+                            tracing::info!(process = %p.spec.name, pid, "restarted ({} of {})", p.restarts, p.spec.max_restarts);
+                            p.child = Some(c);
+                            p.pid = pid;
+                            p.exit = None;
+                        }
+                        Err(e) => tracing::error!(process = %p.spec.name, "restart failed: {e}"),
+                    }
+                }
+            }
             let Some(child) = p.child.as_mut() else { continue };
             let status = match child.try_wait()? {
                 Some(s) => s,
@@ -194,16 +220,7 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
             let wants_restart = p.spec.restart == RestartPolicy::OnFailure && !status.success();
             if stop_sent_at.is_none() && wants_restart {
                 if p.restarts < p.spec.max_restarts {
-                    p.restarts += 1;
-                    match spawn(&p.spec, opts) {
-                        Ok((c, pid)) => {
-                            tracing::info!(process = %p.spec.name, pid, "restarted ({} of {})", p.restarts, p.spec.max_restarts);
-                            p.child = Some(c);
-                            p.pid = pid;
-                            p.exit = None;
-                        }
-                        Err(e) => tracing::error!(process = %p.spec.name, "restart failed: {e}"),
-                    }
+                    p.restart_at = Some(Instant::now() + Duration::from_millis(p.spec.restart_delay_ms));
                 } else {
                     tracing::error!(process = %p.spec.name, "gave up after {} restarts", p.restarts);
                 }
@@ -216,7 +233,7 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
             signal_all(&procs, libc::SIGTERM);
             stop_sent_at = Some(Instant::now());
         }
-        if procs.iter().all(|p| p.child.is_none()) {
+        if procs.iter().all(|p| p.child.is_none() && p.restart_at.is_none()) {
             break;
         }
         std::thread::sleep(Duration::from_millis(20));
@@ -291,6 +308,7 @@ mod tests {
             args: args.iter().map(|s| s.to_string()).collect(),
             restart: RestartPolicy::Never,
             max_restarts: 3,
+            restart_delay_ms: 500,
             stops_all: false,
         }
     }

@@ -9,6 +9,14 @@
 //!   shorter here (first probe: 1.5 us against 2.6 us; `moca latency ipc` measures both).
 //!   [`LatestReader::read`] returns the sample with its age and says when it is stale: staleness
 //!   is data for the caller to act on (safe output), never a panic.
+//!
+//!   A writer killed while holding its entry leaves the entry unwritable for as long as the
+//!   service lives, even after dead-node clean-up (iceoryx2 issue #2008, open in 0.10). So a
+//!   topic has [`WRITER_SLOTS`] entries: each writer incarnation takes the first free one and
+//!   continues the sequence numbers, readers follow the slot with the newest sequence number.
+//!   The one-writer rule still holds: the blackboard admits one live writer port, and its
+//!   port *is* cleaned when its process dies. Reading checks each slot's generation counter
+//!   (one atomic load) and copies only the slot that changed.
 //! - **queued** ([`QueueSender`], [`QueueReceiver`]): messages where each one counts (a new
 //!   trajectory, a mode change). Publish-subscribe with a history, so a late subscriber gets the
 //!   recent ones, and a buffer of [`QUEUE_DEPTH`]; a receiver that falls behind by more loses
@@ -24,7 +32,7 @@ use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::reader::EntryHandle;
+use iceoryx2::port::reader::{BlackboardValue, EntryHandle};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::writer::EntryHandleMut;
 use iceoryx2::prelude::*;
@@ -36,9 +44,11 @@ use std::time::Duration;
 pub const QUEUE_DEPTH: usize = 16;
 /// Readers and nodes a latest-value topic admits.
 pub const MAX_READERS: usize = 16;
+/// Writer incarnations a latest-value topic survives while its service lives (see the module
+/// documentation: one slot per incarnation, because a crashed writer's slot stays taken).
+pub const WRITER_SLOTS: usize = 8;
 
 type Ipc = ipc::Service;
-const ENTRY_KEY: u64 = 0;
 
 /// A failure to create or use a topic; says which topic and why.
 #[derive(Debug, thiserror::Error)]
@@ -114,6 +124,7 @@ impl Context {
     /// Creates the node `<instance>/<process>`. Signal handling is left to the caller
     /// ([`crate::signals`]), so iceoryx2 installs no handler of its own.
     pub fn new(instance: &str, process: &str) -> Result<Self, TopicError> {
+        quiet_iceoryx2();
         validate_segment("instance", instance)?;
         validate_segment("process", process)?;
         let node_name = format!("{instance}/{process}");
@@ -155,38 +166,37 @@ impl Context {
     pub fn latest_writer<T: Message>(&self, domain: &str, name: &str) -> Result<LatestWriter<T>, TopicError> {
         let (topic, sn) = self.service_name(domain, name)?;
         let service = open_or_create_blackboard::<T>(&self.node, &topic, &sn)?;
-        // Continue the sequence of a previous writer (a restarted process), so readers see
-        // sequence numbers keep increasing.
-        let previous_seq = {
-            let reader = service.reader_builder().create().map_err(|e| TopicError::Port {
-                topic: topic.clone(),
-                port: "reader",
-                reason: format!("{e:?}"),
-            })?;
-            let entry = reader.entry::<T>(&ENTRY_KEY).map_err(|e| TopicError::Port {
-                topic: topic.clone(),
-                port: "reader entry",
-                reason: format!("{e:?}"),
-            })?;
-            entry.get().header().seq
-        };
         let writer = service.writer_builder().create().map_err(|e| TopicError::Port {
             topic: topic.clone(),
             port: "writer (a latest-value topic has one writer; is another process writing it?)",
             reason: format!("{e:?}"),
         })?;
-        let entry = writer.entry::<T>(&ENTRY_KEY).map_err(|e| TopicError::Port {
-            topic: topic.clone(),
-            port: "writer entry (message type differs from the topic's?)",
-            reason: format!("{e:?}"),
-        })?;
-        Ok(LatestWriter {
-            entry,
-            _writer: writer,
-            _service: service,
-            seq: previous_seq,
-            source: source_id(&self.process),
+        // Continue the sequence of earlier writers (a restarted process), so readers see
+        // sequence numbers keep increasing.
+        let previous_seq = SlotReader::<T>::new(&service, &topic)?.newest().map_or(0, |m| m.header().seq);
+        let mut last_err = None;
+        for slot in 0..WRITER_SLOTS as u64 {
+            match writer.entry::<T>(&slot) {
+                Ok(entry) => {
+                    return Ok(LatestWriter {
+                        entry,
+                        _writer: writer,
+                        _service: service,
+                        seq: previous_seq,
+                        source: source_id(&self.process),
+                        topic,
+                    })
+                }
+                Err(e) => last_err = Some(e),
+            }
+        }
+        Err(TopicError::Port {
             topic,
+            port: "writer entry",
+            reason: format!(
+                "all {WRITER_SLOTS} writer slots are held by earlier writers that died \
+                 (iceoryx2 issue #2008); restart the readers of this topic to recreate it ({last_err:?})"
+            ),
         })
     }
 
@@ -200,24 +210,8 @@ impl Context {
     ) -> Result<LatestReader<T>, TopicError> {
         let (topic, sn) = self.service_name(domain, name)?;
         let service = open_or_create_blackboard::<T>(&self.node, &topic, &sn)?;
-        let reader = service.reader_builder().create().map_err(|e| TopicError::Port {
-            topic: topic.clone(),
-            port: "reader",
-            reason: format!("{e:?}"),
-        })?;
-        let entry = reader.entry::<T>(&ENTRY_KEY).map_err(|e| TopicError::Port {
-            topic: topic.clone(),
-            port: "reader entry (message type differs from the topic's?)",
-            reason: format!("{e:?}"),
-        })?;
-        Ok(LatestReader {
-            entry,
-            _reader: reader,
-            _service: service,
-            staleness_limit_ns,
-            last_seq: 0,
-            topic,
-        })
+        let slots = SlotReader::new(&service, &topic)?;
+        Ok(LatestReader { slots, _service: service, staleness_limit_ns, last_seq: 0, topic })
     }
 
     /// A queued sender for `<instance>/moca/<domain>/<name>`.
@@ -277,6 +271,13 @@ impl Context {
     }
 }
 
+/// iceoryx2 logs at Error unless `IOX2_LOG_LEVEL` says otherwise: its warning that no config
+/// file was loaded (we use its defaults on purpose) would otherwise open every process's log.
+fn quiet_iceoryx2() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| set_log_level_from_env_or(LogLevel::Error));
+}
+
 /// `<instance>/moca/<domain>/<name>`.
 pub fn topic_name(instance: &str, domain: &str, name: &str) -> String {
     format!("{instance}/moca/{domain}/{name}")
@@ -309,14 +310,11 @@ fn open_or_create_blackboard<T: Message>(
             Err(BlackboardOpenError::DoesNotExist) => {}
             Err(e) => return Err(err(format!("open: {e:?}"))),
         }
-        match node
-            .service_builder(sn)
-            .blackboard_creator::<u64>()
-            .max_readers(MAX_READERS)
-            .max_nodes(MAX_READERS)
-            .add::<T>(ENTRY_KEY, T::zeroed())
-            .create()
-        {
+        let mut creator = node.service_builder(sn).blackboard_creator::<u64>().max_readers(MAX_READERS).max_nodes(MAX_READERS);
+        for slot in 0..WRITER_SLOTS as u64 {
+            creator = creator.add::<T>(slot, T::zeroed());
+        }
+        match creator.create() {
             Ok(s) => return Ok(s),
             Err(BlackboardCreateError::AlreadyExists | BlackboardCreateError::IsBeingCreatedByAnotherInstance) => {
                 std::thread::sleep(Duration::from_millis(1));
@@ -417,10 +415,61 @@ impl<T> Input<T> {
     }
 }
 
+/// The reading side of a topic's writer slots: one entry handle per slot and the last value
+/// copied from each.
+struct SlotReader<T: Message> {
+    entries: Vec<EntryHandle<Ipc, u64, T>>,
+    values: Vec<BlackboardValue<T>>,
+    newest: usize,
+    _reader: iceoryx2::port::reader::Reader<Ipc, u64>,
+}
+
+impl<T: Message> SlotReader<T> {
+    fn new(service: &BlackboardFactory<Ipc, u64>, topic: &str) -> Result<Self, TopicError> {
+        let reader = service.reader_builder().create().map_err(|e| TopicError::Port {
+            topic: topic.to_owned(),
+            port: "reader",
+            reason: format!("{e:?}"),
+        })?;
+        let mut entries = Vec::with_capacity(WRITER_SLOTS);
+        for slot in 0..WRITER_SLOTS as u64 {
+            entries.push(reader.entry::<T>(&slot).map_err(|e| TopicError::Port {
+                topic: topic.to_owned(),
+                port: "reader entry (message type differs from the topic's?)",
+                reason: format!("{e:?}"),
+            })?);
+        }
+        let values = entries.iter().map(|e| e.get()).collect();
+        let mut s = Self { entries, values, newest: 0, _reader: reader };
+        s.refresh();
+        Ok(s)
+    }
+
+    /// Copies the slots that changed and returns the message with the newest sequence number,
+    /// or `None` if no slot was ever written. Allocates nothing.
+    fn refresh(&mut self) -> Option<&T> {
+        let mut newest_seq = 0;
+        for (i, (entry, value)) in self.entries.iter().zip(self.values.iter_mut()).enumerate() {
+            if !entry.is_up_to_date(value) {
+                *value = entry.get();
+            }
+            let seq = value.header().seq;
+            if seq > newest_seq {
+                newest_seq = seq;
+                self.newest = i;
+            }
+        }
+        (newest_seq > 0).then(|| &*self.values[self.newest])
+    }
+
+    fn newest(&mut self) -> Option<T> {
+        self.refresh().copied()
+    }
+}
+
 /// Reads the latest value of a topic.
 pub struct LatestReader<T: Message> {
-    entry: EntryHandle<Ipc, u64, T>,
-    _reader: iceoryx2::port::reader::Reader<Ipc, u64>,
+    slots: SlotReader<T>,
     _service: BlackboardFactory<Ipc, u64>,
     staleness_limit_ns: u64,
     last_seq: u64,
@@ -429,13 +478,10 @@ pub struct LatestReader<T: Message> {
 
 impl<T: Message> LatestReader<T> {
     /// The newest sample and its age at `now_ns`, or `None` if nothing was ever written.
-    /// Copies once; allocates nothing; takes no lock.
+    /// Copies at most once; allocates nothing; takes no lock.
     pub fn latest(&mut self, now_ns: u64) -> Option<Sample<T>> {
-        let msg = *self.entry.get();
+        let msg = *self.slots.refresh()?;
         let h = *msg.header();
-        if h.seq == 0 {
-            return None;
-        }
         let is_new = h.seq != self.last_seq;
         self.last_seq = h.seq;
         Some(Sample { msg, age_ns: now_ns.saturating_sub(h.stamp_ns), is_new })
@@ -571,6 +617,7 @@ impl Waiter {
 /// Removes the iceoryx2 resources of every dead node (a process that died without cleaning up).
 /// Returns how many nodes were cleaned and how many could not be.
 pub fn cleanup_dead_nodes() -> (usize, usize) {
+    quiet_iceoryx2();
     let mut cleaned = 0;
     let mut failed = 0;
     let _ = Node::<Ipc>::list(Config::global_config(), |state| {

@@ -1,0 +1,263 @@
+//! Running one periodic task as a process's loop: a dedicated thread with its real-time
+//! settings, the topics the task opens, the loop on absolute deadlines, and the loop's
+//! statistics published once a second on `<instance>/moca/<process>/loop_stats`.
+//!
+//! The step runs on the loop thread and must not log, allocate or block; what the rest of the
+//! process needs to know it shares through atomics (see the demo processes).
+
+use crate::clock::{Clock, MonotonicClock};
+use crate::msg::LoopStatsMsg;
+use crate::periodic::{period_from_rate, LoopError, OverrunPolicy, PeriodicLoop, Tick};
+use crate::rt::{self, RtError, RtReport, RtSettings};
+use crate::signals;
+use crate::topic::{Context, TopicError};
+use std::ops::ControlFlow;
+use std::thread::JoinHandle;
+
+/// Name of the statistics topic every loop publishes, in its process's domain.
+pub const LOOP_STATS_TOPIC: &str = "loop_stats";
+
+/// How a loop runs.
+#[derive(Debug, Clone)]
+pub struct LoopSpec {
+    /// Instance the topics live in.
+    pub instance: String,
+    /// Process name: the iceoryx2 node name and the statistics topic's domain.
+    pub process: String,
+    /// Rate in Hz.
+    pub rate_hz: f64,
+    /// Real-time settings of the loop thread.
+    pub rt: RtSettings,
+    /// What to do on an overrun.
+    pub overrun: OverrunPolicy,
+    /// Stop after this many cycles (None: until a stop is requested or the step breaks).
+    pub max_cycles: Option<u64>,
+}
+
+/// A loop that could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    /// Bad rate.
+    #[error(transparent)]
+    Loop(#[from] LoopError),
+    /// Bad real-time settings.
+    #[error(transparent)]
+    Rt(#[from] RtError),
+    /// A topic could not be opened.
+    #[error(transparent)]
+    Topic(#[from] TopicError),
+    /// The task's own set-up failed.
+    #[error("set-up of `{process}` failed: {reason}")]
+    Setup {
+        /// Process.
+        process: String,
+        /// Why.
+        reason: String,
+    },
+    /// The loop thread could not be spawned or panicked.
+    #[error("loop thread of `{process}`: {reason}")]
+    Thread {
+        /// Process.
+        process: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// How a loop ended.
+#[derive(Debug)]
+pub struct LoopOutcome<B> {
+    /// Final statistics.
+    pub stats: LoopStatsMsg,
+    /// What the real-time set-up did.
+    pub rt: RtReport,
+    /// What the step returned when it broke the loop (None: stopped by signal or cycle count).
+    pub result: Option<B>,
+}
+
+/// A running loop.
+pub struct LoopHandle<B> {
+    handle: JoinHandle<Result<LoopOutcome<B>, ProcessError>>,
+    process: String,
+}
+
+impl<B> LoopHandle<B> {
+    /// True once the loop thread has ended.
+    pub fn is_finished(&self) -> bool {
+        self.handle.is_finished()
+    }
+
+    /// Waits for the loop to end.
+    pub fn join(self) -> Result<LoopOutcome<B>, ProcessError> {
+        self.handle.join().map_err(|_| ProcessError::Thread {
+            process: self.process.clone(),
+            reason: "the loop thread panicked".into(),
+        })?
+    }
+}
+
+/// Starts `step` at `spec.rate_hz` on its own thread. `setup` runs on that thread after the
+/// real-time set-up and before the first deadline: it opens topics and preallocates.
+pub fn spawn_loop<S, B, Setup, Step>(spec: LoopSpec, setup: Setup, mut step: Step) -> Result<LoopHandle<B>, ProcessError>
+where
+    S: 'static,
+    B: Send + 'static,
+    Setup: FnOnce(&Context) -> Result<S, String> + Send + 'static,
+    Step: FnMut(&mut S, &Tick) -> ControlFlow<B> + Send + 'static,
+{
+    let period_ns = period_from_rate(&spec.process, spec.rate_hz)?;
+    spec.rt.validate(&format!("{}.rt", spec.process))?;
+    let process = spec.process.clone();
+    let handle = std::thread::Builder::new()
+        .name(spec.process.clone())
+        .spawn(move || -> Result<LoopOutcome<B>, ProcessError> {
+            let report = rt::apply(&spec.rt);
+            report.log(&spec.process);
+            let ctx = Context::new(&spec.instance, &spec.process)?;
+            let mut stats_writer = ctx.latest_writer::<LoopStatsMsg>(&spec.process, LOOP_STATS_TOPIC)?;
+            let mut state = setup(&ctx).map_err(|reason| ProcessError::Setup { process: spec.process.clone(), reason })?;
+            let mut lp = PeriodicLoop::new(&spec.process, MonotonicClock, period_ns, spec.overrun)?;
+            lp.stats_mut().set_placement(report.effective_priority, report.effective_cpu);
+            let mut result = None;
+            loop {
+                let tick = lp.wait_next();
+                if signals::stop_requested() {
+                    break;
+                }
+                let flow = step(&mut state, &tick);
+                lp.finish(&tick);
+                if tick.stats_due {
+                    let mut msg = lp.stats().to_msg();
+                    stats_writer.publish(tick.wake_ns, &mut msg);
+                }
+                if let ControlFlow::Break(b) = flow {
+                    result = Some(b);
+                    break;
+                }
+                if spec.max_cycles.is_some_and(|n| lp.stats().cycles >= n) {
+                    break;
+                }
+            }
+            let mut stats = lp.stats().to_msg();
+            stats_writer.publish(lp.clock().now_ns(), &mut stats);
+            Ok(LoopOutcome { stats, rt: report, result })
+        })
+        .map_err(|e| ProcessError::Thread { process: process.clone(), reason: e.to_string() })?;
+    Ok(LoopHandle { handle, process })
+}
+
+/// Freshness of one input, as the loop last saw it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u32)]
+pub enum Freshness {
+    /// Nothing received yet.
+    NeverWritten = 0,
+    /// Within the staleness limit.
+    Fresh = 1,
+    /// Older than the staleness limit.
+    Stale = 2,
+}
+
+/// A transition of an input's freshness, as reported by [`InputMonitor::poll`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Transition {
+    /// The new freshness.
+    pub to: Freshness,
+    /// Loop time at which the loop noticed (ns).
+    pub noticed_ns: u64,
+    /// Stamp of the newest sample then (ns; 0 if none).
+    pub last_stamp_ns: u64,
+    /// Sequence number of the newest sample then.
+    pub last_seq: u64,
+}
+
+/// Carries an input's freshness transitions from a loop thread to the thread that reports
+/// them: the loop calls [`InputMonitor::observe`] (a few relaxed atomic stores on a change,
+/// one load otherwise), the reporting thread polls. No lock, no allocation.
+#[derive(Debug, Default)]
+pub struct InputMonitor {
+    generation: std::sync::atomic::AtomicU64,
+    to: std::sync::atomic::AtomicU32,
+    noticed_ns: std::sync::atomic::AtomicU64,
+    last_stamp_ns: std::sync::atomic::AtomicU64,
+    last_seq: std::sync::atomic::AtomicU64,
+}
+
+impl InputMonitor {
+    /// Records the freshness seen at `now_ns` (loop side); stores only on a change.
+    pub fn observe<T: crate::msg::Message>(&self, input: &crate::topic::Input<T>, now_ns: u64) {
+        use std::sync::atomic::Ordering::{Acquire, Relaxed, Release};
+        let (to, stamp, seq) = match input {
+            crate::topic::Input::NeverWritten => (Freshness::NeverWritten, 0, 0),
+            crate::topic::Input::Fresh(s) => (Freshness::Fresh, s.msg.header().stamp_ns, s.msg.header().seq),
+            crate::topic::Input::Stale(s) => (Freshness::Stale, s.msg.header().stamp_ns, s.msg.header().seq),
+        };
+        if self.to.load(Relaxed) == to as u32 {
+            return;
+        }
+        // Odd generation: a writer is mid-update (a seqlock; the only writer is the loop).
+        let g = self.generation.load(Acquire);
+        self.generation.store(g + 1, Release);
+        self.noticed_ns.store(now_ns, Relaxed);
+        self.last_stamp_ns.store(stamp, Relaxed);
+        self.last_seq.store(seq, Relaxed);
+        self.to.store(to as u32, Relaxed);
+        self.generation.store(g + 2, Release);
+    }
+
+    /// The latest transition if one happened since generation `*seen` (reporting side).
+    pub fn poll(&self, seen: &mut u64) -> Option<Transition> {
+        use std::sync::atomic::Ordering::{Acquire, Relaxed};
+        loop {
+            let g = self.generation.load(Acquire);
+            if g == *seen {
+                return None;
+            }
+            if g % 2 == 1 {
+                std::hint::spin_loop();
+                continue;
+            }
+            let t = Transition {
+                to: match self.to.load(Relaxed) {
+                    1 => Freshness::Fresh,
+                    2 => Freshness::Stale,
+                    _ => Freshness::NeverWritten,
+                },
+                noticed_ns: self.noticed_ns.load(Relaxed),
+                last_stamp_ns: self.last_stamp_ns.load(Relaxed),
+                last_seq: self.last_seq.load(Relaxed),
+            };
+            std::sync::atomic::fence(Acquire);
+            if self.generation.load(Relaxed) == g {
+                *seen = g;
+                return Some(t);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msg::DemoState;
+    use crate::topic::{Input, Sample};
+
+    #[test]
+    fn monitor_reports_each_change_once() {
+        let m = InputMonitor::default();
+        let mut seen = 0;
+        assert_eq!(m.poll(&mut seen), None);
+        let mut msg = DemoState::default();
+        msg.header.seq = 7;
+        msg.header.stamp_ns = 100;
+        let fresh = Input::Fresh(Sample { msg, age_ns: 1, is_new: true });
+        m.observe(&fresh, 101);
+        m.observe(&fresh, 102);
+        let t = m.poll(&mut seen).unwrap();
+        assert_eq!((t.to, t.noticed_ns, t.last_seq, t.last_stamp_ns), (Freshness::Fresh, 101, 7, 100));
+        assert_eq!(m.poll(&mut seen), None);
+        m.observe(&Input::Stale(Sample { msg, age_ns: 500, is_new: false }), 600);
+        let t = m.poll(&mut seen).unwrap();
+        assert_eq!((t.to, t.noticed_ns), (Freshness::Stale, 600));
+    }
+}

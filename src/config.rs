@@ -1,0 +1,73 @@
+//! The config of `moca up`: the instance and the processes to supervise, from TOML.
+
+use anyhow::{Context as _, Result};
+use moca_runtime::supervisor::{self, ProcessSpec};
+use serde::Deserialize;
+use std::path::Path;
+
+/// `moca up`'s config file.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UpConfig {
+    /// Instance name: the first segment of every service name.
+    #[serde(default = "default_instance")]
+    pub instance: String,
+    /// Milliseconds processes get to stop after SIGINT/SIGTERM before SIGKILL.
+    #[serde(default = "default_grace_ms")]
+    pub grace_ms: u64,
+    /// The processes, started in this order.
+    #[serde(default)]
+    pub process: Vec<ProcessSpec>,
+}
+
+fn default_instance() -> String {
+    "default".to_owned()
+}
+
+fn default_grace_ms() -> u64 {
+    3000
+}
+
+impl UpConfig {
+    /// Reads and validates `path`; errors name the file and the offending key.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
+        Self::parse(&text).with_context(|| format!("config {}", path.display()))
+    }
+
+    /// Parses and validates a config text.
+    pub fn parse(text: &str) -> Result<Self> {
+        let cfg: UpConfig = toml::from_str(text)?;
+        supervisor::validate(&cfg.process)?;
+        if cfg.grace_ms == 0 {
+            anyhow::bail!("grace_ms = 0: processes need time to stop cleanly (e.g. 3000)");
+        }
+        Ok(cfg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = UpConfig::parse("instance = \"x\"\nbogus = 1\n").unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains("bogus"), "{msg}");
+        let e = UpConfig::parse("[[process]]\nname = \"a\"\nargs = [\"demo-rt\"]\nretsart = \"never\"\n").unwrap_err();
+        assert!(format!("{e:#}").contains("retsart"), "{e:#}");
+    }
+
+    #[test]
+    fn the_shipped_demo_config_parses() {
+        let cfg = UpConfig::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/config/demo.toml"))).unwrap();
+        assert_eq!(cfg.process.len(), 2);
+    }
+
+    #[test]
+    fn empty_process_list_is_an_error() {
+        let e = UpConfig::parse("instance = \"x\"\n").unwrap_err();
+        assert!(format!("{e:#}").contains("[[process]]"), "{e:#}");
+    }
+}
