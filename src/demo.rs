@@ -46,7 +46,10 @@ impl LoopArgs {
     fn rt(&self) -> RtSettings {
         match self.priority {
             Some(p) => RtSettings::hard(p, self.cpu),
-            None => RtSettings { cpu: self.cpu, ..RtSettings::default() },
+            None => RtSettings {
+                cpu: self.cpu,
+                ..RtSettings::default()
+            },
         }
     }
 }
@@ -264,7 +267,11 @@ pub fn run_soft(args: DemoSoftArgs) -> Result<()> {
                     s.summary.max_age_ns = s.summary.max_age_ns.max(sample.age_ns);
                 }
             }
-            let mut cmd = DemoCommand { state_seq, setpoint: 1.0, ..Default::default() };
+            let mut cmd = DemoCommand {
+                state_seq,
+                setpoint: 1.0,
+                ..Default::default()
+            };
             s.command.publish(tick.wake_ns, &mut cmd);
             match s.until_seq {
                 Some(n) if state_seq >= n => ControlFlow::Break(s.summary),

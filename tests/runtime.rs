@@ -18,7 +18,11 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 }
 
 fn unique_instance(tag: &str) -> String {
-    format!("it{tag}{}x{}", std::process::id(), moca_runtime::clock::monotonic_now_ns() % 1_000_000_007)
+    format!(
+        "it{tag}{}x{}",
+        std::process::id(),
+        moca_runtime::clock::monotonic_now_ns() % 1_000_000_007
+    )
 }
 
 fn write_config(tag: &str, body: &str) -> std::path::PathBuf {
@@ -50,7 +54,10 @@ impl Up {
             .spawn()
             .expect("start moca up");
         let (tx, rx) = mpsc::channel();
-        for stream in [Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>, Box::new(child.stderr.take().unwrap())] {
+        for stream in [
+            Box::new(child.stdout.take().unwrap()) as Box<dyn std::io::Read + Send>,
+            Box::new(child.stderr.take().unwrap()),
+        ] {
             let tx = tx.clone();
             std::thread::spawn(move || {
                 for line in BufReader::new(stream).lines().map_while(Result::ok) {
@@ -60,7 +67,12 @@ impl Up {
                 }
             });
         }
-        Up { child, lines: rx, seen: Vec::new(), from: 0 }
+        Up {
+            child,
+            lines: rx,
+            seen: Vec::new(),
+            from: 0,
+        }
     }
 
     /// From now on, `wait_for` only looks at lines printed after this call.
@@ -70,7 +82,10 @@ impl Up {
 
     /// Waits for a line since the last mark containing every one of `needles`; returns it.
     fn wait_for(&mut self, needles: &[&str], timeout: Duration) -> String {
-        if let Some(line) = self.seen[self.from..].iter().find(|l| needles.iter().all(|n| l.contains(n))) {
+        if let Some(line) = self.seen[self.from..]
+            .iter()
+            .find(|l| needles.iter().all(|n| l.contains(n)))
+        {
             return line.clone();
         }
         let end = Instant::now() + timeout;
@@ -83,7 +98,10 @@ impl Up {
                         return line;
                     }
                 }
-                Err(_) => panic!("no line with {needles:?} within {timeout:?}; output so far:\n{}", self.seen.join("\n")),
+                Err(_) => panic!(
+                    "no line with {needles:?} within {timeout:?}; output so far:\n{}",
+                    self.seen.join("\n")
+                ),
             }
         }
     }
@@ -97,7 +115,10 @@ impl Up {
             }
             if Instant::now() > end {
                 let _ = self.child.kill();
-                panic!("moca up did not end within {timeout:?}; output:\n{}", self.seen.join("\n"));
+                panic!(
+                    "moca up did not end within {timeout:?}; output:\n{}",
+                    self.seen.join("\n")
+                );
             }
             std::thread::sleep(Duration::from_millis(20));
         };
@@ -110,7 +131,11 @@ impl Up {
 }
 
 fn field<'a>(line: &'a str, key: &str) -> &'a str {
-    let start = line.find(&format!("{key}=")).unwrap_or_else(|| panic!("no {key}= in {line}")) + key.len() + 1;
+    let start = line
+        .find(&format!("{key}="))
+        .unwrap_or_else(|| panic!("no {key}= in {line}"))
+        + key.len()
+        + 1;
     let rest = &line[start..];
     let end = rest.find(|c: char| c.is_whitespace()).unwrap_or(rest.len());
     rest[..end].trim_matches('"')
@@ -149,7 +174,10 @@ args = ["demo-soft", "--rate", "2000", "--priority", "70", "--until-seq", "10000
     // A 2 kHz reader of a 1 kHz writer sees most samples; latest-value semantics may skip some.
     assert!(get("new_samples") >= 5_000, "{s}");
     // The writer ran its 10,000 cycles and the exit table lists both loops.
-    let table_row = lines.iter().find(|l| l.starts_with("writer ")).unwrap_or_else(|| panic!("no table row:\n{out}"));
+    let table_row = lines
+        .iter()
+        .find(|l| l.starts_with("writer "))
+        .unwrap_or_else(|| panic!("no table row:\n{out}"));
     assert!(table_row.contains(" 10000 "), "{table_row}");
     // latest() is never older than two periods while the writer keeps its period. On a
     // machine that stalls the writer (a VM, no PREEMPT_RT) a sample is as old as the writer's
@@ -160,10 +188,19 @@ args = ["demo-soft", "--rate", "2000", "--priority", "70", "--until-seq", "10000
         .find(|l| l.starts_with("[writer] {\"loop_stats\""))
         .unwrap_or_else(|| panic!("no writer stats:\n{out}"));
     let w: serde_json::Value = serde_json::from_str(writer_stats.trim_start_matches("[writer] ")).unwrap();
-    let longest_gap = w["loop_stats"]["period"]["max"].as_u64().unwrap() + w["loop_stats"]["compute"]["max"].as_u64().unwrap();
+    let longest_gap =
+        w["loop_stats"]["period"]["max"].as_u64().unwrap() + w["loop_stats"]["compute"]["max"].as_u64().unwrap();
     let bound = longest_gap.max(2_000_000);
-    eprintln!("max age {} us, writer's longest gap {} us, bound {} us", get("max_age_ns") / 1000, longest_gap / 1000, bound / 1000);
-    assert!(get("max_age_ns") <= bound, "latest() returned a sample older than the bound {bound} ns: {s}\nwriter: {w}");
+    eprintln!(
+        "max age {} us, writer's longest gap {} us, bound {} us",
+        get("max_age_ns") / 1000,
+        longest_gap / 1000,
+        bound / 1000
+    );
+    assert!(
+        get("max_age_ns") <= bound,
+        "latest() returned a sample older than the bound {bound} ns: {s}\nwriter: {w}"
+    );
 }
 
 #[test]
@@ -201,13 +238,20 @@ restart_delay_ms = 1000
     let last_stamp_ns: u64 = field(&stale, "last_stamp_ns").parse().unwrap();
     let period_ns = 100_000_000u64;
     assert!(noticed_ns - last_stamp_ns <= 10 * period_ns, "{stale}");
-    assert!(noticed_ns.saturating_sub(killed_ns) <= 10 * period_ns, "noticed {} ms after the kill", (noticed_ns - killed_ns) / 1_000_000);
+    assert!(
+        noticed_ns.saturating_sub(killed_ns) <= 10 * period_ns,
+        "noticed {} ms after the kill",
+        (noticed_ns - killed_ns) / 1_000_000
+    );
 
     // The supervisor reports the death, removes the dead node's resources and restarts it;
     // the restarted process opens the same services (a latest-value topic admits one writer,
     // so this fails if the dead writer's port were still registered).
     up.wait_for(&["killed by signal 9", "process=soft"], Duration::from_secs(5));
-    up.wait_for(&["removed the iceoryx2 resources of 1 dead node"], Duration::from_secs(5));
+    up.wait_for(
+        &["removed the iceoryx2 resources of 1 dead node"],
+        Duration::from_secs(5),
+    );
     up.wait_for(&["restarted", "process=soft"], Duration::from_secs(5));
     up.mark();
     up.wait_for(&["[hard]", "input fresh", "command"], Duration::from_secs(10));
@@ -217,13 +261,20 @@ restart_delay_ms = 1000
     let (status, lines) = up.finish(Duration::from_secs(15));
     let out = lines.join("\n");
     assert!(status.success(), "moca up did not stop cleanly:\n{out}");
-    let soft_row = lines.iter().find(|l| l.starts_with("soft ") && l.contains("restarts")).unwrap();
+    let soft_row = lines
+        .iter()
+        .find(|l| l.starts_with("soft ") && l.contains("restarts"))
+        .unwrap();
     assert!(soft_row.contains("restarts 1"), "{soft_row}");
 }
 
 fn moca(args: &[&str]) -> (i32, String) {
     let out = Command::new(MOCA).args(args).output().expect("run moca");
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     (out.status.code().unwrap_or(-1), text)
 }
 
@@ -231,8 +282,18 @@ fn moca(args: &[&str]) -> (i32, String) {
 fn check_rt_prints_every_item() {
     let (code, out) = moca(&["check-rt"]);
     assert_eq!(code, 0, "{out}");
-    for item in ["PREEMPT_RT kernel", "SCHED_FIFO permission", "memlock limit", "isolated CPUs", "CPU frequency governor", "/dev/cpu_dma_latency"] {
-        let line = out.lines().find(|l| l.contains(item)).unwrap_or_else(|| panic!("{item} missing:\n{out}"));
+    for item in [
+        "PREEMPT_RT kernel",
+        "SCHED_FIFO permission",
+        "memlock limit",
+        "isolated CPUs",
+        "CPU frequency governor",
+        "/dev/cpu_dma_latency",
+    ] {
+        let line = out
+            .lines()
+            .find(|l| l.contains(item))
+            .unwrap_or_else(|| panic!("{item} missing:\n{out}"));
         assert!(line.starts_with("ok") || line.starts_with("warn"), "{line}");
     }
     let (code, json) = moca(&["check-rt", "--json"]);
@@ -243,7 +304,10 @@ fn check_rt_prints_every_item() {
 
 #[test]
 fn an_unknown_config_key_is_named() {
-    let config = write_config("badkey", "[[process]]\nname = \"a\"\nargs = [\"demo-rt\"]\nrestrat = \"never\"\n");
+    let config = write_config(
+        "badkey",
+        "[[process]]\nname = \"a\"\nargs = [\"demo-rt\"]\nrestrat = \"never\"\n",
+    );
     let (code, out) = moca(&["up", "--config", config.to_str().unwrap()]);
     assert_eq!(code, 1, "{out}");
     assert!(out.contains("unknown field `restrat`"), "{out}");
@@ -252,7 +316,15 @@ fn an_unknown_config_key_is_named() {
 
 #[test]
 fn a_rate_of_zero_is_an_error_naming_it() {
-    let (code, out) = moca(&["demo-rt", "--instance", &unique_instance("r0"), "--rate", "0", "--cycles", "1"]);
+    let (code, out) = moca(&[
+        "demo-rt",
+        "--instance",
+        &unique_instance("r0"),
+        "--rate",
+        "0",
+        "--cycles",
+        "1",
+    ]);
     assert_eq!(code, 1, "{out}");
     assert!(out.contains("rate 0 Hz"), "{out}");
     assert!(!out.contains("panicked"), "{out}");
@@ -260,7 +332,15 @@ fn a_rate_of_zero_is_an_error_naming_it() {
 
 #[test]
 fn a_cpu_that_does_not_exist_is_an_error_naming_it() {
-    let (code, out) = moca(&["demo-rt", "--instance", &unique_instance("cpu"), "--cpu", "4096", "--cycles", "1"]);
+    let (code, out) = moca(&[
+        "demo-rt",
+        "--instance",
+        &unique_instance("cpu"),
+        "--cpu",
+        "4096",
+        "--cycles",
+        "1",
+    ]);
     assert_eq!(code, 1, "{out}");
     assert!(out.contains("cpu = 4096") && out.contains("CPUs 0..="), "{out}");
     assert!(!out.contains("panicked"), "{out}");
@@ -268,7 +348,15 @@ fn a_cpu_that_does_not_exist_is_an_error_naming_it() {
 
 #[test]
 fn an_impossible_priority_is_an_error_naming_it() {
-    let (code, out) = moca(&["demo-rt", "--instance", &unique_instance("p"), "--priority", "150", "--cycles", "1"]);
+    let (code, out) = moca(&[
+        "demo-rt",
+        "--instance",
+        &unique_instance("p"),
+        "--priority",
+        "150",
+        "--cycles",
+        "1",
+    ]);
     assert_eq!(code, 1, "{out}");
     assert!(out.contains("priority = 150") && out.contains("1..=99"), "{out}");
 }
@@ -278,22 +366,49 @@ fn a_priority_not_permitted_is_a_warning_and_the_loop_runs() {
     // Without CAP_SYS_NICE and CAP_IPC_LOCK (and RLIMIT_RTPRIO 0), SCHED_FIFO and mlockall are
     // refused: each is a warning naming the fix, and the loop still runs to its end.
     let out = Command::new("setpriv")
-        .args(["--inh-caps", "-sys_nice,-ipc_lock", "--bounding-set", "-sys_nice,-ipc_lock", "--"])
+        .args([
+            "--inh-caps",
+            "-sys_nice,-ipc_lock",
+            "--bounding-set",
+            "-sys_nice,-ipc_lock",
+            "--",
+        ])
         .arg(MOCA)
-        .args(["demo-rt", "--instance", &unique_instance("np"), "--priority", "80", "--cycles", "200"])
+        .args([
+            "demo-rt",
+            "--instance",
+            &unique_instance("np"),
+            "--priority",
+            "80",
+            "--cycles",
+            "200",
+        ])
         .env("RUST_LOG", "info")
         .output()
         .expect("run moca under setpriv (util-linux)");
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(out.status.success(), "{text}");
-    assert!(text.contains("SCHED_FIFO priority 80 not permitted") && text.contains("Fix:"), "{text}");
+    assert!(
+        text.contains("SCHED_FIFO priority 80 not permitted") && text.contains("Fix:"),
+        "{text}"
+    );
     if unsafe { libc::getuid() } == 0 {
-        let mut rl = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+        let mut rl = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
         unsafe { libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut rl) };
         if rl.rlim_cur != libc::RLIM_INFINITY {
             assert!(text.contains("mlockall failed"), "{text}");
         }
     }
-    let row = text.lines().find(|l| l.starts_with("demo-rt ")).unwrap_or_else(|| panic!("no table:\n{text}"));
+    let row = text
+        .lines()
+        .find(|l| l.starts_with("demo-rt "))
+        .unwrap_or_else(|| panic!("no table:\n{text}"));
     assert!(row.contains(" 200 "), "{row}");
 }

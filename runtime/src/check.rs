@@ -28,11 +28,21 @@ pub struct CheckItem {
 }
 
 fn ok(item: &'static str, found: String) -> CheckItem {
-    CheckItem { item, level: Level::Ok, found, fix: String::new() }
+    CheckItem {
+        item,
+        level: Level::Ok,
+        found,
+        fix: String::new(),
+    }
 }
 
 fn warn(item: &'static str, found: String, fix: &str) -> CheckItem {
-    CheckItem { item, level: Level::Warn, found, fix: fix.to_owned() }
+    CheckItem {
+        item,
+        level: Level::Warn,
+        found,
+        fix: fix.to_owned(),
+    }
 }
 
 /// Runs every check.
@@ -71,14 +81,20 @@ fn check_sched_fifo() -> CheckItem {
     let result = std::thread::spawn(|| {
         let param = libc::sched_param { sched_priority: 1 };
         // SAFETY: pthread_self is this thread; param is valid.
-        let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
-        rc
+        unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) }
     })
     .join();
-    let mut rlim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    let mut rlim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
     // SAFETY: valid out-pointer.
     unsafe { libc::getrlimit(libc::RLIMIT_RTPRIO, &mut rlim) };
-    let limit = if rlim.rlim_cur == libc::RLIM_INFINITY { "unlimited".to_owned() } else { rlim.rlim_cur.to_string() };
+    let limit = if rlim.rlim_cur == libc::RLIM_INFINITY {
+        "unlimited".to_owned()
+    } else {
+        rlim.rlim_cur.to_string()
+    };
     match result {
         Ok(0) => ok("SCHED_FIFO permission", format!("permitted (RLIMIT_RTPRIO {limit}, euid {})", euid())),
         Ok(rc) => warn(
@@ -96,33 +112,65 @@ fn euid() -> u32 {
 }
 
 fn check_memlock() -> CheckItem {
-    let mut rlim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    let mut rlim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
     // SAFETY: valid out-pointer.
     unsafe { libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut rlim) };
     let is_root = euid() == 0;
     if rlim.rlim_cur == libc::RLIM_INFINITY {
         ok("memlock limit", "unlimited".into())
     } else if is_root {
-        ok("memlock limit", format!("{} KiB, but root (CAP_IPC_LOCK) may lock all memory", rlim.rlim_cur / 1024))
+        ok(
+            "memlock limit",
+            format!(
+                "{} KiB, but root (CAP_IPC_LOCK) may lock all memory",
+                rlim.rlim_cur / 1024
+            ),
+        )
     } else {
         warn(
             "memlock limit",
-            format!("{} KiB: mlockall of a real-time process will fail", rlim.rlim_cur / 1024),
+            format!(
+                "{} KiB: mlockall of a real-time process will fail",
+                rlim.rlim_cur / 1024
+            ),
             "add `@realtime - memlock unlimited` to /etc/security/limits.conf (or `ulimit -l unlimited`)",
         )
     }
 }
 
 fn check_isolated_cpus() -> CheckItem {
-    let isolated = fs::read_to_string("/sys/devices/system/cpu/isolated").unwrap_or_default().trim().to_owned();
+    let isolated = fs::read_to_string("/sys/devices/system/cpu/isolated")
+        .unwrap_or_default()
+        .trim()
+        .to_owned();
     let cmdline = fs::read_to_string("/proc/cmdline").unwrap_or_default();
-    let nohz = cmdline.split_whitespace().find(|w| w.starts_with("nohz_full=")).unwrap_or("").to_owned();
+    let nohz = cmdline
+        .split_whitespace()
+        .find(|w| w.starts_with("nohz_full="))
+        .unwrap_or("")
+        .to_owned();
     if !isolated.is_empty() {
-        ok("isolated CPUs", format!("isolcpus {isolated}{}", if nohz.is_empty() { String::new() } else { format!(", {nohz}") }))
+        ok(
+            "isolated CPUs",
+            format!(
+                "isolcpus {isolated}{}",
+                if nohz.is_empty() {
+                    String::new()
+                } else {
+                    format!(", {nohz}")
+                }
+            ),
+        )
     } else {
         warn(
             "isolated CPUs",
-            format!("none ({} CPUs online, all shared with the rest of the system)", crate::rt::online_cpus()),
+            format!(
+                "none ({} CPUs online, all shared with the rest of the system)",
+                crate::rt::online_cpus()
+            ),
             "boot with `isolcpus=N nohz_full=N rcu_nocbs=N` and pin the arm and base loops to N (rt.cpu)",
         )
     }
@@ -137,7 +185,10 @@ fn check_governor() -> CheckItem {
         }
     }
     if governors.is_empty() {
-        ok("CPU frequency governor", "no cpufreq control exposed (fixed frequency or a VM)".into())
+        ok(
+            "CPU frequency governor",
+            "no cpufreq control exposed (fixed frequency or a VM)".into(),
+        )
     } else if governors.iter().all(|g| g.ends_with("=performance")) {
         ok("CPU frequency governor", governors.join(" "))
     } else {
@@ -161,13 +212,23 @@ fn check_dma_latency() -> CheckItem {
             "absent: C-state exit latency cannot be bounded from user space".into(),
             "enable CONFIG_PM_QOS / boot with `processor.max_cstate=1 intel_idle.max_cstate=0`",
         ),
-        Err(e) => warn("/dev/cpu_dma_latency", format!("not writable ({e})"), "run as root or grant write access to the device"),
+        Err(e) => warn(
+            "/dev/cpu_dma_latency",
+            format!("not writable ({e})"),
+            "run as root or grant write access to the device",
+        ),
     }
 }
 
 fn check_rt_throttling() -> CheckItem {
-    let runtime = fs::read_to_string("/proc/sys/kernel/sched_rt_runtime_us").unwrap_or_default().trim().to_owned();
-    let period = fs::read_to_string("/proc/sys/kernel/sched_rt_period_us").unwrap_or_default().trim().to_owned();
+    let runtime = fs::read_to_string("/proc/sys/kernel/sched_rt_runtime_us")
+        .unwrap_or_default()
+        .trim()
+        .to_owned();
+    let period = fs::read_to_string("/proc/sys/kernel/sched_rt_period_us")
+        .unwrap_or_default()
+        .trim()
+        .to_owned();
     match runtime.parse::<i64>() {
         Ok(-1) => warn(
             "RT throttling",
@@ -205,7 +266,14 @@ mod tests {
     fn every_item_is_checked_and_warnings_carry_a_fix() {
         let items = check_all();
         let names: Vec<_> = items.iter().map(|i| i.item).collect();
-        for want in ["PREEMPT_RT kernel", "SCHED_FIFO permission", "memlock limit", "isolated CPUs", "CPU frequency governor", "/dev/cpu_dma_latency"] {
+        for want in [
+            "PREEMPT_RT kernel",
+            "SCHED_FIFO permission",
+            "memlock limit",
+            "isolated CPUs",
+            "CPU frequency governor",
+            "/dev/cpu_dma_latency",
+        ] {
             assert!(names.contains(&want), "missing {want}");
         }
         for i in &items {
@@ -214,7 +282,9 @@ mod tests {
         }
         // The kernel verdict agrees with an independent read of the same facts.
         let kernel = items.iter().find(|i| i.item == "PREEMPT_RT kernel").unwrap();
-        let rt = std::fs::read_to_string("/sys/kernel/realtime").map(|s| s.trim() == "1").unwrap_or(false)
+        let rt = std::fs::read_to_string("/sys/kernel/realtime")
+            .map(|s| s.trim() == "1")
+            .unwrap_or(false)
             || String::from_utf8(std::process::Command::new("uname").arg("-v").output().unwrap().stdout)
                 .unwrap()
                 .contains("PREEMPT_RT");

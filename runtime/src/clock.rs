@@ -37,12 +37,7 @@ impl Clock for MonotonicClock {
         loop {
             // SAFETY: `ts` is valid; the remaining-time pointer may be null with TIMER_ABSTIME.
             let rc = unsafe {
-                libc::clock_nanosleep(
-                    libc::CLOCK_MONOTONIC,
-                    libc::TIMER_ABSTIME,
-                    &ts,
-                    core::ptr::null_mut(),
-                )
+                libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, core::ptr::null_mut())
             };
             // EINTR: a signal arrived; the deadline is absolute, so sleeping again is exact.
             if rc != libc::EINTR {
@@ -63,7 +58,9 @@ pub struct VirtualClock {
 impl VirtualClock {
     /// A virtual clock reading `start_ns`.
     pub fn new(start_ns: u64) -> Self {
-        Self { now: Arc::new(AtomicU64::new(start_ns)) }
+        Self {
+            now: Arc::new(AtomicU64::new(start_ns)),
+        }
     }
 
     /// Moves the clock forward by `dt_ns` (models time spent computing).

@@ -45,9 +45,7 @@ pub unsafe trait Message: Copy + ZeroCopySend + core::fmt::Debug + 'static {
     /// The message's bytes (defined: the type has no padding).
     fn as_bytes(&self) -> &[u8] {
         // SAFETY: `Self` has no padding and only plain-data fields (trait contract).
-        unsafe {
-            core::slice::from_raw_parts(self as *const Self as *const u8, core::mem::size_of::<Self>())
-        }
+        unsafe { core::slice::from_raw_parts(self as *const Self as *const u8, core::mem::size_of::<Self>()) }
     }
 }
 
@@ -613,7 +611,10 @@ mod tests {
         assert_eq!(&n[..4], b"arm\0");
         let long = "é".repeat(20); // 40 bytes
         let n = fixed_name(&long);
-        let s = LoopStatsMsg { name: n, ..Default::default() };
+        let s = LoopStatsMsg {
+            name: n,
+            ..Default::default()
+        };
         assert_eq!(s.name_str(), "é".repeat(16));
     }
 }

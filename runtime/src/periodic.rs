@@ -68,7 +68,10 @@ pub enum LoopError {
 /// The period in ns of a loop running at `rate_hz`, or an error naming the loop.
 pub fn period_from_rate(name: &str, rate_hz: f64) -> Result<u64, LoopError> {
     if !rate_hz.is_finite() || rate_hz <= 0.0 || rate_hz > 1e9 {
-        return Err(LoopError::BadRate { name: name.to_owned(), rate_hz });
+        return Err(LoopError::BadRate {
+            name: name.to_owned(),
+            rate_hz,
+        });
     }
     Ok((1e9 / rate_hz).round() as u64)
 }
@@ -132,7 +135,7 @@ impl<C: Clock> PeriodicLoop<C> {
             index: self.next_index,
             deadline_ns,
             wake_ns,
-            stats_due: self.stats.cycles % self.stats_every == 0,
+            stats_due: self.stats.cycles.is_multiple_of(self.stats_every),
         }
     }
 

@@ -98,7 +98,11 @@ impl<B> LoopHandle<B> {
 
 /// Starts `step` at `spec.rate_hz` on its own thread. `setup` runs on that thread after the
 /// real-time set-up and before the first deadline: it opens topics and preallocates.
-pub fn spawn_loop<S, B, Setup, Step>(spec: LoopSpec, setup: Setup, mut step: Step) -> Result<LoopHandle<B>, ProcessError>
+pub fn spawn_loop<S, B, Setup, Step>(
+    spec: LoopSpec,
+    setup: Setup,
+    mut step: Step,
+) -> Result<LoopHandle<B>, ProcessError>
 where
     S: 'static,
     B: Send + 'static,
@@ -115,9 +119,13 @@ where
             report.log(&spec.process);
             let ctx = Context::new(&spec.instance, &spec.process)?;
             let mut stats_writer = ctx.latest_writer::<LoopStatsMsg>(&spec.process, LOOP_STATS_TOPIC)?;
-            let mut state = setup(&ctx).map_err(|reason| ProcessError::Setup { process: spec.process.clone(), reason })?;
+            let mut state = setup(&ctx).map_err(|reason| ProcessError::Setup {
+                process: spec.process.clone(),
+                reason,
+            })?;
             let mut lp = PeriodicLoop::new(&spec.process, MonotonicClock, period_ns, spec.overrun)?;
-            lp.stats_mut().set_placement(report.effective_priority, report.effective_cpu);
+            lp.stats_mut()
+                .set_placement(report.effective_priority, report.effective_cpu);
             let mut result = None;
             loop {
                 let tick = lp.wait_next();
@@ -140,9 +148,16 @@ where
             }
             let mut stats = lp.stats().to_msg();
             stats_writer.publish(lp.clock().now_ns(), &mut stats);
-            Ok(LoopOutcome { stats, rt: report, result })
+            Ok(LoopOutcome {
+                stats,
+                rt: report,
+                result,
+            })
         })
-        .map_err(|e| ProcessError::Thread { process: process.clone(), reason: e.to_string() })?;
+        .map_err(|e| ProcessError::Thread {
+            process: process.clone(),
+            reason: e.to_string(),
+        })?;
     Ok(LoopHandle { handle, process })
 }
 
@@ -250,13 +265,27 @@ mod tests {
         let mut msg = DemoState::default();
         msg.header.seq = 7;
         msg.header.stamp_ns = 100;
-        let fresh = Input::Fresh(Sample { msg, age_ns: 1, is_new: true });
+        let fresh = Input::Fresh(Sample {
+            msg,
+            age_ns: 1,
+            is_new: true,
+        });
         m.observe(&fresh, 101);
         m.observe(&fresh, 102);
         let t = m.poll(&mut seen).unwrap();
-        assert_eq!((t.to, t.noticed_ns, t.last_seq, t.last_stamp_ns), (Freshness::Fresh, 101, 7, 100));
+        assert_eq!(
+            (t.to, t.noticed_ns, t.last_seq, t.last_stamp_ns),
+            (Freshness::Fresh, 101, 7, 100)
+        );
         assert_eq!(m.poll(&mut seen), None);
-        m.observe(&Input::Stale(Sample { msg, age_ns: 500, is_new: false }), 600);
+        m.observe(
+            &Input::Stale(Sample {
+                msg,
+                age_ns: 500,
+                is_new: false,
+            }),
+            600,
+        );
         let t = m.poll(&mut seen).unwrap();
         assert_eq!((t.to, t.noticed_ns), (Freshness::Stale, 600));
     }

@@ -10,7 +10,7 @@ use std::fmt;
 use std::sync::Once;
 
 /// How a thread should run. Lives in each process's config section.
-#[derive(Debug, Clone, PartialEq, Eq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RtSettings {
     /// SCHED_FIFO priority 1..=99; `None` keeps SCHED_OTHER.
@@ -23,30 +23,36 @@ pub struct RtSettings {
     pub prefault_stack_bytes: usize,
 }
 
-impl Default for RtSettings {
-    fn default() -> Self {
-        Self { priority: None, cpu: None, lock_memory: false, prefault_stack_bytes: 0 }
-    }
-}
-
 impl RtSettings {
     /// Settings for a hard-real-time loop: SCHED_FIFO at `priority`, memory locked, 256 KiB of
     /// stack pre-faulted.
     pub fn hard(priority: u8, cpu: Option<usize>) -> Self {
-        Self { priority: Some(priority), cpu, lock_memory: true, prefault_stack_bytes: 256 * 1024 }
+        Self {
+            priority: Some(priority),
+            cpu,
+            lock_memory: true,
+            prefault_stack_bytes: 256 * 1024,
+        }
     }
 
     /// Checks what can be checked before starting; `what` names the config section in errors.
     pub fn validate(&self, what: &str) -> Result<(), RtError> {
         if let Some(p) = self.priority {
             if !(1..=99).contains(&p) {
-                return Err(RtError::Priority { what: what.to_owned(), priority: p });
+                return Err(RtError::Priority {
+                    what: what.to_owned(),
+                    priority: p,
+                });
             }
         }
         if let Some(cpu) = self.cpu {
             let n = online_cpus();
             if cpu >= n {
-                return Err(RtError::NoSuchCpu { what: what.to_owned(), cpu, online: n });
+                return Err(RtError::NoSuchCpu {
+                    what: what.to_owned(),
+                    cpu,
+                    online: n,
+                });
             }
         }
         if self.prefault_stack_bytes > MAX_PREFAULT {
@@ -320,14 +326,23 @@ mod tests {
 
     #[test]
     fn validation_names_the_key() {
-        let s = RtSettings { priority: Some(150), ..Default::default() };
+        let s = RtSettings {
+            priority: Some(150),
+            ..Default::default()
+        };
         let e = s.validate("arm.rt").unwrap_err();
         assert_eq!(e.to_string(), "arm.rt.priority = 150: SCHED_FIFO priorities are 1..=99");
-        let s = RtSettings { cpu: Some(4096), ..Default::default() };
+        let s = RtSettings {
+            cpu: Some(4096),
+            ..Default::default()
+        };
         let e = s.validate("base.rt").unwrap_err().to_string();
         assert!(e.starts_with("base.rt.cpu = 4096"), "{e}");
         assert!(RtSettings::hard(80, Some(0)).validate("x").is_ok());
-        let s = RtSettings { priority: Some(0), ..Default::default() };
+        let s = RtSettings {
+            priority: Some(0),
+            ..Default::default()
+        };
         assert!(s.validate("x").is_err());
     }
 
@@ -335,7 +350,12 @@ mod tests {
     fn apply_runs_every_step_and_reports() {
         // In a plain thread so the test harness's thread is not changed.
         let report = std::thread::spawn(|| {
-            let r = apply(&RtSettings { priority: None, cpu: Some(0), lock_memory: false, prefault_stack_bytes: 64 * 1024 });
+            let r = apply(&RtSettings {
+                priority: None,
+                cpu: Some(0),
+                lock_memory: false,
+                prefault_stack_bytes: 64 * 1024,
+            });
             r
         })
         .join()

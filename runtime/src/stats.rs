@@ -29,9 +29,13 @@ impl Default for Recorder {
 impl Recorder {
     /// An empty recorder for 1 ns .. 10 s at three significant digits.
     pub fn new() -> Self {
-        let hist = Histogram::new_with_bounds(1, MAX_RECORDABLE_NS, 3)
-            .expect("constant histogram bounds are valid");
-        Self { hist, sum: 0, min: u64::MAX, max: 0 }
+        let hist = Histogram::new_with_bounds(1, MAX_RECORDABLE_NS, 3).expect("constant histogram bounds are valid");
+        Self {
+            hist,
+            sum: 0,
+            min: u64::MAX,
+            max: 0,
+        }
     }
 
     /// Records one sample in ns (the histogram holds 1 ns .. 10 s; min and max are exact).
@@ -166,8 +170,21 @@ pub fn format_table(loops: &[LoopStatsMsg]) -> String {
     let _ = writeln!(
         s,
         "{:<16} {:>3} {:>7} {:>9} | {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} | {:>8} {:>8} {:>8} | {:>8} {:>8}",
-        "loop", "P", "I(us)", "C", "Min", "Avg", "Max", "p50", "p99", "p99.9", "comp50", "comp99", "compMax",
-        "overrun", "missed"
+        "loop",
+        "P",
+        "I(us)",
+        "C",
+        "Min",
+        "Avg",
+        "Max",
+        "p50",
+        "p99",
+        "p99.9",
+        "comp50",
+        "comp99",
+        "compMax",
+        "overrun",
+        "missed"
     );
     let _ = writeln!(
         s,
@@ -244,6 +261,9 @@ mod tests {
         assert!(t.contains("Min") && t.contains("Avg") && t.contains("Max"));
         let row = t.lines().nth(2).unwrap();
         assert!(row.starts_with("arm"), "{row}");
-        assert!(row.contains("3.0") && row.contains("24.0") && row.contains("45.0"), "{row}");
+        assert!(
+            row.contains("3.0") && row.contains("24.0") && row.contains("45.0"),
+            "{row}"
+        );
     }
 }

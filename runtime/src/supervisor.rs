@@ -77,7 +77,12 @@ pub fn validate(specs: &[ProcessSpec]) -> Result<(), SupervisorError> {
         return Err(SupervisorError::Empty);
     }
     for (i, s) in specs.iter().enumerate() {
-        if s.name.is_empty() || !s.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+        if s.name.is_empty()
+            || !s
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
             return Err(SupervisorError::BadName(s.name.clone()));
         }
         if s.args.is_empty() {
@@ -161,7 +166,14 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
     let mut procs: Vec<Running> = Vec::new();
     for spec in specs {
         let (child, pid) = spawn(spec, opts)?;
-        procs.push(Running { spec: spec.clone(), child: Some(child), pid, restarts: 0, exit: None, restart_at: None });
+        procs.push(Running {
+            spec: spec.clone(),
+            child: Some(child),
+            pid,
+            restarts: 0,
+            exit: None,
+            restart_at: None,
+        });
     }
 
     let mut stop_sent_at: Option<Instant> = None;
@@ -178,7 +190,10 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
         }
         if let Some(t) = stop_sent_at {
             if !killed && t.elapsed() > opts.grace {
-                tracing::warn!("processes still running {:?} after the stop request: SIGKILL", opts.grace);
+                tracing::warn!(
+                    "processes still running {:?} after the stop request: SIGKILL",
+                    opts.grace
+                );
                 signal_all(&procs, libc::SIGKILL);
                 killed = true;
             }
@@ -321,7 +336,10 @@ mod tests {
             Err(SupervisorError::DuplicateName("a".into()))
         );
         assert_eq!(validate(&[spec("a", &[])]), Err(SupervisorError::NoArgs("a".into())));
-        assert_eq!(validate(&[spec("a b", &["x"])]), Err(SupervisorError::BadName("a b".into())));
+        assert_eq!(
+            validate(&[spec("a b", &["x"])]),
+            Err(SupervisorError::BadName("a b".into()))
+        );
         assert!(validate(&[spec("arm", &["demo-rt"])]).is_ok());
     }
 }

@@ -116,7 +116,10 @@ pub struct Context {
 
 impl std::fmt::Debug for Context {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Context").field("instance", &self.instance).field("process", &self.process).finish()
+        f.debug_struct("Context")
+            .field("instance", &self.instance)
+            .field("process", &self.process)
+            .finish()
     }
 }
 
@@ -128,14 +131,23 @@ impl Context {
         validate_segment("instance", instance)?;
         validate_segment("process", process)?;
         let node_name = format!("{instance}/{process}");
-        let name = NodeName::new(&node_name)
-            .map_err(|e| TopicError::Node { node: node_name.clone(), reason: format!("{e:?}") })?;
+        let name = NodeName::new(&node_name).map_err(|e| TopicError::Node {
+            node: node_name.clone(),
+            reason: format!("{e:?}"),
+        })?;
         let node = NodeBuilder::new()
             .name(&name)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
-            .map_err(|e| TopicError::Node { node: node_name.clone(), reason: format!("{e:?}") })?;
-        Ok(Self { node, instance: instance.to_owned(), process: process.to_owned() })
+            .map_err(|e| TopicError::Node {
+                node: node_name.clone(),
+                reason: format!("{e:?}"),
+            })?;
+        Ok(Self {
+            node,
+            instance: instance.to_owned(),
+            process: process.to_owned(),
+        })
     }
 
     /// The instance name.
@@ -157,8 +169,10 @@ impl Context {
         validate_segment("domain", domain)?;
         validate_segment("name", name)?;
         let full = self.topic_name(domain, name);
-        let sn = ServiceName::new(&full)
-            .map_err(|e| TopicError::InvalidName { name: full.clone(), reason: format!("{e:?}") })?;
+        let sn = ServiceName::new(&full).map_err(|e| TopicError::InvalidName {
+            name: full.clone(),
+            reason: format!("{e:?}"),
+        })?;
         Ok((full, sn))
     }
 
@@ -173,7 +187,9 @@ impl Context {
         })?;
         // Continue the sequence of earlier writers (a restarted process), so readers see
         // sequence numbers keep increasing.
-        let previous_seq = SlotReader::<T>::new(&service, &topic)?.newest().map_or(0, |m| m.header().seq);
+        let previous_seq = SlotReader::<T>::new(&service, &topic)?
+            .newest()
+            .map_or(0, |m| m.header().seq);
         let mut last_err = None;
         for slot in 0..WRITER_SLOTS as u64 {
             match writer.entry::<T>(&slot) {
@@ -211,7 +227,13 @@ impl Context {
         let (topic, sn) = self.service_name(domain, name)?;
         let service = open_or_create_blackboard::<T>(&self.node, &topic, &sn)?;
         let slots = SlotReader::new(&service, &topic)?;
-        Ok(LatestReader { slots, _service: service, staleness_limit_ns, last_seq: 0, topic })
+        Ok(LatestReader {
+            slots,
+            _service: service,
+            staleness_limit_ns,
+            last_seq: 0,
+            topic,
+        })
     }
 
     /// A queued sender for `<instance>/moca/<domain>/<name>`.
@@ -222,8 +244,17 @@ impl Context {
             .publisher_builder()
             .max_loaned_samples(1)
             .create()
-            .map_err(|e| TopicError::Port { topic: topic.clone(), port: "publisher", reason: format!("{e:?}") })?;
-        Ok(QueueSender { publisher, seq: 0, source: source_id(&self.process), topic })
+            .map_err(|e| TopicError::Port {
+                topic: topic.clone(),
+                port: "publisher",
+                reason: format!("{e:?}"),
+            })?;
+        Ok(QueueSender {
+            publisher,
+            seq: 0,
+            source: source_id(&self.process),
+            topic,
+        })
     }
 
     /// A queued receiver for `<instance>/moca/<domain>/<name>`.
@@ -234,8 +265,17 @@ impl Context {
             .subscriber_builder()
             .buffer_size(QUEUE_DEPTH)
             .create()
-            .map_err(|e| TopicError::Port { topic: topic.clone(), port: "subscriber", reason: format!("{e:?}") })?;
-        Ok(QueueReceiver { subscriber, last_seq: 0, lost: 0, topic })
+            .map_err(|e| TopicError::Port {
+                topic: topic.clone(),
+                port: "subscriber",
+                reason: format!("{e:?}"),
+            })?;
+        Ok(QueueReceiver {
+            subscriber,
+            last_seq: 0,
+            lost: 0,
+            topic,
+        })
     }
 
     /// An event sender for `<instance>/moca/<domain>/<name>`.
@@ -246,11 +286,15 @@ impl Context {
             .service_builder(&sn)
             .event()
             .open_or_create()
-            .map_err(|e| TopicError::Service { topic: topic.clone(), reason: format!("{e:?}") })?;
-        let notifier = service
-            .notifier_builder()
-            .create()
-            .map_err(|e| TopicError::Port { topic: topic.clone(), port: "notifier", reason: format!("{e:?}") })?;
+            .map_err(|e| TopicError::Service {
+                topic: topic.clone(),
+                reason: format!("{e:?}"),
+            })?;
+        let notifier = service.notifier_builder().create().map_err(|e| TopicError::Port {
+            topic: topic.clone(),
+            port: "notifier",
+            reason: format!("{e:?}"),
+        })?;
         Ok(Wake { notifier, topic })
     }
 
@@ -262,11 +306,15 @@ impl Context {
             .service_builder(&sn)
             .event()
             .open_or_create()
-            .map_err(|e| TopicError::Service { topic: topic.clone(), reason: format!("{e:?}") })?;
-        let listener = service
-            .listener_builder()
-            .create()
-            .map_err(|e| TopicError::Port { topic: topic.clone(), port: "listener", reason: format!("{e:?}") })?;
+            .map_err(|e| TopicError::Service {
+                topic: topic.clone(),
+                reason: format!("{e:?}"),
+            })?;
+        let listener = service.listener_builder().create().map_err(|e| TopicError::Port {
+            topic: topic.clone(),
+            port: "listener",
+            reason: format!("{e:?}"),
+        })?;
         Ok(Waiter { listener, topic })
     }
 }
@@ -285,7 +333,8 @@ pub fn topic_name(instance: &str, domain: &str, name: &str) -> String {
 
 fn validate_segment(what: &str, s: &str) -> Result<(), TopicError> {
     let ok = !s.is_empty()
-        && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.');
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.');
     if ok {
         Ok(())
     } else {
@@ -301,16 +350,28 @@ fn open_or_create_blackboard<T: Message>(
     topic: &str,
     sn: &ServiceName,
 ) -> Result<BlackboardFactory<Ipc, u64>, TopicError> {
-    let err = |reason: String| TopicError::Service { topic: topic.to_owned(), reason };
+    let err = |reason: String| TopicError::Service {
+        topic: topic.to_owned(),
+        reason,
+    };
     // Whoever comes first creates the entry with the all-zero "never written" message; a
     // creation race is resolved by opening again.
     for _ in 0..100 {
-        match node.service_builder(sn).blackboard_opener::<u64>().max_readers(MAX_READERS).open() {
+        match node
+            .service_builder(sn)
+            .blackboard_opener::<u64>()
+            .max_readers(MAX_READERS)
+            .open()
+        {
             Ok(s) => return Ok(s),
             Err(BlackboardOpenError::DoesNotExist) => {}
             Err(e) => return Err(err(format!("open: {e:?}"))),
         }
-        let mut creator = node.service_builder(sn).blackboard_creator::<u64>().max_readers(MAX_READERS).max_nodes(MAX_READERS);
+        let mut creator = node
+            .service_builder(sn)
+            .blackboard_creator::<u64>()
+            .max_readers(MAX_READERS)
+            .max_nodes(MAX_READERS);
         for slot in 0..WRITER_SLOTS as u64 {
             creator = creator.add::<T>(slot, T::zeroed());
         }
@@ -322,7 +383,9 @@ fn open_or_create_blackboard<T: Message>(
             Err(e) => return Err(err(format!("create: {e:?}"))),
         }
     }
-    Err(err("the service kept appearing and disappearing (another process creating and removing it?)".into()))
+    Err(err(
+        "the service kept appearing and disappearing (another process creating and removing it?)".into(),
+    ))
 }
 
 fn open_or_create_queue<T: Message>(
@@ -338,7 +401,10 @@ fn open_or_create_queue<T: Message>(
         .max_publishers(4)
         .max_subscribers(MAX_READERS)
         .open_or_create()
-        .map_err(|e| TopicError::Service { topic: topic.to_owned(), reason: format!("{e:?}") })
+        .map_err(|e| TopicError::Service {
+            topic: topic.to_owned(),
+            reason: format!("{e:?}"),
+        })
 }
 
 /// Writes the latest value of a topic.
@@ -440,7 +506,12 @@ impl<T: Message> SlotReader<T> {
             })?);
         }
         let values = entries.iter().map(|e| e.get()).collect();
-        let mut s = Self { entries, values, newest: 0, _reader: reader };
+        let mut s = Self {
+            entries,
+            values,
+            newest: 0,
+            _reader: reader,
+        };
         s.refresh();
         Ok(s)
     }
@@ -484,7 +555,11 @@ impl<T: Message> LatestReader<T> {
         let h = *msg.header();
         let is_new = h.seq != self.last_seq;
         self.last_seq = h.seq;
-        Some(Sample { msg, age_ns: now_ns.saturating_sub(h.stamp_ns), is_new })
+        Some(Sample {
+            msg,
+            age_ns: now_ns.saturating_sub(h.stamp_ns),
+            is_new,
+        })
     }
 
     /// The newest sample, classified against the staleness limit.
@@ -606,11 +681,14 @@ pub struct Waiter {
 impl Waiter {
     /// Blocks until woken or `timeout` passes; true when woken (all pending wakes consumed).
     pub fn wait(&self, timeout: Duration) -> Result<bool, TopicError> {
-        self.listener.timed_wait(|_| {}, timeout).map(|n| n > 0).map_err(|e| TopicError::Transfer {
-            topic: self.topic.clone(),
-            op: "wait",
-            reason: format!("{e:?}"),
-        })
+        self.listener
+            .timed_wait(|_| {}, timeout)
+            .map(|n| n > 0)
+            .map_err(|e| TopicError::Transfer {
+                topic: self.topic.clone(),
+                op: "wait",
+                reason: format!("{e:?}"),
+            })
     }
 }
 
@@ -659,7 +737,12 @@ mod tests {
     use crate::msg::{ArmState, DemoState, Trajectory};
 
     fn unique_instance(tag: &str) -> String {
-        format!("t{}{}{}", tag, std::process::id(), crate::clock::monotonic_now_ns() % 1_000_000)
+        format!(
+            "t{}{}{}",
+            tag,
+            std::process::id(),
+            crate::clock::monotonic_now_ns() % 1_000_000
+        )
     }
 
     #[test]
@@ -689,8 +772,15 @@ mod tests {
         let inst = unique_instance("w2");
         let ctx = Context::new(&inst, "p").unwrap();
         let _w = ctx.latest_writer::<DemoState>("demo", "state").unwrap();
-        let err = ctx.latest_writer::<DemoState>("demo", "state").err().unwrap().to_string();
-        assert!(err.contains(&format!("{inst}/moca/demo/state")) && err.contains("one writer"), "{err}");
+        let err = ctx
+            .latest_writer::<DemoState>("demo", "state")
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            err.contains(&format!("{inst}/moca/demo/state")) && err.contains("one writer"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -762,7 +852,11 @@ mod tests {
         let e = Context::new("", "p").unwrap_err().to_string();
         assert!(e.contains("instance"), "{e}");
         let ctx = Context::new(&unique_instance("bn"), "p").unwrap();
-        let e = ctx.latest_reader::<ArmState>("arm", "st/ate", 1).err().unwrap().to_string();
+        let e = ctx
+            .latest_reader::<ArmState>("arm", "st/ate", 1)
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("st/ate"), "{e}");
     }
 }
