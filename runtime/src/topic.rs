@@ -180,11 +180,10 @@ impl Context {
     pub fn latest_writer<T: Message>(&self, domain: &str, name: &str) -> Result<LatestWriter<T>, TopicError> {
         let (topic, sn) = self.service_name(domain, name)?;
         let service = open_or_create_blackboard::<T>(&self.node, &topic, &sn)?;
-        let writer = service.writer_builder().create().map_err(|e| TopicError::Port {
-            topic: topic.clone(),
-            port: "writer (a latest-value topic has one writer; is another process writing it?)",
-            reason: format!("{e:?}"),
-        })?;
+        let writer = service.writer_builder().create().map_err(port_error(
+            &topic,
+            "writer (a latest-value topic has one writer; is another process writing it?)",
+        ))?;
         // Continue the sequence of earlier writers (a restarted process), so readers see
         // sequence numbers keep increasing.
         let previous_seq = SlotReader::<T>::new(&service, &topic)?
@@ -244,11 +243,7 @@ impl Context {
             .publisher_builder()
             .max_loaned_samples(1)
             .create()
-            .map_err(|e| TopicError::Port {
-                topic: topic.clone(),
-                port: "publisher",
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(port_error(&topic, "publisher"))?;
         Ok(QueueSender {
             publisher,
             seq: 0,
@@ -265,11 +260,7 @@ impl Context {
             .subscriber_builder()
             .buffer_size(QUEUE_DEPTH)
             .create()
-            .map_err(|e| TopicError::Port {
-                topic: topic.clone(),
-                port: "subscriber",
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(port_error(&topic, "subscriber"))?;
         Ok(QueueReceiver {
             subscriber,
             last_seq: 0,
@@ -278,8 +269,11 @@ impl Context {
         })
     }
 
-    /// An event sender for `<instance>/moca/<domain>/<name>`.
-    pub fn wake(&self, domain: &str, name: &str) -> Result<Wake, TopicError> {
+    fn event_service(
+        &self,
+        domain: &str,
+        name: &str,
+    ) -> Result<(String, iceoryx2::service::port_factory::event::PortFactory<Ipc>), TopicError> {
         let (topic, sn) = self.service_name(domain, name)?;
         let service = self
             .node
@@ -290,31 +284,26 @@ impl Context {
                 topic: topic.clone(),
                 reason: format!("{e:?}"),
             })?;
-        let notifier = service.notifier_builder().create().map_err(|e| TopicError::Port {
-            topic: topic.clone(),
-            port: "notifier",
-            reason: format!("{e:?}"),
-        })?;
+        Ok((topic, service))
+    }
+
+    /// An event sender for `<instance>/moca/<domain>/<name>`.
+    pub fn wake(&self, domain: &str, name: &str) -> Result<Wake, TopicError> {
+        let (topic, service) = self.event_service(domain, name)?;
+        let notifier = service
+            .notifier_builder()
+            .create()
+            .map_err(port_error(&topic, "notifier"))?;
         Ok(Wake { notifier, topic })
     }
 
     /// An event waiter for `<instance>/moca/<domain>/<name>`.
     pub fn waiter(&self, domain: &str, name: &str) -> Result<Waiter, TopicError> {
-        let (topic, sn) = self.service_name(domain, name)?;
-        let service = self
-            .node
-            .service_builder(&sn)
-            .event()
-            .open_or_create()
-            .map_err(|e| TopicError::Service {
-                topic: topic.clone(),
-                reason: format!("{e:?}"),
-            })?;
-        let listener = service.listener_builder().create().map_err(|e| TopicError::Port {
-            topic: topic.clone(),
-            port: "listener",
-            reason: format!("{e:?}"),
-        })?;
+        let (topic, service) = self.event_service(domain, name)?;
+        let listener = service
+            .listener_builder()
+            .create()
+            .map_err(port_error(&topic, "listener"))?;
         Ok(Waiter { listener, topic })
     }
 }
@@ -324,6 +313,15 @@ impl Context {
 fn quiet_iceoryx2() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| set_log_level_from_env_or(LogLevel::Error));
+}
+
+/// Maps an iceoryx2 port-creation error to a [`TopicError::Port`] naming the topic and port.
+fn port_error<'a, E: std::fmt::Debug>(topic: &'a str, port: &'static str) -> impl FnOnce(E) -> TopicError + 'a {
+    move |e| TopicError::Port {
+        topic: topic.to_owned(),
+        port,
+        reason: format!("{e:?}"),
+    }
 }
 
 /// `<instance>/moca/<domain>/<name>`.
@@ -492,18 +490,13 @@ struct SlotReader<T: Message> {
 
 impl<T: Message> SlotReader<T> {
     fn new(service: &BlackboardFactory<Ipc, u64>, topic: &str) -> Result<Self, TopicError> {
-        let reader = service.reader_builder().create().map_err(|e| TopicError::Port {
-            topic: topic.to_owned(),
-            port: "reader",
-            reason: format!("{e:?}"),
-        })?;
+        let reader = service.reader_builder().create().map_err(port_error(topic, "reader"))?;
         let mut entries = Vec::with_capacity(WRITER_SLOTS);
         for slot in 0..WRITER_SLOTS as u64 {
-            entries.push(reader.entry::<T>(&slot).map_err(|e| TopicError::Port {
-                topic: topic.to_owned(),
-                port: "reader entry (message type differs from the topic's?)",
-                reason: format!("{e:?}"),
-            })?);
+            entries.push(reader.entry::<T>(&slot).map_err(port_error(
+                topic,
+                "reader entry (message type differs from the topic's?)",
+            ))?);
         }
         let values = entries.iter().map(|e| e.get()).collect();
         let mut s = Self {
