@@ -1,1 +1,10 @@
-//! moca-model: the robot model (URDF -> Model, Data workspace, kinematics and dynamics); built by issue 3.
+//! moca-model: the robot model, Pinocchio-style. An immutable [`Model`] built from a URDF, a
+//! preallocated [`Data`] workspace per thread, and the algorithms as functions of both.
+#![warn(missing_docs)]
+
+pub mod algorithms;
+pub mod model;
+pub mod spatial;
+
+pub use algorithms::Data;
+pub use model::{Model, ModelError};

@@ -1,0 +1,377 @@
+//! The immutable kinematic tree built from a URDF: one-DoF joints in depth-first order, the
+//! bodies they carry (fixed joints merged into their parent, as Pinocchio does), and a frame
+//! for every link.
+
+use crate::spatial::{Inertia, Se3};
+use nalgebra::{Matrix3, Unit, Vector3};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// Standard gravity (m/s^2), the figure REFERENCE.md's spot values use.
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
+/// The motion a joint allows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum JointKind {
+    /// Rotation about a unit axis of the joint frame (URDF revolute and continuous).
+    Revolute(Unit<Vector3<f64>>),
+    /// Translation along a unit axis of the joint frame.
+    Prismatic(Unit<Vector3<f64>>),
+}
+
+/// A moving joint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Joint {
+    /// URDF name.
+    pub name: String,
+    /// Kind and axis.
+    pub kind: JointKind,
+    /// Parent joint index (0: the universe).
+    pub parent: usize,
+    /// Placement of the joint frame in the parent joint's frame at q = 0.
+    pub placement: Se3,
+    /// Inertia of everything rigidly attached to this joint, in its frame.
+    pub inertia: Inertia,
+    /// Position limits (lower, upper); infinite for continuous joints.
+    pub position_limits: (f64, f64),
+    /// Velocity limit.
+    pub velocity_limit: f64,
+    /// Effort limit.
+    pub effort_limit: f64,
+}
+
+/// A named frame attached to a joint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Link name.
+    pub name: String,
+    /// Joint the frame moves with (0: the universe).
+    pub joint: usize,
+    /// Placement in that joint's frame.
+    pub placement: Se3,
+}
+
+/// A URDF that cannot become a model; says which joint or link.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// The file could not be read or is not URDF.
+    #[error("cannot read URDF {path}: {reason}")]
+    Read {
+        /// File.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// A joint type the model does not support.
+    #[error("joint `{joint}` is of type {kind}: only revolute, continuous, prismatic and fixed joints are supported")]
+    UnsupportedJoint {
+        /// Joint name.
+        joint: String,
+        /// Its type.
+        kind: String,
+    },
+    /// A joint names a link that does not exist.
+    #[error("joint `{joint}` names {role} link `{link}`, which the URDF does not define")]
+    UnknownLink {
+        /// Joint name.
+        joint: String,
+        /// "parent" or "child".
+        role: &'static str,
+        /// Link name.
+        link: String,
+    },
+    /// A link is the child of two joints, or the tree has no single root.
+    #[error("the links do not form a tree: {0}")]
+    NotATree(String),
+    /// A zero or non-finite axis, mass or inertia.
+    #[error("{what} `{name}`: {reason}")]
+    BadValue {
+        /// "joint" or "link".
+        what: &'static str,
+        /// Its name.
+        name: String,
+        /// Why.
+        reason: String,
+    },
+    /// A frame name that does not exist.
+    #[error("no frame named `{0}` (frames are the URDF's link names)")]
+    UnknownFrame(String),
+}
+
+/// The kinematic tree and its inertias. Joint 0 is the universe (the root link's frame).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    /// Robot name from the URDF.
+    pub name: String,
+    /// Joints, index 0 the universe placeholder, then depth-first order (parent before child).
+    pub joints: Vec<Joint>,
+    /// Frames, one per link.
+    pub frames: Vec<Frame>,
+    /// Gravity in the universe frame.
+    pub gravity: Vector3<f64>,
+}
+
+impl Model {
+    /// Number of degrees of freedom (one per moving joint).
+    pub fn nv(&self) -> usize {
+        self.joints.len() - 1
+    }
+
+    /// Index of the frame named `name`.
+    pub fn frame_id(&self, name: &str) -> Result<usize, ModelError> {
+        self.frames
+            .iter()
+            .position(|f| f.name == name)
+            .ok_or_else(|| ModelError::UnknownFrame(name.to_owned()))
+    }
+
+    /// Velocity index of joint `j` (1-based joint index).
+    pub fn idx_v(&self, j: usize) -> usize {
+        j - 1
+    }
+
+    /// Reads a URDF file.
+    pub fn from_urdf_file(path: impl AsRef<Path>) -> Result<Model, ModelError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Read {
+            path: path.display().to_string(),
+            reason: e.to_string(),
+        })?;
+        Self::from_urdf_str(&text).map_err(|e| match e {
+            ModelError::Read { reason, .. } => ModelError::Read {
+                path: path.display().to_string(),
+                reason,
+            },
+            other => other,
+        })
+    }
+
+    /// Builds the model from URDF text.
+    pub fn from_urdf_str(text: &str) -> Result<Model, ModelError> {
+        let robot = urdf_rs::read_from_string(text).map_err(|e| ModelError::Read {
+            path: "<string>".into(),
+            reason: e.to_string(),
+        })?;
+        build(&robot)
+    }
+}
+
+fn pose_to_se3(p: &urdf_rs::Pose) -> Se3 {
+    Se3::from_xyz_rpy(p.xyz.0, p.rpy.0)
+}
+
+fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, ModelError> {
+    let i = &link.inertial;
+    let m = i.mass.value;
+    let bad = |reason: String| ModelError::BadValue {
+        what: "link",
+        name: link.name.clone(),
+        reason,
+    };
+    if !m.is_finite() || m < 0.0 {
+        return Err(bad(format!("mass {m} is not a finite non-negative number")));
+    }
+    let t = &i.inertia;
+    let local = Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
+    if local.iter().any(|v| !v.is_finite()) {
+        return Err(bad("inertia has a non-finite entry".into()));
+    }
+    // The inertial origin places the COM frame in the link frame; its axes may be rotated.
+    let origin = pose_to_se3(&i.origin);
+    Ok(Inertia {
+        mass: m,
+        com: origin.translation,
+        inertia: origin.rotation * local * origin.rotation.transpose(),
+    })
+}
+
+fn build(robot: &urdf_rs::Robot) -> Result<Model, ModelError> {
+    let links: HashMap<&str, &urdf_rs::Link> = robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+    let mut child_of: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
+    let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+    for j in &robot.joints {
+        for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+            if !links.contains_key(link.as_str()) {
+                return Err(ModelError::UnknownLink {
+                    joint: j.name.clone(),
+                    role,
+                    link: link.clone(),
+                });
+            }
+        }
+        if let Some(other) = child_of.insert(j.child.link.as_str(), j) {
+            return Err(ModelError::NotATree(format!(
+                "link `{}` is the child of both `{}` and `{}`",
+                j.child.link, other.name, j.name
+            )));
+        }
+        children.entry(j.parent.link.as_str()).or_default().push(j);
+    }
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|n| !child_of.contains_key(n))
+        .collect();
+    let root = match roots.as_slice() {
+        [r] => *r,
+        [] => {
+            return Err(ModelError::NotATree(
+                "every link has a parent: the joints form a cycle".into(),
+            ))
+        }
+        many => return Err(ModelError::NotATree(format!("several root links: {}", many.join(", ")))),
+    };
+
+    let universe = Joint {
+        name: "universe".into(),
+        kind: JointKind::Revolute(Vector3::z_axis()),
+        parent: 0,
+        placement: Se3::identity(),
+        inertia: Inertia::zero(),
+        position_limits: (0.0, 0.0),
+        velocity_limit: 0.0,
+        effort_limit: 0.0,
+    };
+    let mut model = Model {
+        name: robot.name.clone(),
+        joints: vec![universe],
+        frames: Vec::new(),
+        gravity: Vector3::new(0.0, 0.0, -STANDARD_GRAVITY),
+    };
+    // Depth-first: (link, joint it moves with, placement of the link in that joint's frame).
+    let mut stack: Vec<(&str, usize, Se3)> = vec![(root, 0, Se3::identity())];
+    let mut visited = 0usize;
+    while let Some((link_name, joint, placement)) = stack.pop() {
+        visited += 1;
+        let link = links[link_name];
+        let inertia = link_inertia(link)?;
+        let attached = placement.act_inertia(&inertia);
+        model.joints[joint].inertia = model.joints[joint].inertia.add(&attached);
+        model.frames.push(Frame {
+            name: link_name.to_owned(),
+            joint,
+            placement,
+        });
+        let mut kids = children.get(link_name).cloned().unwrap_or_default();
+        kids.reverse(); // pop in URDF order
+        for j in kids {
+            let origin = placement.compose(&pose_to_se3(&j.origin));
+            let axis = || -> Result<Unit<Vector3<f64>>, ModelError> {
+                let a = Vector3::from(j.axis.xyz.0);
+                if !(a.iter().all(|v| v.is_finite()) && a.norm() > 1e-9) {
+                    return Err(ModelError::BadValue {
+                        what: "joint",
+                        name: j.name.clone(),
+                        reason: format!("axis {a:?} is zero or not finite"),
+                    });
+                }
+                Ok(Unit::new_normalize(a))
+            };
+            let (kind, limits) = match j.joint_type {
+                urdf_rs::JointType::Fixed => {
+                    stack.push((j.child.link.as_str(), joint, origin));
+                    continue;
+                }
+                urdf_rs::JointType::Revolute => (JointKind::Revolute(axis()?), (j.limit.lower, j.limit.upper)),
+                urdf_rs::JointType::Continuous => (JointKind::Revolute(axis()?), (f64::NEG_INFINITY, f64::INFINITY)),
+                urdf_rs::JointType::Prismatic => (JointKind::Prismatic(axis()?), (j.limit.lower, j.limit.upper)),
+                ref other => {
+                    return Err(ModelError::UnsupportedJoint {
+                        joint: j.name.clone(),
+                        kind: format!("{other:?}"),
+                    })
+                }
+            };
+            model.joints.push(Joint {
+                name: j.name.clone(),
+                kind,
+                parent: joint,
+                placement: origin,
+                inertia: Inertia::zero(),
+                position_limits: limits,
+                velocity_limit: j.limit.velocity,
+                effort_limit: j.limit.effort,
+            });
+            let idx = model.joints.len() - 1;
+            stack.push((j.child.link.as_str(), idx, Se3::identity()));
+        }
+    }
+    if visited != robot.links.len() {
+        return Err(ModelError::NotATree(format!(
+            "{} of {} links are not reachable from the root `{root}`",
+            robot.links.len() - visited,
+            robot.links.len()
+        )));
+    }
+    Ok(model)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PANDA: &str = include_str!("../../config/robots/panda.urdf");
+
+    #[test]
+    fn panda_has_seven_joints_and_every_link_as_a_frame() {
+        let m = Model::from_urdf_str(PANDA).unwrap();
+        assert_eq!(m.nv(), 7);
+        assert_eq!(m.joints[1].name, "panda_joint1");
+        assert_eq!(m.joints[7].name, "panda_joint7");
+        for (i, j) in m.joints.iter().enumerate().skip(1) {
+            assert_eq!(j.parent, i - 1);
+        }
+        assert!(m.frame_id("panda_hand_tcp").is_ok());
+        assert!(m.frame_id("panda_link8").is_ok());
+        // Link 7 carries the hand and fingers: 0.735522 + 0.73 + 2 x 0.015 kg.
+        assert!((m.joints[7].inertia.mass - (0.735522 + 0.73 + 0.03)).abs() < 1e-12);
+        assert!(matches!(m.frame_id("nope"), Err(ModelError::UnknownFrame(_))));
+    }
+
+    fn urdf(joints: &str, links: &str) -> String {
+        format!("<robot name=\"t\">{links}{joints}</robot>")
+    }
+
+    #[test]
+    fn a_floating_joint_is_refused_by_name() {
+        let s = urdf(
+            r#"<joint name="free" type="floating"><parent link="a"/><child link="b"/></joint>"#,
+            r#"<link name="a"/><link name="b"/>"#,
+        );
+        let e = Model::from_urdf_str(&s).unwrap_err().to_string();
+        assert!(e.contains("`free`") && e.contains("only revolute"), "{e}");
+    }
+
+    #[test]
+    fn a_joint_naming_a_missing_link_is_refused() {
+        let s = urdf(
+            r#"<joint name="j" type="revolute"><parent link="a"/><child link="ghost"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint>"#,
+            r#"<link name="a"/>"#,
+        );
+        let e = Model::from_urdf_str(&s).unwrap_err().to_string();
+        assert!(e.contains("`j`") && e.contains("`ghost`"), "{e}");
+    }
+
+    #[test]
+    fn two_roots_are_refused() {
+        let s = urdf("", r#"<link name="a"/><link name="b"/>"#);
+        let e = Model::from_urdf_str(&s).unwrap_err().to_string();
+        assert!(e.contains("several root links"), "{e}");
+    }
+
+    #[test]
+    fn a_zero_axis_is_refused() {
+        let s = urdf(
+            r#"<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 0"/><limit lower="-1" upper="1" velocity="1" effort="1"/></joint>"#,
+            r#"<link name="a"/><link name="b"/>"#,
+        );
+        let e = Model::from_urdf_str(&s).unwrap_err().to_string();
+        assert!(e.contains("joint `j`") && e.contains("axis"), "{e}");
+    }
+
+    #[test]
+    fn malformed_xml_is_a_read_error() {
+        assert!(matches!(Model::from_urdf_str("<robot"), Err(ModelError::Read { .. })));
+    }
+}
