@@ -3,6 +3,7 @@
 #![warn(missing_docs)]
 
 pub mod algorithms;
+pub mod friction;
 pub mod model;
 pub mod spatial;
 
