@@ -3,6 +3,7 @@
 
 mod config;
 mod demo;
+mod model_tool;
 
 use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
@@ -39,6 +40,9 @@ enum Command {
         #[arg(long)]
         instance: Option<String>,
     },
+    /// The robot model's terms at one state: FK of a frame, its Jacobian, M, g, C(q, dq) dq
+    /// and, with --ddq, RNEA.
+    Model(model_tool::ModelArgs),
     /// Demo hard-real-time process: 1 kHz state publisher that reads a command.
     DemoRt(demo::DemoRtArgs),
     /// Demo soft-real-time process: reads the state, checks it, answers with a command.
@@ -77,6 +81,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Up { config, instance } => up(&config, instance),
+        Command::Model(args) => model_tool::run(args),
         Command::DemoRt(args) => demo::run_rt(args),
         Command::DemoSoft(args) => demo::run_soft(args),
     }

@@ -6,8 +6,8 @@
 //! joint frames in the universe.
 
 use crate::model::{JointKind, Model};
-use crate::spatial::{Force, Inertia, Motion, Se3};
-use nalgebra::{DMatrix, DVector, Vector3};
+use crate::spatial::{Force, Inertia, MassMoments, Motion, Se3};
+use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
 
 /// The workspace of the algorithms, sized once for a model.
 #[derive(Debug, Clone)]
@@ -34,6 +34,26 @@ pub struct Data {
     pub mass_matrix: DMatrix<f64>,
     /// Frame Jacobian from [`frame_jacobian`] (6 x nv, linear rows first).
     pub jacobian: DMatrix<f64>,
+    /// Motion subspace of each joint in the universe frame (world-frame algorithms).
+    pub o_s: Vec<Motion>,
+    /// Spatial velocity of each joint's body in the universe frame.
+    pub o_v: Vec<Motion>,
+    /// Spatial bias acceleration (that of `dq` at `ddq = 0`) in the universe frame.
+    pub o_a: Vec<Motion>,
+    /// Spatial force of each body, then of its subtree, in the universe frame.
+    pub o_f: Vec<Force>,
+    /// Mass moments of each body, then of its subtree, about the universe origin.
+    pub o_ycrb: Vec<MassMoments>,
+    /// Gravity torques `g(q)` from [`crate::terms::compute_all_terms`].
+    pub gravity_torque: DVector<f64>,
+    /// Coriolis and centrifugal torques `C(q, dq) dq` from [`crate::terms::compute_all_terms`].
+    pub coriolis_torque: DVector<f64>,
+    /// The Coriolis matrix from [`coriolis_matrix`].
+    pub coriolis_matrix: DMatrix<f64>,
+    /// Per-subtree sums of the Coriolis factor `B_i` ([`coriolis_matrix`]).
+    pub o_bcrb: Vec<Matrix6<f64>>,
+    /// Per-subtree spatial inertia matrices ([`coriolis_matrix`]).
+    pub o_icrb: Vec<Matrix6<f64>>,
 }
 
 impl Data {
@@ -53,12 +73,22 @@ impl Data {
             tau: DVector::zeros(nv),
             mass_matrix: DMatrix::zeros(nv, nv),
             jacobian: DMatrix::zeros(6, nv),
+            o_s: vec![Motion::zero(); nj],
+            o_v: vec![Motion::zero(); nj],
+            o_a: vec![Motion::zero(); nj],
+            o_f: vec![Force::zero(); nj],
+            o_ycrb: vec![MassMoments::zero(); nj],
+            gravity_torque: DVector::zeros(nv),
+            coriolis_torque: DVector::zeros(nv),
+            coriolis_matrix: DMatrix::zeros(nv, nv),
+            o_bcrb: vec![Matrix6::zeros(); nj],
+            o_icrb: vec![Matrix6::zeros(); nj],
         }
     }
 }
 
 /// Unit twist of a joint in its own frame.
-fn subspace(kind: &JointKind) -> Motion {
+pub(crate) fn subspace(kind: &JointKind) -> Motion {
     match kind {
         JointKind::Revolute(axis) => Motion::new(Vector3::zeros(), axis.into_inner()),
         JointKind::Prismatic(axis) => Motion::new(axis.into_inner(), Vector3::zeros()),
@@ -66,7 +96,7 @@ fn subspace(kind: &JointKind) -> Motion {
 }
 
 /// The joint's own motion at position `qi`.
-fn joint_transform(kind: &JointKind, qi: f64) -> Se3 {
+pub(crate) fn joint_transform(kind: &JointKind, qi: f64) -> Se3 {
     match kind {
         JointKind::Revolute(axis) => Se3::rotation_about(axis, qi),
         JointKind::Prismatic(axis) => Se3::translation(axis.into_inner() * qi),
@@ -81,6 +111,14 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
         data.li_m_i[i] = j.placement.compose(&joint_transform(&j.kind, q[model.idx_v(i)]));
         data.o_m_i[i] = data.o_m_i[j.parent].compose(&data.li_m_i[i]);
         data.s[i] = subspace(&j.kind);
+    }
+}
+
+/// [`forward_kinematics`], and each joint's motion subspace in the universe frame (`o_s`).
+pub fn forward_kinematics_world(model: &Model, data: &mut Data, q: &[f64]) {
+    forward_kinematics(model, data, q);
+    for i in 1..model.joints.len() {
+        data.o_s[i] = data.o_m_i[i].act_motion(&data.s[i]);
     }
 }
 
@@ -200,6 +238,84 @@ pub fn gravity(model: &Model, data: &mut Data, q: &[f64], zeros: &[f64]) {
     rnea(model, data, q, zeros, zeros);
 }
 
+/// The Coriolis matrix `C(q, dq)` into `data.coriolis_matrix`, factorised so that
+/// `dM/dt - 2 C` is skew-symmetric (Echeandia and Wensing, "Numerical Methods to Compute the
+/// Coriolis Matrix and Christoffel Symbols for Rigid-Body Systems", 2021): with world-frame
+/// body Jacobians `J_i`, `C = sum_i J_i^T (I_i dJ_i + B_i J_i)` and
+/// `B_i = 1/2 ((v_i x*) I_i + (I_i v_i) x-bar* - I_i (v_i x))`, summed over subtrees so that
+/// each entry is one product. `C dq` equals the Coriolis vector of [`rnea`].
+pub fn coriolis_matrix(model: &Model, data: &mut Data, q: &[f64], dq: &[f64]) {
+    forward_kinematics_world(model, data, q);
+    for i in 1..model.joints.len() {
+        let jt = &model.joints[i];
+        let s = data.o_s[i];
+        let v = data.o_v[jt.parent].add(&s.scale(dq[model.idx_v(i)]));
+        data.o_v[i] = v;
+        // dS_i/dt = v_i x S_i, kept in o_a for this algorithm.
+        data.o_a[i] = v.cross_motion(&s);
+        let inertia = MassMoments::of(&data.o_m_i[i], &jt.inertia);
+        let i6 = inertia.matrix();
+        let momentum = inertia.mul_motion(&v);
+        data.o_bcrb[i] =
+            (v.cross_force_matrix() * i6 + momentum.cross_bar_matrix() - i6 * v.cross_motion_matrix()) * 0.5;
+        data.o_icrb[i] = i6;
+    }
+    for i in (1..model.joints.len()).rev() {
+        let ci = model.idx_v(i);
+        let si = data.o_s[i].vector();
+        let dsi = data.o_a[i].vector();
+        let (ic, bc) = (data.o_icrb[i], data.o_bcrb[i]);
+        // Column i, rows of i and its ancestors: S_j^T (Ic_i dS_i + Bc_i S_i).
+        let col = ic * dsi + bc * si;
+        // Row i, columns of its ancestors: S_i^T (Ic_i dS_j + Bc_i S_j) = (Ic_i^T S_i).dS_j + (Bc_i^T S_i).S_j.
+        let ict_si = ic.transpose() * si;
+        let bct_si = bc.transpose() * si;
+        let mut j = i;
+        while j != 0 {
+            let cj = model.idx_v(j);
+            let sj = data.o_s[j].vector();
+            data.coriolis_matrix[(cj, ci)] = sj.dot(&col);
+            if j != i {
+                data.coriolis_matrix[(ci, cj)] = ict_si.dot(&data.o_a[j].vector()) + bct_si.dot(&sj);
+            }
+            j = model.joints[j].parent;
+        }
+        let parent = model.joints[i].parent;
+        if parent != 0 {
+            data.o_icrb[parent] += ic;
+            data.o_bcrb[parent] += bc;
+        }
+    }
+    // Entries of joints on different branches stay zero: no body moves with both.
+}
+
+/// Kinetic energy `1/2 sum_i v_i . I_i v_i`, from the bodies' velocities (independent of
+/// [`crba`], so that it can check it).
+pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], dq: &[f64]) -> f64 {
+    forward_kinematics(model, data, q);
+    let mut energy = 0.0;
+    for i in 1..model.joints.len() {
+        let jt = &model.joints[i];
+        let v = data.li_m_i[i]
+            .act_inv_motion(&data.v[jt.parent])
+            .add(&data.s[i].scale(dq[model.idx_v(i)]));
+        data.v[i] = v;
+        energy += 0.5 * v.dot(&jt.inertia.mul_motion(&v));
+    }
+    energy
+}
+
+/// Potential energy in the model's gravity, zero at the universe origin:
+/// `-sum_i m_i g . c_i`. Needs [`forward_kinematics`] first.
+pub fn potential_energy(model: &Model, data: &Data) -> f64 {
+    (1..model.joints.len())
+        .map(|i| {
+            let y = &model.joints[i].inertia;
+            -y.mass * model.gravity.dot(&data.o_m_i[i].act_point(&y.com))
+        })
+        .sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -242,58 +358,5 @@ mod tests {
         forward_kinematics(&m, &mut d, &READY);
         let p = frame_placement(&m, &d, flange).translation;
         assert!((p - Vector3::new(0.30689, 0.0, 0.59028)).norm() < 1e-5, "{p}");
-    }
-
-    #[test]
-    fn crba_matches_rnea_columns() {
-        let m = arm();
-        let mut d = Data::new(&m);
-        let q = [0.3, -0.7, 0.2, -2.0, 0.4, 1.8, -0.6];
-        let zeros = [0.0; 7];
-        crba(&m, &mut d, &q);
-        let mm = d.mass_matrix.clone();
-        assert!((&mm - mm.transpose()).norm() < 1e-14);
-        gravity(&m, &mut d, &q, &zeros);
-        let g = d.tau.clone();
-        for i in 0..7 {
-            let mut e = [0.0; 7];
-            e[i] = 1.0;
-            rnea(&m, &mut d, &q, &zeros, &e);
-            for r in 0..7 {
-                assert!((d.tau[r] - g[r] - mm[(r, i)]).abs() < 1e-12, "M[{r},{i}]");
-            }
-        }
-        assert!(mm.clone().cholesky().is_some(), "M must be positive definite");
-    }
-
-    #[test]
-    fn jacobian_matches_finite_differences_of_fk() {
-        let m = Model::from_urdf_str(include_str!("../../config/robots/panda.urdf")).unwrap();
-        let mut d = Data::new(&m);
-        let tcp = m.frame_id("panda_hand_tcp").unwrap();
-        let q = [0.1, -0.5, 0.3, -1.9, -0.2, 1.4, 0.7];
-        forward_kinematics(&m, &mut d, &q);
-        frame_jacobian(&m, &mut d, tcp, ReferenceFrame::WorldAligned);
-        let jac = d.jacobian.clone();
-        let h = 1e-6;
-        for k in 0..7 {
-            let mut qp = q;
-            let mut qm = q;
-            qp[k] += h;
-            qm[k] -= h;
-            forward_kinematics(&m, &mut d, &qp);
-            let tp = frame_placement(&m, &d, tcp);
-            forward_kinematics(&m, &mut d, &qm);
-            let tm = frame_placement(&m, &d, tcp);
-            let dp = (tp.translation - tm.translation) / (2.0 * h);
-            // Angular velocity from dR R^T (skew part).
-            let dr = (tp.rotation - tm.rotation) / (2.0 * h);
-            let w = dr * ((tp.rotation + tm.rotation) * 0.5).transpose();
-            let wv = Vector3::new(w[(2, 1)] - w[(1, 2)], w[(0, 2)] - w[(2, 0)], w[(1, 0)] - w[(0, 1)]) * 0.5;
-            for r in 0..3 {
-                assert!((jac[(r, k)] - dp[r]).abs() < 1e-8, "J lin [{r},{k}]");
-                assert!((jac[(r + 3, k)] - wv[r]).abs() < 1e-8, "J ang [{r},{k}]");
-            }
-        }
     }
 }

@@ -3,9 +3,11 @@
 #![warn(missing_docs)]
 
 pub mod algorithms;
+pub mod config;
 pub mod friction;
 pub mod model;
 pub mod spatial;
+pub mod terms;
 
 pub use algorithms::Data;
-pub use model::{Model, ModelError};
+pub use model::{MobileBase, Model, ModelError};

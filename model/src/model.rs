@@ -93,6 +93,9 @@ pub enum ModelError {
         /// Why.
         reason: String,
     },
+    /// Two frames with one name.
+    #[error("two frames are named `{0}`")]
+    DuplicateFrame(String),
     /// A frame name that does not exist.
     #[error("no frame named `{0}` (frames are the URDF's link names)")]
     UnknownFrame(String),
@@ -153,6 +156,94 @@ impl Model {
             reason: e.to_string(),
         })?;
         build(&robot)
+    }
+}
+
+/// The omnidirectional base as the model sees it: three virtual joints (x and y translations
+/// of the universe, then a yaw), carrying the base's own inertia and, at `mount`, the arm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MobileBase {
+    /// Placement of the arm's root link (`panda_link0`) in the base frame.
+    pub mount: Se3,
+    /// Inertia of the base body in the base frame (zero: the arm's dynamics on a massless base).
+    pub inertia: Inertia,
+    /// Speed limits of the virtual joints: (x, y in m/s, yaw in rad/s).
+    pub velocity_limits: [f64; 3],
+}
+
+/// Names of the base's virtual joints, in velocity order.
+pub const BASE_JOINTS: [&str; 3] = ["base_x", "base_y", "base_yaw"];
+/// Frame of the universe in a whole-body model.
+pub const WORLD_FRAME: &str = "world";
+/// Frame of the base (on the yaw joint) in a whole-body model.
+pub const BASE_FRAME: &str = "base";
+
+impl Model {
+    /// The whole-body model: `self` (a fixed-base arm) mounted on `base`. Velocities are
+    /// `[x, y, yaw, arm...]`, the base's in the world frame; frames `world` and `base` are
+    /// added and every arm frame keeps its name.
+    pub fn on_mobile_base(&self, base: &MobileBase) -> Result<Model, ModelError> {
+        for name in [WORLD_FRAME, BASE_FRAME] {
+            if self.frames.iter().any(|f| f.name == name) {
+                return Err(ModelError::DuplicateFrame(name.to_owned()));
+            }
+        }
+        let virtual_joint = |name: &str, kind, parent, velocity_limit| Joint {
+            name: name.to_owned(),
+            kind,
+            parent,
+            placement: Se3::identity(),
+            inertia: Inertia::zero(),
+            position_limits: (f64::NEG_INFINITY, f64::INFINITY),
+            velocity_limit,
+            effort_limit: f64::INFINITY,
+        };
+        let [vx, vy, vyaw] = base.velocity_limits;
+        let mut joints = vec![
+            self.joints[0].clone(),
+            virtual_joint(BASE_JOINTS[0], JointKind::Prismatic(Vector3::x_axis()), 0, vx),
+            virtual_joint(BASE_JOINTS[1], JointKind::Prismatic(Vector3::y_axis()), 1, vy),
+            virtual_joint(BASE_JOINTS[2], JointKind::Revolute(Vector3::z_axis()), 2, vyaw),
+        ];
+        let carrier = joints.len() - 1;
+        // The base body and whatever the arm's root link carries ride on the yaw joint.
+        joints[carrier].inertia = base.inertia.add(&base.mount.act_inertia(&self.joints[0].inertia));
+        let shift = |j: usize| if j == 0 { carrier } else { j + carrier };
+        for j in &self.joints[1..] {
+            let mut j = j.clone();
+            if j.parent == 0 {
+                j.placement = base.mount.compose(&j.placement);
+            }
+            j.parent = shift(j.parent);
+            joints.push(j);
+        }
+        let mut frames = vec![
+            Frame {
+                name: WORLD_FRAME.into(),
+                joint: 0,
+                placement: Se3::identity(),
+            },
+            Frame {
+                name: BASE_FRAME.into(),
+                joint: carrier,
+                placement: Se3::identity(),
+            },
+        ];
+        frames.extend(self.frames.iter().map(|f| Frame {
+            name: f.name.clone(),
+            joint: shift(f.joint),
+            placement: if f.joint == 0 {
+                base.mount.compose(&f.placement)
+            } else {
+                f.placement
+            },
+        }));
+        Ok(Model {
+            name: format!("{}_on_mobile_base", self.name),
+            joints,
+            frames,
+            gravity: self.gravity,
+        })
     }
 }
 
@@ -368,6 +459,34 @@ mod tests {
         );
         let e = Model::from_urdf_str(&s).unwrap_err().to_string();
         assert!(e.contains("joint `j`") && e.contains("axis"), "{e}");
+    }
+
+    #[test]
+    fn the_mobile_base_carries_the_arm() {
+        let arm = Model::from_urdf_str(PANDA).unwrap();
+        let base = MobileBase {
+            mount: Se3::translation(Vector3::new(0.1, 0.0, 0.4)),
+            inertia: Inertia {
+                mass: 40.0,
+                com: Vector3::zeros(),
+                inertia: Matrix3::identity(),
+            },
+            velocity_limits: [1.5, 1.5, 3.0],
+        };
+        let wb = arm.on_mobile_base(&base).unwrap();
+        assert_eq!(wb.nv(), 10);
+        let names: Vec<&str> = wb.joints[1..4].iter().map(|j| j.name.as_str()).collect();
+        assert_eq!(names, BASE_JOINTS);
+        assert_eq!(wb.joints[4].parent, 3);
+        assert_eq!(wb.joints[4].placement.translation.z, 0.4 + 0.333);
+        assert!((wb.joints[3].inertia.mass - 40.0).abs() < 1e-12);
+        assert_eq!(wb.frames[wb.frame_id("panda_link0").unwrap()].joint, 3);
+        assert_eq!(wb.frames[wb.frame_id("panda_hand_tcp").unwrap()].joint, 10);
+        let again = wb.on_mobile_base(&base).unwrap_err();
+        assert!(
+            matches!(again, ModelError::DuplicateFrame(ref n) if n == WORLD_FRAME),
+            "{again}"
+        );
     }
 
     #[test]

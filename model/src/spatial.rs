@@ -2,7 +2,7 @@
 //! inertias, with Pinocchio's conventions (linear part first; a transform `M = (R, p)` maps
 //! coordinates in the child frame to the parent frame).
 
-use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+use nalgebra::{Matrix3, Matrix6, Rotation3, Unit, Vector3, Vector6};
 
 /// A rigid transform: `x_parent = rotation * x_child + translation`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -250,6 +250,141 @@ impl Inertia {
     }
 }
 
+/// The mass moments of a body or a set of bodies about one frame's origin: mass, first
+/// moment `m c` and second moment (rotational inertia about the origin). Unlike [`Inertia`],
+/// these add by plain sums, which makes composite inertias of bodies already expressed in a
+/// common frame (the world) one addition each.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MassMoments {
+    /// Mass (kg).
+    pub mass: f64,
+    /// First moment `m c` (kg m).
+    pub first: Vector3<f64>,
+    /// Rotational inertia about the frame's origin (kg m^2).
+    pub second: Matrix3<f64>,
+}
+
+impl Default for MassMoments {
+    fn default() -> Self {
+        Self::zero()
+    }
+}
+
+impl MassMoments {
+    /// No mass.
+    pub fn zero() -> Self {
+        Self {
+            mass: 0.0,
+            first: Vector3::zeros(),
+            second: Matrix3::zeros(),
+        }
+    }
+
+    /// The moments of `body` (in a child frame placed by `placement`) about the parent's origin.
+    pub fn of(placement: &Se3, body: &Inertia) -> Self {
+        let c = placement.act_point(&body.com);
+        let r = &placement.rotation;
+        Self {
+            mass: body.mass,
+            first: c * body.mass,
+            second: r * body.inertia * r.transpose()
+                + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * body.mass,
+        }
+    }
+
+    /// `self + other` (both about the same origin).
+    pub fn add(&self, other: &MassMoments) -> MassMoments {
+        MassMoments {
+            mass: self.mass + other.mass,
+            first: self.first + other.first,
+            second: self.second + other.second,
+        }
+    }
+
+    /// The momentum of the bodies moving rigidly with `v`.
+    pub fn mul_motion(&self, v: &Motion) -> Force {
+        Force {
+            linear: v.linear * self.mass + v.angular.cross(&self.first),
+            angular: self.second * v.angular + self.first.cross(&v.linear),
+        }
+    }
+
+    /// The 6x6 spatial inertia matrix (linear rows first): `mul_motion` as a matrix.
+    pub fn matrix(&self) -> Matrix6<f64> {
+        let mut m = Matrix6::zeros();
+        let h = skew(&self.first);
+        m.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Matrix3::identity() * self.mass));
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-h));
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&h);
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.second);
+        m
+    }
+}
+
+/// The cross-product matrix: `skew(a) b = a x b`.
+pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+}
+
+impl Motion {
+    /// As a 6-vector, linear part first.
+    pub fn vector(&self) -> Vector6<f64> {
+        Vector6::new(
+            self.linear.x,
+            self.linear.y,
+            self.linear.z,
+            self.angular.x,
+            self.angular.y,
+            self.angular.z,
+        )
+    }
+
+    /// The matrix of `self x *` on forces (`v x* f`).
+    pub fn cross_force_matrix(&self) -> Matrix6<f64> {
+        let w = skew(&self.angular);
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&skew(&self.linear));
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&w);
+        m
+    }
+
+    /// The matrix of `self x` on motions (`v x m`).
+    pub fn cross_motion_matrix(&self) -> Matrix6<f64> {
+        let w = skew(&self.angular);
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&skew(&self.linear));
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&w);
+        m
+    }
+}
+
+impl Force {
+    /// As a 6-vector, force first.
+    pub fn vector(&self) -> Vector6<f64> {
+        Vector6::new(
+            self.linear.x,
+            self.linear.y,
+            self.linear.z,
+            self.angular.x,
+            self.angular.y,
+            self.angular.z,
+        )
+    }
+
+    /// The matrix of `v -> v x* self` (Echeandia and Wensing's `self x-bar*`), skew-symmetric.
+    pub fn cross_bar_matrix(&self) -> Matrix6<f64> {
+        let fl = skew(&self.linear);
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-fl));
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-fl));
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-skew(&self.angular)));
+        m
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -319,5 +454,48 @@ mod tests {
         let sum = a.add(&b).mul_motion(&v);
         let parts = a.mul_motion(&v).add(&b.mul_motion(&v));
         assert!((sum.linear - parts.linear).norm() < 1e-13 && (sum.angular - parts.angular).norm() < 1e-13);
+    }
+
+    fn sample_motion() -> Motion {
+        Motion::new(Vector3::new(1.0, 2.0, 3.0), Vector3::new(-0.5, 0.2, 0.7))
+    }
+
+    fn sample_force() -> Force {
+        Force {
+            linear: Vector3::new(0.3, -1.0, 2.0),
+            angular: Vector3::new(1.5, 0.1, -0.4),
+        }
+    }
+
+    #[test]
+    fn cross_matrices_match_the_cross_products() {
+        let v = sample_motion();
+        let m = Motion::new(Vector3::new(-0.2, 0.4, 0.1), Vector3::new(0.9, -0.3, 0.5));
+        let f = sample_force();
+        assert!((v.cross_motion_matrix() * m.vector() - v.cross_motion(&m).vector()).norm() < 1e-14);
+        assert!((v.cross_force_matrix() * f.vector() - v.cross_force(&f).vector()).norm() < 1e-14);
+        let bar = f.cross_bar_matrix();
+        assert!((bar * v.vector() - v.cross_force(&f).vector()).norm() < 1e-14);
+        assert!((bar + bar.transpose()).norm() < 1e-15, "f x-bar* must be skew");
+        // Featherstone: v x* = -(v x)^T.
+        assert!((v.cross_force_matrix() + v.cross_motion_matrix().transpose()).norm() < 1e-15);
+    }
+
+    #[test]
+    fn mass_moments_agree_with_the_inertia_they_come_from() {
+        let m = sample_se3();
+        let y = Inertia {
+            mass: 2.0,
+            com: Vector3::new(0.1, 0.0, -0.2),
+            inertia: Matrix3::new(0.3, 0.01, 0.0, 0.01, 0.2, 0.02, 0.0, 0.02, 0.1),
+        };
+        let v = sample_motion();
+        let moments = MassMoments::of(&m, &y);
+        let want = m.act_inertia(&y).mul_motion(&v);
+        let got = moments.mul_motion(&v);
+        assert!((got.vector() - want.vector()).norm() < 1e-13);
+        assert!((moments.matrix() * v.vector() - want.vector()).norm() < 1e-13);
+        let sum = moments.add(&moments).mul_motion(&v);
+        assert!((sum.vector() - want.vector() * 2.0).norm() < 1e-13);
     }
 }
