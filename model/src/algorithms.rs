@@ -6,8 +6,8 @@
 //! joint frames in the universe.
 
 use crate::model::{JointKind, Model};
-use crate::spatial::{Force, Inertia, MassMoments, Motion, Se3};
-use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
+use crate::spatial::{skew, Force, Inertia, MassMoments, Motion, Se3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3};
 
 /// The workspace of the algorithms, sized once for a model.
 #[derive(Debug, Clone)]
@@ -54,6 +54,10 @@ pub struct Data {
     pub o_bcrb: Vec<Matrix6<f64>>,
     /// Per-subtree spatial inertia matrices ([`coriolis_matrix`]).
     pub o_icrb: Vec<Matrix6<f64>>,
+    /// Per joint, `(P, P K, P K^2)` with `P` the placement's rotation and `K` the cross-product
+    /// matrix of a revolute axis: Rodrigues' formula then gives the joint's rotation in its
+    /// parent as `P + sin(q) P K + (1 - cos(q)) P K^2`, with no product of matrices.
+    rotation_basis: Vec<[Matrix3<f64>; 3]>,
 }
 
 impl Data {
@@ -83,6 +87,20 @@ impl Data {
             coriolis_matrix: DMatrix::zeros(nv, nv),
             o_bcrb: vec![Matrix6::zeros(); nj],
             o_icrb: vec![Matrix6::zeros(); nj],
+            rotation_basis: model
+                .joints
+                .iter()
+                .map(|j| {
+                    let p = j.placement.rotation;
+                    match j.kind {
+                        JointKind::Revolute(axis) => {
+                            let k = skew(&axis);
+                            [p, p * k, p * k * k]
+                        }
+                        JointKind::Prismatic(_) => [p, Matrix3::zeros(), Matrix3::zeros()],
+                    }
+                })
+                .collect(),
         }
     }
 }
@@ -95,29 +113,29 @@ pub(crate) fn subspace(kind: &JointKind) -> Motion {
     }
 }
 
-/// The joint's own motion at position `qi`.
-pub(crate) fn joint_transform(kind: &JointKind, qi: f64) -> Se3 {
-    match kind {
-        JointKind::Revolute(axis) => Se3::rotation_about(axis, qi),
-        JointKind::Prismatic(axis) => Se3::translation(axis.into_inner() * qi),
-    }
-}
-
-/// Forward kinematics: `li_m_i`, `o_m_i` and the motion subspaces for configuration `q`.
+/// Forward kinematics: `li_m_i`, `o_m_i` and the motion subspaces, in the joint frames (`s`)
+/// and in the universe (`o_s`), for configuration `q`.
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
     debug_assert_eq!(q.len(), model.nv());
     for i in 1..model.joints.len() {
         let j = &model.joints[i];
-        data.li_m_i[i] = j.placement.compose(&joint_transform(&j.kind, q[model.idx_v(i)]));
+        let qi = q[model.idx_v(i)];
+        let [p, pk, pk2] = &data.rotation_basis[i];
+        data.li_m_i[i] = match j.kind {
+            JointKind::Revolute(_) => {
+                let (sin, cos) = qi.sin_cos();
+                Se3 {
+                    rotation: p + pk * sin + pk2 * (1.0 - cos),
+                    translation: j.placement.translation,
+                }
+            }
+            JointKind::Prismatic(axis) => Se3 {
+                rotation: *p,
+                translation: j.placement.translation + p * (axis.into_inner() * qi),
+            },
+        };
         data.o_m_i[i] = data.o_m_i[j.parent].compose(&data.li_m_i[i]);
         data.s[i] = subspace(&j.kind);
-    }
-}
-
-/// [`forward_kinematics`], and each joint's motion subspace in the universe frame (`o_s`).
-pub fn forward_kinematics_world(model: &Model, data: &mut Data, q: &[f64]) {
-    forward_kinematics(model, data, q);
-    for i in 1..model.joints.len() {
         data.o_s[i] = data.o_m_i[i].act_motion(&data.s[i]);
     }
 }
@@ -150,27 +168,19 @@ pub enum ReferenceFrame {
 pub fn frame_jacobian(model: &Model, data: &mut Data, frame: usize, rf: ReferenceFrame) {
     let o_m_f = frame_placement(model, data, frame);
     let p = o_m_f.translation;
+    let rt = o_m_f.rotation.transpose();
     data.jacobian.fill(0.0);
     let mut j = model.frames[frame].joint;
     while j != 0 {
         let col = model.idx_v(j);
-        let o = &data.o_m_i[j];
-        let (mut lin, mut ang) = match &model.joints[j].kind {
-            JointKind::Revolute(axis) => {
-                let w = o.rotation * axis.into_inner();
-                (w.cross(&(p - o.translation)), w)
-            }
-            JointKind::Prismatic(axis) => (o.rotation * axis.into_inner(), Vector3::zeros()),
+        // The joint's unit twist at the universe origin, moved to the frame's origin.
+        let s = &data.o_s[j];
+        let (lin, ang) = match rf {
+            ReferenceFrame::WorldAligned => (s.linear + s.angular.cross(&p), s.angular),
+            ReferenceFrame::Local => (rt * (s.linear + s.angular.cross(&p)), rt * s.angular),
         };
-        if rf == ReferenceFrame::Local {
-            let rt = o_m_f.rotation.transpose();
-            lin = rt * lin;
-            ang = rt * ang;
-        }
-        for r in 0..3 {
-            data.jacobian[(r, col)] = lin[r];
-            data.jacobian[(r + 3, col)] = ang[r];
-        }
+        data.jacobian.fixed_view_mut::<3, 1>(0, col).copy_from(&lin);
+        data.jacobian.fixed_view_mut::<3, 1>(3, col).copy_from(&ang);
         j = model.joints[j].parent;
     }
 }
@@ -245,7 +255,7 @@ pub fn gravity(model: &Model, data: &mut Data, q: &[f64], zeros: &[f64]) {
 /// `B_i = 1/2 ((v_i x*) I_i + (I_i v_i) x-bar* - I_i (v_i x))`, summed over subtrees so that
 /// each entry is one product. `C dq` equals the Coriolis vector of [`rnea`].
 pub fn coriolis_matrix(model: &Model, data: &mut Data, q: &[f64], dq: &[f64]) {
-    forward_kinematics_world(model, data, q);
+    forward_kinematics(model, data, q);
     for i in 1..model.joints.len() {
         let jt = &model.joints[i];
         let s = data.o_s[i];

@@ -90,6 +90,7 @@ impl Se3 {
     }
 
     /// `self * other`.
+    #[inline]
     pub fn compose(&self, other: &Se3) -> Se3 {
         Se3 {
             rotation: self.rotation * other.rotation,
@@ -98,6 +99,7 @@ impl Se3 {
     }
 
     /// The inverse transform.
+    #[inline]
     pub fn inverse(&self) -> Se3 {
         let rt = self.rotation.transpose();
         Se3 {
@@ -107,11 +109,13 @@ impl Se3 {
     }
 
     /// A point in the child frame expressed in the parent frame.
+    #[inline]
     pub fn act_point(&self, p: &Vector3<f64>) -> Vector3<f64> {
         self.rotation * p + self.translation
     }
 
     /// A motion in the child frame expressed in the parent frame.
+    #[inline]
     pub fn act_motion(&self, v: &Motion) -> Motion {
         let angular = self.rotation * v.angular;
         Motion {
@@ -121,6 +125,7 @@ impl Se3 {
     }
 
     /// A motion in the parent frame expressed in the child frame.
+    #[inline]
     pub fn act_inv_motion(&self, v: &Motion) -> Motion {
         let rt = self.rotation.transpose();
         Motion {
@@ -130,6 +135,7 @@ impl Se3 {
     }
 
     /// A force in the child frame expressed in the parent frame.
+    #[inline]
     pub fn act_force(&self, f: &Force) -> Force {
         let linear = self.rotation * f.linear;
         Force {
@@ -139,6 +145,7 @@ impl Se3 {
     }
 
     /// An inertia in the child frame expressed in the parent frame.
+    #[inline]
     pub fn act_inertia(&self, y: &Inertia) -> Inertia {
         Inertia {
             mass: y.mass,
@@ -160,6 +167,7 @@ impl Motion {
     }
 
     /// `self + other`.
+    #[inline]
     pub fn add(&self, other: &Motion) -> Motion {
         Motion {
             linear: self.linear + other.linear,
@@ -168,6 +176,7 @@ impl Motion {
     }
 
     /// `self * s`.
+    #[inline]
     pub fn scale(&self, s: f64) -> Motion {
         Motion {
             linear: self.linear * s,
@@ -176,6 +185,7 @@ impl Motion {
     }
 
     /// The motion cross product `self x other` (the derivative of `other` carried by `self`).
+    #[inline]
     pub fn cross_motion(&self, other: &Motion) -> Motion {
         Motion {
             linear: self.angular.cross(&other.linear) + self.linear.cross(&other.angular),
@@ -184,6 +194,7 @@ impl Motion {
     }
 
     /// The force cross product `self x* f`.
+    #[inline]
     pub fn cross_force(&self, f: &Force) -> Force {
         Force {
             linear: self.angular.cross(&f.linear),
@@ -192,6 +203,7 @@ impl Motion {
     }
 
     /// The power `self . f`.
+    #[inline]
     pub fn dot(&self, f: &Force) -> f64 {
         self.linear.dot(&f.linear) + self.angular.dot(&f.angular)
     }
@@ -204,6 +216,7 @@ impl Force {
     }
 
     /// `self + other`.
+    #[inline]
     pub fn add(&self, other: &Force) -> Force {
         Force {
             linear: self.linear + other.linear,
@@ -223,6 +236,7 @@ impl Inertia {
     }
 
     /// The momentum `I v` of a body moving with `v`.
+    #[inline]
     pub fn mul_motion(&self, v: &Motion) -> Force {
         let linear = (v.linear - self.com.cross(&v.angular)) * self.mass;
         Force {
@@ -232,6 +246,7 @@ impl Inertia {
     }
 
     /// The inertia of two bodies rigidly joined, both expressed in the same frame.
+    #[inline]
     pub fn add(&self, other: &Inertia) -> Inertia {
         let mass = self.mass + other.mass;
         if mass <= 0.0 {
@@ -281,6 +296,7 @@ impl MassMoments {
     }
 
     /// The moments of `body` (in a child frame placed by `placement`) about the parent's origin.
+    #[inline]
     pub fn of(placement: &Se3, body: &Inertia) -> Self {
         let c = placement.act_point(&body.com);
         let r = &placement.rotation;
@@ -293,6 +309,7 @@ impl MassMoments {
     }
 
     /// `self + other` (both about the same origin).
+    #[inline]
     pub fn add(&self, other: &MassMoments) -> MassMoments {
         MassMoments {
             mass: self.mass + other.mass,
@@ -302,6 +319,7 @@ impl MassMoments {
     }
 
     /// The momentum of the bodies moving rigidly with `v`.
+    #[inline]
     pub fn mul_motion(&self, v: &Motion) -> Force {
         Force {
             linear: v.linear * self.mass + v.angular.cross(&self.first),

@@ -3,10 +3,9 @@
 //! frame (as Pinocchio's world-convention CRBA): the backward pass then needs no change of
 //! frame, only sums, and the mass matrix is a dot product per entry.
 
-use crate::algorithms::{forward_kinematics_world, Data};
+use crate::algorithms::{forward_kinematics, Data};
 use crate::model::Model;
-use crate::spatial::{MassMoments, Motion};
-use nalgebra::Vector3;
+use crate::spatial::MassMoments;
 
 /// Fills `data.mass_matrix` (both triangles), `data.gravity_torque` and
 /// `data.coriolis_torque` (`C(q, dq) dq`) for `q`, `dq`; also leaves the forward kinematics
@@ -14,7 +13,7 @@ use nalgebra::Vector3;
 /// [`crate::algorithms::frame_placement`] can follow without recomputing it. Allocates nothing.
 pub fn compute_all_terms(model: &Model, data: &mut Data, q: &[f64], dq: &[f64]) {
     debug_assert_eq!(dq.len(), model.nv());
-    forward_kinematics_world(model, data, q);
+    forward_kinematics(model, data, q);
     for i in 1..model.joints.len() {
         let jt = &model.joints[i];
         let qd = dq[model.idx_v(i)];
@@ -27,14 +26,14 @@ pub fn compute_all_terms(model: &Model, data: &mut Data, q: &[f64], dq: &[f64]) 
         data.o_a[i] = a;
         data.o_ycrb[i] = y;
     }
-    // Gravity as an upward acceleration of the universe, applied to each composite body.
-    let lift = Motion::new(-model.gravity, Vector3::zeros());
     for i in (1..model.joints.len()).rev() {
         let ci = model.idx_v(i);
         let s = data.o_s[i];
         let yc = data.o_ycrb[i];
         data.coriolis_torque[ci] = s.dot(&data.o_f[i]);
-        data.gravity_torque[ci] = s.dot(&yc.mul_motion(&lift));
+        // The weight of the subtree and its moment about the origin: yc * (-gravity, 0).
+        let lift = -model.gravity;
+        data.gravity_torque[ci] = s.linear.dot(&(lift * yc.mass)) + s.angular.dot(&yc.first.cross(&lift));
         let f = yc.mul_motion(&s);
         data.mass_matrix[(ci, ci)] = s.dot(&f);
         let mut j = model.joints[i].parent;
