@@ -1,1 +1,6 @@
-//! moca-tasks: the algorithms as pure tasks (control, planning, vision, follow-me); built by issues 4, 6, 7, 8.
+//! moca-tasks: the algorithms as pure tasks (control, planning, vision, follow-me). A task is
+//! a struct built once from its parameters with a `step` from an input struct to an output
+//! struct: no I/O, no clock, no lock, no allocation after construction (DESIGN.md section 2).
+#![warn(missing_docs)]
+
+pub mod control;
