@@ -24,7 +24,7 @@ pub struct AdmittanceGains {
 
 /// The base's limits (REFERENCE.md, Robotnik's summit_xl_steel_omni_control.yaml).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct BaseLimits {
     /// Planar speed (m/s).
     pub linear_speed: f64,
@@ -45,6 +45,19 @@ impl Default for BaseLimits {
             angular_acceleration: 3.0,
         }
     }
+}
+
+/// The base controller's parameters (`[base]` in config/moca.toml).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BaseControlConfig {
+    /// The admittance in haptic guidance (Table I: M = diag{20, 20, 4}).
+    pub haptic: AdmittanceGains,
+    /// The admittance under the whole-body controller (Table I: M = diag{32.5, 32.5, 6.5}).
+    pub whole_body: AdmittanceGains,
+    /// The base's limits.
+    #[serde(default)]
+    pub limits: BaseLimits,
 }
 
 /// What one admittance step did.

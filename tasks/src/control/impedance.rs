@@ -5,7 +5,10 @@
 //! rotation vector (axis times angle, the shortest way: angle in [0, pi]) of
 //! `R_des R^T`, both in world axes. Damping per axis is `D_i = 2 zeta sqrt(K_i m_i)` with
 //! `m_i` the desired inertia when one is set, else the end effector's apparent inertia
-//! `1 / (Lambda^-1)_ii` along that axis, clamped to `mass_range`.
+//! `Lambda_ii` along that axis (the other axes held), clamped to `mass_range`, and `K_i` the
+//! `damping_stiffness`: normally the stiffness itself, but an axis let free (stiffness 0, as
+//! z in haptic guidance) keeps the damping of its nominal stiffness, so that it floats
+//! without drifting on.
 //!
 //! Inertia shaping needs the external force: with `Lambda_d` set, the law is
 //! `F = Lambda Lambda_d^-1 (K x~ + D x~' + F_ext) - F_ext` (the closed loop is then
@@ -51,6 +54,8 @@ pub fn pose_error(desired: &Pose, actual: &Pose) -> Vector6<f64> {
 pub struct ImpedanceGains {
     /// Translational (N/m) then rotational (Nm/rad) stiffness, world axes.
     pub stiffness: Vector6<f64>,
+    /// The stiffness the damping is designed for (see the module's documentation).
+    pub damping_stiffness: Vector6<f64>,
     /// Damping ratio zeta (1: critical).
     pub damping_ratio: f64,
     /// Desired apparent inertia (kg, kg m^2), diagonal; `None` keeps the robot's own.
@@ -70,18 +75,26 @@ pub fn impedance_force(
     external: &Vector6<f64>,
 ) -> Vector6<f64> {
     let (lo, hi) = gains.mass_range;
-    let mass = |i: usize| match &gains.desired_inertia {
-        Some(m) => m[i],
-        None => (1.0 / lambda_inv[(i, i)]).clamp(lo, hi),
+    let lambda_inv_chol = Cholesky::<f64, Const<6>>::new(*lambda_inv);
+    // Lambda's diagonal, only to design the damping: at a singularity it is unbounded and
+    // the clamp takes over.
+    let apparent = match (&gains.desired_inertia, &lambda_inv_chol) {
+        (Some(m), _) => *m,
+        (None, Some(ch)) => ch
+            .inverse()
+            .diagonal()
+            .map(|m| if m.is_finite() { m.clamp(lo, hi) } else { hi }),
+        (None, None) => Vector6::repeat(hi),
     };
-    let damping = Vector6::from_fn(|i, _| 2.0 * gains.damping_ratio * (gains.stiffness[i] * mass(i)).sqrt());
+    let mass = |i: usize| apparent[i];
+    let damping = Vector6::from_fn(|i, _| 2.0 * gains.damping_ratio * (gains.damping_stiffness[i] * mass(i)).sqrt());
     let spring_damper = gains.stiffness.component_mul(error) + damping.component_mul(velocity_error);
     match &gains.desired_inertia {
         None => spring_damper,
         Some(m) => {
             let z: SVector<f64, 6> = (spring_damper + external).component_div(m);
             // Lambda z = (Lambda^-1)^-1 z, by Cholesky; if Lambda^-1 is singular, no shaping.
-            match Cholesky::<f64, Const<6>>::new(*lambda_inv) {
+            match &lambda_inv_chol {
                 Some(ch) => ch.solve(&z) - external,
                 None => spring_damper,
             }
@@ -127,6 +140,7 @@ mod tests {
     fn desired_inertia_shapes_the_response() {
         let gains = ImpedanceGains {
             stiffness: Vector6::repeat(100.0),
+            damping_stiffness: Vector6::repeat(100.0),
             damping_ratio: 1.0,
             desired_inertia: Some(Vector6::repeat(2.0)),
             mass_range: (0.1, 100.0),

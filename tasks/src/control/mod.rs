@@ -4,6 +4,7 @@
 //! external-wrench estimate.
 
 pub mod admittance;
+pub mod arm;
 pub mod dense;
 pub mod filter;
 pub mod impedance;

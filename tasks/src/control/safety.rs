@@ -10,9 +10,10 @@ use serde::Deserialize;
 /// Number of arm joints.
 const N: usize = 7;
 
-/// The limits and the damping near them (defaults: the Panda's, REFERENCE.md).
+/// The limits and the damping near them (defaults: the Panda's, REFERENCE.md); a key left
+/// out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct SafetyConfig {
     /// Torque limits (Nm).
     pub tau_max: [f64; N],

@@ -19,7 +19,7 @@
 //! `tau = J^T F + (I - J^T Lambda J M^-1) tau0`.
 
 use crate::control::dense::{qr_r, solve_normal};
-use nalgebra::{Cholesky, Const, SMatrix, SVector};
+use nalgebra::{Cholesky, Const, Matrix6, SMatrix, SVector};
 
 /// The solution of (10), with its two parts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,18 +30,28 @@ pub struct WeightedTorque<const N: usize> {
     pub task: SVector<f64, N>,
 }
 
-/// Solves (10) for the mass matrix `mass` (Cholesky), a factor `w_inv_factor` with
-/// `W^-1 = N N^T`, the task Jacobian, the operational force and the posture torque. `None`
+/// `A^T = M^-1 J^T` and `Lambda^-1 = J M^-1 J^T` from the Cholesky of M: what both the
+/// impedance (its damping design) and [`weighted_torque`] need.
+pub fn task_space<const N: usize>(
+    mass: &Cholesky<f64, Const<N>>,
+    jacobian: &SMatrix<f64, 6, N>,
+) -> (SMatrix<f64, N, 6>, Matrix6<f64>) {
+    let at = mass.solve(&jacobian.transpose());
+    let lambda_inv = jacobian * at;
+    (at, lambda_inv)
+}
+
+/// Solves (10) given a factor `w_inv_factor` with `W^-1 = N N^T`, the task Jacobian, `at`
+/// (`M^-1 J^T`, from [`task_space`]), the operational force and the posture torque. `None`
 /// when the problem is rank-deficient and `damping` is 0.
 pub fn weighted_torque<const N: usize>(
-    mass: &Cholesky<f64, Const<N>>,
     w_inv_factor: &SMatrix<f64, N, N>,
     jacobian: &SMatrix<f64, 6, N>,
+    at: &SMatrix<f64, N, 6>,
     force: &SVector<f64, 6>,
     tau0: &SVector<f64, N>,
     damping: f64,
 ) -> Option<WeightedTorque<N>> {
-    let at: SMatrix<f64, N, 6> = mass.solve(&jacobian.transpose());
     let lambda_inv_f = jacobian * (at * force);
     let residual = lambda_inv_f - at.transpose() * tau0;
     let c: SMatrix<f64, N, 6> = w_inv_factor.transpose() * at;
@@ -94,7 +104,7 @@ mod tests {
         let chol = Cholesky::new(m).unwrap();
         let f = SVector::<f64, 6>::from_fn(|i, _| i as f64 - 2.0);
         let tau0 = SVector::<f64, 7>::from_fn(|i, _| 0.3 * i as f64 - 1.0);
-        let got = weighted_torque(&chol, &chol.l(), &j, &f, &tau0, 0.0).unwrap();
+        let got = weighted_torque(&chol.l(), &j, &task_space(&chol, &j).0, &f, &tau0, 0.0).unwrap();
         // Reference by explicit inverses (fine for this well-conditioned fixture).
         let mi = m.try_inverse().unwrap();
         let lambda = (j * mi * j.transpose()).try_inverse().unwrap();
@@ -108,12 +118,12 @@ mod tests {
         let chol = Cholesky::new(m).unwrap();
         let f = SVector::<f64, 6>::from_fn(|i, _| i as f64);
         let tau0 = SVector::<f64, 7>::from_fn(|i, _| 0.5 - 0.1 * i as f64);
-        let exact = weighted_torque(&chol, &chol.l(), &j, &f, &tau0, 0.0).unwrap();
-        let damped = weighted_torque(&chol, &chol.l(), &j, &f, &tau0, 1e-10).unwrap();
+        let exact = weighted_torque(&chol.l(), &j, &task_space(&chol, &j).0, &f, &tau0, 0.0).unwrap();
+        let damped = weighted_torque(&chol.l(), &j, &task_space(&chol, &j).0, &f, &tau0, 1e-10).unwrap();
         assert!((exact.tau - damped.tau).norm() < 1e-6 * exact.tau.norm());
         j.row_mut(5).fill(0.0); // a task direction the arm cannot move in
-        let damped = weighted_torque(&chol, &chol.l(), &j, &f, &tau0, 1e-4).unwrap();
+        let damped = weighted_torque(&chol.l(), &j, &task_space(&chol, &j).0, &f, &tau0, 1e-4).unwrap();
         assert!(damped.tau.iter().all(|v| v.is_finite()), "{}", damped.tau);
-        assert!(weighted_torque(&chol, &chol.l(), &j, &f, &tau0, 0.0).is_none());
+        assert!(weighted_torque(&chol.l(), &j, &task_space(&chol, &j).0, &f, &tau0, 0.0).is_none());
     }
 }
