@@ -581,7 +581,11 @@ fn a_mode_change_does_not_step_the_torque() {
             nullspace_scale: 1.0,
         },
     };
+    // Hold the pose the end effector is at, 2 cm off in x: a small, steady task.
     let mut last = ctl.step(&input);
+    input.target.position = last.ee_position;
+    input.target.position[0] += 0.02;
+    input.target.orientation = last.ee_orientation;
     let mut worst_base = 0.0f64;
     for k in 0..3000 {
         if k == 1000 {
@@ -593,6 +597,8 @@ fn a_mode_change_does_not_step_the_torque() {
         }
         let out = ctl.step(&input);
         assert!(!out.law_failed);
+        // The law's own torque moves by less than the 1 Nm per cycle the rate limit allows.
+        assert!(!out.safety.rate_limited, "cycle {k}: the arm torque stepped");
         for i in 0..BASE_DOF {
             worst_base = worst_base.max((out.base_torque[i] - last.base_torque[i]).abs());
         }

@@ -25,7 +25,7 @@ use crate::control::admittance::AdmittanceGains;
 use crate::control::filter::{approach, approach_all};
 use crate::control::impedance::{impedance_force, pose_error, ImpedanceGains, Pose};
 use crate::control::safety::{SafetyConfig, SafetyConfigError, SafetyStatus, TorqueSafety};
-use crate::control::weighted::{paper_weight_factor, task_space, weighted_torque};
+use crate::control::weighted::weighted_torque;
 use crate::control::wrench::WrenchEstimator;
 use moca_model::algorithms::{frame_jacobian, frame_placement, ReferenceFrame};
 use moca_model::terms::compute_all_terms;
@@ -462,30 +462,36 @@ impl ArmController {
         let damping = self.cfg.singularity_damping;
         let mut tau_r = SVector::<f64, ARM_DOF>::zeros();
         let mut tau_v = SVector::<f64, BASE_DOF>::zeros();
+        // M_r = L_r L_r^T once; the whole-body M = diag(M_adm, M_r) is block-diagonal, so its
+        // factor is diag(sqrt(M_adm), L_r) and M^-1 J^T is [J_v^T / M_adm; M_r^-1 J_r^T].
+        let chol = Cholesky::new(m_r)?;
+        let l_r = chol.l();
+        let at_r: SMatrix<f64, ARM_DOF, 6> = chol.solve(&j_r.transpose());
+        let lambda_inv_r = j_r * at_r;
         if blend < 1.0 {
-            let chol = Cholesky::new(m_r)?;
-            let (at, lambda_inv) = task_space(&chol, &j_r);
-            let force = impedance_force(&gains, &error, &velocity_error, &lambda_inv, &f_ext);
-            let solved = weighted_torque(&chol.l(), &j_r, &at, &force, &tau0_arm, damping)?;
+            let force = impedance_force(&gains, &error, &velocity_error, &lambda_inv_r, &f_ext);
+            let solved = weighted_torque(&l_r, &j_r, &at_r, &force, &tau0_arm, damping)?;
             tau_r += solved.tau * (1.0 - blend);
         }
         if blend > 0.0 {
-            let mut m = SMatrix::<f64, WB_DOF, WB_DOF>::zeros();
-            for (i, mass) in self.admittance_mass.iter().enumerate() {
-                m[(i, i)] = *mass;
+            let mut at = SMatrix::<f64, WB_DOF, 6>::zeros();
+            let mut n = SMatrix::<f64, WB_DOF, WB_DOF>::zeros();
+            for i in 0..BASE_DOF {
+                let m = self.admittance_mass[i];
+                at.set_row(i, &(j_v.column(i).transpose() / m));
+                n[(i, i)] = m.sqrt() / f.eta[0];
             }
-            m.fixed_view_mut::<ARM_DOF, ARM_DOF>(BASE_DOF, BASE_DOF).copy_from(&m_r);
-            let chol = Cholesky::new(m)?;
-            let (at, lambda_inv) = task_space(&chol, &j);
+            at.fixed_view_mut::<ARM_DOF, 6>(BASE_DOF, 0).copy_from(&at_r);
+            // N = H^-1 L: W^-1 = H^-1 M H^-1 (13) with H = diag(eta_B I, eta_A I) (14).
+            n.fixed_view_mut::<ARM_DOF, ARM_DOF>(BASE_DOF, BASE_DOF)
+                .copy_from(&(l_r / f.eta[1]));
+            let lambda_inv = lambda_inv_r + j_v * at.fixed_view::<BASE_DOF, 6>(0, 0);
             let force = impedance_force(&gains, &error, &velocity_error, &lambda_inv, &f_ext);
             let mut tau0 = SVector::<f64, WB_DOF>::zeros();
             for i in 0..BASE_DOF {
                 tau0[i] = -self.cfg.base_nullspace_damping[i] * input.base_velocity[i];
             }
             tau0.fixed_rows_mut::<ARM_DOF>(BASE_DOF).copy_from(&tau0_arm);
-            let mut weights = SVector::<f64, WB_DOF>::repeat(f.eta[1]);
-            weights.fixed_rows_mut::<BASE_DOF>(0).fill(f.eta[0]);
-            let n = paper_weight_factor(&chol, &weights);
             let solved = weighted_torque(&n, &j, &at, &force, &tau0, damping)?;
             tau_r += solved.tau.fixed_rows::<ARM_DOF>(BASE_DOF) * blend;
             tau_v += solved.tau.fixed_rows::<BASE_DOF>(0) * blend;

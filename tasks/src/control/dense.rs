@@ -41,6 +41,42 @@ pub fn qr_r<const ROWS: usize>(mut a: SMatrix<f64, ROWS, 6>) -> SMatrix<f64, 6, 
     SMatrix::<f64, 6, 6>::from_fn(|r, c| if r <= c { a[(r, c)] } else { 0.0 })
 }
 
+/// The `R` of the damped least-squares problem: `R^T R = A^T A + lambda I` for `A` with at
+/// most 10 rows, by one QR of `[A; sqrt(lambda) I]` (rows beyond them zero, which leave R
+/// unchanged).
+pub fn damped_qr_r<const ROWS: usize>(a: &SMatrix<f64, ROWS, 6>, lambda: f64) -> SMatrix<f64, 6, 6> {
+    const CAP: usize = 16;
+    assert!(ROWS + 6 <= CAP, "damped_qr_r takes at most {} rows", CAP - 6);
+    let mut stacked = SMatrix::<f64, CAP, 6>::zeros();
+    stacked.fixed_view_mut::<ROWS, 6>(0, 0).copy_from(a);
+    let s = lambda.sqrt();
+    for k in 0..6 {
+        stacked[(ROWS + k, k)] = s;
+    }
+    qr_r(stacked)
+}
+
+/// The diagonal of `(L L^T)^-1` for a lower-triangular `L`: `|L^-1 e_i|^2`, by forward
+/// substitution, without forming the inverse.
+pub fn inverse_diagonal(l: &SMatrix<f64, 6, 6>) -> SVector<f64, 6> {
+    let mut d = SVector::<f64, 6>::zeros();
+    for i in 0..6 {
+        // y = L^-1 e_i has zeros above row i.
+        let mut y = [0.0; 6];
+        let mut sum = 0.0;
+        for r in i..6 {
+            let mut s = if r == i { 1.0 } else { 0.0 };
+            for (k, yk) in y.iter().enumerate().take(r).skip(i) {
+                s -= l[(r, k)] * yk;
+            }
+            y[r] = s / l[(r, r)];
+            sum += y[r] * y[r];
+        }
+        d[i] = sum;
+    }
+    d
+}
+
 /// Solves `R^T R x = b` for an upper-triangular `R` (two triangular solves). A zero on R's
 /// diagonal (a rank-deficient problem without damping) gives `None`.
 pub fn solve_normal(r: &SMatrix<f64, 6, 6>, b: &SVector<f64, 6>) -> Option<SVector<f64, 6>> {
@@ -86,6 +122,23 @@ mod tests {
                 assert_eq!(r[(i, j)], 0.0);
             }
         }
+    }
+
+    #[test]
+    fn damping_adds_to_the_normal_matrix() {
+        let a = sample();
+        let r = damped_qr_r(&a, 0.5);
+        let want = a.transpose() * a + SMatrix::<f64, 6, 6>::identity() * 0.5;
+        assert!((r.transpose() * r - want).norm() < 1e-10 * want.norm());
+    }
+
+    #[test]
+    fn the_inverse_diagonal_is_the_inverses() {
+        let a = sample();
+        let n = a.transpose() * a + SMatrix::<f64, 6, 6>::identity();
+        let l = n.cholesky().unwrap().l();
+        let want = n.try_inverse().unwrap().diagonal();
+        assert!((inverse_diagonal(&l) - want).norm() < 1e-12 * want.norm());
     }
 
     #[test]

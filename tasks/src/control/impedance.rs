@@ -15,6 +15,7 @@
 //! `Lambda_d x~'' + D x~' + K x~ = -F_ext`, eq. 4 with the sign of the error). Without it,
 //! `F = K x~ + D x~'` and the apparent inertia stays the robot's own (as franka_ros does).
 
+use crate::control::dense::inverse_diagonal;
 use nalgebra::{Cholesky, Const, Matrix3, Rotation3, SVector, UnitQuaternion, Vector3, Vector6};
 
 /// The end effector's pose and twist.
@@ -80,14 +81,11 @@ pub fn impedance_force(
     // the clamp takes over.
     let apparent = match (&gains.desired_inertia, &lambda_inv_chol) {
         (Some(m), _) => *m,
-        (None, Some(ch)) => ch
-            .inverse()
-            .diagonal()
-            .map(|m| if m.is_finite() { m.clamp(lo, hi) } else { hi }),
+        (None, Some(ch)) => inverse_diagonal(&ch.l()).map(|m| if m.is_finite() { m.clamp(lo, hi) } else { hi }),
         (None, None) => Vector6::repeat(hi),
     };
-    let mass = |i: usize| apparent[i];
-    let damping = Vector6::from_fn(|i, _| 2.0 * gains.damping_ratio * (gains.damping_stiffness[i] * mass(i)).sqrt());
+    let damping =
+        Vector6::from_fn(|i, _| 2.0 * gains.damping_ratio * (gains.damping_stiffness[i] * apparent[i]).sqrt());
     let spring_damper = gains.stiffness.component_mul(error) + damping.component_mul(velocity_error);
     match &gains.desired_inertia {
         None => spring_damper,

@@ -12,13 +12,14 @@
 //! paper's `W = H^T M^-1 H`, `N = H^-1 L`, no further factorisation), `A W^-1 A^T = C^T C`
 //! with `C = N^T A^T` (n x 6); the Householder QR of `C` gives `R` with `R^T R = C^T C`
 //! without squaring `C`'s condition number. Near a singularity of `J`, `C` loses rank; a
-//! damping `lambda` (damped least squares) replaces `C^T C` by `C^T C + lambda I`, through a
-//! second QR of `[R; sqrt(lambda) I]`. With `lambda = 0` the constraint holds exactly.
+//! damping `lambda` (damped least squares) replaces `C^T C` by `C^T C + lambda I`, through
+//! the QR of `[C; sqrt(lambda) I]`. With `lambda = 0` the constraint holds exactly. Up to 10
+//! joints.
 //!
 //! With `W = M^-1` (`N = L`) the result is the classic two-level law (3):
 //! `tau = J^T F + (I - J^T Lambda J M^-1) tau0`.
 
-use crate::control::dense::{qr_r, solve_normal};
+use crate::control::dense::{damped_qr_r, qr_r, solve_normal};
 use nalgebra::{Cholesky, Const, Matrix6, SMatrix, SVector};
 
 /// The solution of (10), with its two parts.
@@ -55,13 +56,11 @@ pub fn weighted_torque<const N: usize>(
     let lambda_inv_f = jacobian * (at * force);
     let residual = lambda_inv_f - at.transpose() * tau0;
     let c: SMatrix<f64, N, 6> = w_inv_factor.transpose() * at;
-    let mut r = qr_r(c);
-    if damping > 0.0 {
-        let mut stacked = SMatrix::<f64, 12, 6>::zeros();
-        stacked.fixed_view_mut::<6, 6>(0, 0).copy_from(&r);
-        stacked.fixed_view_mut::<6, 6>(6, 0).fill_diagonal(damping.sqrt());
-        r = qr_r(stacked);
-    }
+    let r = if damping > 0.0 {
+        damped_qr_r(&c, damping)
+    } else {
+        qr_r(c)
+    };
     let y = solve_normal(&r, &residual)?;
     let task = w_inv_factor * (c * y);
     Some(WeightedTorque { tau: task + tau0, task })
