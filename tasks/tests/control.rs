@@ -557,6 +557,21 @@ fn the_arm_controller_sends_the_safe_command_on_nan_and_recovers() {
     assert!(ctl.step(&bad).law_failed);
     let out = ctl.step(&good);
     assert!(!out.law_failed && !out.safety.fault);
+    // A target 100 m away and a stiffness of 1e6: torques saturate, stay finite and rate-limited.
+    let mut far = good;
+    far.target.position = [100.0, -50.0, 30.0];
+    far.gains.stiffness = [1e6; 6];
+    let cfg = ArmControlConfig::default();
+    let mut last = out.tau;
+    for _ in 0..2000 {
+        let out = ctl.step(&far);
+        for i in 0..ARM_DOF {
+            assert!(out.tau[i].is_finite() && out.tau[i].abs() <= cfg.safety.tau_max[i]);
+            assert!((out.tau[i] - last[i]).abs() <= 1.0 + 1e-9);
+        }
+        assert!(out.base_torque.iter().all(|t| t.is_finite()));
+        last = out.tau;
+    }
 }
 
 #[test]

@@ -207,3 +207,68 @@ impl TorqueSafety {
         (cmd, status)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const READY: [f64; N] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+
+    #[test]
+    fn the_lowpass_is_libfrankas_first_order_filter() {
+        let cfg = SafetyConfig {
+            lowpass_cutoff_hz: Some(100.0),
+            ..SafetyConfig::default()
+        };
+        let mut s = TorqueSafety::new(cfg, 1e-3).unwrap();
+        let g = lowpass_gain(1e-3, 100.0);
+        let step = [0.5; N]; // below the 1 Nm per cycle rate limit
+        for k in 1..=20 {
+            let (cmd, status) = s.step(&READY, &[0.0; N], &step);
+            let want = 0.5 * (1.0 - (1.0 - g).powi(k));
+            assert!((cmd[0] - want).abs() < 1e-12 && !status.rate_limited, "step {k}");
+        }
+    }
+
+    #[test]
+    fn a_joint_near_its_limit_is_pushed_back_and_damped() {
+        let cfg = SafetyConfig::default();
+        let mut s = TorqueSafety::new(cfg, 1e-3).unwrap();
+        let mut q = READY;
+        q[3] = cfg.q_max[3] - 0.02; // 0.08 rad into the 0.1 rad margin
+        let mut dq = [0.0; N];
+        dq[3] = 0.5; // moving toward the limit
+        let mut cmd = [0.0; N];
+        let mut status = SafetyStatus::default();
+        for _ in 0..100 {
+            (cmd, status) = s.step(&q, &dq, &[0.0; N]);
+        }
+        let want = -(cfg.limit_stiffness * 0.08 + cfg.limit_damping * 0.5);
+        assert!(status.near_limit);
+        assert!((cmd[3] - want).abs() < 1e-9, "{} vs {want}", cmd[3]);
+        assert!(cmd.iter().enumerate().all(|(i, t)| i == 3 || *t == 0.0));
+        // Above the velocity share, the excess is damped.
+        let mut dq = [0.0; N];
+        dq[5] = -2.5;
+        for _ in 0..100 {
+            (cmd, _) = s.step(&READY, &dq, &[0.0; N]);
+        }
+        assert!(
+            (cmd[5] - cfg.velocity_damping * (2.5 - 0.8 * 2.61)).abs() < 1e-9,
+            "{}",
+            cmd[5]
+        );
+    }
+
+    #[test]
+    fn bad_limits_are_named() {
+        let cfg = SafetyConfig {
+            dtau_max: 0.0,
+            ..SafetyConfig::default()
+        };
+        assert_eq!(TorqueSafety::new(cfg, 1e-3).unwrap_err().key, "dtau_max");
+        let mut cfg = SafetyConfig::default();
+        cfg.q_min[2] = 3.0;
+        assert_eq!(TorqueSafety::new(cfg, 1e-3).unwrap_err().key, "q_min/q_max");
+    }
+}
