@@ -648,3 +648,63 @@ fn the_project_config_holds_table_one() {
     let e = toml::from_str::<File>(&bad).err().unwrap().to_string();
     assert!(e.contains("stifness"), "{e}");
 }
+
+#[test]
+fn a_push_on_the_hand_becomes_the_base_torque_in_haptic_guidance() {
+    let model = whole_body();
+    let mut data = Data::new(&model);
+    let base_pose = [0.4, -0.3, 0.7];
+    let mut q = base_pose.to_vec();
+    q.extend_from_slice(&READY);
+    moca_model::algorithms::forward_kinematics(&model, &mut data, &q);
+    let tcp = model.frame_id("panda_hand_tcp").unwrap();
+    moca_model::algorithms::frame_jacobian(
+        &model,
+        &mut data,
+        tcp,
+        moca_model::algorithms::ReferenceFrame::WorldAligned,
+    );
+    let j = SMatrix::<f64, 6, 10>::from_fn(|r, c| data.jacobian[(r, c)]);
+    // A worker pushes the hand with 10 N forward and 4 N sideways (world axes).
+    let push = SVector::<f64, 6>::new(10.0, 4.0, 0.0, 0.0, 0.0, 0.0);
+    let tau_ext = j.fixed_view::<6, 7>(0, 3).transpose() * push;
+    let want = j.fixed_view::<6, 3>(0, 0).transpose() * push;
+    let mut ctl = controller(ArmControlConfig::default());
+    let mut input = ArmInput {
+        q: READY,
+        dq: [0.0; 7],
+        tau_ext: [0.0; 7],
+        base_pose,
+        base_velocity: [0.0; 3],
+        target: ArmTarget {
+            position: [0.0; 3],
+            orientation: [0.0, 0.0, 0.0, 1.0],
+            twist: [0.0; 6],
+        },
+        mode: ControlMode::Decoupled,
+        gains: GainTargets {
+            stiffness: [200.0, 200.0, 200.0, 10.0, 10.0, 10.0],
+            eta_base: 1.0,
+            eta_arm: 1.0,
+            nullspace_scale: 1.0,
+        },
+    };
+    input.tau_ext.copy_from_slice(tau_ext.as_slice());
+    let mut out = ctl.step(&input);
+    for _ in 0..200 {
+        out = ctl.step(&input);
+    }
+    for i in 0..6 {
+        assert!((out.ee_wrench[i] - push[i]).abs() < 0.05, "wrench {:?}", out.ee_wrench);
+    }
+    for i in 0..3 {
+        assert!(
+            (out.base_torque[i] - want[i]).abs() < 0.01 * push.norm(),
+            "{:?} vs {}",
+            out.base_torque,
+            want
+        );
+    }
+    // The yaw moment is the push's moment about the base's vertical axis.
+    assert!(want[2].abs() > 0.1, "the test needs a lever arm");
+}

@@ -11,7 +11,8 @@
 //!   nominal stiffness, so it does not drift on); the base gets
 //!   `tau_v = J_v^T F_ext` for its admittance (6)-(7);
 //! - **whole body**: the weighted whole-body impedance (8)-(14) over the 10 joints with
-//!   `M = diag(M_adm, M_r)`; the arm gets its 7 rows, the base `tau_v^vir + J_v^T F_ext`.
+//!   `M = diag(M_adm, M_r)`; the arm gets its 7 rows, the base the other 3, `tau_v^vir`
+//!   (a push on the hand reaches the base through the impedance, not a second time).
 //!
 //! The arm command is `tau_r + C_r dq_r` (the robot adds gravity itself, as the FCI does;
 //! `gravity_in_command` adds it for a plant that does not), then [`TorqueSafety`].
@@ -104,7 +105,7 @@ impl Default for ArmControlConfig {
             parameter_filter: 0.005,
             mode_blend_time: 0.5,
             singularity_damping: 1e-6,
-            wrench_damping: 0.05,
+            wrench_damping: 0.01,
             wrench_filter: 0.1,
             gravity_in_command: false,
             safety: SafetyConfig::default(),
@@ -172,7 +173,8 @@ pub struct ArmInput {
 pub struct ArmOutput {
     /// The torque command (Nm), gravity excluded unless `gravity_in_command`.
     pub tau: [f64; ARM_DOF],
-    /// The torque on the base's virtual joints, for its admittance (N, N, Nm).
+    /// The torque on the base's virtual joints, for its admittance (N, N, Nm): `J_v^T F_ext`
+    /// when decoupled, the whole-body law's `tau_v^vir` in whole-body mode.
     pub base_torque: [f64; BASE_DOF],
     /// The estimated external wrench at the end effector, world-aligned (N, Nm).
     pub ee_wrench: [f64; 6],
@@ -496,7 +498,7 @@ impl ArmController {
             tau_r += solved.tau.fixed_rows::<ARM_DOF>(BASE_DOF) * blend;
             tau_v += solved.tau.fixed_rows::<BASE_DOF>(0) * blend;
         }
-        tau_v += j_v.transpose() * f_ext;
+        tau_v += j_v.transpose() * f_ext * (1.0 - blend);
         let mut tau = tau_r + coriolis;
         if self.cfg.gravity_in_command {
             tau += gravity;
