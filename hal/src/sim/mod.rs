@@ -1,0 +1,4 @@
+//! The sim backends of every device, and the world they sense and act on.
+
+pub mod arm;
+pub mod rng;
