@@ -15,6 +15,7 @@ use moca_model::terms::compute_all_terms;
 use moca_model::{Data, Model};
 use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, Vector3};
 use serde::Deserialize;
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
 /// The plant's parameters (`[arm]` of a scenario); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -46,7 +47,7 @@ pub struct SimArmConfig {
 impl Default for SimArmConfig {
     fn default() -> Self {
         Self {
-            initial_q: [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398],
+            initial_q: [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4],
             friction: true,
             substeps: 4,
             stop_stiffness: 5000.0,
