@@ -1,4 +1,6 @@
 //! The sim backends of every device, and the world they sense and act on.
 
 pub mod arm;
+pub mod base;
+pub mod geometry;
 pub mod rng;
