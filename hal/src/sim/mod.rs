@@ -2,5 +2,7 @@
 
 pub mod arm;
 pub mod base;
+pub mod camera;
 pub mod geometry;
+pub mod laser;
 pub mod rng;

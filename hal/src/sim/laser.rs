@@ -1,0 +1,133 @@
+//! The simulated 2D laser scanner: evenly spaced beams from its mount on the base, ranges
+//! to the nearest box or person, with Gaussian range noise.
+
+use crate::devices::{HalError, Laser, LaserScan};
+use crate::sim::geometry::{Circle, Rect};
+use crate::sim::rng::Rng;
+use serde::Deserialize;
+
+/// The laser's parameters (`[laser]` of a scenario); a key left out takes its default.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimLaserConfig {
+    /// Scans per second.
+    pub rate_hz: f64,
+    /// Position (x, y) and yaw of the laser in the base frame.
+    pub mount: [f64; 3],
+    /// Field of view (rad), centred on the laser's x axis.
+    pub fov: f64,
+    /// Number of beams.
+    pub beams: usize,
+    /// Maximum range (m).
+    pub range_max: f64,
+    /// Standard deviation of the range noise (m).
+    pub noise: f64,
+}
+
+impl Default for SimLaserConfig {
+    /// A front scanner like the Summit's (270 degrees, 0.5 degree steps, 10 m); an assumption.
+    fn default() -> Self {
+        Self {
+            rate_hz: 25.0,
+            mount: [0.3, 0.0, 0.0],
+            fov: 270f64.to_radians(),
+            beams: 541,
+            range_max: 10.0,
+            noise: 0.01,
+        }
+    }
+}
+
+/// The simulated laser.
+#[derive(Debug, Clone)]
+pub struct SimLaser {
+    cfg: SimLaserConfig,
+    scan: LaserScan,
+    next_ns: u64,
+    rng: Rng,
+}
+
+impl SimLaser {
+    /// The laser; it scans first at time 0.
+    pub fn new(cfg: SimLaserConfig, seed: u64) -> Self {
+        let scan = LaserScan {
+            angle_min: -cfg.fov / 2.0,
+            angle_increment: if cfg.beams > 1 {
+                cfg.fov / (cfg.beams - 1) as f64
+            } else {
+                0.0
+            },
+            ranges: vec![f64::INFINITY; cfg.beams],
+            range_max: cfg.range_max,
+            stamp_ns: 0,
+        };
+        Self {
+            cfg,
+            scan,
+            next_ns: 0,
+            rng: Rng::new(seed, 0x1A5),
+        }
+    }
+
+    /// Scans if one is due at `now_ns`, from the base's true pose.
+    pub fn capture(&mut self, now_ns: u64, base_pose: &[f64; 3], boxes: &[Rect], people: &[Circle]) {
+        if now_ns < self.next_ns {
+            return;
+        }
+        self.next_ns += (1e9 / self.cfg.rate_hz).round() as u64;
+        let (s, c) = base_pose[2].sin_cos();
+        let m = self.cfg.mount;
+        let origin = [base_pose[0] + c * m[0] - s * m[1], base_pose[1] + s * m[0] + c * m[1]];
+        let heading = base_pose[2] + m[2];
+        for (k, range) in self.scan.ranges.iter_mut().enumerate() {
+            let angle = heading + self.scan.angle_min + k as f64 * self.scan.angle_increment;
+            let hit = boxes
+                .iter()
+                .filter_map(|b| b.ray(origin, angle))
+                .chain(people.iter().filter_map(|p| p.ray(origin, angle)))
+                .fold(f64::INFINITY, f64::min);
+            *range = if hit <= self.cfg.range_max {
+                (hit + self.rng.normal(self.cfg.noise)).max(0.0)
+            } else {
+                f64::INFINITY
+            };
+        }
+        self.scan.stamp_ns = now_ns;
+    }
+}
+
+impl Laser for SimLaser {
+    fn read_scan(&mut self) -> Result<LaserScan, HalError> {
+        Ok(self.scan.clone())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_wall_ahead_is_at_its_distance() {
+        let cfg = SimLaserConfig {
+            noise: 0.0,
+            ..SimLaserConfig::default()
+        };
+        let mut l = SimLaser::new(cfg, 1);
+        let wall = Rect {
+            center: [3.3, 0.0],
+            size: [0.2, 10.0],
+            yaw: 0.0,
+        };
+        l.capture(0, &[0.0, 0.0, 0.0], &[wall], &[]);
+        let scan = l.read_scan().unwrap();
+        let mid = scan.ranges.len() / 2;
+        // Laser at x = 0.3, wall face at 3.2.
+        assert!((scan.ranges[mid] - 2.9).abs() < 1e-9, "{}", scan.ranges[mid]);
+        // At 45 degrees the same wall is 2.9 / cos(45) away.
+        let k = mid + (45f64.to_radians() / scan.angle_increment).round() as usize;
+        assert!((scan.ranges[k] - 2.9 / 45f64.to_radians().cos()).abs() < 1e-9);
+        // Behind (outside the 270 degree fan there is nothing; at 120 degrees nothing is hit).
+        let k = mid + (120f64.to_radians() / scan.angle_increment).round() as usize;
+        assert!(scan.ranges[k].is_infinite());
+    }
+}
