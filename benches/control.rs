@@ -6,7 +6,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::Model;
 use moca_tasks::control::admittance::{AdmittanceGains, BaseAdmittance, BaseLimits};
-use moca_tasks::control::arm::{ArmControlConfig, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets};
+use moca_tasks::control::arm::{
+    ArmControlConfig, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets, TargetFrame,
+};
 use std::hint::black_box;
 
 fn controller() -> ArmController {
@@ -38,6 +40,7 @@ fn input(mode: ControlMode) -> ArmInput {
             position: [1.6, -0.3, 0.9],
             orientation: [1.0, 0.0, 0.0, 0.0],
             twist: [0.0; 6],
+            frame: TargetFrame::World,
         },
         mode,
         gains: GainTargets {

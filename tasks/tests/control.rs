@@ -7,7 +7,8 @@ use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::{Data, Model};
 use moca_tasks::control::admittance::{AdmittanceGains, BaseAdmittance, BaseControlConfig, BaseLimits};
 use moca_tasks::control::arm::{
-    ArmControlConfig, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets, ARM_DOF, BASE_DOF, WB_DOF,
+    ArmControlConfig, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets, TargetFrame, ARM_DOF, BASE_DOF,
+    WB_DOF,
 };
 use moca_tasks::control::safety::{SafetyConfig, TorqueSafety};
 use moca_tasks::control::weighted::{paper_weight_factor, task_space, weighted_torque};
@@ -367,6 +368,7 @@ fn step_response(mode: ControlMode, damping_ratio: f64, axis: usize) -> (f64, f6
             position: [0.0; 3],
             orientation: [0.0, 0.0, 0.0, 1.0],
             twist: [0.0; 6],
+            frame: TargetFrame::World,
         },
         [0.0; 6],
         0.0,
@@ -375,6 +377,7 @@ fn step_response(mode: ControlMode, damping_ratio: f64, axis: usize) -> (f64, f6
         position: probe.ee_position,
         orientation: probe.ee_orientation,
         twist: [0.0; 6],
+        frame: TargetFrame::World,
     };
     let goal = target.position[axis] + 0.1;
     target.position[axis] = goal;
@@ -449,6 +452,7 @@ fn null_space_motion_leaves_the_end_effector_still() {
         position: [0.0; 3],
         orientation: [0.0, 0.0, 0.0, 1.0],
         twist: [0.0; 6],
+        frame: TargetFrame::World,
     };
     let mut first = None;
     let mut worst = 0.0f64;
@@ -523,6 +527,7 @@ fn the_arm_controller_sends_the_safe_command_on_nan_and_recovers() {
         position: [0.5, 0.0, 0.5],
         orientation: [1.0, 0.0, 0.0, 0.0],
         twist: [0.0; 6],
+        frame: TargetFrame::World,
     };
     let good = ArmInput {
         q: READY,
@@ -587,6 +592,7 @@ fn a_mode_change_does_not_step_the_torque() {
             position: [1.6, 2.2, 0.8],
             orientation: [1.0, 0.0, 0.0, 0.0],
             twist: [0.0; 6],
+            frame: TargetFrame::World,
         },
         mode: ControlMode::Decoupled,
         gains: GainTargets {
@@ -680,6 +686,7 @@ fn a_push_on_the_hand_becomes_the_base_torque_in_haptic_guidance() {
             position: [0.0; 3],
             orientation: [0.0, 0.0, 0.0, 1.0],
             twist: [0.0; 6],
+            frame: TargetFrame::World,
         },
         mode: ControlMode::Decoupled,
         gains: GainTargets {
@@ -707,4 +714,51 @@ fn a_push_on_the_hand_becomes_the_base_torque_in_haptic_guidance() {
     }
     // The yaw moment is the push's moment about the base's vertical axis.
     assert!(want[2].abs() > 0.1, "the test needs a lever arm");
+}
+
+#[test]
+fn a_target_in_the_base_frame_rides_with_the_base() {
+    for frame in [TargetFrame::World, TargetFrame::Base] {
+        let mut ctl = controller(ArmControlConfig {
+            parameter_filter: 1.0,
+            ..ArmControlConfig::default()
+        });
+        let mut input = ArmInput {
+            q: READY,
+            dq: [0.0; 7],
+            tau_ext: [0.0; 7],
+            base_pose: [0.0; 3],
+            base_velocity: [0.3, 0.0, 0.1],
+            target: ArmTarget {
+                position: [0.0; 3],
+                orientation: [0.0, 0.0, 0.0, 1.0],
+                twist: [0.0; 6],
+                frame,
+            },
+            mode: ControlMode::Decoupled,
+            gains: GainTargets {
+                stiffness: [200.0, 200.0, 200.0, 10.0, 10.0, 10.0],
+                eta_base: 1.0,
+                eta_arm: 1.0,
+                nullspace_scale: 0.0,
+            },
+        };
+        // The first cycle: where the end effector is, in the target's frame.
+        let first = ctl.step(&input);
+        let (p, o) = (first.ee_position, first.ee_orientation);
+        // At base pose 0 the frames coincide.
+        input.target.position = p;
+        input.target.orientation = o;
+        // The base moves 0.3 m and turns 0.1 rad over a second; the arm's joints do not.
+        let mut out = first;
+        for k in 1..=1000 {
+            input.base_pose = [0.3 * k as f64 / 1000.0, 0.0, 0.1 * k as f64 / 1000.0];
+            out = ctl.step(&input);
+        }
+        let err: f64 = out.pose_error[..3].iter().map(|e| e * e).sum::<f64>().sqrt();
+        match frame {
+            TargetFrame::Base => assert!(err < 1e-9, "base frame: error {err} m"),
+            TargetFrame::World => assert!(err > 0.25, "world frame: error {err} m"),
+        }
+    }
 }

@@ -5,7 +5,9 @@
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::Model;
 use moca_tasks::control::admittance::{AdmittanceGains, BaseAdmittance, BaseLimits};
-use moca_tasks::control::arm::{ArmControlConfig, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets};
+use moca_tasks::control::arm::{
+    ArmControlConfig, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets, TargetFrame,
+};
 use moca_testkit::{allocations_in, CountingAllocator};
 
 #[global_allocator]
@@ -36,6 +38,7 @@ fn control_cycles_allocate_nothing() {
             position: [1.0, 0.0, 0.9],
             orientation: [1.0, 0.0, 0.0, 0.0],
             twist: [0.0; 6],
+            frame: TargetFrame::World,
         },
         mode: ControlMode::Decoupled,
         gains: GainTargets {

@@ -4,5 +4,7 @@ pub mod arm;
 pub mod base;
 pub mod camera;
 pub mod geometry;
+pub mod gripper;
 pub mod laser;
 pub mod rng;
+pub mod world;

@@ -123,7 +123,18 @@ pub enum ControlMode {
     WholeBody,
 }
 
-/// The end effector's target, world frame.
+/// The frame a target is given in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TargetFrame {
+    /// The world: the target stays where it is when the base moves (whole-body tasks).
+    #[default]
+    World,
+    /// The base frame (x, y, yaw of the virtual joints): the target rides with the base, as
+    /// the arm's own impedance does in haptic guidance; its twist is relative to the base.
+    Base,
+}
+
+/// The end effector's target.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmTarget {
     /// Position (m).
@@ -132,6 +143,8 @@ pub struct ArmTarget {
     pub orientation: [f64; 4],
     /// Desired twist, linear then angular (m/s, rad/s).
     pub twist: [f64; 6],
+    /// The frame of all three.
+    pub frame: TargetFrame,
 }
 
 /// Parameters the follow-me task changes online; the controller approaches them smoothly.
@@ -217,9 +230,10 @@ pub enum ArmControlError {
     Safety(#[from] SafetyConfigError),
 }
 
-/// Filtered parameters and target.
+/// Filtered parameters and target (the target in `frame`).
 #[derive(Debug, Clone, Copy)]
 struct Filtered {
+    frame: TargetFrame,
     stiffness: [f64; 6],
     damping_stiffness: [f64; 6],
     eta: [f64; 2],
@@ -240,6 +254,10 @@ pub struct ArmController {
     wrench: WrenchEstimator,
     filtered: Option<Filtered>,
     blend: f64,
+}
+
+fn dqr_of(dq: &[f64; ARM_DOF]) -> SVector<f64, ARM_DOF> {
+    SVector::from_column_slice(dq)
 }
 
 fn diag6(v: &[f64; 6]) -> Vector6<f64> {
@@ -416,14 +434,34 @@ impl ArmController {
         if input.mode == ControlMode::Decoupled {
             stiffness_target[2] = 0.0;
         }
+        // The base's planar pose as a rotation about z and a translation.
+        let base_rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), input.base_pose[2]);
+        let base_origin = Vector3::new(input.base_pose[0], input.base_pose[1], 0.0);
+        let to_world = |p: &Vector3<f64>, o: &UnitQuaternion<f64>| (base_rotation * p + base_origin, base_rotation * o);
+        let to_base = |p: &Vector3<f64>, o: &UnitQuaternion<f64>| {
+            (base_rotation.inverse() * (p - base_origin), base_rotation.inverse() * o)
+        };
+        let (start_position, start_orientation) = match t.frame {
+            TargetFrame::World => (actual.position, actual.orientation),
+            TargetFrame::Base => to_base(&actual.position, &actual.orientation),
+        };
         let f = self.filtered.get_or_insert(Filtered {
+            frame: t.frame,
             stiffness: stiffness_target,
             damping_stiffness: g.stiffness,
             eta: [g.eta_base, g.eta_arm],
             nullspace_scale: g.nullspace_scale,
-            position: actual.position,
-            orientation: actual.orientation,
+            position: start_position,
+            orientation: start_orientation,
         });
+        if f.frame != t.frame {
+            // Re-express the filtered target in the new frame: no jump.
+            (f.position, f.orientation) = match t.frame {
+                TargetFrame::World => to_world(&f.position, &f.orientation),
+                TargetFrame::Base => to_base(&f.position, &f.orientation),
+            };
+            f.frame = t.frame;
+        }
         approach_all(&mut f.stiffness, &stiffness_target, alpha);
         approach_all(&mut f.damping_stiffness, &g.stiffness, alpha);
         approach_all(&mut f.eta, &[g.eta_base, g.eta_arm], alpha);
@@ -434,12 +472,22 @@ impl ArmController {
             .try_slerp(&target_orientation, alpha, 1e-9)
             .unwrap_or(target_orientation);
         let f = *f;
-        let desired = Pose {
-            position: f.position,
-            orientation: f.orientation,
+        let (position, orientation) = match f.frame {
+            TargetFrame::World => (f.position, f.orientation),
+            TargetFrame::Base => to_world(&f.position, &f.orientation),
         };
+        let desired = Pose { position, orientation };
         let error = pose_error(&desired, &actual);
-        let velocity_error = Vector6::from_column_slice(&t.twist) - twist;
+        let velocity_error = match f.frame {
+            TargetFrame::World => Vector6::from_column_slice(&t.twist) - twist,
+            TargetFrame::Base => {
+                // Relative to the base: the arm's own share of the twist.
+                let lin = base_rotation * Vector3::new(t.twist[0], t.twist[1], t.twist[2]);
+                let ang = base_rotation * Vector3::new(t.twist[3], t.twist[4], t.twist[5]);
+                let arm_twist = j_r * dqr_of(&input.dq);
+                Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z) - arm_twist
+            }
+        };
         let gains = ImpedanceGains {
             stiffness: diag6(&f.stiffness),
             damping_stiffness: diag6(&f.damping_stiffness),
