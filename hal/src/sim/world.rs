@@ -323,7 +323,7 @@ pub struct World {
     partner_position: [f64; 2],
     partner_heading: f64,
     partner_step: usize,
-    step_clock: f64,
+    step_started_ns: u64,
     button_hold: f64,
     push: [f64; 3],
     toolbox: ToolboxPlace,
@@ -359,7 +359,7 @@ impl World {
             partner_position: scenario.partner.start,
             partner_heading: scenario.partner.heading,
             partner_step: 0,
-            step_clock: 0.0,
+            step_started_ns: 0,
             button_hold: 0.0,
             push: [0.0; 3],
             toolbox: ToolboxPlace::Resting(scenario.toolbox.position),
@@ -438,7 +438,7 @@ impl World {
                     false
                 }
             }
-            PartnerStep::Pause { seconds } => self.step_clock >= seconds,
+            PartnerStep::Pause { seconds } => self.time_ns - self.step_started_ns >= (seconds * 1e9).round() as u64,
             PartnerStep::Guide {
                 target,
                 tolerance,
@@ -468,10 +468,9 @@ impl World {
             }
             PartnerStep::WaitFor { event } => self.event(event),
         };
-        self.step_clock += dt;
         if done {
             self.partner_step += 1;
-            self.step_clock = 0.0;
+            self.step_started_ns = self.time_ns;
             self.button_hold = 0.0;
         }
     }

@@ -1,0 +1,56 @@
+//! The project's scenario parses, a wrong one is refused by name, and the world's partner
+//! guides the hand with a bounded push.
+
+use moca_hal::sim::world::{PartnerStep, Scenario, ScenarioError, World};
+use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
+use moca_model::Model;
+
+fn follow_me() -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/scenarios/follow_me.toml")).unwrap()
+}
+
+#[test]
+fn the_follow_me_scenario_is_the_papers_experiment() {
+    let s = Scenario::parse(&follow_me()).unwrap();
+    assert_eq!(s.toolbox.mass, 1.8);
+    assert!(s.partner.step.iter().any(|p| matches!(p, PartnerStep::Guide { max_force, .. } if *max_force <= 10.0)));
+    // o3 and o4 leave a 0.5 m gap, narrower than the robot's footprint.
+    let o3 = s.obstacle[3];
+    let o4 = s.obstacle[4];
+    let gap = (o3.center[1] - o3.size[1] / 2.0) - (o4.center[1] + o4.size[1] / 2.0);
+    assert!((gap - 0.5).abs() < 1e-12, "{gap}");
+    assert!(s.base.footprint[1] > gap);
+}
+
+#[test]
+fn a_wrong_scenario_names_the_key() {
+    let text = follow_me();
+    for (bad, key) in [
+        (text.replace("duration = 120.0", "duration = -1.0"), "duration"),
+        (text.replace("max_force = 10.0", "max_force = 500.0"), "partner.step[1]"),
+        (text.replace("mass = 1.8", "mass = 1.8\ncolour = \"red\""), "colour"),
+        (text.replace("kind = \"pause\"\nseconds = 15.0", "kind = \"dance\"\nseconds = 15.0"), "dance"),
+        (text.replace("size = [0.5, 0.5]", "size = [0.5, 0.0]"), "obstacle[1]"),
+    ] {
+        let e = Scenario::parse(&bad).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains(key), "{key}: {msg}");
+        let _: &ScenarioError = &e;
+    }
+}
+
+#[test]
+fn the_partner_pushes_the_hand_within_the_bound() {
+    let s = Scenario::parse(&follow_me()).unwrap();
+    let base = MobileBaseConfig::parse(DEFAULT_MOBILE_BASE).unwrap().mobile_base();
+    let mut world = World::new(s, Model::from_urdf_str(PANDA_URDF).unwrap(), "panda_hand_tcp", base.mount, 3).unwrap();
+    // Skip the pause: 15 s of the partner standing.
+    for _ in 0..15_001 {
+        world.step(1e-3);
+    }
+    assert_eq!(world.partner().step, 1, "guiding");
+    world.step(1e-3);
+    let push = world.partner().push;
+    let f = (push[0] * push[0] + push[1] * push[1] + push[2] * push[2]).sqrt();
+    assert!(f > 9.0 && f <= 10.0 + 1e-12, "{f} N");
+}
