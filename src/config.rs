@@ -1,7 +1,10 @@
-//! The config of `moca up`: the instance and the processes to supervise, from TOML.
+//! The configs of the `moca` package: `moca up`'s process list, and `config/moca.toml`
+//! (the controllers' parameters, read into the tasks' own config structs).
 
 use anyhow::{Context as _, Result};
 use moca_runtime::supervisor::{self, ProcessSpec};
+use moca_tasks::control::admittance::BaseControlConfig;
+use moca_tasks::control::arm::ArmControlConfig;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -42,6 +45,35 @@ impl UpConfig {
         if cfg.grace_ms == 0 {
             anyhow::bail!("grace_ms = 0: processes need time to stop cleanly (e.g. 3000)");
         }
+        Ok(cfg)
+    }
+}
+
+/// `config/moca.toml`: every task's parameters.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MocaConfig {
+    /// The arm controller.
+    pub arm: ArmControlConfig,
+    /// The base controller.
+    pub base: BaseControlConfig,
+}
+
+/// The project's `config/moca.toml`, built in.
+pub const DEFAULT_MOCA_CONFIG: &str = include_str!("../config/moca.toml");
+
+impl MocaConfig {
+    /// Reads `path`; errors name the file and the key.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
+        Self::parse(&text).with_context(|| format!("config {}", path.display()))
+    }
+
+    /// Parses a config text.
+    pub fn parse(text: &str) -> Result<Self> {
+        let cfg: MocaConfig = toml::from_str(text)?;
+        cfg.base.haptic.validate().context("base.haptic")?;
+        cfg.base.whole_body.validate().context("base.whole_body")?;
         Ok(cfg)
     }
 }

@@ -1,12 +1,13 @@
 //! `moca`: the command line of the runtime. One subcommand per process kind (the supervisor
 //! re-executes this binary for each), plus the tools around them.
 
-mod config;
 mod demo;
 mod model_tool;
+mod sim_tool;
 
 use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
+use moca::config;
 use moca_runtime::msg::LoopStatsMsg;
 use moca_runtime::process::LOOP_STATS_TOPIC;
 use moca_runtime::supervisor::{self, SupervisorOptions};
@@ -43,6 +44,8 @@ enum Command {
     /// The robot model's terms at one state: FK of a frame, its Jacobian, M, g, C(q, dq) dq
     /// and, with --ddq, RNEA.
     Model(model_tool::ModelArgs),
+    /// The paper's experiment in simulation (`--lockstep`: one process, virtual clock).
+    Sim(sim_tool::SimArgs),
     /// Demo hard-real-time process: 1 kHz state publisher that reads a command.
     DemoRt(demo::DemoRtArgs),
     /// Demo soft-real-time process: reads the state, checks it, answers with a command.
@@ -82,6 +85,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Up { config, instance } => up(&config, instance),
         Command::Model(args) => model_tool::run(args),
+        Command::Sim(args) => sim_tool::run(args),
         Command::DemoRt(args) => demo::run_rt(args),
         Command::DemoSoft(args) => demo::run_soft(args),
     }

@@ -6,14 +6,22 @@ use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::Model;
 
 fn follow_me() -> String {
-    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/scenarios/follow_me.toml")).unwrap()
+    std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../config/scenarios/follow_me.toml"
+    ))
+    .unwrap()
 }
 
 #[test]
 fn the_follow_me_scenario_is_the_papers_experiment() {
     let s = Scenario::parse(&follow_me()).unwrap();
     assert_eq!(s.toolbox.mass, 1.8);
-    assert!(s.partner.step.iter().any(|p| matches!(p, PartnerStep::Guide { max_force, .. } if *max_force <= 10.0)));
+    assert!(s
+        .partner
+        .step
+        .iter()
+        .any(|p| matches!(p, PartnerStep::Guide { max_force, .. } if *max_force <= 10.0)));
     // o3 and o4 leave a 0.5 m gap, narrower than the robot's footprint.
     let o3 = s.obstacle[3];
     let o4 = s.obstacle[4];
@@ -29,7 +37,10 @@ fn a_wrong_scenario_names_the_key() {
         (text.replace("duration = 120.0", "duration = -1.0"), "duration"),
         (text.replace("max_force = 10.0", "max_force = 500.0"), "partner.step[1]"),
         (text.replace("mass = 1.8", "mass = 1.8\ncolour = \"red\""), "colour"),
-        (text.replace("kind = \"pause\"\nseconds = 15.0", "kind = \"dance\"\nseconds = 15.0"), "dance"),
+        (
+            text.replace("kind = \"pause\"\nseconds = 15.0", "kind = \"dance\"\nseconds = 15.0"),
+            "dance",
+        ),
         (text.replace("size = [0.5, 0.5]", "size = [0.5, 0.0]"), "obstacle[1]"),
     ] {
         let e = Scenario::parse(&bad).unwrap_err();
@@ -43,7 +54,14 @@ fn a_wrong_scenario_names_the_key() {
 fn the_partner_pushes_the_hand_within_the_bound() {
     let s = Scenario::parse(&follow_me()).unwrap();
     let base = MobileBaseConfig::parse(DEFAULT_MOBILE_BASE).unwrap().mobile_base();
-    let mut world = World::new(s, Model::from_urdf_str(PANDA_URDF).unwrap(), "panda_hand_tcp", base.mount, 3).unwrap();
+    let mut world = World::new(
+        s,
+        Model::from_urdf_str(PANDA_URDF).unwrap(),
+        "panda_hand_tcp",
+        base.mount,
+        3,
+    )
+    .unwrap();
     // Skip the pause: 15 s of the partner standing.
     for _ in 0..15_001 {
         world.step(1e-3);
