@@ -37,8 +37,10 @@ pub struct SimArmConfig {
     pub estimate_friction_residual: f64,
     /// Cutoff of the estimator's filter (Hz).
     pub estimate_cutoff_hz: f64,
-    /// The estimator knows the payload once grasped (libfranka's `setLoad`).
-    pub estimator_knows_payload: bool,
+    /// The robot is told the payload once grasped (libfranka's `setLoad`): it compensates its
+    /// weight and leaves it out of the wrench estimate. Not told, the arm sags under it and
+    /// the estimate shows its weight.
+    pub knows_payload: bool,
     /// The robot adds its gravity model to the command, as the Panda does; off, the command
     /// must hold the arm up itself.
     pub compensates_gravity: bool,
@@ -55,7 +57,7 @@ impl Default for SimArmConfig {
             estimate_noise: 0.05,
             estimate_friction_residual: 0.2,
             estimate_cutoff_hz: 20.0,
-            estimator_knows_payload: true,
+            knows_payload: true,
             compensates_gravity: true,
         }
     }
@@ -218,7 +220,7 @@ impl SimArm {
         // The robot's own gravity compensation uses its nominal model.
         let g_comp = if !self.cfg.compensates_gravity {
             SVector::zeros()
-        } else if self.holding {
+        } else if self.holding && !self.cfg.knows_payload {
             moca_model::algorithms::gravity(&self.nominal, &mut self.nominal_data, q.as_slice(), &[0.0; ARM_DOF]);
             SVector::<f64, ARM_DOF>::from_fn(|r, _| self.nominal_data.tau[r])
         } else {
@@ -240,10 +242,11 @@ impl SimArm {
             }
         }
         let ddq = Cholesky::new(m).map(|c| c.solve(&tau)).unwrap_or_else(SVector::zeros);
-        let seen = if self.cfg.estimator_knows_payload || !self.cfg.compensates_gravity {
-            external
+        // Whatever the robot's model does not explain shows in its estimate.
+        let seen = if self.cfg.compensates_gravity {
+            external + g_comp - g_true
         } else {
-            external + g_true - g_comp
+            external
         };
         (ddq, seen)
     }
@@ -399,6 +402,46 @@ mod tests {
                 "compensation {compensates_gravity}: drift {worst} of {e0} J"
             );
         }
+    }
+
+    #[test]
+    fn the_robots_own_compensation_holds_the_arm_with_no_command() {
+        let mut arm = plant(SimArmConfig::default());
+        let (q0, _) = arm.joints();
+        for _ in 0..2000 {
+            arm.write_torque(&[0.0; ARM_DOF]).unwrap();
+            arm.step(1e-3);
+        }
+        let (q, dq) = arm.joints();
+        for i in 0..ARM_DOF {
+            assert!((q[i] - q0[i]).abs() < 1e-9 && dq[i].abs() < 1e-9, "joint {i} moved");
+        }
+        // Told the payload (setLoad), the robot holds it too.
+        arm.set_holding(true);
+        for _ in 0..500 {
+            arm.write_torque(&[0.0; ARM_DOF]).unwrap();
+            arm.step(1e-3);
+        }
+        assert!((arm.joints().0[1] - q0[1]).abs() < 1e-9);
+        // Not told, the 1.8 kg pull the arm down and show in the estimate as about 17.7 N down.
+        let mut arm = plant(SimArmConfig {
+            knows_payload: false,
+            ..SimArmConfig::default()
+        });
+        arm.set_holding(true);
+        for _ in 0..300 {
+            arm.write_torque(&[0.0; ARM_DOF]).unwrap();
+            arm.step(1e-3);
+            arm.set_joints(&q0, &[0.0; ARM_DOF]);
+        }
+        let fz = arm.read_state().unwrap().o_f_ext_hat_k[2];
+        assert!((fz + 1.8 * 9.80665).abs() < 1.0, "{fz}");
+        arm.step(1e-3);
+        arm.step(1e-3);
+        assert!(
+            arm.joints().1.iter().any(|v| v.abs() > 1e-4),
+            "the payload must pull the arm"
+        );
     }
 
     #[test]
