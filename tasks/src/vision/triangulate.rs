@@ -1,0 +1,164 @@
+//! Two-view triangulation by the linear DLT (as OpenCV's `triangulatePoints`): for each view
+//! the rows `u P3 - P1` and `v P3 - P2`, and the point is the right singular vector of the
+//! smallest singular value of that 4x4 system. Computed as the eigenvector of the smallest
+//! eigenvalue of `A^T A` by inverse iteration started from the inhomogeneous least-squares
+//! solution, which converges in a couple of steps because triangulation is well separated
+//! (the smallest eigenvalue is near 0, the next is not); no SVD, no allocation.
+
+use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
+
+/// A 3x4 projection matrix, row-major.
+pub type Projection = [[f64; 4]; 3];
+
+/// A projection that cannot be used, and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ProjectionError {
+    /// A non-finite entry.
+    #[error("projection matrix has a non-finite entry")]
+    NonFinite,
+    /// The left 3x3 block is singular: not a camera.
+    #[error("projection matrix is singular (its left 3x3 block has no inverse)")]
+    Singular,
+}
+
+/// Checks that `p` is a camera: finite, with an invertible left 3x3 block.
+pub fn validate(p: &Projection) -> Result<(), ProjectionError> {
+    if !p.iter().flatten().all(|v| v.is_finite()) {
+        return Err(ProjectionError::NonFinite);
+    }
+    let m = Matrix3::from_fn(|r, c| p[r][c]);
+    let scale = m.norm();
+    if scale == 0.0 || m.determinant().abs() <= 1e-12 * scale.powi(3) {
+        return Err(ProjectionError::Singular);
+    }
+    Ok(())
+}
+
+/// `P X` for a point, as pixel coordinates; `None` behind the camera.
+pub fn project(p: &Projection, x: &Vector3<f64>) -> Option<(f64, f64)> {
+    let m = Matrix3x4::from_fn(|r, c| p[r][c]);
+    let h = m * Vector4::new(x.x, x.y, x.z, 1.0);
+    (h.z > 0.0).then(|| (h.x / h.z, h.y / h.z))
+}
+
+/// The DLT point of the pixel `a` in view `p1` and `b` in view `p2`; `None` when the rays
+/// are degenerate (the point at infinity, or no solution).
+pub fn triangulate(p1: &Projection, p2: &Projection, a: (f64, f64), b: (f64, f64)) -> Option<Vector3<f64>> {
+    let row = |p: &Projection, x: f64, r: usize| {
+        Vector4::new(
+            x * p[2][0] - p[r][0],
+            x * p[2][1] - p[r][1],
+            x * p[2][2] - p[r][2],
+            x * p[2][3] - p[r][3],
+        )
+    };
+    let rows = [row(p1, a.0, 0), row(p1, a.1, 1), row(p2, b.0, 0), row(p2, b.1, 1)];
+    let mut ata = Matrix4::zeros();
+    for r in &rows {
+        ata += r * r.transpose();
+    }
+    // Start: the inhomogeneous solution (X, 1), from the 3x3 normal equations.
+    let n = ata.fixed_view::<3, 3>(0, 0).into_owned();
+    let rhs = -ata.fixed_view::<3, 1>(0, 3).into_owned();
+    let mut v = match n.cholesky() {
+        Some(ch) => {
+            let x = ch.solve(&rhs);
+            Vector4::new(x.x, x.y, x.z, 1.0)
+        }
+        None => Vector4::new(0.0, 0.0, 0.0, 1.0),
+    };
+    v.normalize_mut();
+    // Inverse iteration on A^T A + eps I (eps keeps it positive definite when the data are
+    // exact and the smallest eigenvalue is 0).
+    let eps = 1e-14 * ata.trace().max(f64::MIN_POSITIVE);
+    let shifted = ata + Matrix4::identity() * eps;
+    let ch = shifted.cholesky()?;
+    for _ in 0..3 {
+        let w = ch.solve(&v);
+        let norm = w.norm();
+        if !(norm.is_finite() && norm > 0.0) {
+            return None;
+        }
+        v = w / norm;
+    }
+    if v.w.abs() < 1e-12 {
+        return None;
+    }
+    let x = Vector3::new(v.x / v.w, v.y / v.w, v.z / v.w);
+    x.iter().all(|c| c.is_finite()).then_some(x)
+}
+
+/// The larger of the two reprojection errors (px) of `x` against `a` and `b`.
+pub fn reprojection_error(p1: &Projection, p2: &Projection, x: &Vector3<f64>, a: (f64, f64), b: (f64, f64)) -> f64 {
+    match (project(p1, x), project(p2, x)) {
+        (Some(pa), Some(pb)) => ((pa.0 - a.0).hypot(pa.1 - a.1)).max((pb.0 - b.0).hypot(pb.1 - b.1)),
+        _ => f64::INFINITY,
+    }
+}
+
+/// The paper's neighbour averaging: the detection and its neighbours in a `(2 r + 1)^2`
+/// pixel square (the same offset in both views) triangulated and averaged. `r = 0` is the
+/// plain DLT.
+pub fn triangulate_averaged(
+    p1: &Projection,
+    p2: &Projection,
+    a: (f64, f64),
+    b: (f64, f64),
+    radius: i32,
+) -> Option<Vector3<f64>> {
+    let mut sum = Vector3::zeros();
+    let mut n = 0.0;
+    for du in -radius..=radius {
+        for dv in -radius..=radius {
+            let (du, dv) = (f64::from(du), f64::from(dv));
+            if let Some(x) = triangulate(p1, p2, (a.0 + du, a.1 + dv), (b.0 + du, b.1 + dv)) {
+                sum += x;
+                n += 1.0;
+            }
+        }
+    }
+    (n > 0.0).then(|| sum / n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cameras() -> (Projection, Projection) {
+        // f = 800, c = (320, 240); the right camera 0.16 m to the right.
+        let k = [[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]];
+        let p = |tx: f64| {
+            let mut m = [[0.0; 4]; 3];
+            for r in 0..3 {
+                for c in 0..3 {
+                    m[r][c] = k[r][c];
+                }
+                m[r][3] = k[r][0] * tx;
+            }
+            m
+        };
+        (p(0.0), p(-0.16))
+    }
+
+    #[test]
+    fn exact_projections_come_back() {
+        let (p1, p2) = cameras();
+        let x = Vector3::new(0.3, -0.2, 3.5);
+        let (a, b) = (project(&p1, &x).unwrap(), project(&p2, &x).unwrap());
+        let y = triangulate(&p1, &p2, a, b).unwrap();
+        assert!((y - x).norm() < 1e-10, "{y}");
+        assert!(reprojection_error(&p1, &p2, &y, a, b) < 1e-8);
+        let avg = triangulate_averaged(&p1, &p2, a, b, 1).unwrap();
+        assert!((avg - x).norm() < 0.01, "neighbour averaging stays near: {avg}");
+    }
+
+    #[test]
+    fn bad_cameras_are_named() {
+        let (mut p, _) = cameras();
+        p[1][1] = f64::NAN;
+        assert_eq!(validate(&p), Err(ProjectionError::NonFinite));
+        let zero = [[0.0; 4]; 3];
+        assert_eq!(validate(&zero), Err(ProjectionError::Singular));
+        assert!(validate(&cameras().0).is_ok());
+    }
+}
