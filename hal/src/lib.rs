@@ -10,6 +10,7 @@
 #![warn(missing_docs)]
 
 pub mod devices;
+pub mod replay;
 pub mod sim;
 
 pub use devices::*;

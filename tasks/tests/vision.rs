@@ -220,3 +220,46 @@ fn bad_input_is_skipped_and_counted() {
         .to_string();
     assert!(e.contains("left") && e.contains("singular"), "{e}");
 }
+
+#[test]
+fn triangulation_agrees_with_opencv() {
+    use moca_tasks::vision::triangulate::triangulate;
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/fixtures/opencv_triangulation.json"
+    ))
+    .unwrap();
+    let fx: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let m = |v: &serde_json::Value| -> Projection {
+        let mut p = [[0.0; 4]; 3];
+        for r in 0..3 {
+            for c in 0..4 {
+                p[r][c] = v[r][c].as_f64().unwrap();
+            }
+        }
+        p
+    };
+    let xy = |v: &serde_json::Value| (v[0].as_f64().unwrap(), v[1].as_f64().unwrap());
+    let (mut worst_exact, mut worst_noisy) = (0.0f64, 0.0f64);
+    let cases = fx["cases"].as_array().unwrap();
+    assert!(cases.len() >= 200);
+    for (k, c) in cases.iter().enumerate() {
+        let ours = triangulate(&m(&c["p_left"]), &m(&c["p_right"]), xy(&c["left"]), xy(&c["right"])).unwrap();
+        let cv = Vector3::new(
+            c["opencv"][0].as_f64().unwrap(),
+            c["opencv"][1].as_f64().unwrap(),
+            c["opencv"][2].as_f64().unwrap(),
+        );
+        let err = (ours - cv).norm() / cv.norm().max(1.0);
+        if c["kind"] == "exact" {
+            worst_exact = worst_exact.max(err);
+            assert!(err < 1e-9, "case {k}: ours {ours} OpenCV {cv}");
+        } else {
+            // Noisy pixels: both solve the same homogeneous DLT, so they agree too (to
+            // OpenCV's SVD tolerance on far, ill-conditioned points).
+            worst_noisy = worst_noisy.max(err);
+            assert!(err < 1e-6, "case {k} (noisy): ours {ours} OpenCV {cv}");
+        }
+    }
+    eprintln!("worst relative difference against OpenCV: exact {worst_exact:.2e}, noisy {worst_noisy:.2e}");
+}
