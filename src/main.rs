@@ -4,6 +4,7 @@
 mod demo;
 mod model_tool;
 mod sim_tool;
+mod vision_tool;
 
 use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
@@ -46,6 +47,9 @@ enum Command {
     Model(model_tool::ModelArgs),
     /// The paper's experiment in simulation (`--lockstep`: one process, virtual clock).
     Sim(sim_tool::SimArgs),
+    /// The vision pipeline's tools.
+    #[command(subcommand)]
+    Vision(vision_tool::VisionCommand),
     /// Demo hard-real-time process: 1 kHz state publisher that reads a command.
     DemoRt(demo::DemoRtArgs),
     /// Demo soft-real-time process: reads the state, checks it, answers with a command.
@@ -86,6 +90,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Up { config, instance } => up(&config, instance),
         Command::Model(args) => model_tool::run(args),
         Command::Sim(args) => sim_tool::run(args),
+        Command::Vision(cmd) => vision_tool::run(cmd),
         Command::DemoRt(args) => demo::run_rt(args),
         Command::DemoSoft(args) => demo::run_soft(args),
     }

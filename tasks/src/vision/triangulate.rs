@@ -5,7 +5,7 @@
 //! solution, which converges in a couple of steps because triangulation is well separated
 //! (the smallest eigenvalue is near 0, the next is not); no SVD, no allocation.
 
-use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix3x4, Vector3, Vector4};
 
 /// A 3x4 projection matrix, row-major.
 pub type Projection = [[f64; 4]; 3];
@@ -53,39 +53,103 @@ pub fn triangulate(p1: &Projection, p2: &Projection, a: (f64, f64), b: (f64, f64
         )
     };
     let rows = [row(p1, a.0, 0), row(p1, a.1, 1), row(p2, b.0, 0), row(p2, b.1, 1)];
-    let mut ata = Matrix4::zeros();
+    let mut ata = [[0.0f64; 4]; 4];
     for r in &rows {
-        ata += r * r.transpose();
+        for i in 0..4 {
+            for j in i..4 {
+                ata[i][j] += r[i] * r[j];
+            }
+        }
+    }
+    for i in 0..4 {
+        for j in 0..i {
+            ata[i][j] = ata[j][i];
+        }
     }
     // Start: the inhomogeneous solution (X, 1), from the 3x3 normal equations.
-    let n = ata.fixed_view::<3, 3>(0, 0).into_owned();
-    let rhs = -ata.fixed_view::<3, 1>(0, 3).into_owned();
-    let mut v = match n.cholesky() {
-        Some(ch) => {
-            let x = ch.solve(&rhs);
-            Vector4::new(x.x, x.y, x.z, 1.0)
-        }
-        None => Vector4::new(0.0, 0.0, 0.0, 1.0),
+    let n3 = [
+        [ata[0][0], ata[0][1], ata[0][2]],
+        [ata[1][0], ata[1][1], ata[1][2]],
+        [ata[2][0], ata[2][1], ata[2][2]],
+    ];
+    let start = cholesky::<3>(&n3).map(|l| solve::<3>(&l, &[-ata[0][3], -ata[1][3], -ata[2][3]]));
+    let mut v = match start {
+        Some(x) => [x[0], x[1], x[2], 1.0],
+        None => [0.0, 0.0, 0.0, 1.0],
     };
-    v.normalize_mut();
+    normalize(&mut v)?;
     // Inverse iteration on A^T A + eps I (eps keeps it positive definite when the data are
     // exact and the smallest eigenvalue is 0).
-    let eps = 1e-14 * ata.trace().max(f64::MIN_POSITIVE);
-    let shifted = ata + Matrix4::identity() * eps;
-    let ch = shifted.cholesky()?;
-    for _ in 0..3 {
-        let w = ch.solve(&v);
-        let norm = w.norm();
-        if !(norm.is_finite() && norm > 0.0) {
-            return None;
-        }
-        v = w / norm;
+    let trace = ata[0][0] + ata[1][1] + ata[2][2] + ata[3][3];
+    let eps = 1e-14 * trace.max(f64::MIN_POSITIVE);
+    for (i, row) in ata.iter_mut().enumerate() {
+        row[i] += eps;
     }
+    let l = cholesky::<4>(&ata)?;
+    for _ in 0..3 {
+        v = solve::<4>(&l, &v);
+        normalize(&mut v)?;
+    }
+    let v = Vector4::from(v);
     if v.w.abs() < 1e-12 {
         return None;
     }
     let x = Vector3::new(v.x / v.w, v.y / v.w, v.z / v.w);
     x.iter().all(|c| c.is_finite()).then_some(x)
+}
+
+/// The lower Cholesky factor of a small SPD matrix, with its diagonal inverted (so that
+/// solves multiply instead of divide); `None` if it is not positive definite.
+#[inline]
+fn cholesky<const N: usize>(a: &[[f64; N]; N]) -> Option<[[f64; N]; N]> {
+    let mut l = [[0.0; N]; N];
+    for i in 0..N {
+        for j in 0..=i {
+            let mut s = a[i][j];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            if i == j {
+                if s <= 0.0 || !s.is_finite() {
+                    return None;
+                }
+                l[i][i] = 1.0 / s.sqrt();
+            } else {
+                l[i][j] = s * l[j][j];
+            }
+        }
+    }
+    Some(l)
+}
+
+/// Solves `L L^T x = b` with the factor of [`cholesky`] (inverted diagonal).
+#[inline]
+fn solve<const N: usize>(l: &[[f64; N]; N], b: &[f64; N]) -> [f64; N] {
+    let mut y = *b;
+    for i in 0..N {
+        for k in 0..i {
+            y[i] -= l[i][k] * y[k];
+        }
+        y[i] *= l[i][i];
+    }
+    for i in (0..N).rev() {
+        for k in i + 1..N {
+            y[i] -= l[k][i] * y[k];
+        }
+        y[i] *= l[i][i];
+    }
+    y
+}
+
+#[inline]
+fn normalize(v: &mut [f64; 4]) -> Option<()> {
+    let n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3];
+    if !(n2.is_finite() && n2 > 0.0) {
+        return None;
+    }
+    let inv = 1.0 / n2.sqrt();
+    v.iter_mut().for_each(|x| *x *= inv);
+    Some(())
 }
 
 /// The larger of the two reprojection errors (px) of `x` against `a` and `b`.

@@ -1,0 +1,101 @@
+//! `moca vision replay` on a recording in OpenPose's format: the sim camera's detections of
+//! a person walking, written as `--write_json` files, with a KITTI-style calibration; the
+//! CSV track's neck follows the person.
+
+use moca_hal::devices::StereoCamera;
+use moca_hal::sim::camera::{SimCamera, SimCameraConfig};
+use moca_hal::sim::world::skeleton;
+use std::process::Command;
+
+const MOCA: &str = env!("CARGO_BIN_EXE_moca");
+
+fn write_view(dir: &std::path::Path, k: usize, people: &[[[f64; 3]; 25]]) {
+    let persons: Vec<String> = people
+        .iter()
+        .map(|p| {
+            let flat: Vec<String> = p.iter().flatten().map(|v| format!("{v}")).collect();
+            format!("{{\"person_id\":[-1],\"pose_keypoints_2d\":[{}]}}", flat.join(","))
+        })
+        .collect();
+    let text = format!("{{\"version\":1.3,\"people\":[{}]}}", persons.join(","));
+    std::fs::write(dir.join(format!("rec_{k:012}_keypoints.json")), text).unwrap();
+}
+
+#[test]
+fn replay_writes_the_partners_track() {
+    let root = std::env::temp_dir().join(format!("moca-vision-replay-{}", std::process::id()));
+    let (l, r) = (root.join("left"), root.join("right"));
+    std::fs::create_dir_all(&l).unwrap();
+    std::fs::create_dir_all(&r).unwrap();
+    let mut cam = SimCamera::new(
+        SimCameraConfig {
+            pixel_noise: 0.3,
+            false_positive_rate: 0.0,
+            ..SimCameraConfig::default()
+        },
+        9,
+    );
+    let cal = cam.calibration();
+    let row = |p: &[[f64; 4]; 3]| {
+        p.iter()
+            .flatten()
+            .map(|v| format!("{v:e}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let calib = root.join("calib_cam_to_cam.txt");
+    std::fs::write(
+        &calib,
+        format!("P_rect_00: {}\nP_rect_01: {}\n", row(&cal.p_left), row(&cal.p_right)),
+    )
+    .unwrap();
+    let frames = 75;
+    let mut truth = Vec::new();
+    for k in 0..frames {
+        let t = k as f64 * 0.04;
+        let at = [3.0 + 0.5 * t, 0.4 - 0.2 * t];
+        let person = skeleton(at, 0.0, 1.75);
+        truth.push((t, person[1]));
+        cam.capture(k as u64 * 40_000_000, &[person], &[0.0, 0.0, 0.0]);
+        let f = cam.read_frame().unwrap().unwrap();
+        write_view(&l, k, f.left.people());
+        write_view(&r, k, f.right.people());
+    }
+    let csv = root.join("track.csv");
+    let out = Command::new(MOCA)
+        .args(["vision", "replay", "--calib"])
+        .arg(&calib)
+        .arg("--left")
+        .arg(&l)
+        .arg("--right")
+        .arg(&r)
+        .arg("--csv")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("75 frames read, 0 unreadable"), "{stdout}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("time_s,person,keypoint,x,y,z,valid"));
+    let mut necks = 0;
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        if f[2] != "1" || f[6] != "1" {
+            continue;
+        }
+        let time: f64 = f[0].parse().unwrap();
+        let (x, y, z): (f64, f64, f64) = (f[3].parse().unwrap(), f[4].parse().unwrap(), f[5].parse().unwrap());
+        let k = (time / 0.04).round() as usize;
+        // The median window lags the walk by about two frames (0.08 s at 0.54 m/s).
+        let lag = truth[k.saturating_sub(2)].1;
+        assert!(
+            (x - lag[0]).abs() < 0.15 && (y - lag[1]).abs() < 0.1 && (z - lag[2]).abs() < 0.1,
+            "t {time}: ({x}, {y}, {z}) vs {lag:?}"
+        );
+        necks += 1;
+    }
+    assert!(necks >= 25, "{necks} published necks");
+    std::fs::remove_dir_all(&root).unwrap();
+}
