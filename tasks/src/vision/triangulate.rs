@@ -61,9 +61,10 @@ pub fn triangulate(p1: &Projection, p2: &Projection, a: (f64, f64), b: (f64, f64
             }
         }
     }
-    for i in 0..4 {
-        for j in 0..i {
-            ata[i][j] = ata[j][i];
+    for i in 1..4 {
+        let (upper, lower) = ata.split_at_mut(i);
+        for (j, row) in upper.iter().enumerate() {
+            lower[0][j] = row[i];
         }
     }
     // Start: the inhomogeneous solution (X, 1), from the 3x3 normal equations.
