@@ -5,6 +5,7 @@ use anyhow::{Context as _, Result};
 use moca_runtime::supervisor::{self, ProcessSpec};
 use moca_tasks::control::admittance::BaseControlConfig;
 use moca_tasks::control::arm::ArmControlConfig;
+use moca_tasks::vision::VisionConfig;
 use serde::Deserialize;
 use std::path::Path;
 
@@ -57,6 +58,9 @@ pub struct MocaConfig {
     pub arm: ArmControlConfig,
     /// The base controller.
     pub base: BaseControlConfig,
+    /// The vision task (defaults when the table is absent).
+    #[serde(default)]
+    pub vision: VisionConfig,
 }
 
 /// The project's `config/moca.toml`, built in.

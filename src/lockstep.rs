@@ -5,9 +5,10 @@
 //!
 //! Per tick: read the devices (the arm's state every tick, odometry at 100 Hz as the Summit
 //! publishes it); the arm task (1 kHz); the base task (1 kHz); actuate; advance the world by
-//! 1 ms; record every `record_every` ticks. The follow-me, planner and vision tasks join this
-//! order as their issues land; until then the arm holds its pose in the base frame in
-//! haptic guidance, so the partner's push moves the robot through the base admittance.
+//! 1 ms; the vision task on each camera frame (25 Hz in, 10 Hz out); record every
+//! `record_every` ticks. The follow-me and planner tasks join this order as their issues
+//! land; until then the arm holds its pose in the base frame in haptic guidance, so the
+//! partner's push moves the robot through the base admittance.
 
 use crate::config::MocaConfig;
 use moca_hal::devices::{Arm, Base, GripState, Gripper};
@@ -18,6 +19,8 @@ use moca_tasks::control::admittance::{world_to_body, AdmittanceError, BaseAdmitt
 use moca_tasks::control::arm::{
     ArmControlError, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets, TargetFrame,
 };
+use moca_tasks::vision::tracker::PartnerState;
+use moca_tasks::vision::{VisionError, VisionInput, VisionTask};
 use serde::Serialize;
 use std::io::Write;
 
@@ -92,6 +95,9 @@ pub enum LockstepError {
     /// The base controller's parameters.
     #[error("base controller: {0}")]
     Admittance(#[from] AdmittanceError),
+    /// The vision task's parameters or the camera's calibration.
+    #[error(transparent)]
+    Vision(#[from] VisionError),
     /// Writing the recording.
     #[error("recording: {0}")]
     Io(#[from] std::io::Error),
@@ -124,6 +130,14 @@ pub struct LockstepReport {
     pub max_push_n: f64,
     /// Records written.
     pub records: u64,
+    /// Vision estimates published (10 Hz).
+    pub vision_estimates: u64,
+    /// Of those, with the partner tracked (seen in that frame).
+    pub partner_tracked: u64,
+    /// Times the published partner identity changed.
+    pub partner_switches: u64,
+    /// Median and 95th percentile of the tracked neck's error against the truth (m).
+    pub neck_error_m: [f64; 2],
 }
 
 /// A run's parameters.
@@ -190,7 +204,15 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         safety_faults: 0,
         max_push_n: 0.0,
         records: 0,
+        vision_estimates: 0,
+        partner_tracked: 0,
+        partner_switches: 0,
+        neck_error_m: [f64::NAN; 2],
     };
+    let calibration = moca_hal::devices::StereoCamera::calibration(&world.camera);
+    let mut vision = VisionTask::new(cfg.vision, calibration.p_left, calibration.p_right)?;
+    let mut neck_errors = Vec::new();
+    let mut partner_id = 0;
     let mut odometry = world.base.read_odometry().unwrap_or_default();
     let mut target: Option<ArmTarget> = None;
     let mut last_base = world.base.pose();
@@ -259,6 +281,35 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         let _ = world.base.write_twist(&twist);
         world.step(TICK_S);
 
+        if let Ok(Some(frame)) = moca_hal::devices::StereoCamera::read_frame(&mut world.camera) {
+            // The robot's belief of where it is, at the frame's time: the latest odometry.
+            let input = VisionInput {
+                left: frame.left.people(),
+                right: frame.right.people(),
+                stamp_ns: frame.stamp_ns,
+                base_pose: odometry.pose,
+            };
+            if let Some(est) = vision.step(&input) {
+                report.vision_estimates += 1;
+                if est.partner_id != 0 && partner_id != 0 && est.partner_id != partner_id {
+                    report.partner_switches += 1;
+                }
+                if est.partner_id != 0 {
+                    partner_id = est.partner_id;
+                }
+                if est.state == PartnerState::Tracked {
+                    report.partner_tracked += 1;
+                    if let Some(p) = est.position {
+                        let s = world.partner();
+                        let truth =
+                            moca_hal::sim::world::skeleton(s.position, s.heading, opts.scenario.partner.height)[1];
+                        neck_errors.push(
+                            ((p[0] - truth[0]).powi(2) + (p[1] - truth[1]).powi(2) + (p[2] - truth[2]).powi(2)).sqrt(),
+                        );
+                    }
+                }
+            }
+        }
         let pose = world.base.pose();
         report.base_travel_m += (pose[0] - last_base[0]).hypot(pose[1] - last_base[1]);
         last_base = pose;
@@ -304,5 +355,10 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
     report.collision_s = collision_s;
     report.partner_step = world.partner().step;
     report.simulated_s = report.ticks as f64 * TICK_S;
+    if !neck_errors.is_empty() {
+        neck_errors.sort_by(f64::total_cmp);
+        let at = |q: f64| neck_errors[((neck_errors.len() - 1) as f64 * q).round() as usize];
+        report.neck_error_m = [at(0.5), at(0.95)];
+    }
     Ok(report)
 }

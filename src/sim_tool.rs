@@ -83,7 +83,8 @@ pub fn run(args: SimArgs) -> Result<()> {
     let wall = started.elapsed().as_secs_f64();
     println!(
         "{}: {:.1} s simulated in {:.2} s ({:.0}x real time), seed {}; base travelled {:.2} m, {} collision(s) \
-         ({:.2} s), partner at step {}, max push {:.1} N, {} law failure(s), {} safety fault(s)",
+         ({:.2} s), partner at step {}, max push {:.1} N, {} law failure(s), {} safety fault(s); vision: {} \
+         estimates, partner tracked in {}, {} identity switch(es), neck error median {:.3} m, p95 {:.3} m",
         report.scenario,
         report.simulated_s,
         wall,
@@ -95,7 +96,12 @@ pub fn run(args: SimArgs) -> Result<()> {
         report.partner_step,
         report.max_push_n,
         report.law_failures,
-        report.safety_faults
+        report.safety_faults,
+        report.vision_estimates,
+        report.partner_tracked,
+        report.partner_switches,
+        report.neck_error_m[0],
+        report.neck_error_m[1]
     );
     println!("{}", serde_json::json!({ "lockstep_report": report, "wall_s": wall }));
     Ok(())

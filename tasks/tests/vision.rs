@@ -263,3 +263,34 @@ fn triangulation_agrees_with_opencv() {
     }
     eprintln!("worst relative difference against OpenCV: exact {worst_exact:.2e}, noisy {worst_noisy:.2e}");
 }
+
+#[test]
+fn a_lost_partner_is_not_inherited_by_whoever_appears_next() {
+    use moca_tasks::vision::tracker::{Tracker, TrackerConfig};
+    let mut t = Tracker::new(TrackerConfig::default());
+    let mut ids = [0u32; 1];
+    let step = 40_000_000u64;
+    for k in 0..10 {
+        t.update(k * step, &[[4.0, 0.0]], [0.0, 0.0], &mut ids);
+    }
+    let partner = t.partner_id().unwrap();
+    // The partner leaves the view; 3 s later someone appears 1 m from where they were.
+    let mut state = PartnerState::Tracked;
+    for k in 10..85 {
+        state = t.update(k * step, &[], [0.0, 0.0], &mut ids);
+    }
+    assert_eq!(state, PartnerState::Lost);
+    let state = t.update(85 * step, &[[4.5, 0.8]], [0.0, 0.0], &mut ids);
+    assert_eq!(state, PartnerState::Lost, "still lost: the newcomer is not the partner");
+    assert_ne!(ids[0], partner);
+    assert_eq!(
+        t.partner_id(),
+        Some(partner),
+        "the identity is reported, not silently moved"
+    );
+    t.release_partner();
+    for k in 86..90 {
+        t.update(k * step, &[[4.5, 0.8]], [0.0, 0.0], &mut ids);
+    }
+    assert_eq!(t.partner_id(), Some(ids[0]), "after release, the next confirmed person");
+}

@@ -3,8 +3,10 @@
 //! inside a gate that grows with the time since a track was seen, new tracks for the rest.
 //! The partner is the first confirmed track (seen `confirm_hits` times) closest to the
 //! robot, and stays that track: a bystander has its own track, so passing in front of the
-//! partner does not take the identity. A partner not seen for `lost_after` is lost: the
-//! output says so, and the identity is kept only if the same track comes back.
+//! partner does not take the identity. Gates grow with the time a track is unseen, up to
+//! `lost_after`. A partner not seen for `lost_after` is lost: the output says so, its track
+//! takes no more observations (nobody who appears later inherits the identity), and only
+//! [`Tracker::release_partner`] (the follow-me machine's decision) starts a new search.
 
 use serde::Deserialize;
 
@@ -127,10 +129,17 @@ impl Tracker {
         // Global nearest neighbour, greedy over the pairs sorted by distance.
         let mut pairs = [(f64::INFINITY, 0usize, 0usize); MAX_TRACKS * 8];
         let mut count = 0;
+        let lost_ns = (self.cfg.lost_after * 1e9) as u64;
         for (ti, t) in self.tracks.iter().enumerate() {
             let Some(t) = t else { continue };
+            let unseen_ns = now_ns.saturating_sub(t.last_seen_ns);
+            if Some(t.id) == self.partner && unseen_ns > lost_ns {
+                // A lost partner takes no observation: whoever appears is someone else until
+                // the follow-me machine releases the partner.
+                continue;
+            }
             let p = t.predicted(now_ns);
-            let unseen = (now_ns.saturating_sub(t.last_seen_ns)) as f64 * 1e-9;
+            let unseen = (unseen_ns.min(lost_ns)) as f64 * 1e-9;
             let gate = self.cfg.gate + self.cfg.max_speed * unseen;
             for (oi, o) in observations.iter().take(n).enumerate() {
                 let d = (o[0] - p[0]).hypot(o[1] - p[1]);
@@ -181,8 +190,7 @@ impl Tracker {
                 self.next_id += 1;
             }
         }
-        // Drop stale tracks (the partner's is kept while lost, so that it can come back).
-        let lost_ns = (self.cfg.lost_after * 1e9) as u64;
+        // Drop stale tracks (the partner's is kept while lost: its identity is reported).
         for slot in self.tracks.iter_mut() {
             if let Some(t) = slot {
                 if now_ns.saturating_sub(t.last_seen_ns) > 2 * lost_ns && Some(t.id) != self.partner {
