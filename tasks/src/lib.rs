@@ -4,4 +4,5 @@
 #![warn(missing_docs)]
 
 pub mod control;
+pub mod planning;
 pub mod vision;

@@ -73,3 +73,25 @@ fn control_cycles_allocate_nothing() {
     assert!(checksum.is_finite());
     assert_eq!(n, 0, "allocations in 3000 control cycles");
 }
+
+#[test]
+fn sampling_a_trajectory_and_allocating_its_times_allocate_nothing() {
+    use moca_tasks::planning::spline::Boundary;
+    use moca_tasks::planning::timing::{allocate, TimingConfig};
+    use moca_tasks::planning::trajectory::{Trajectory, DIM};
+    let points: Vec<[f64; DIM]> = (0..12)
+        .map(|k| [k as f64 * 0.4, (k as f64 * 0.7).sin(), 0.9, 0.0, 0.0, 0.1 * k as f64])
+        .collect();
+    let mut t = Trajectory::default();
+    let mut sum = 0.0;
+    let n = allocations_in(|| {
+        allocate(&points, &Boundary::default(), &TimingConfig::default(), 7, &mut t).unwrap();
+        let mut time = 0.0;
+        while time < t.duration() {
+            sum += t.sample(time).unwrap().position[0];
+            time += 1e-3;
+        }
+    });
+    assert!(sum.is_finite());
+    assert_eq!(n, 0, "allocations in Algorithm 1 and 1 kHz sampling");
+}

@@ -1,0 +1,7 @@
+//! The navigation and trajectory planning of the paper's section III-A: quintic Bezier
+//! splines through timed waypoints, the time allocation of Algorithm 1, and the fixed-size
+//! trajectory the whole-body controller samples at 1 kHz.
+
+pub mod spline;
+pub mod timing;
+pub mod trajectory;
