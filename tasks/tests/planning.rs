@@ -170,3 +170,107 @@ fn bad_waypoints_are_refused_with_a_reason() {
     );
     assert!(Trajectory::default().sample(0.0).is_none());
 }
+
+mod se2 {
+    use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
+    use moca_tasks::planning::planner::{PlanResult, Planner, PlannerConfig};
+
+    /// The paper's phase-3 layout: o3 and o4, `gap` apart around y = 0 at x = 7.5.
+    fn gap_map(gap: f64) -> Costmap {
+        let mut m = Costmap::new(CostmapConfig::default(), [0.0, -5.0], [15.0, 10.0]);
+        for sign in [1.0, -1.0] {
+            m.add_static_box(&Box2 {
+                center: [7.5, sign * (gap / 2.0 + 0.5)],
+                size: [0.6, 1.0],
+                yaw: 0.0,
+            });
+        }
+        m.update(0);
+        m
+    }
+
+    fn plan(m: &Costmap) -> (PlanResult, Vec<[f64; 3]>) {
+        let mut p = Planner::new(PlannerConfig::default(), m);
+        let mut path = Vec::new();
+        let r = p.plan(m, [5.5, 0.0, 0.0], [9.5, 0.0, 0.0], &mut path);
+        (r, path)
+    }
+
+    #[test]
+    fn a_gap_narrower_than_the_robot_is_gone_around() {
+        let m = gap_map(0.5);
+        let (r, path) = plan(&m);
+        let PlanResult::Found {
+            min_clearance,
+            expansions,
+            ..
+        } = r
+        else {
+            panic!("{r:?}")
+        };
+        assert!(min_clearance > 0.0, "clearance {min_clearance}");
+        for p in &path {
+            if (p[0] - 7.5).abs() < 0.6 {
+                assert!(p[1].abs() > 1.25, "through the gap at {p:?}");
+            }
+        }
+        // The heuristic knows the gap is closed: no budget burnt in front of it.
+        assert!(expansions < 20_000, "{expansions} expansions");
+    }
+
+    #[test]
+    fn a_gap_ten_centimetres_wider_than_the_robot_is_gone_through() {
+        let m = gap_map(0.55 + 0.10);
+        let (r, path) = plan(&m);
+        let PlanResult::Found { min_clearance, .. } = r else {
+            panic!("{r:?}")
+        };
+        assert!(min_clearance > 0.0, "clearance {min_clearance}");
+        let through = path.iter().any(|p| (p[0] - 7.5).abs() < 0.1 && p[1].abs() < 0.1);
+        assert!(through, "did not take the gap: {path:?}");
+    }
+
+    #[test]
+    fn bad_requests_get_a_result_code() {
+        let m = gap_map(0.5);
+        let mut p = Planner::new(PlannerConfig::default(), &m);
+        let mut path = Vec::new();
+        assert_eq!(
+            p.plan(&m, [5.5, 0.0, 0.0], [7.5, 1.0, 0.0], &mut path),
+            PlanResult::GoalInCollision
+        );
+        assert_eq!(
+            p.plan(&m, [7.5, -1.0, 0.0], [9.5, 0.0, 0.0], &mut path),
+            PlanResult::StartInCollision
+        );
+        assert_eq!(
+            p.plan(&m, [5.5, 0.0, 0.0], [50.0, 0.0, 0.0], &mut path),
+            PlanResult::GoalOffMap
+        );
+        assert_eq!(
+            p.plan(&m, [f64::NAN, 0.0, 0.0], [9.5, 0.0, 0.0], &mut path),
+            PlanResult::NonFinite
+        );
+        assert!(path.is_empty());
+        // A goal walled in: no path, found without searching.
+        let mut walled = Costmap::new(CostmapConfig::default(), [0.0, -5.0], [15.0, 10.0]);
+        for b in [
+            ([12.0, 0.0], [0.1, 3.0]),
+            ([14.0, 0.0], [0.1, 3.0]),
+            ([13.0, 1.5], [2.1, 0.1]),
+            ([13.0, -1.5], [2.1, 0.1]),
+        ] {
+            walled.add_static_box(&Box2 {
+                center: b.0,
+                size: b.1,
+                yaw: 0.0,
+            });
+        }
+        walled.update(0);
+        let mut p = Planner::new(PlannerConfig::default(), &walled);
+        assert_eq!(
+            p.plan(&walled, [5.5, 0.0, 0.0], [13.0, 0.0, 0.0], &mut path),
+            PlanResult::NoPath
+        );
+    }
+}

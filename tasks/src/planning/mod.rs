@@ -2,6 +2,8 @@
 //! splines through timed waypoints, the time allocation of Algorithm 1, and the fixed-size
 //! trajectory the whole-body controller samples at 1 kHz.
 
+pub mod costmap;
+pub mod planner;
 pub mod spline;
 pub mod timing;
 pub mod trajectory;

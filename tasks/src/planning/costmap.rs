@@ -1,0 +1,350 @@
+//! The costmap the base plans on: a static layer (the scenario's or the site's map), an
+//! obstacle layer marked by laser returns and cleared along the beams, whose marks fade when
+//! no longer seen (people walking, moved carts), and the inflation of Nav2 (REFERENCE.md):
+//! lethal 254 on obstacles, 253 within the inscribed radius, `252 exp(-k (d - r_inscribed))`
+//! beyond, to the inflation radius. The partner's own returns are not marked (they would
+//! leave a trail of ghosts); the partner is kept out by the planner instead.
+
+use serde::Deserialize;
+
+/// Cost of an obstacle cell.
+pub const LETHAL: u8 = 254;
+/// Cost within the inscribed radius of an obstacle.
+pub const INSCRIBED: u8 = 253;
+
+/// An oriented box on the floor (m, rad).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Box2 {
+    /// Centre.
+    pub center: [f64; 2],
+    /// Length (along its x) and width.
+    pub size: [f64; 2],
+    /// Orientation.
+    #[serde(default)]
+    pub yaw: f64,
+}
+
+impl Box2 {
+    /// Whether `p` is strictly inside.
+    pub fn contains(&self, p: [f64; 2]) -> bool {
+        let (s, c) = self.yaw.sin_cos();
+        let (dx, dy) = (p[0] - self.center[0], p[1] - self.center[1]);
+        let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+        lx.abs() < self.size[0] / 2.0 && ly.abs() < self.size[1] / 2.0
+    }
+}
+
+/// The costmap's parameters (`[planning.costmap]`); a key left out takes its default.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CostmapConfig {
+    /// Cell size (m); Nav2's benchmark uses 0.05.
+    pub resolution: f64,
+    /// Inflation radius (m).
+    pub inflation_radius: f64,
+    /// Nav2's cost scaling factor k (1/m).
+    pub cost_scaling: f64,
+    /// The robot's inscribed radius (m): half its footprint's width.
+    pub inscribed_radius: f64,
+    /// A laser mark not seen again for this long is cleared (s).
+    pub fade_time: f64,
+    /// Laser returns within this distance of the partner are the partner (m).
+    pub partner_radius: f64,
+}
+
+impl Default for CostmapConfig {
+    fn default() -> Self {
+        Self {
+            resolution: 0.05,
+            inflation_radius: 0.8,
+            cost_scaling: 3.0,
+            inscribed_radius: 0.275,
+            fade_time: 2.0,
+            partner_radius: 0.5,
+        }
+    }
+}
+
+/// The costmap. Sized once; updates allocate nothing.
+#[derive(Debug, Clone)]
+pub struct Costmap {
+    cfg: CostmapConfig,
+    origin: [f64; 2],
+    width: usize,
+    height: usize,
+    static_lethal: Vec<bool>,
+    /// Time (ns) a cell was last marked by the laser; 0 never.
+    marked_ns: Vec<u64>,
+    cost: Vec<u8>,
+    distance: Vec<f32>,
+    queue: Vec<u32>,
+}
+
+impl Costmap {
+    /// A map of `size` metres with its lower-left corner at `origin`, all free.
+    pub fn new(cfg: CostmapConfig, origin: [f64; 2], size: [f64; 2]) -> Self {
+        let width = (size[0] / cfg.resolution).ceil().max(1.0) as usize;
+        let height = (size[1] / cfg.resolution).ceil().max(1.0) as usize;
+        let n = width * height;
+        Self {
+            cfg,
+            origin,
+            width,
+            height,
+            static_lethal: vec![false; n],
+            marked_ns: vec![0; n],
+            cost: vec![0; n],
+            distance: vec![f32::INFINITY; n],
+            queue: Vec::with_capacity(n),
+        }
+    }
+
+    /// Parameters.
+    pub fn config(&self) -> &CostmapConfig {
+        &self.cfg
+    }
+
+    /// Cells across and up.
+    pub fn size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+
+    /// Cell size (m).
+    pub fn resolution(&self) -> f64 {
+        self.cfg.resolution
+    }
+
+    /// The cell of a world point, if on the map.
+    pub fn cell(&self, p: [f64; 2]) -> Option<(usize, usize)> {
+        let x = (p[0] - self.origin[0]) / self.cfg.resolution;
+        let y = (p[1] - self.origin[1]) / self.cfg.resolution;
+        (x >= 0.0
+            && y >= 0.0
+            && (x as usize) < self.width
+            && (y as usize) < self.height
+            && x.is_finite()
+            && y.is_finite())
+        .then_some((x as usize, y as usize))
+    }
+
+    /// The centre of a cell.
+    pub fn center(&self, ix: usize, iy: usize) -> [f64; 2] {
+        [
+            self.origin[0] + (ix as f64 + 0.5) * self.cfg.resolution,
+            self.origin[1] + (iy as f64 + 0.5) * self.cfg.resolution,
+        ]
+    }
+
+    /// The cost of a cell (after [`Costmap::update`]).
+    #[inline]
+    pub fn cost(&self, ix: usize, iy: usize) -> u8 {
+        self.cost[iy * self.width + ix]
+    }
+
+    /// Whether a cell is an obstacle.
+    #[inline]
+    pub fn lethal(&self, ix: usize, iy: usize) -> bool {
+        self.cost[iy * self.width + ix] == LETHAL
+    }
+
+    /// Marks a static box.
+    pub fn add_static_box(&mut self, b: &Box2) {
+        let r = 0.5 * b.size[0].hypot(b.size[1]);
+        let lo = self.cell([b.center[0] - r, b.center[1] - r]).unwrap_or((0, 0));
+        let (x1, y1) = (
+            ((b.center[0] + r - self.origin[0]) / self.cfg.resolution)
+                .ceil()
+                .max(0.0) as usize,
+            ((b.center[1] + r - self.origin[1]) / self.cfg.resolution)
+                .ceil()
+                .max(0.0) as usize,
+        );
+        for iy in lo.1..y1.min(self.height) {
+            for ix in lo.0..x1.min(self.width) {
+                if b.contains(self.center(ix, iy)) {
+                    self.static_lethal[iy * self.width + ix] = true;
+                }
+            }
+        }
+    }
+
+    /// Marks the returns of a laser scan from `origin` (world x, y) with beam headings
+    /// `heading + angle_min + k * increment`, clears the cells the beams crossed, and skips
+    /// returns within `partner_radius` of the partner.
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_scan(
+        &mut self,
+        now_ns: u64,
+        origin: [f64; 2],
+        heading: f64,
+        angle_min: f64,
+        increment: f64,
+        ranges: &[f64],
+        range_max: f64,
+        partner: Option<[f64; 2]>,
+    ) {
+        let step = self.cfg.resolution;
+        for (k, &r) in ranges.iter().enumerate() {
+            let angle = heading + angle_min + k as f64 * increment;
+            let (s, c) = angle.sin_cos();
+            let hit = r.is_finite() && r <= range_max;
+            let reach = if hit { r } else { range_max };
+            // Clear along the beam, short of the return.
+            let mut d = 0.0;
+            while d < reach - step {
+                if let Some((ix, iy)) = self.cell([origin[0] + c * d, origin[1] + s * d]) {
+                    self.marked_ns[iy * self.width + ix] = 0;
+                }
+                d += step;
+            }
+            if hit {
+                let p = [origin[0] + c * r, origin[1] + s * r];
+                let is_partner = partner.is_some_and(|q| (p[0] - q[0]).hypot(p[1] - q[1]) < self.cfg.partner_radius);
+                if let (false, Some((ix, iy))) = (is_partner, self.cell(p)) {
+                    self.marked_ns[iy * self.width + ix] = now_ns.max(1);
+                }
+            }
+        }
+    }
+
+    /// Fades old laser marks and recomputes the inflated costs (a brushfire from the
+    /// obstacles, out to the inflation radius).
+    pub fn update(&mut self, now_ns: u64) {
+        let fade = (self.cfg.fade_time * 1e9) as u64;
+        let res = self.cfg.resolution as f32;
+        self.queue.clear();
+        for i in 0..self.cost.len() {
+            if self.marked_ns[i] != 0 && now_ns.saturating_sub(self.marked_ns[i]) > fade {
+                self.marked_ns[i] = 0;
+            }
+            let obstacle = self.static_lethal[i] || self.marked_ns[i] != 0;
+            self.distance[i] = if obstacle { 0.0 } else { f32::INFINITY };
+            if obstacle {
+                self.queue.push(i as u32);
+            }
+        }
+        // Brushfire with 8-neighbour steps (a chamfer distance, within 8 % of Euclidean).
+        let max = self.cfg.inflation_radius as f32;
+        let (w, h) = (self.width as i64, self.height as i64);
+        let mut head = 0;
+        while head < self.queue.len() {
+            let i = self.queue[head] as usize;
+            head += 1;
+            let (x, y) = ((i % self.width) as i64, (i / self.width) as i64);
+            let d0 = self.distance[i];
+            for (dx, dy, step) in [
+                (1, 0, 1.0f32),
+                (-1, 0, 1.0),
+                (0, 1, 1.0),
+                (0, -1, 1.0),
+                (1, 1, std::f32::consts::SQRT_2),
+                (1, -1, std::f32::consts::SQRT_2),
+                (-1, 1, std::f32::consts::SQRT_2),
+                (-1, -1, std::f32::consts::SQRT_2),
+            ] {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= w || ny >= h {
+                    continue;
+                }
+                let j = (ny * w + nx) as usize;
+                let d = d0 + step * res;
+                if d < self.distance[j] && d <= max + res {
+                    self.distance[j] = d;
+                    self.queue.push(j as u32);
+                }
+            }
+        }
+        let (r_in, k) = (self.cfg.inscribed_radius as f32, self.cfg.cost_scaling as f32);
+        for i in 0..self.cost.len() {
+            let d = self.distance[i];
+            self.cost[i] = if d == 0.0 {
+                LETHAL
+            } else if d <= r_in {
+                INSCRIBED
+            } else if d <= max {
+                (252.0 * (-k * (d - r_in)).exp()) as u8
+            } else {
+                0
+            };
+        }
+    }
+
+    /// Distance from the centre of a cell to the nearest obstacle, up to the inflation
+    /// radius (m; infinite beyond).
+    pub fn obstacle_distance(&self, ix: usize, iy: usize) -> f64 {
+        f64::from(self.distance[iy * self.width + ix])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inflation_follows_nav2s_law() {
+        let cfg = CostmapConfig::default();
+        let mut m = Costmap::new(cfg, [0.0, 0.0], [4.0, 4.0]);
+        m.add_static_box(&Box2 {
+            center: [2.0, 2.0],
+            size: [0.2, 0.2],
+            yaw: 0.0,
+        });
+        m.update(0);
+        let (ix, iy) = m.cell([2.0, 2.0]).unwrap();
+        assert_eq!(m.cost(ix, iy), LETHAL);
+        // 0.2 m from the box's face: inscribed.
+        let (ix, iy) = m.cell([2.31, 2.0]).unwrap();
+        assert_eq!(m.cost(ix, iy), INSCRIBED);
+        // 0.5 m from the face: 252 exp(-3 (d - 0.275)), d measured from cell to cell.
+        let (ix, iy) = m.cell([2.62, 2.025]).unwrap();
+        let d = m.obstacle_distance(ix, iy);
+        let want = (252.0 * (-3.0 * (d - 0.275)).exp()) as u8;
+        assert_eq!(m.cost(ix, iy), want);
+        assert!(want > 50 && want < 200, "{want} at {d} m");
+        let (ix, iy) = m.cell([3.9, 3.9]).unwrap();
+        assert_eq!(m.cost(ix, iy), 0);
+    }
+
+    #[test]
+    fn laser_marks_clear_and_fade_and_skip_the_partner() {
+        let mut m = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [10.0, 10.0]);
+        // Two beams from (1, 5): one hits at 3 m (a person), one at 2 m along +y.
+        let ranges = [3.0, 2.0];
+        m.add_scan(
+            1_000,
+            [1.0, 5.0],
+            0.0,
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+            &ranges,
+            10.0,
+            None,
+        );
+        m.update(1_000);
+        let hit = m.cell([4.0, 5.0]).unwrap();
+        assert_eq!(m.cost(hit.0, hit.1), LETHAL);
+        // The person walks away: the next scan sees through where they were.
+        m.add_scan(
+            2_000,
+            [1.0, 5.0],
+            0.0,
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+            &[6.0, 2.0],
+            10.0,
+            None,
+        );
+        m.update(2_000);
+        assert_eq!(m.cost(hit.0, hit.1), 0, "cleared along the beam");
+        // Unseen marks fade after fade_time.
+        let side = m.cell([1.0, 7.0]).unwrap();
+        assert_eq!(m.cost(side.0, side.1), LETHAL);
+        m.update(2_000 + 3_000_000_000);
+        assert_eq!(m.cost(side.0, side.1), 0, "faded");
+        // The partner's returns are not marked.
+        m.add_scan(5_000_000_000, [1.0, 5.0], 0.0, 0.0, 0.1, &[3.0], 10.0, Some([4.1, 5.0]));
+        m.update(5_000_000_000);
+        assert_eq!(m.cost(hit.0, hit.1), 0);
+    }
+}
