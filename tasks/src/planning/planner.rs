@@ -3,11 +3,12 @@
 //! one yaw bin or not while stepping, or turning in place), the robot's true rectangular
 //! footprint checked at every state, and a bounded number of expansions.
 //!
-//! The heuristic is the 2D distance to the goal on the cells where the footprint's
-//! inscribed circle fits (a Dijkstra from the goal, each plan): it never overestimates (the
-//! footprint always covers its inscribed circle, and inflation only adds to the step cost),
-//! and it is infinite behind a gap narrower than the footprint's width, so the search does
-//! not spend its budget trying to squeeze through one.
+//! The heuristic is the cost-to-goal of the 2D relaxation on the cells where the footprint's
+//! inscribed circle fits (a Dijkstra from the goal, each plan, with the search's own step
+//! costs, inflation included): it never overestimates (the footprint always covers its
+//! inscribed circle, and turning only adds cost), it is tight where yaw does not matter, and
+//! it is infinite behind a gap narrower than the footprint's width, so the search does not
+//! spend its budget trying to squeeze through one.
 //!
 //! Footprint checks: a state is free when the obstacle distance at its centre exceeds the
 //! footprint's circumscribed radius, blocked when it is below the inscribed radius, and
@@ -38,6 +39,9 @@ pub struct PlannerConfig {
     pub cost_weight: f64,
     /// Cost of turning, in metres per radian.
     pub rotation_cost: f64,
+    /// Weight on the heuristic (1: optimal A*; above 1: weighted A*, a path at most this
+    /// many times the optimal cost, found with far fewer expansions).
+    pub heuristic_weight: f64,
     /// The goal is reached within this distance (m) ...
     pub goal_tolerance: f64,
     /// ... and this yaw (rad).
@@ -55,6 +59,7 @@ impl Default for PlannerConfig {
             max_expansions: 150_000,
             cost_weight: 0.5,
             rotation_cost: 0.2,
+            heuristic_weight: 1.3,
             goal_tolerance: 0.15,
             goal_yaw_tolerance: 0.4,
         }
@@ -127,6 +132,9 @@ pub struct Planner {
     closed: Vec<bool>,
     collision: Vec<u8>,
     heuristic: Vec<f32>,
+    settled: Vec<bool>,
+    /// Lower bound of the heuristic on cells the (early-stopped) Dijkstra did not settle.
+    heuristic_floor: f32,
     heap: BinaryHeap<Reverse<(u32, u32)>>,
     dijkstra: BinaryHeap<Reverse<(u32, u32)>>,
     touched: Vec<u32>,
@@ -192,6 +200,8 @@ impl Planner {
             closed: vec![false; n],
             collision: vec![UNKNOWN; n],
             heuristic: vec![f32::INFINITY; cw * ch],
+            settled: vec![false; cw * ch],
+            heuristic_floor: f32::INFINITY,
             heap: BinaryHeap::with_capacity(cfg.max_expansions * 4),
             dijkstra: BinaryHeap::with_capacity(cw * ch),
             touched: Vec::with_capacity(cfg.max_expansions * 8),
@@ -222,7 +232,8 @@ impl Planner {
     pub fn footprint_collides(&self, map: &Costmap, p: [f64; 2], b: usize) -> bool {
         let Some((ix, iy)) = map.cell(p) else { return true };
         let d = map.obstacle_distance(ix, iy);
-        if d > self.circumscribed + map.resolution() {
+        // The costmap's distance is a chamfer distance, up to 8 % over the Euclidean one.
+        if d > (self.circumscribed + map.resolution()) * 1.09 {
             return false;
         }
         if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
@@ -253,23 +264,40 @@ impl Planner {
         Some((((ix + s / 2) / s).min(self.cw - 1), ((iy + s / 2) / s).min(self.ch - 1)))
     }
 
-    /// The 2D distance-to-goal on the lattice cells the inscribed circle fits in.
-    fn compute_heuristic(&mut self, map: &Costmap, goal: (usize, usize)) {
+    /// The heuristic: the cost-to-goal of the 2D relaxation (the same step costs, inflation
+    /// included, yaw ignored) on the lattice cells the inscribed circle fits in, by a
+    /// Dijkstra from the goal. It stops once it has settled the start and gone a margin
+    /// beyond; an unsettled cell's value is then the frontier's distance, still a lower bound.
+    fn compute_heuristic(&mut self, map: &Costmap, goal: (usize, usize), start: (usize, usize)) {
         self.heuristic.fill(f32::INFINITY);
+        self.settled.fill(false);
+        self.heuristic_floor = f32::INFINITY;
         self.dijkstra.clear();
         let gi = goal.1 * self.cw + goal.0;
+        let si = start.1 * self.cw + start.0;
         self.heuristic[gi] = 0.0;
         self.dijkstra.push(Reverse((0, gi as u32)));
         let s = self.cfg.step_cells.max(1);
         let (w, h) = map.size();
-        let passable = |cx: usize, cy: usize| map.cost((cx * s).min(w - 1), (cy * s).min(h - 1)) < INSCRIBED;
+        let cost_at = |cx: usize, cy: usize| map.cost((cx * s).min(w - 1), (cy * s).min(h - 1));
+        let mut stop_at = f32::INFINITY;
         while let Some(Reverse((dk, i))) = self.dijkstra.pop() {
             let i = i as usize;
             let d = f32::from_bits(dk);
-            if d > self.heuristic[i] {
+            if self.settled[i] || d > self.heuristic[i] {
                 continue;
             }
+            if d > stop_at {
+                self.heuristic_floor = d;
+                break;
+            }
+            self.settled[i] = true;
+            if i == si {
+                stop_at = d * 1.5 + 2.0;
+            }
             let (x, y) = ((i % self.cw) as i64, (i / self.cw) as i64);
+            // The step into cell i costs by i's inflation (as in the search).
+            let weight = 1.0 + self.cfg.cost_weight * f64::from(cost_at(x as usize, y as usize)) / 252.0;
             for (dx, dy) in [
                 (1i64, 0i64),
                 (-1, 0),
@@ -285,11 +313,11 @@ impl Planner {
                     continue;
                 }
                 let (ux, uy) = (nx as usize, ny as usize);
-                if !passable(ux, uy) {
+                if cost_at(ux, uy) >= INSCRIBED {
                     continue;
                 }
                 let j = uy * self.cw + ux;
-                let nd = d + (self.step * f64::from(((dx * dx + dy * dy) as f64).sqrt() as f32)) as f32;
+                let nd = d + (self.step * ((dx * dx + dy * dy) as f64).sqrt() * weight) as f32;
                 if nd < self.heuristic[j] {
                     self.heuristic[j] = nd;
                     self.dijkstra.push(Reverse((nd.to_bits(), j as u32)));
@@ -298,11 +326,21 @@ impl Planner {
         }
     }
 
+    /// The heuristic of a lattice cell (after [`Planner::compute_heuristic`]).
+    #[inline]
+    fn h(&self, cell: usize) -> f32 {
+        if self.settled[cell] {
+            self.heuristic[cell]
+        } else {
+            self.heuristic_floor
+        }
+    }
+
     /// The heuristic's distance-to-goal at `p` from the last plan (m; infinite where the
     /// inscribed circle cannot reach the goal), for diagnostics.
     pub fn heuristic_at(&self, map: &Costmap, p: [f64; 2]) -> f64 {
         self.lattice_cell(map, p)
-            .map_or(f64::INFINITY, |(cx, cy)| f64::from(self.heuristic[cy * self.cw + cx]))
+            .map_or(f64::INFINITY, |(cx, cy)| f64::from(self.h(cy * self.cw + cx)))
     }
 
     /// Plans from `start` to `goal` (x, y, yaw in the world) on `map`; the path's poses go
@@ -328,8 +366,8 @@ impl Planner {
         if !goal_ok {
             return PlanResult::GoalInCollision;
         }
-        self.compute_heuristic(map, g_cell);
-        if !self.heuristic[s_cell.1 * self.cw + s_cell.0].is_finite() {
+        self.compute_heuristic(map, g_cell, s_cell);
+        if !self.h(s_cell.1 * self.cw + s_cell.0).is_finite() {
             return PlanResult::NoPath;
         }
         // Reset only what the last search touched.
@@ -346,7 +384,8 @@ impl Planner {
         let start_i = index(s_cell.0, s_cell.1, self.bin_of(start[2]));
         self.g[start_i as usize] = 0.0;
         self.touched.push(start_i);
-        let h0 = self.heuristic[s_cell.1 * self.cw + s_cell.0];
+        let eps = self.cfg.heuristic_weight.max(1.0) as f32;
+        let h0 = self.h(s_cell.1 * self.cw + s_cell.0) * eps;
         self.heap.push(Reverse((h0.to_bits(), start_i)));
         let mut expansions = 0;
         let mut reached = None;
@@ -387,7 +426,7 @@ impl Planner {
                     continue;
                 }
                 let (ux, uy) = (nx as usize, ny as usize);
-                let h = self.heuristic[uy * self.cw + ux];
+                let h = self.h(uy * self.cw + ux) * eps;
                 if !h.is_finite() {
                     continue;
                 }

@@ -1,0 +1,177 @@
+//! The planner benchmark, in the style of Nav2's: a seeded 20 m x 20 m map at 0.05 m per
+//! cell with random boxes, 100 random start/goal pairs more than 3 m apart (both poses free
+//! for the footprint); for each, the SE(2) planner with the 0.6 x 0.55 m footprint, and a
+//! plain 8-connected grid A* (the `pathfinding` crate) on the same map's cells where the
+//! inscribed circle fits. Prints success rate, path length, planning time p50/p99 and the
+//! minimum footprint clearance, as a table and a JSON line. Run with
+//! `cargo bench --bench planner`.
+
+use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig, INSCRIBED};
+use moca_tasks::planning::planner::{PlanResult, Planner, PlannerConfig};
+use std::time::Instant;
+
+struct Rng(u64);
+
+impl Rng {
+    fn unit(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn main() {
+    let seed = 20261214;
+    let mut rng = Rng(seed);
+    let mut map = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [20.0, 20.0]);
+    for _ in 0..45 {
+        map.add_static_box(&Box2 {
+            center: [rng.uniform(0.5, 19.5), rng.uniform(0.5, 19.5)],
+            size: [rng.uniform(0.3, 2.0), rng.uniform(0.3, 2.0)],
+            yaw: rng.uniform(0.0, std::f64::consts::PI),
+        });
+    }
+    let build = Instant::now();
+    map.update(0);
+    let inflation_ms = build.elapsed().as_secs_f64() * 1e3;
+    let mut planner = Planner::new(PlannerConfig::default(), &map);
+    let mut path = Vec::with_capacity(4096);
+    let (w, h) = map.size();
+    let free = |p: [f64; 3], planner: &Planner| {
+        let b =
+            ((p[2].rem_euclid(2.0 * std::f64::consts::PI)) / (2.0 * std::f64::consts::PI) * 16.0).round() as usize % 16;
+        !planner.footprint_collides(&map, [p[0], p[1]], b)
+    };
+    let (mut ours_ms, mut grid_ms, mut lengths, mut grid_lengths, mut clearances) =
+        (vec![], vec![], vec![], vec![], vec![]);
+    let (mut found, mut grid_found, mut collisions) = (0, 0, 0);
+    let mut codes = std::collections::BTreeMap::new();
+    let mut pairs = 0;
+    while pairs < 100 {
+        let s = [rng.uniform(0.5, 19.5), rng.uniform(0.5, 19.5), rng.uniform(-3.1, 3.1)];
+        let g = [rng.uniform(0.5, 19.5), rng.uniform(0.5, 19.5), rng.uniform(-3.1, 3.1)];
+        if (s[0] - g[0]).hypot(s[1] - g[1]) <= 3.0 || !free(s, &planner) || !free(g, &planner) {
+            continue;
+        }
+        pairs += 1;
+        let t0 = Instant::now();
+        let r = planner.plan(&map, s, g, &mut path);
+        ours_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        *codes.entry(r.code()).or_insert(0) += 1;
+        if let PlanResult::Found {
+            length, min_clearance, ..
+        } = r
+        {
+            found += 1;
+            lengths.push(length);
+            clearances.push(min_clearance);
+            // Independent check: every pose of the path is collision-free for the footprint.
+            if path.iter().any(|p| !free(*p, &planner)) {
+                collisions += 1;
+            }
+        }
+        // The plain grid A*: 8-connected cells where the inscribed circle fits.
+        let start = map.cell([s[0], s[1]]).unwrap();
+        let goal = map.cell([g[0], g[1]]).unwrap();
+        let t0 = Instant::now();
+        let res = pathfinding::prelude::astar(
+            &start,
+            |&(x, y)| {
+                let mut out = Vec::with_capacity(8);
+                for (dx, dy, c) in [
+                    (1i64, 0i64, 1000u32),
+                    (-1, 0, 1000),
+                    (0, 1, 1000),
+                    (0, -1, 1000),
+                    (1, 1, 1414),
+                    (1, -1, 1414),
+                    (-1, 1, 1414),
+                    (-1, -1, 1414),
+                ] {
+                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                    if nx >= 0
+                        && ny >= 0
+                        && (nx as usize) < w
+                        && (ny as usize) < h
+                        && map.cost(nx as usize, ny as usize) < INSCRIBED
+                    {
+                        out.push(((nx as usize, ny as usize), c));
+                    }
+                }
+                out
+            },
+            |&(x, y)| {
+                let (dx, dy) = ((x as i64 - goal.0 as i64).abs(), (y as i64 - goal.1 as i64).abs());
+                (1000 * (dx.max(dy) - dx.min(dy)) + 1414 * dx.min(dy)) as u32
+            },
+            |&p| p == goal,
+        );
+        grid_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        if let Some((cells, _)) = res {
+            grid_found += 1;
+            let len: f64 = cells
+                .windows(2)
+                .map(|c| ((c[1].0 as f64 - c[0].0 as f64).hypot(c[1].1 as f64 - c[0].1 as f64)) * map.resolution())
+                .sum();
+            grid_lengths.push(len);
+        }
+    }
+    let (o50, o99) = (
+        percentile(&mut ours_ms.clone(), 0.5),
+        percentile(&mut ours_ms.clone(), 0.99),
+    );
+    let (g50, g99) = (
+        percentile(&mut grid_ms.clone(), 0.5),
+        percentile(&mut grid_ms.clone(), 0.99),
+    );
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let min_clear = clearances.iter().copied().fold(f64::INFINITY, f64::min);
+    println!(
+        "map 20 x 20 m at 0.05 m/cell ({} x {} cells), 45 seeded boxes, inflation {:.1} ms; 100 pairs > 3 m apart",
+        w, h, inflation_ms
+    );
+    println!(
+        "{:<34} {:>8} {:>10} {:>10} {:>10} {:>12}",
+        "planner", "success", "length m", "p50 ms", "p99 ms", "clearance m"
+    );
+    println!(
+        "{:<34} {:>7}% {:>10.2} {:>10.2} {:>10.2} {:>12.3}",
+        "SE(2) lattice A*, 0.6x0.55 box",
+        found,
+        mean(&lengths),
+        o50,
+        o99,
+        min_clear
+    );
+    println!(
+        "{:<34} {:>7}% {:>10.2} {:>10.2} {:>10.2} {:>12}",
+        "grid A* 8-conn (pathfinding)",
+        grid_found,
+        mean(&grid_lengths),
+        g50,
+        g99,
+        "-"
+    );
+    println!("result codes: {codes:?}; paths with a colliding pose: {collisions}");
+    println!(
+        "{}",
+        format_args!(
+            "{{\"planner_bench\":{{\"seed\":{seed},\"ours\":{{\"success\":{found},\"mean_length_m\":{:.3},\"p50_ms\":{o50:.3},\"p99_ms\":{o99:.3},\"min_clearance_m\":{min_clear:.3},\"colliding_paths\":{collisions}}},\"grid_astar\":{{\"success\":{grid_found},\"mean_length_m\":{:.3},\"p50_ms\":{g50:.3},\"p99_ms\":{g99:.3}}}}}}}",
+            mean(&lengths),
+            mean(&grid_lengths)
+        )
+    );
+}
