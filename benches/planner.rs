@@ -25,6 +25,29 @@ impl Rng {
     }
 }
 
+/// Whether any costmap cell whose centre lies under the 0.6 x 0.55 m footprint at `p` is
+/// an obstacle (the map's origin is 0, 0).
+fn footprint_hits(map: &Costmap, p: [f64; 3]) -> bool {
+    let (s, c) = p[2].sin_cos();
+    let res = map.resolution();
+    let r = 0.3f64.hypot(0.275);
+    let (w, h) = map.size();
+    let to_cell = |v: f64| (v / res).floor().max(0.0) as usize;
+    let (x0, x1) = (to_cell(p[0] - r), to_cell(p[0] + r).min(w - 1));
+    let (y0, y1) = (to_cell(p[1] - r), to_cell(p[1] + r).min(h - 1));
+    for iy in y0..=y1 {
+        for ix in x0..=x1 {
+            let q = map.center(ix, iy);
+            let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
+            let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+            if lx.abs() < 0.3 - res / 2.0 && ly.abs() < 0.275 - res / 2.0 && map.lethal(ix, iy) {
+                return true;
+            }
+        }
+    }
+    false
+}
+
 fn percentile(v: &mut [f64], q: f64) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -78,8 +101,9 @@ fn main() {
             found += 1;
             lengths.push(length);
             clearances.push(min_clearance);
-            // Independent check: every pose of the path is collision-free for the footprint.
-            if path.iter().any(|p| !free(*p, &planner)) {
+            // Independent check: every cell under the footprint, rasterised whole at every
+            // pose of the path (not the planner's boundary test), is free.
+            if path.iter().any(|p| footprint_hits(&map, *p)) {
                 collisions += 1;
             }
         }

@@ -127,6 +127,8 @@ pub struct Planner {
     boundary: Vec<Vec<[f64; 2]>>,
     inscribed: f64,
     circumscribed: f64,
+    half_length: f64,
+    half_width: f64,
     g: Vec<f32>,
     parent: Vec<u32>,
     closed: Vec<bool>,
@@ -195,6 +197,8 @@ impl Planner {
             boundary,
             inscribed: hw.min(hl),
             circumscribed: hl.hypot(hw),
+            half_length: hl,
+            half_width: hw,
             g: vec![f32::INFINITY; n],
             parent: vec![u32::MAX; n],
             closed: vec![false; n],
@@ -245,6 +249,42 @@ impl Planner {
                 Some((x, y)) => map.lethal(x, y),
                 None => true,
             })
+    }
+
+    /// Whether the footprint at the exact pose `p` (x, y, yaw) collides: the start and the
+    /// goal, which need not sit on a yaw bin.
+    pub fn pose_collides(&self, map: &Costmap, p: [f64; 3]) -> bool {
+        let Some((ix, iy)) = map.cell([p[0], p[1]]) else {
+            return true;
+        };
+        let d = map.obstacle_distance(ix, iy);
+        if d > (self.circumscribed + map.resolution()) * 1.09 {
+            return false;
+        }
+        if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
+            return true;
+        }
+        let (hl, hw) = (self.half_length, self.half_width);
+        let (sn, cs) = p[2].sin_cos();
+        let spacing = map.resolution() / 2.0;
+        [
+            (-hl, -hw, hl, -hw),
+            (hl, -hw, hl, hw),
+            (hl, hw, -hl, hw),
+            (-hl, hw, -hl, -hw),
+        ]
+        .iter()
+        .any(|&(x0, y0, x1, y1)| {
+            let k = (f64::hypot(x1 - x0, y1 - y0) / spacing).ceil() as usize;
+            (0..k).any(|i| {
+                let t = i as f64 / k as f64;
+                let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
+                match map.cell([p[0] + cs * x - sn * y, p[1] + sn * x + cs * y]) {
+                    Some((cx, cy)) => map.lethal(cx, cy),
+                    None => true,
+                }
+            })
+        })
     }
 
     /// The smallest distance from the footprint at `p`, yaw bin `b`, to an obstacle (m),
@@ -356,7 +396,7 @@ impl Planner {
         let Some(g_cell) = self.lattice_cell(map, [goal[0], goal[1]]) else {
             return PlanResult::GoalOffMap;
         };
-        if self.footprint_collides(map, [start[0], start[1]], self.bin_of(start[2])) {
+        if self.pose_collides(map, start) {
             return PlanResult::StartInCollision;
         }
         let bins = self.cfg.yaw_bins;
@@ -486,9 +526,9 @@ impl Planner {
         path[0] = start;
         let last = path.len() - 1;
         let end_yaw = path[last][2];
-        if !self.footprint_collides(map, [goal[0], goal[1]], self.bin_of(goal[2])) {
+        if !self.pose_collides(map, goal) {
             path.push(goal);
-        } else {
+        } else if !self.pose_collides(map, [goal[0], goal[1], end_yaw]) {
             path.push([goal[0], goal[1], end_yaw]);
         }
         // Unwrap the yaws so consecutive poses differ by less than pi.
