@@ -3,6 +3,7 @@
 
 mod demo;
 mod model_tool;
+mod plan_tool;
 mod sim_tool;
 mod vision_tool;
 
@@ -47,6 +48,8 @@ enum Command {
     Model(model_tool::ModelArgs),
     /// The paper's experiment in simulation (`--lockstep`: one process, virtual clock).
     Sim(sim_tool::SimArgs),
+    /// The base planner on a scenario's map: path, length, clearance, time, result code.
+    Plan(plan_tool::PlanArgs),
     /// The vision pipeline's tools.
     #[command(subcommand)]
     Vision(vision_tool::VisionCommand),
@@ -91,6 +94,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Model(args) => model_tool::run(args),
         Command::Sim(args) => sim_tool::run(args),
         Command::Vision(cmd) => vision_tool::run(cmd),
+        Command::Plan(args) => plan_tool::run(args),
         Command::DemoRt(args) => demo::run_rt(args),
         Command::DemoSoft(args) => demo::run_soft(args),
     }
