@@ -3,6 +3,7 @@
 //! trajectory the whole-body controller samples at 1 kHz.
 
 pub mod costmap;
+pub mod goal;
 pub mod planner;
 pub mod spline;
 pub mod timing;
