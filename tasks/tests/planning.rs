@@ -274,3 +274,182 @@ mod se2 {
         );
     }
 }
+
+mod replanning {
+    use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
+    use moca_tasks::planning::planner::{PlanResult, PlannerConfig};
+    use moca_tasks::planning::replan::{ReplaceReason, ReplanConfig, ReplanInput, ReplanStatus, Replanner};
+    use moca_tasks::planning::timing::TimingConfig;
+    use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+
+    fn rel() -> Isometry3<f64> {
+        // The end effector 0.6 m ahead of the base, 0.9 m up, pointing down.
+        Isometry3::from_parts(
+            Translation3::new(0.6, 0.0, 0.9),
+            UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+        )
+    }
+
+    fn map_with(boxes: &[Box2]) -> Costmap {
+        let mut m = Costmap::new(CostmapConfig::default(), [-2.0, -6.0], [16.0, 12.0]);
+        for b in boxes {
+            m.add_static_box(b);
+        }
+        m.update(0);
+        m
+    }
+
+    fn ee_at(base: [f64; 3]) -> [f64; 6] {
+        let (s, c) = base[2].sin_cos();
+        [
+            base[0] + 0.6 * c,
+            base[1] + 0.6 * s,
+            0.9,
+            std::f64::consts::PI,
+            0.0,
+            base[2],
+        ]
+    }
+
+    fn replanner(m: &Costmap) -> Replanner {
+        Replanner::new(
+            ReplanConfig::default(),
+            PlannerConfig::default(),
+            TimingConfig::default(),
+            m,
+        )
+    }
+
+    #[test]
+    fn a_new_trajectory_starts_from_the_current_desired_state() {
+        let m = map_with(&[]);
+        let mut r = replanner(&m);
+        let rel = rel();
+        let step = |r: &mut Replanner, now: f64, goal: [f64; 6]| {
+            r.step(&ReplanInput {
+                now,
+                base_pose: [0.0; 3],
+                base_t_ee: &rel,
+                ee_pose: ee_at([0.0; 3]),
+                ee_goal: goal,
+                map: &m,
+            })
+        };
+        assert_eq!(
+            step(&mut r, 0.0, ee_at([6.0, 0.0, 0.0])),
+            ReplanStatus::Replaced(ReplaceReason::First)
+        );
+        let before = r.active().unwrap().sample(2.0).unwrap();
+        assert!(before.velocity[0] > 0.1, "moving at the switch");
+        assert_eq!(
+            step(&mut r, 2.0, ee_at([6.0, 3.0, 0.5])),
+            ReplanStatus::Replaced(ReplaceReason::NewGoal)
+        );
+        let after = r.active().unwrap().sample(2.0).unwrap();
+        for d in 0..6 {
+            assert!((before.position[d] - after.position[d]).abs() < 1e-9, "position {d}");
+            assert!((before.velocity[d] - after.velocity[d]).abs() < 1e-9, "velocity {d}");
+            assert!(
+                (before.acceleration[d] - after.acceleration[d]).abs() < 1e-9,
+                "acceleration {d}"
+            );
+        }
+        // The same goal, nothing better: kept.
+        assert_eq!(step(&mut r, 2.1, ee_at([6.0, 3.0, 0.5])), ReplanStatus::Kept);
+    }
+
+    #[test]
+    fn a_blocked_trajectory_is_replaced_at_once_and_bad_input_keeps_the_last() {
+        let rel = rel();
+        let free = map_with(&[]);
+        let mut r = replanner(&free);
+        let goal = ee_at([8.0, 0.0, 0.0]);
+        fn input<'a>(m: &'a Costmap, rel: &'a Isometry3<f64>, now: f64, goal: [f64; 6]) -> ReplanInput<'a> {
+            ReplanInput {
+                now,
+                base_pose: [0.0; 3],
+                base_t_ee: rel,
+                ee_pose: ee_at([0.0; 3]),
+                ee_goal: goal,
+                map: m,
+            }
+        }
+        r.step(&input(&free, &rel, 0.0, goal));
+        let first = *r.active().unwrap();
+        // A cart appears across the straight route.
+        let cart = map_with(&[Box2 {
+            center: [4.0, 0.0],
+            size: [0.8, 1.6],
+            yaw: 0.0,
+        }]);
+        assert_eq!(
+            r.step(&input(&cart, &rel, 0.1, goal)),
+            ReplanStatus::Replaced(ReplaceReason::Blocked)
+        );
+        assert_ne!(*r.active().unwrap(), first);
+        let kept = *r.active().unwrap();
+        let mut nan_goal = goal;
+        nan_goal[1] = f64::NAN;
+        assert_eq!(r.step(&input(&cart, &rel, 0.2, nan_goal)), ReplanStatus::BadInput);
+        assert_eq!(*r.active().unwrap(), kept);
+        let inside = ee_at([3.4, 0.0, 0.0]); // the base goal would be in the cart
+        assert_eq!(
+            r.step(&input(&cart, &rel, 0.3, inside)),
+            ReplanStatus::Failed(PlanResult::GoalInCollision)
+        );
+        assert_eq!(
+            *r.active().unwrap(),
+            kept,
+            "the controller keeps the last valid trajectory"
+        );
+    }
+
+    #[test]
+    fn two_similar_routes_do_not_flip_from_one_replan_to_the_next() {
+        let rel = rel();
+        // A pillar on the straight line: around the left or the right is the same length.
+        let m = map_with(&[Box2 {
+            center: [5.0, 0.0],
+            size: [1.0, 1.0],
+            yaw: 0.0,
+        }]);
+        let mut r = replanner(&m);
+        let goal = ee_at([10.0, 0.0, 0.0]);
+        let mut base = [0.0, 0.0, 0.0];
+        let mut side = None;
+        let mut replaced = 0;
+        for k in 0..200 {
+            let now = k as f64 * 0.1;
+            let ee = r
+                .active()
+                .and_then(|t| t.sample(now))
+                .map_or(ee_at(base), |s| s.position);
+            // The base follows the desired end effector exactly.
+            base = [ee[0] - 0.6 * ee[5].cos(), ee[1] - 0.6 * ee[5].sin(), ee[5]];
+            let status = r.step(&ReplanInput {
+                now,
+                base_pose: base,
+                base_t_ee: &rel,
+                ee_pose: ee,
+                ee_goal: goal,
+                map: &m,
+            });
+            if let ReplanStatus::Replaced(_) = status {
+                replaced += 1;
+            }
+            // Which side of the pillar the active trajectory passes.
+            let t = r.active().unwrap();
+            let mut time = t.start_time;
+            while time < t.start_time + t.duration() {
+                let p = t.sample(time).unwrap().position;
+                if (p[0] - 0.6 - 5.0).abs() < 0.1 {
+                    let s = p[1].signum();
+                    assert_eq!(*side.get_or_insert(s), s, "the route flipped at t = {now:.1} s");
+                }
+                time += 0.05;
+            }
+        }
+        assert!(side.is_some(), "the route must pass the pillar");
+        assert!(replaced <= 3, "{replaced} replacements of a route that was fine");
+    }
+}

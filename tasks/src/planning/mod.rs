@@ -5,6 +5,7 @@
 pub mod costmap;
 pub mod goal;
 pub mod planner;
+pub mod replan;
 pub mod spline;
 pub mod timing;
 pub mod trajectory;

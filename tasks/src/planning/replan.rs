@@ -1,0 +1,264 @@
+//! The planner task at 10 Hz: replans the base's route to the goal on the current costmap,
+//! and decides when the trajectory the controller tracks is replaced: at once when it is
+//! blocked or the goal moved, otherwise at most every `replace_period` (0.3 Hz) and only if
+//! the new route is clearly better (hysteresis: a route must cost `hysteresis` less than what
+//! is left of the current one), so the robot does not flip between two similar routes. A new
+//! trajectory starts from the current desired state (position, velocity and acceleration of
+//! the one being replaced), so the motion stays C2 through the switch. Bad input or a failed
+//! plan keeps the last valid trajectory and says why.
+
+use crate::planning::costmap::Costmap;
+use crate::planning::goal::{base_goal, ee_waypoints, Pose6};
+use crate::planning::planner::{PlanResult, Planner, PlannerConfig};
+use crate::planning::spline::Boundary;
+use crate::planning::timing::{allocate, TimingConfig};
+use crate::planning::trajectory::{Trajectory, MAX_SEGMENTS};
+use nalgebra::Isometry3;
+use serde::Deserialize;
+
+/// The replanning policy (`[planning.replan]`); a key left out takes its default.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplanConfig {
+    /// Least time between two replacements of a trajectory that is not blocked (s).
+    pub replace_period: f64,
+    /// A new route replaces the current one only if it is this share shorter than what is
+    /// left of it.
+    pub hysteresis: f64,
+    /// A goal that moved by more than this is a new goal (m).
+    pub goal_change: f64,
+    /// Spacing of the trajectory's waypoints along the planned path (m).
+    pub waypoint_spacing: f64,
+    /// Step of the blocked-trajectory check along the remaining trajectory (s).
+    pub check_step: f64,
+}
+
+impl Default for ReplanConfig {
+    fn default() -> Self {
+        Self {
+            replace_period: 1.0 / 0.3,
+            hysteresis: 0.15,
+            goal_change: 0.3,
+            waypoint_spacing: 0.5,
+            check_step: 0.2,
+        }
+    }
+}
+
+/// What a replanning step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ReplanStatus {
+    /// The trajectory was replaced; why.
+    Replaced(ReplaceReason),
+    /// The current trajectory was kept.
+    Kept,
+    /// The plan failed (its code); the last valid trajectory, if any, is kept.
+    Failed(PlanResult),
+    /// The input was not finite; the last valid trajectory is kept.
+    BadInput,
+}
+
+/// Why a trajectory was replaced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReplaceReason {
+    /// There was none.
+    First,
+    /// The goal moved.
+    NewGoal,
+    /// The current one runs into an obstacle.
+    Blocked,
+    /// The new route is clearly shorter, and the replacement period has passed.
+    Better,
+}
+
+/// The planner task.
+pub struct Replanner {
+    cfg: ReplanConfig,
+    timing: TimingConfig,
+    planner: Planner,
+    path: Vec<[f64; 3]>,
+    base_path: Vec<[f64; 3]>,
+    waypoints: Vec<Pose6>,
+    active: Option<Trajectory>,
+    active_goal: Option<Pose6>,
+    last_replace: f64,
+    seed: u64,
+}
+
+/// One replanning step's input.
+pub struct ReplanInput<'a> {
+    /// Now (s, the trajectory clock).
+    pub now: f64,
+    /// The base's pose (x, y, yaw).
+    pub base_pose: [f64; 3],
+    /// The end effector's pose relative to the base, to keep.
+    pub base_t_ee: &'a Isometry3<f64>,
+    /// The end effector's current pose (z, roll, pitch are kept along the way).
+    pub ee_pose: Pose6,
+    /// The end-effector goal.
+    pub ee_goal: Pose6,
+    /// The costmap.
+    pub map: &'a Costmap,
+}
+
+impl Replanner {
+    /// For maps like `map`.
+    pub fn new(cfg: ReplanConfig, planner: PlannerConfig, timing: TimingConfig, map: &Costmap) -> Self {
+        Self {
+            cfg,
+            timing,
+            planner: Planner::new(planner, map),
+            path: Vec::with_capacity(8192),
+            base_path: Vec::with_capacity(MAX_SEGMENTS),
+            waypoints: Vec::with_capacity(MAX_SEGMENTS + 1),
+            active: None,
+            active_goal: None,
+            last_replace: f64::NEG_INFINITY,
+            seed: 1,
+        }
+    }
+
+    /// The trajectory the controller should track.
+    pub fn active(&self) -> Option<&Trajectory> {
+        self.active.as_ref()
+    }
+
+    /// Whether the remaining part of the active trajectory collides, mapping its samples
+    /// back to base poses.
+    fn blocked(&self, now: f64, base_t_ee: &Isometry3<f64>, map: &Costmap) -> bool {
+        let Some(t) = &self.active else { return false };
+        let ee_to_base = base_t_ee.inverse();
+        let end = t.start_time + t.duration();
+        let mut time = now;
+        while time <= end {
+            if let Some(s) = t.sample(time) {
+                let p = s.position;
+                let e = Isometry3::from_parts(
+                    nalgebra::Translation3::new(p[0], p[1], p[2]),
+                    nalgebra::UnitQuaternion::from_euler_angles(p[3], p[4], p[5]),
+                );
+                let b = e * ee_to_base;
+                let x = b.rotation * nalgebra::Vector3::x();
+                if self
+                    .planner
+                    .pose_collides(map, [b.translation.x, b.translation.y, x.y.atan2(x.x)])
+                {
+                    return true;
+                }
+            }
+            time += self.cfg.check_step;
+        }
+        false
+    }
+
+    /// The length of what is left of the active trajectory in the plane (m).
+    fn remaining_length(&self, now: f64) -> f64 {
+        let Some(t) = &self.active else { return f64::INFINITY };
+        let (mut length, mut last) = (0.0, None);
+        let end = t.start_time + t.duration();
+        let mut time = now;
+        while time <= end + self.cfg.check_step {
+            if let Some(s) = t.sample(time.min(end)) {
+                if let Some(l) = last {
+                    let [x0, y0]: [f64; 2] = l;
+                    length += (s.position[0] - x0).hypot(s.position[1] - y0);
+                }
+                last = Some([s.position[0], s.position[1]]);
+            }
+            time += self.cfg.check_step / 4.0;
+        }
+        length
+    }
+
+    /// One step (10 Hz).
+    pub fn step(&mut self, input: &ReplanInput) -> ReplanStatus {
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !(input.now.is_finite() && finite(&input.base_pose) && finite(&input.ee_pose) && finite(&input.ee_goal)) {
+            return ReplanStatus::BadInput;
+        }
+        let goal_moved = self
+            .active_goal
+            .is_none_or(|g| (g[0] - input.ee_goal[0]).hypot(g[1] - input.ee_goal[1]) > self.cfg.goal_change);
+        let blocked = self.blocked(input.now, input.base_t_ee, input.map);
+        // Start from the current desired state, else from where the robot is.
+        let desired = self
+            .active
+            .as_ref()
+            .and_then(|t| t.sample(input.now))
+            .filter(|s| !s.finished);
+        let start_ee = desired.map_or(input.ee_pose, |s| s.position);
+        let start_base = {
+            let e = Isometry3::from_parts(
+                nalgebra::Translation3::new(start_ee[0], start_ee[1], start_ee[2]),
+                nalgebra::UnitQuaternion::from_euler_angles(start_ee[3], start_ee[4], start_ee[5]),
+            ) * input.base_t_ee.inverse();
+            let x = e.rotation * nalgebra::Vector3::x();
+            [e.translation.x, e.translation.y, x.y.atan2(x.x)]
+        };
+        let goal = base_goal(&input.ee_goal, input.base_t_ee);
+        let result = self.planner.plan(input.map, start_base, goal, &mut self.path);
+        let PlanResult::Found { length, .. } = result else {
+            return ReplanStatus::Failed(result);
+        };
+        let reason = if self.active.is_none() {
+            Some(ReplaceReason::First)
+        } else if goal_moved {
+            Some(ReplaceReason::NewGoal)
+        } else if blocked {
+            Some(ReplaceReason::Blocked)
+        } else if input.now - self.last_replace >= self.cfg.replace_period
+            && length < self.remaining_length(input.now) * (1.0 - self.cfg.hysteresis)
+        {
+            Some(ReplaceReason::Better)
+        } else {
+            None
+        };
+        let Some(reason) = reason else {
+            return ReplanStatus::Kept;
+        };
+        // Waypoints every `waypoint_spacing` along the path, at most MAX_SEGMENTS of them.
+        self.base_path.clear();
+        let spacing = self.cfg.waypoint_spacing.max(length / (MAX_SEGMENTS - 2) as f64);
+        let mut since = 0.0;
+        self.base_path.push(self.path[0]);
+        for k in 1..self.path.len() - 1 {
+            since += (self.path[k][0] - self.path[k - 1][0]).hypot(self.path[k][1] - self.path[k - 1][1]);
+            if since >= spacing && self.base_path.len() < MAX_SEGMENTS - 1 {
+                self.base_path.push(self.path[k]);
+                since = 0.0;
+            }
+        }
+        self.base_path.push(self.path[self.path.len() - 1]);
+        ee_waypoints(
+            &self.base_path,
+            input.base_t_ee,
+            &start_ee,
+            &input.ee_goal,
+            &mut self.waypoints,
+        );
+        // The base goal maps back onto the EE goal: drop the duplicate.
+        let n = self.waypoints.len();
+        if n >= 2 {
+            let (a, b) = (self.waypoints[n - 2], self.waypoints[n - 1]);
+            if (a[0] - b[0]).hypot(a[1] - b[1]) < 0.05 {
+                self.waypoints.remove(n - 2);
+            }
+        }
+        self.waypoints[0] = start_ee;
+        let mut boundary = Boundary::default();
+        if let Some(s) = desired {
+            boundary.v0 = s.velocity;
+            boundary.a0 = s.acceleration;
+        }
+        let mut t = Trajectory::default();
+        self.seed = self.seed.wrapping_add(1);
+        if let Err(_e) = allocate(&self.waypoints, &boundary, &self.timing, self.seed, &mut t) {
+            return ReplanStatus::Failed(PlanResult::NoPath);
+        }
+        t.start_time = input.now;
+        self.active = Some(t);
+        self.active_goal = Some(input.ee_goal);
+        self.last_replace = input.now;
+        ReplanStatus::Replaced(reason)
+    }
+}
