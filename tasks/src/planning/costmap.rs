@@ -79,6 +79,7 @@ pub struct Costmap {
     cost: Vec<u8>,
     distance: Vec<f32>,
     queue: Vec<u32>,
+    keep_out: Option<([f64; 2], f64)>,
 }
 
 impl Costmap {
@@ -97,6 +98,7 @@ impl Costmap {
             cost: vec![0; n],
             distance: vec![f32::INFINITY; n],
             queue: Vec::with_capacity(n),
+            keep_out: None,
         }
     }
 
@@ -208,17 +210,29 @@ impl Costmap {
         }
     }
 
+    /// A disk the base must not enter (the partner's, `radius` around their position), applied
+    /// at the next [`Costmap::update`]; `None` lifts it. The partner is no laser obstacle (see
+    /// [`Costmap::add_scan`]) but no place to drive into either.
+    pub fn set_keep_out(&mut self, disk: Option<([f64; 2], f64)>) {
+        self.keep_out = disk.filter(|(c, r)| c.iter().all(|v| v.is_finite()) && r.is_finite() && *r > 0.0);
+    }
+
     /// Fades old laser marks and recomputes the inflated costs (a brushfire from the
     /// obstacles, out to the inflation radius).
     pub fn update(&mut self, now_ns: u64) {
         let fade = (self.cfg.fade_time * 1e9) as u64;
         let res = self.cfg.resolution as f32;
         self.queue.clear();
+        let keep_out = self.keep_out;
         for i in 0..self.cost.len() {
             if self.marked_ns[i] != 0 && now_ns.saturating_sub(self.marked_ns[i]) > fade {
                 self.marked_ns[i] = 0;
             }
-            let obstacle = self.static_lethal[i] || self.marked_ns[i] != 0;
+            let inside_keep_out = keep_out.is_some_and(|(c, r)| {
+                let p = self.center(i % self.width, i / self.width);
+                (p[0] - c[0]).hypot(p[1] - c[1]) < r
+            });
+            let obstacle = self.static_lethal[i] || self.marked_ns[i] != 0 || inside_keep_out;
             self.distance[i] = if obstacle { 0.0 } else { f32::INFINITY };
             if obstacle {
                 self.queue.push(i as u32);
@@ -342,8 +356,14 @@ mod tests {
         assert_eq!(m.cost(side.0, side.1), LETHAL);
         m.update(2_000 + 3_000_000_000);
         assert_eq!(m.cost(side.0, side.1), 0, "faded");
-        // The partner's returns are not marked.
+        // The partner's returns are not marked, but the partner's disk is kept out of.
         m.add_scan(5_000_000_000, [1.0, 5.0], 0.0, 0.0, 0.1, &[3.0], 10.0, Some([4.1, 5.0]));
+        m.update(5_000_000_000);
+        assert_eq!(m.cost(hit.0, hit.1), 0);
+        m.set_keep_out(Some(([4.1, 5.0], 0.5)));
+        m.update(5_000_000_000);
+        assert_eq!(m.cost(hit.0, hit.1), LETHAL);
+        m.set_keep_out(None);
         m.update(5_000_000_000);
         assert_eq!(m.cost(hit.0, hit.1), 0);
     }

@@ -4,8 +4,8 @@
 //! footprint checked at every state, and a bounded number of expansions.
 //!
 //! The heuristic is the cost-to-goal of the 2D relaxation on the cells where the footprint's
-//! inscribed circle fits (a Dijkstra from the goal, each plan, with the search's own step
-//! costs, inflation included): it never overestimates (the footprint always covers its
+//! inscribed circle fits (a reverse-resumable A* from the goal, computed lazily, with the
+//! search's own step costs, inflation included): it never overestimates (the footprint always covers its
 //! inscribed circle, and turning only adds cost), it is tight where yaw does not matter, and
 //! it is infinite behind a gap narrower than the footprint's width, so the search does not
 //! spend its budget trying to squeeze through one.
@@ -135,8 +135,8 @@ pub struct Planner {
     collision: Vec<u8>,
     heuristic: Vec<f32>,
     settled: Vec<bool>,
-    /// Lower bound of the heuristic on cells the (early-stopped) Dijkstra did not settle.
-    heuristic_floor: f32,
+    rev_target: (usize, usize),
+    rev_touched: Vec<u32>,
     heap: BinaryHeap<Reverse<(u32, u32)>>,
     dijkstra: BinaryHeap<Reverse<(u32, u32)>>,
     touched: Vec<u32>,
@@ -205,7 +205,8 @@ impl Planner {
             collision: vec![UNKNOWN; n],
             heuristic: vec![f32::INFINITY; cw * ch],
             settled: vec![false; cw * ch],
-            heuristic_floor: f32::INFINITY,
+            rev_target: (0, 0),
+            rev_touched: Vec::with_capacity(cw * ch),
             heap: BinaryHeap::with_capacity(cfg.max_expansions * 4),
             dijkstra: BinaryHeap::with_capacity(cw * ch),
             touched: Vec::with_capacity(cfg.max_expansions * 8),
@@ -304,38 +305,51 @@ impl Planner {
         Some((((ix + s / 2) / s).min(self.cw - 1), ((iy + s / 2) / s).min(self.ch - 1)))
     }
 
-    /// The heuristic: the cost-to-goal of the 2D relaxation (the same step costs, inflation
-    /// included, yaw ignored) on the lattice cells the inscribed circle fits in, by a
-    /// Dijkstra from the goal. It stops once it has settled the start and gone a margin
-    /// beyond; an unsettled cell's value is then the frontier's distance, still a lower bound.
-    fn compute_heuristic(&mut self, map: &Costmap, goal: (usize, usize), start: (usize, usize)) {
-        self.heuristic.fill(f32::INFINITY);
-        self.settled.fill(false);
-        self.heuristic_floor = f32::INFINITY;
+    /// Starts the heuristic: the cost-to-goal of the 2D relaxation (the same step costs,
+    /// inflation included, yaw ignored) on the lattice cells the inscribed circle fits in,
+    /// computed lazily by a reverse-resumable A* (Silver 2005): a search from the goal
+    /// toward the start, resumed whenever the SE(2) search asks for a cell it has not
+    /// settled yet, so that only the cells the search needs are computed.
+    fn start_heuristic(&mut self, goal: (usize, usize), start: (usize, usize)) {
+        for &i in &self.rev_touched {
+            self.heuristic[i as usize] = f32::INFINITY;
+            self.settled[i as usize] = false;
+        }
+        self.rev_touched.clear();
         self.dijkstra.clear();
+        self.rev_target = start;
         let gi = goal.1 * self.cw + goal.0;
-        let si = start.1 * self.cw + start.0;
         self.heuristic[gi] = 0.0;
-        self.dijkstra.push(Reverse((0, gi as u32)));
+        self.rev_touched.push(gi as u32);
+        let f = self.octile(goal);
+        self.dijkstra.push(Reverse((f.to_bits(), gi as u32)));
+    }
+
+    /// The octile distance from a lattice cell to the reverse search's target (m).
+    #[inline]
+    fn octile(&self, c: (usize, usize)) -> f32 {
+        let dx = (c.0 as f64 - self.rev_target.0 as f64).abs();
+        let dy = (c.1 as f64 - self.rev_target.1 as f64).abs();
+        (self.step * (dx.max(dy) + (std::f64::consts::SQRT_2 - 1.0) * dx.min(dy))) as f32
+    }
+
+    /// The heuristic of a lattice cell: resumes the reverse search until the cell is settled
+    /// (infinite if it never is: the goal is not reachable from it).
+    fn h(&mut self, map: &Costmap, cell: usize) -> f32 {
         let s = self.cfg.step_cells.max(1);
-        let (w, h) = map.size();
-        let cost_at = |cx: usize, cy: usize| map.cost((cx * s).min(w - 1), (cy * s).min(h - 1));
-        let mut stop_at = f32::INFINITY;
-        while let Some(Reverse((dk, i))) = self.dijkstra.pop() {
+        let (w, hgt) = map.size();
+        while !self.settled[cell] {
+            let Some(Reverse((_, i))) = self.dijkstra.pop() else {
+                return f32::INFINITY;
+            };
             let i = i as usize;
-            let d = f32::from_bits(dk);
-            if self.settled[i] || d > self.heuristic[i] {
+            if self.settled[i] {
                 continue;
             }
-            if d > stop_at {
-                self.heuristic_floor = d;
-                break;
-            }
             self.settled[i] = true;
-            if i == si {
-                stop_at = d * 1.5 + 2.0;
-            }
+            let d = self.heuristic[i];
             let (x, y) = ((i % self.cw) as i64, (i / self.cw) as i64);
+            let cost_at = |cx: usize, cy: usize| map.cost((cx * s).min(w - 1), (cy * s).min(hgt - 1));
             // The step into cell i costs by i's inflation (as in the search).
             let weight = 1.0 + self.cfg.cost_weight * f64::from(cost_at(x as usize, y as usize)) / 252.0;
             for (dx, dy) in [
@@ -353,34 +367,31 @@ impl Planner {
                     continue;
                 }
                 let (ux, uy) = (nx as usize, ny as usize);
-                if cost_at(ux, uy) >= INSCRIBED {
+                let j = uy * self.cw + ux;
+                if self.settled[j] || cost_at(ux, uy) >= INSCRIBED {
                     continue;
                 }
-                let j = uy * self.cw + ux;
                 let nd = d + (self.step * ((dx * dx + dy * dy) as f64).sqrt() * weight) as f32;
                 if nd < self.heuristic[j] {
+                    if !self.heuristic[j].is_finite() {
+                        self.rev_touched.push(j as u32);
+                    }
                     self.heuristic[j] = nd;
-                    self.dijkstra.push(Reverse((nd.to_bits(), j as u32)));
+                    let f = nd + self.octile((ux, uy));
+                    self.dijkstra.push(Reverse((f.to_bits(), j as u32)));
                 }
             }
         }
+        self.heuristic[cell]
     }
 
-    /// The heuristic of a lattice cell (after [`Planner::compute_heuristic`]).
-    #[inline]
-    fn h(&self, cell: usize) -> f32 {
-        if self.settled[cell] {
-            self.heuristic[cell]
-        } else {
-            self.heuristic_floor
-        }
-    }
-
-    /// The heuristic's distance-to-goal at `p` from the last plan (m; infinite where the
+    /// The heuristic's cost-to-goal at `p` for the last plan's goal (m; infinite where the
     /// inscribed circle cannot reach the goal), for diagnostics.
-    pub fn heuristic_at(&self, map: &Costmap, p: [f64; 2]) -> f64 {
-        self.lattice_cell(map, p)
-            .map_or(f64::INFINITY, |(cx, cy)| f64::from(self.h(cy * self.cw + cx)))
+    pub fn heuristic_at(&mut self, map: &Costmap, p: [f64; 2]) -> f64 {
+        match self.lattice_cell(map, p) {
+            Some((cx, cy)) => f64::from(self.h(map, cy * self.cw + cx)),
+            None => f64::INFINITY,
+        }
     }
 
     /// Plans from `start` to `goal` (x, y, yaw in the world) on `map`; the path's poses go
@@ -406,8 +417,8 @@ impl Planner {
         if !goal_ok {
             return PlanResult::GoalInCollision;
         }
-        self.compute_heuristic(map, g_cell, s_cell);
-        if !self.h(s_cell.1 * self.cw + s_cell.0).is_finite() {
+        self.start_heuristic(g_cell, s_cell);
+        if !self.h(map, s_cell.1 * self.cw + s_cell.0).is_finite() {
             return PlanResult::NoPath;
         }
         // Reset only what the last search touched.
@@ -420,12 +431,13 @@ impl Planner {
         }
         self.touched.clear();
         self.heap.clear();
-        let index = |cx: usize, cy: usize, b: usize| ((cy * self.cw + cx) * bins + b) as u32;
+        let cw = self.cw;
+        let index = move |cx: usize, cy: usize, b: usize| ((cy * cw + cx) * bins + b) as u32;
         let start_i = index(s_cell.0, s_cell.1, self.bin_of(start[2]));
         self.g[start_i as usize] = 0.0;
         self.touched.push(start_i);
         let eps = self.cfg.heuristic_weight.max(1.0) as f32;
-        let h0 = self.h(s_cell.1 * self.cw + s_cell.0) * eps;
+        let h0 = self.h(map, s_cell.1 * self.cw + s_cell.0) * eps;
         self.heap.push(Reverse((h0.to_bits(), start_i)));
         let mut expansions = 0;
         let mut reached = None;
@@ -466,7 +478,7 @@ impl Planner {
                     continue;
                 }
                 let (ux, uy) = (nx as usize, ny as usize);
-                let h = self.h(uy * self.cw + ux) * eps;
+                let h = self.h(map, uy * self.cw + ux) * eps;
                 if !h.is_finite() {
                     continue;
                 }
