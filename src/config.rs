@@ -5,6 +5,7 @@ use anyhow::{Context as _, Result};
 use moca_runtime::supervisor::{self, ProcessSpec};
 use moca_tasks::control::admittance::BaseControlConfig;
 use moca_tasks::control::arm::ArmControlConfig;
+use moca_tasks::followme::FollowMeConfig;
 use moca_tasks::vision::VisionConfig;
 use serde::Deserialize;
 use std::path::Path;
@@ -61,6 +62,9 @@ pub struct MocaConfig {
     /// The vision task (defaults when the table is absent).
     #[serde(default)]
     pub vision: VisionConfig,
+    /// The follow-me state machine (Table I defaults when the table is absent).
+    #[serde(default)]
+    pub followme: FollowMeConfig,
 }
 
 /// The project's `config/moca.toml`, built in.

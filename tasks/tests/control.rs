@@ -762,3 +762,16 @@ fn a_target_in_the_base_frame_rides_with_the_base() {
         }
     }
 }
+
+#[test]
+fn the_project_config_holds_table_one_for_the_follow_me_machine() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/moca.toml")).unwrap();
+    let table: toml::Table = toml::from_str(&text).unwrap();
+    let c: moca_tasks::followme::FollowMeConfig = table["followme"].clone().try_into().unwrap();
+    assert_eq!(
+        (c.delta_human, c.delta_safety, c.delta_goal, c.f_th),
+        (0.5, 0.7, 1.5, 7.0)
+    );
+    assert!((c.eta_base_manipulation - 8f64.sqrt()).abs() < 1e-12);
+    assert_eq!((c.eta_base_locomotion, c.eta_arm), (1.0, 1.0));
+}
