@@ -73,11 +73,7 @@ fn main() {
     let mut planner = Planner::new(PlannerConfig::default(), &map);
     let mut path = Vec::with_capacity(4096);
     let (w, h) = map.size();
-    let free = |p: [f64; 3], planner: &Planner| {
-        let b =
-            ((p[2].rem_euclid(2.0 * std::f64::consts::PI)) / (2.0 * std::f64::consts::PI) * 16.0).round() as usize % 16;
-        !planner.footprint_collides(&map, [p[0], p[1]], b)
-    };
+    let free = |p: [f64; 3], planner: &Planner| !planner.pose_collides(&map, p);
     let (mut ours_ms, mut grid_ms, mut lengths, mut grid_lengths, mut clearances) =
         (vec![], vec![], vec![], vec![], vec![]);
     let (mut found, mut grid_found, mut collisions) = (0, 0, 0);

@@ -252,19 +252,9 @@ impl Planner {
             })
     }
 
-    /// Whether the footprint at the exact pose `p` (x, y, yaw) collides: the start and the
-    /// goal, which need not sit on a yaw bin.
-    pub fn pose_collides(&self, map: &Costmap, p: [f64; 3]) -> bool {
-        let Some((ix, iy)) = map.cell([p[0], p[1]]) else {
-            return true;
-        };
-        let d = map.obstacle_distance(ix, iy);
-        if d > (self.circumscribed + map.resolution()) * 1.09 {
-            return false;
-        }
-        if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
-            return true;
-        }
+    /// The footprint's boundary at the exact pose `p`, sampled every half cell, passed to `f`
+    /// until it returns true; whether it did.
+    fn any_boundary_point(&self, map: &Costmap, p: [f64; 3], mut f: impl FnMut([f64; 2]) -> bool) -> bool {
         let (hl, hw) = (self.half_length, self.half_width);
         let (sn, cs) = p[2].sin_cos();
         let spacing = map.resolution() / 2.0;
@@ -280,23 +270,38 @@ impl Planner {
             (0..k).any(|i| {
                 let t = i as f64 / k as f64;
                 let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
-                match map.cell([p[0] + cs * x - sn * y, p[1] + sn * x + cs * y]) {
-                    Some((cx, cy)) => map.lethal(cx, cy),
-                    None => true,
-                }
+                f([p[0] + cs * x - sn * y, p[1] + sn * x + cs * y])
             })
         })
     }
 
-    /// The smallest distance from the footprint at `p`, yaw bin `b`, to an obstacle (m),
-    /// up to the inflation radius.
-    pub fn clearance(&self, map: &Costmap, p: [f64; 2], b: usize) -> f64 {
-        self.boundary[b]
-            .iter()
-            .filter_map(|o| map.cell([p[0] + o[0], p[1] + o[1]]))
-            .map(|(x, y)| map.obstacle_distance(x, y))
-            .fold(f64::INFINITY, f64::min)
-            - map.resolution() / 2.0
+    /// Whether the footprint at the exact pose `p` (x, y, yaw) collides: the start and the
+    /// goal, which need not sit on a yaw bin.
+    pub fn pose_collides(&self, map: &Costmap, p: [f64; 3]) -> bool {
+        let Some((ix, iy)) = map.cell([p[0], p[1]]) else {
+            return true;
+        };
+        let d = map.obstacle_distance(ix, iy);
+        if d > (self.circumscribed + map.resolution()) * 1.09 {
+            return false;
+        }
+        if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
+            return true;
+        }
+        self.any_boundary_point(map, p, |q| map.cell(q).is_none_or(|(x, y)| map.lethal(x, y)))
+    }
+
+    /// The smallest distance from the footprint at the exact pose `p` to an obstacle (m), up
+    /// to the inflation radius; half a cell is taken off for the grid.
+    pub fn pose_clearance(&self, map: &Costmap, p: [f64; 3]) -> f64 {
+        let mut min = f64::INFINITY;
+        self.any_boundary_point(map, p, |q| {
+            if let Some((x, y)) = map.cell(q) {
+                min = min.min(map.obstacle_distance(x, y));
+            }
+            false
+        });
+        min - map.resolution() / 2.0
     }
 
     fn lattice_cell(&self, map: &Costmap, p: [f64; 2]) -> Option<(usize, usize)> {
@@ -554,7 +559,7 @@ impl Planner {
             if k > 0 {
                 length += (path[k][0] - path[k - 1][0]).hypot(path[k][1] - path[k - 1][1]);
             }
-            min_clearance = min_clearance.min(self.clearance(map, [path[k][0], path[k][1]], self.bin_of(path[k][2])));
+            min_clearance = min_clearance.min(self.pose_clearance(map, path[k]));
         }
         PlanResult::Found {
             length,
