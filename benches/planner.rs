@@ -8,22 +8,8 @@
 
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig, INSCRIBED};
 use moca_tasks::planning::planner::{PlanResult, Planner, PlannerConfig};
+use moca_testkit::SplitMix64 as Rng;
 use std::time::Instant;
-
-struct Rng(u64);
-
-impl Rng {
-    fn unit(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-}
 
 /// Whether any costmap cell whose centre lies under the 0.6 x 0.55 m footprint at `p` is
 /// an obstacle (the map's origin is 0, 0).

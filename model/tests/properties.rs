@@ -10,24 +10,8 @@ use moca_model::algorithms::{
 use moca_model::spatial::{Inertia, Se3};
 use moca_model::terms::compute_all_terms;
 use moca_model::{Data, MobileBase, Model};
+use moca_testkit::SplitMix64 as Rng;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
-
-/// SplitMix64, so that the states are the same on every run.
-struct Rng(u64);
-
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.next_f64()
-    }
-}
 
 fn panda() -> Model {
     Model::from_urdf_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/robots/panda.urdf")).unwrap()

@@ -12,24 +12,8 @@ use moca_tasks::control::arm::{
 };
 use moca_tasks::control::safety::{SafetyConfig, TorqueSafety};
 use moca_tasks::control::weighted::{paper_weight_factor, task_space, weighted_torque};
+use moca_testkit::SplitMix64 as Rng;
 use nalgebra::{Cholesky, SMatrix, SVector};
-
-/// SplitMix64: the same states on every run.
-struct Rng(u64);
-
-impl Rng {
-    fn unit(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.unit()
-    }
-}
 
 fn whole_body() -> Model {
     let arm = Model::from_urdf_str(PANDA_URDF).unwrap();

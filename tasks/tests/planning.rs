@@ -5,18 +5,7 @@
 use moca_tasks::planning::spline::{spline, Boundary, SplineError};
 use moca_tasks::planning::timing::{allocate, TimingConfig};
 use moca_tasks::planning::trajectory::{Trajectory, DIM};
-
-struct Rng(u64);
-
-impl Rng {
-    fn unit(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
+use moca_testkit::SplitMix64 as Rng;
 
 fn random_waypoints(rng: &mut Rng, n: usize) -> (Vec<f64>, Vec<[f64; DIM]>) {
     let mut times = vec![0.0];
