@@ -8,6 +8,9 @@
 
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig, INSCRIBED};
 use moca_tasks::planning::planner::{PlanResult, Planner, PlannerConfig};
+use moca_tasks::planning::spline::Boundary;
+use moca_tasks::planning::timing::{allocate, TimingConfig};
+use moca_tasks::planning::trajectory::Trajectory;
 use moca_testkit::SplitMix64 as Rng;
 use std::time::Instant;
 
@@ -65,6 +68,9 @@ fn main() {
     let (mut found, mut grid_found, mut collisions) = (0, 0, 0);
     let mut codes = std::collections::BTreeMap::new();
     let mut pairs = 0;
+    let mut trajectory = Trajectory::default();
+    let mut timing_ms = Vec::new();
+    let mut never_longer = true;
     while pairs < 100 {
         let s = [rng.uniform(0.5, 19.5), rng.uniform(0.5, 19.5), rng.uniform(-3.1, 3.1)];
         let g = [rng.uniform(0.5, 19.5), rng.uniform(0.5, 19.5), rng.uniform(-3.1, 3.1)];
@@ -83,6 +89,28 @@ fn main() {
             found += 1;
             lengths.push(length);
             clearances.push(min_clearance);
+            // Algorithm 1 on the path's waypoints every 0.5 m (as the replanner does).
+            let mut wps = vec![[path[0][0], path[0][1], 0.9, 3.1, 0.0, path[0][2]]];
+            let mut since = 0.0;
+            for k in 1..path.len() {
+                since += (path[k][0] - path[k - 1][0]).hypot(path[k][1] - path[k - 1][1]);
+                if (since >= 0.5 && wps.len() < 31) || k == path.len() - 1 {
+                    wps.push([path[k][0], path[k][1], 0.9, 3.1, 0.0, path[k][2]]);
+                    since = 0.0;
+                }
+            }
+            let t0 = Instant::now();
+            let timed = allocate(
+                &wps,
+                &Boundary::default(),
+                &TimingConfig::default(),
+                pairs as u64,
+                &mut trajectory,
+            );
+            timing_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+            if let Ok(t) = timed {
+                never_longer &= t.length <= t.uniform_length + 1e-12;
+            }
             // Independent check: every cell under the footprint, rasterised whole at every
             // pose of the path (not the planner's boundary test), is free.
             if path.iter().any(|p| footprint_hits(&map, *p)) {
@@ -172,6 +200,13 @@ fn main() {
         "-"
     );
     println!("result codes: {codes:?}; paths with a colliding pose: {collisions}");
+    println!(
+        "Algorithm 1 (N = {}, alpha = {}) on each path's waypoints: p50 {:.2} ms, p99 {:.2} ms; never longer than uniform: {never_longer}",
+        TimingConfig::default().samples,
+        TimingConfig::default().alpha,
+        percentile(&mut timing_ms.clone(), 0.5),
+        percentile(&mut timing_ms.clone(), 0.99)
+    );
     println!(
         "{}",
         format_args!(

@@ -4,3 +4,4 @@
 
 pub mod config;
 pub mod lockstep;
+pub mod wire;
