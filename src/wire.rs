@@ -32,7 +32,8 @@ pub fn trajectory_from_msg(m: &msg::Trajectory) -> Option<Trajectory> {
         ..Trajectory::default()
     };
     for (s, ms) in t.segments.iter_mut().zip(&m.segments[..n]) {
-        if !(ms.duration.is_finite() && ms.duration > 0.0) || !ms.points.iter().flatten().all(|v| v.is_finite()) {
+        let valid = ms.duration.is_finite() && ms.duration > 0.0 && ms.points.iter().flatten().all(|v| v.is_finite());
+        if !valid {
             return None;
         }
         *s = BezierSegment {
