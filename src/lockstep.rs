@@ -4,12 +4,12 @@
 //! seed): the same seed gives the same recording, byte for byte.
 //!
 //! Per tick: read the devices (the arm's state every tick, odometry at 100 Hz as the Summit
-//! publishes it); the arm task (1 kHz); the base task (1 kHz); actuate; advance the world by
-//! 1 ms; the vision task on each camera frame (25 Hz in, 10 Hz out); record every
-//! `record_every` ticks. The follow-me and planner tasks join this order as their issues
-//! land; until then the arm holds its pose in the base frame in haptic guidance, so the
-//! partner's push moves the robot through the base admittance.
-
+//! publishes it); the follow-me machine (100 Hz: mode, goal, hand, the primitive's start);
+//! the costmap from the laser and the planner (10 Hz, in visual guidance); the arm task
+//! (1 kHz) on the target of the mode (the planner's trajectory in the world, the held pose or
+//! the primitive's trajectory in the base frame); the base task (1 kHz); actuate; advance the
+//! world by 1 ms; the vision task on each camera frame (25 Hz in, 10 Hz out); record every
+//! `record_every` ticks.
 use crate::config::MocaConfig;
 use moca_hal::devices::{Arm, Base, GripState, Gripper};
 use moca_hal::sim::world::{Scenario, ScenarioError, ToolboxPlace, World};
@@ -19,8 +19,17 @@ use moca_tasks::control::admittance::{world_to_body, AdmittanceError, BaseAdmitt
 use moca_tasks::control::arm::{
     ArmControlError, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets, TargetFrame,
 };
+use moca_tasks::followme::{FollowMe, FollowMeInput, FollowMode, PrimitiveStep};
+use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
+use moca_tasks::planning::goal::{relative, Pose6};
+use moca_tasks::planning::planner::PlannerConfig;
+use moca_tasks::planning::replan::{ReplanConfig, ReplanInput, Replanner};
+use moca_tasks::planning::spline::{spline, Boundary};
+use moca_tasks::planning::timing::TimingConfig;
+use moca_tasks::planning::trajectory::Trajectory;
 use moca_tasks::vision::tracker::PartnerState;
 use moca_tasks::vision::{VisionError, VisionInput, VisionTask};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::Serialize;
 use std::io::Write;
 
@@ -29,11 +38,15 @@ pub const TICK_NS: u64 = 1_000_000;
 const TICK_S: f64 = 1e-3;
 /// Odometry arrives every 10 ticks (100 Hz).
 const ODOMETRY_EVERY: u64 = 10;
+/// The follow-me machine runs every 10 ticks (100 Hz).
+const FOLLOWME_EVERY: u64 = 10;
+/// The planner runs every 100 ticks (10 Hz).
+const PLANNER_EVERY: u64 = 100;
 /// Magic of a recording file, then the number of f64 per record (u32 LE), then records.
 pub const RECORDING_MAGIC: &[u8; 8] = b"MOCASIM1";
 
 /// The recorded columns, in order (one f64 each, little-endian).
-pub const RECORD_COLUMNS: [&str; 41] = [
+pub const RECORD_COLUMNS: [&str; 42] = [
     "t",
     "base_x",
     "base_y",
@@ -75,6 +88,7 @@ pub const RECORD_COLUMNS: [&str; 41] = [
     "partner_step",
     "toolbox",
     "gripper",
+    "mode",
 ];
 
 /// What can stop a run before it starts.
@@ -138,6 +152,14 @@ pub struct LockstepReport {
     pub partner_switches: u64,
     /// Median and 95th percentile of the tracked neck's error against the truth (m).
     pub neck_error_m: [f64; 2],
+    /// Follow-me mode changes.
+    pub mode_changes: u64,
+    /// Goals the follow-me machine sent.
+    pub goals: u64,
+    /// Replans that failed.
+    pub plan_failures: u64,
+    /// Where the toolbox ended (resting, in_hand, on_carriage).
+    pub toolbox: String,
 }
 
 /// A run's parameters.
@@ -163,6 +185,21 @@ fn toolbox_code(t: ToolboxPlace) -> f64 {
     }
 }
 
+/// 0 visual, 1 haptic, 2-6 the primitive's steps (grasp, place, stopped, release, return).
+fn mode_code(m: FollowMode) -> f64 {
+    match m {
+        FollowMode::Visual => 0.0,
+        FollowMode::Haptic => 1.0,
+        FollowMode::Manipulation(s) => match s {
+            PrimitiveStep::Grasp => 2.0,
+            PrimitiveStep::Place => 3.0,
+            PrimitiveStep::Stopped => 4.0,
+            PrimitiveStep::Release => 5.0,
+            PrimitiveStep::Return => 6.0,
+        },
+    }
+}
+
 fn gripper_code(g: GripState) -> f64 {
     match g {
         GripState::Open => 0.0,
@@ -171,6 +208,121 @@ fn gripper_code(g: GripState) -> f64 {
         GripState::Holding => 3.0,
         GripState::Opening => 4.0,
     }
+}
+
+/// The costmap of a scenario's known obstacles, covering them and `points` with a 3 m margin.
+pub fn scenario_costmap(scenario: &Scenario, points: &[[f64; 2]]) -> Costmap {
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    let mut grow = |p: [f64; 2], r: f64| {
+        lo = [lo[0].min(p[0] - r), lo[1].min(p[1] - r)];
+        hi = [hi[0].max(p[0] + r), hi[1].max(p[1] + r)];
+    };
+    for o in &scenario.obstacle {
+        grow(o.center, 0.5 * o.size[0].hypot(o.size[1]));
+    }
+    for p in points {
+        grow(*p, 0.0);
+    }
+    if !lo[0].is_finite() {
+        lo = [-5.0, -5.0];
+        hi = [5.0, 5.0];
+    }
+    let mut map = Costmap::new(
+        CostmapConfig::default(),
+        [lo[0] - 3.0, lo[1] - 3.0],
+        [hi[0] - lo[0] + 6.0, hi[1] - lo[1] + 6.0],
+    );
+    for o in &scenario.obstacle {
+        map.add_static_box(&Box2 {
+            center: o.center,
+            size: o.size,
+            yaw: o.yaw,
+        });
+    }
+    map.update(0);
+    map
+}
+
+/// The end effector's pose (x, y, z, roll, pitch, yaw) from the controller's output.
+fn ee_pose6(position: &[f64; 3], orientation: &[f64; 4]) -> Pose6 {
+    let q = UnitQuaternion::from_quaternion(Quaternion::new(
+        orientation[3],
+        orientation[0],
+        orientation[1],
+        orientation[2],
+    ));
+    let (r, p, y) = q.euler_angles();
+    [position[0], position[1], position[2], r, p, y]
+}
+
+/// A target at `pose` (x, y, z, roll, pitch, yaw) in `frame`, with a linear velocity and a
+/// yaw rate.
+fn target_at(pose: &Pose6, velocity: &[f64; 6], frame: TargetFrame) -> ArmTarget {
+    let q = UnitQuaternion::from_euler_angles(pose[3], pose[4], pose[5]);
+    let q = q.quaternion();
+    ArmTarget {
+        position: [pose[0], pose[1], pose[2]],
+        orientation: [q.i, q.j, q.k, q.w],
+        twist: [velocity[0], velocity[1], velocity[2], 0.0, 0.0, velocity[5]],
+        frame,
+    }
+}
+
+/// `pose` (world) in the base frame at `base`.
+fn in_base(pose: &Pose6, base: &[f64; 3]) -> Pose6 {
+    let (s, c) = base[2].sin_cos();
+    let (dx, dy) = (pose[0] - base[0], pose[1] - base[1]);
+    let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -base[2])
+        * UnitQuaternion::from_euler_angles(pose[3], pose[4], pose[5]);
+    let (r, p, y) = q.euler_angles();
+    [c * dx + s * dy, -s * dx + c * dy, pose[2], r, p, y]
+}
+
+/// The primitive's path in the base frame: up, over to the carriage, down onto it.
+fn place_trajectory(from: &Pose6, carriage: &[f64; 3], now: f64) -> Option<Trajectory> {
+    let lift = 0.25;
+    let mut up = *from;
+    up[2] += lift;
+    let mut side = up;
+    side[0] = 0.1;
+    side[1] = 0.45;
+    let mut over = side;
+    over[0] = carriage[0];
+    over[1] = carriage[1];
+    let mut down = over;
+    down[2] = carriage[2] + 0.12;
+    let mut t = Trajectory::default();
+    spline(
+        &[0.0, 2.0, 4.5, 7.0, 9.0],
+        &[*from, up, side, over, down],
+        &Boundary::default(),
+        &mut t,
+    )
+    .ok()?;
+    t.start_time = now;
+    Some(t)
+}
+
+/// Back along the same way to `to`.
+fn return_trajectory(from: &Pose6, to: &Pose6, now: f64) -> Option<Trajectory> {
+    let mut up = *from;
+    up[2] = to[2] + 0.25;
+    let mut side = up;
+    side[0] = 0.1;
+    side[1] = 0.45;
+    let mut above = *to;
+    above[2] += 0.25;
+    let mut t = Trajectory::default();
+    spline(
+        &[0.0, 2.0, 4.5, 7.0, 9.0],
+        &[*from, up, side, above, *to],
+        &Boundary::default(),
+        &mut t,
+    )
+    .ok()?;
+    t.start_time = now;
+    Some(t)
 }
 
 /// Runs the scenario, writing the recording to `out` (nothing when `None`).
@@ -208,13 +360,48 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         partner_tracked: 0,
         partner_switches: 0,
         neck_error_m: [f64::NAN; 2],
+        mode_changes: 0,
+        goals: 0,
+        plan_failures: 0,
+        toolbox: String::new(),
     };
     let calibration = moca_hal::devices::StereoCamera::calibration(&world.camera);
     let mut vision = VisionTask::new(cfg.vision, calibration.p_left, calibration.p_right)?;
     let mut neck_errors = Vec::new();
     let mut partner_id = 0;
     let mut odometry = world.base.read_odometry().unwrap_or_default();
-    let mut target: Option<ArmTarget> = None;
+    let start = world.base.pose();
+    let mut points = vec![[start[0], start[1]], opts.scenario.partner.start];
+    points.extend(opts.scenario.partner.step.iter().filter_map(|s| match s {
+        moca_hal::sim::world::PartnerStep::Walk { to, .. } => Some(*to),
+        _ => None,
+    }));
+    let mut costmap = scenario_costmap(&opts.scenario, &points);
+    let mut replanner = Replanner::new(
+        ReplanConfig::default(),
+        PlannerConfig::default(),
+        TimingConfig::default(),
+        &costmap,
+    );
+    let mut followme = FollowMe::new(cfg.followme);
+    let mut fm_out = followme.step(&FollowMeInput {
+        partner: None,
+        ee_position: [0.0; 3],
+        joint_speeds: [0.0; 7],
+        base_speed: [0.0; 2],
+        button: false,
+        hand_closed: false,
+        hand_open: true,
+        ee_force: 0.0,
+        trajectory_done: false,
+    });
+    let mut estimate: Option<moca_tasks::vision::HumanEstimate> = None;
+    let mut goal: Option<Pose6> = None;
+    let mut primitive: Option<Trajectory> = None;
+    let mut primitive_start: Pose6 = [0.0; 6];
+    let mut hold = target_at(&[0.0; 6], &[0.0; 6], TargetFrame::Base);
+    let mut visual_hold = hold;
+    let mut last_out = moca_tasks::control::arm::ArmOutput::default();
     let mut last_base = world.base.pose();
     let mut record = [0.0f64; RECORD_COLUMNS.len()];
     for tick in 0..ticks {
@@ -226,50 +413,152 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         let (s, c) = odometry.pose[2].sin_cos();
         let t = odometry.twist;
         let base_velocity = [c * t[0] - s * t[1], s * t[0] + c * t[1], t[2]];
-        // The arm task: hold the pose it starts in, in the base frame (haptic guidance).
-        let hold = *target.get_or_insert(ArmTarget {
-            position: [0.0; 3],
-            orientation: [0.0, 0.0, 0.0, 1.0],
-            twist: [0.0; 6],
-            frame: TargetFrame::Base,
-        });
+        let now = tick as f64 * TICK_S;
+        let ee_now = ee_pose6(&last_out.ee_position, &last_out.ee_orientation);
+        // The follow-me machine (100 Hz).
+        if tick % FOLLOWME_EVERY == 0 && tick > 0 {
+            // Coasting (a frame or two without the partner) still counts; lost does not.
+            let tracked = estimate
+                .filter(|e| matches!(e.state, PartnerState::Tracked | PartnerState::Coasting))
+                .and_then(|e| e.position);
+            let gripper = world.gripper.state().unwrap_or_default();
+            let primitive_done = primitive
+                .as_ref()
+                .and_then(|t| t.sample(now))
+                .is_some_and(|s| s.finished);
+            let w = last_out.ee_wrench;
+            let fm = followme.step(&FollowMeInput {
+                partner: tracked,
+                ee_position: last_out.ee_position,
+                joint_speeds: state.dq,
+                base_speed: [odometry.twist[0].hypot(odometry.twist[1]), odometry.twist[2]],
+                button: world.button.pressed,
+                hand_closed: matches!(gripper, GripState::Holding | GripState::ClosedEmpty),
+                hand_open: gripper == GripState::Open,
+                ee_force: (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(),
+                trajectory_done: primitive_done,
+            });
+            if fm.mode != fm_out.mode {
+                report.mode_changes += 1;
+                // Entering a holding mode: hold where the hand is, in the base frame.
+                hold = target_at(&in_base(&ee_now, &odometry.pose), &[0.0; 6], TargetFrame::Base);
+                visual_hold = target_at(&ee_now, &[0.0; 6], TargetFrame::World);
+            }
+            match fm.hand {
+                Some(true) => {
+                    let _ = world.gripper.close();
+                    primitive_start = in_base(&ee_now, &odometry.pose);
+                }
+                Some(false) => {
+                    let _ = world.gripper.open();
+                }
+                None => {}
+            }
+            if fm.start_place {
+                primitive = place_trajectory(&in_base(&ee_now, &odometry.pose), &opts.scenario.carriage, now);
+            }
+            if fm.start_return {
+                primitive = return_trajectory(&in_base(&ee_now, &odometry.pose), &primitive_start, now);
+            }
+            if let Some(g) = fm.new_goal {
+                // Face the partner at the goal (the camera must keep them in view): the base's
+                // yaw toward them, the end effector keeping its yaw relative to the base.
+                let p = tracked.unwrap_or(g);
+                let bearing = (p[1] - g[1]).atan2(p[0] - g[0]);
+                let yaw = bearing + (ee_now[5] - odometry.pose[2]);
+                goal = Some([g[0], g[1], g[2], ee_now[3], ee_now[4], yaw]);
+                report.goals += 1;
+            }
+            // Near the robot, in haptic guidance, a lost partner is searched for again: the
+            // next person the camera confirms, closest to the robot, is them.
+            if fm.mode == FollowMode::Haptic && estimate.is_some_and(|e| e.state == PartnerState::Lost) {
+                vision.release_partner();
+                estimate = None;
+            }
+            fm_out = fm;
+        }
+        // The planner (10 Hz), in visual guidance.
+        if tick % PLANNER_EVERY == 0 {
+            if let Ok(scan) = moca_hal::devices::Laser::read_scan(&mut world.laser) {
+                let m = opts.scenario.laser.mount;
+                let (s, c) = odometry.pose[2].sin_cos();
+                let origin = [
+                    odometry.pose[0] + c * m[0] - s * m[1],
+                    odometry.pose[1] + s * m[0] + c * m[1],
+                ];
+                let partner = estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]);
+                costmap.add_scan(
+                    world.time_ns(),
+                    origin,
+                    odometry.pose[2] + m[2],
+                    scan.angle_min,
+                    scan.angle_increment,
+                    &scan.ranges,
+                    scan.range_max,
+                    partner,
+                );
+                costmap.set_keep_out(partner.map(|p| (p, cfg.followme.delta_human)));
+                costmap.update(world.time_ns());
+            }
+            if let (FollowMode::Visual, Some(g)) = (fm_out.mode, goal) {
+                let rel = relative(&odometry.pose, &ee_now);
+                let status = replanner.step(&ReplanInput {
+                    now,
+                    base_pose: odometry.pose,
+                    base_t_ee: &rel,
+                    ee_pose: ee_now,
+                    ee_goal: g,
+                    map: &costmap,
+                });
+                if matches!(status, moca_tasks::planning::replan::ReplanStatus::Failed(_)) {
+                    report.plan_failures += 1;
+                }
+            }
+        }
+        // The arm task's target, by mode.
+        let (mode, target) = match fm_out.mode {
+            FollowMode::Visual => {
+                let t = replanner.active().and_then(|t| t.sample(now));
+                let target = t.map_or(visual_hold, |s| target_at(&s.position, &s.velocity, TargetFrame::World));
+                (ControlMode::WholeBody, target)
+            }
+            FollowMode::Haptic => (ControlMode::Decoupled, hold),
+            FollowMode::Manipulation(PrimitiveStep::Place | PrimitiveStep::Return) => {
+                let t = primitive.as_ref().and_then(|t| t.sample(now));
+                (
+                    ControlMode::WholeBody,
+                    t.map_or(hold, |s| target_at(&s.position, &s.velocity, TargetFrame::Base)),
+                )
+            }
+            FollowMode::Manipulation(_) => (ControlMode::WholeBody, hold),
+        };
         let input = ArmInput {
             q: state.q,
             dq: state.dq,
             tau_ext: state.tau_ext_hat_filtered,
             base_pose: odometry.pose,
             base_velocity,
-            target: hold,
-            mode: ControlMode::Decoupled,
+            target,
+            mode,
             gains: GainTargets {
                 stiffness: cfg.arm.stiffness,
-                eta_base: 1.0,
-                eta_arm: 1.0,
-                nullspace_scale: 1.0,
+                eta_base: fm_out.eta[0],
+                eta_arm: fm_out.eta[1],
+                nullspace_scale: fm_out.nullspace_scale,
             },
         };
         let arm_out = arm_ctl.step(&input);
         if tick == 0 {
-            // The first cycle tells where the hand is: that, in the base frame, is the hold.
-            let (x, y, yaw) = (odometry.pose[0], odometry.pose[1], odometry.pose[2]);
-            let (s, c) = yaw.sin_cos();
-            let p = arm_out.ee_position;
-            let (dx, dy) = (p[0] - x, p[1] - y);
-            let q = arm_out.ee_orientation;
-            let turn = nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), -yaw)
-                * nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
-            let tq = turn.quaternion();
-            target = Some(ArmTarget {
-                position: [c * dx + s * dy, -s * dx + c * dy, p[2]],
-                orientation: [tq.i, tq.j, tq.k, tq.w],
-                twist: [0.0; 6],
-                frame: TargetFrame::Base,
-            });
+            // The first cycle tells where the hand is: that is the first hold.
+            let ee = ee_pose6(&arm_out.ee_position, &arm_out.ee_orientation);
+            hold = target_at(&in_base(&ee, &odometry.pose), &[0.0; 6], TargetFrame::Base);
+            visual_hold = target_at(&ee, &[0.0; 6], TargetFrame::World);
         }
+        last_out = arm_out;
         report.law_failures += u64::from(arm_out.law_failed);
         report.safety_faults += u64::from(arm_out.safety.fault);
         // The base task.
-        let gains = match input.mode {
+        let gains = match mode {
             ControlMode::Decoupled => &cfg.base.haptic,
             ControlMode::WholeBody => &cfg.base.whole_body,
         };
@@ -290,6 +579,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 base_pose: odometry.pose,
             };
             if let Some(est) = vision.step(&input) {
+                estimate = Some(est);
                 report.vision_estimates += 1;
                 if est.partner_id != 0 && partner_id != 0 && est.partner_id != partner_id {
                     report.partner_switches += 1;
@@ -341,6 +631,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 put(partner.step as f64);
                 put(toolbox_code(world.toolbox()));
                 put(gripper_code(gripper));
+                put(mode_code(fm_out.mode));
                 debug_assert_eq!(k, RECORD_COLUMNS.len());
                 for v in &record {
                     w.write_all(&v.to_le_bytes())?;
@@ -355,6 +646,12 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
     report.collision_s = collision_s;
     report.partner_step = world.partner().step;
     report.simulated_s = report.ticks as f64 * TICK_S;
+    report.toolbox = match world.toolbox() {
+        ToolboxPlace::Resting(_) => "resting",
+        ToolboxPlace::InHand => "in_hand",
+        ToolboxPlace::OnCarriage => "on_carriage",
+    }
+    .into();
     if !neck_errors.is_empty() {
         neck_errors.sort_by(f64::total_cmp);
         let at = |q: f64| neck_errors[((neck_errors.len() - 1) as f64 * q).round() as usize];

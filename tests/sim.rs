@@ -80,3 +80,18 @@ fn moca_sim_runs_and_refuses_what_it_cannot_do() {
     assert!(!out.status.success() && err.contains("speed"), "{err}");
     std::fs::remove_file(&bad).unwrap();
 }
+
+#[test]
+fn the_robot_approaches_is_guided_to_the_toolbox_and_places_it_on_its_carriage() {
+    // Phase 1 (visual guidance to the standing worker) and phase 2 (haptic guidance, the
+    // button, the grasp and the placement) of the paper's experiment; phase 3 is not yet
+    // reliable (see the closing note of this work).
+    let report = run(&options(1, 60.0), None).unwrap();
+    assert!(report.goals >= 1, "the follow-me machine sent a goal: {report:?}");
+    assert!(
+        report.mode_changes >= 4,
+        "visual, haptic, manipulation, haptic: {report:?}"
+    );
+    assert_eq!(report.toolbox, "on_carriage", "{report:?}");
+    assert_eq!((report.law_failures, report.safety_faults), (0, 0));
+}

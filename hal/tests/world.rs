@@ -35,7 +35,7 @@ fn a_wrong_scenario_names_the_key() {
     let text = follow_me();
     for (bad, key) in [
         (text.replace("duration = 120.0", "duration = -1.0"), "duration"),
-        (text.replace("max_force = 10.0", "max_force = 500.0"), "partner.step[1]"),
+        (text.replace("max_force = 10.0", "max_force = 500.0"), "partner.step[3]"),
         (text.replace("mass = 1.8", "mass = 1.8\ncolour = \"red\""), "colour"),
         (
             text.replace("kind = \"pause\"\nseconds = 15.0", "kind = \"dance\"\nseconds = 15.0"),
@@ -62,11 +62,20 @@ fn the_partner_pushes_the_hand_within_the_bound() {
         3,
     )
     .unwrap();
-    // Skip the pause: 15 s of the partner standing.
-    for _ in 0..15_001 {
+    // Skip the pause, the step up to the robot and the short wait: until the partner guides.
+    let guide = world
+        .scenario()
+        .partner
+        .step
+        .iter()
+        .position(|s| matches!(s, PartnerStep::Guide { .. }))
+        .unwrap();
+    let mut ticks = 0;
+    while world.partner().step < guide {
         world.step(1e-3);
+        ticks += 1;
+        assert!(ticks < 60_000, "the partner never started guiding");
     }
-    assert_eq!(world.partner().step, 1, "guiding");
     world.step(1e-3);
     let push = world.partner().push;
     let f = (push[0] * push[0] + push[1] * push[1] + push[2] * push[2]).sqrt();

@@ -18,12 +18,13 @@ pub struct SimGripperConfig {
 }
 
 impl Default for SimGripperConfig {
-    /// About the SoftHand's closing time; an assumption.
+    /// About the SoftHand's closing time; the tolerance is generous as an adaptive hand's is.
+    /// Assumptions.
     fn default() -> Self {
         Self {
             close_time: 1.0,
             open_time: 1.0,
-            grasp_tolerance: 0.05,
+            grasp_tolerance: 0.08,
         }
     }
 }

@@ -325,6 +325,7 @@ pub struct World {
     partner_step: usize,
     step_started_ns: u64,
     button_hold: f64,
+    button_release_ns: u64,
     push: [f64; 3],
     toolbox: ToolboxPlace,
     time_ns: u64,
@@ -361,6 +362,7 @@ impl World {
             partner_step: 0,
             step_started_ns: 0,
             button_hold: 0.0,
+            button_release_ns: 0,
             push: [0.0; 3],
             toolbox: ToolboxPlace::Resting(scenario.toolbox.position),
             time_ns: 0,
@@ -420,7 +422,8 @@ impl World {
 
     fn step_partner(&mut self, dt: f64, tcp: [f64; 3]) {
         self.push = [0.0; 3];
-        self.button.pressed = false;
+        // A press lasts 0.3 s, as a hand's does.
+        self.button.pressed = self.time_ns < self.button_release_ns;
         let Some(step) = self.scenario.partner.step.get(self.partner_step).cloned() else {
             return;
         };
@@ -460,6 +463,7 @@ impl World {
                 }
                 if self.button_hold >= 0.5 {
                     self.button.pressed = true;
+                    self.button_release_ns = self.time_ns + 300_000_000;
                     self.push = [0.0; 3];
                     true
                 } else {

@@ -43,6 +43,9 @@ pub struct FollowMeConfig {
     pub still_joint_speed: f64,
     /// ... and the base slower than this (m/s, rad/s).
     pub still_base_speed: f64,
+    /// In visual guidance, the partner must be missing for this many steps (100 Hz) in a row
+    /// before the robot stops: a detector's dropped frame is not a loss.
+    pub loss_debounce_steps: u32,
 }
 
 impl Default for FollowMeConfig {
@@ -57,6 +60,7 @@ impl Default for FollowMeConfig {
             eta_arm: 1.0,
             still_joint_speed: 0.02,
             still_base_speed: 0.02,
+            loss_debounce_steps: 50,
         }
     }
 }
@@ -141,6 +145,7 @@ pub struct FollowMe {
     goal: Option<[f64; 3]>,
     goal_partner: Option<[f64; 3]>,
     button_was: bool,
+    missing: u32,
 }
 
 fn xy_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -156,6 +161,7 @@ impl FollowMe {
             goal: None,
             goal_partner: None,
             button_was: false,
+            missing: 0,
         }
     }
 
@@ -200,8 +206,14 @@ impl FollowMe {
         // A non-finite input is no partner and no force.
         let partner = input.partner.filter(|p| p.iter().all(|v| v.is_finite()));
         let far = partner.is_some_and(|p| xy_distance(&p, &input.ee_position) > c.delta_human);
+        let near = partner.is_some_and(|p| xy_distance(&p, &input.ee_position) <= c.delta_human);
+        self.missing = if partner.is_some() {
+            0
+        } else {
+            self.missing.saturating_add(1)
+        };
         self.mode = match self.mode {
-            FollowMode::Visual if !far => FollowMode::Haptic,
+            FollowMode::Visual if near || self.missing > c.loss_debounce_steps => FollowMode::Haptic,
             FollowMode::Visual => FollowMode::Visual,
             FollowMode::Haptic if pressed => {
                 out.hand = Some(true);
@@ -323,6 +335,21 @@ mod tests {
         assert_eq!(m.step(&i).mode, FollowMode::Haptic, "a NaN partner is no partner");
         i.partner = Some([3.0, 0.0, 1.5]);
         assert_eq!(m.step(&i).mode, FollowMode::Visual, "still and far: follow");
+    }
+
+    #[test]
+    fn a_dropped_frame_is_not_a_loss_but_a_loss_stops_the_robot() {
+        let mut m = FollowMe::new(FollowMeConfig::default());
+        let mut i = input();
+        i.partner = Some([3.0, 0.0, 1.5]);
+        assert_eq!(m.step(&i).mode, FollowMode::Visual);
+        i.partner = None;
+        for _ in 0..50 {
+            assert_eq!(m.step(&i).mode, FollowMode::Visual, "within the debounce");
+        }
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic, "lost: stop");
+        i.partner = Some([3.0, 0.0, 1.5]);
+        assert_eq!(m.step(&i).mode, FollowMode::Visual, "found again, robot still: resume");
     }
 
     #[test]
