@@ -42,6 +42,8 @@ const ODOMETRY_EVERY: u64 = 10;
 const FOLLOWME_EVERY: u64 = 10;
 /// The planner runs every 100 ticks (10 Hz).
 const PLANNER_EVERY: u64 = 100;
+/// A partner lost near the robot is re-acquired within this distance of it (m).
+const REACQUIRE_RADIUS: f64 = 3.0;
 /// Magic of a recording file, then the number of f64 per record (u32 LE), then records.
 pub const RECORDING_MAGIC: &[u8; 8] = b"MOCASIM1";
 
@@ -470,9 +472,10 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 report.goals += 1;
             }
             // Near the robot, in haptic guidance, a lost partner is searched for again: the
-            // next person the camera confirms, closest to the robot, is them.
+            // next person the camera confirms within 3 m of the robot (the worker who was just
+            // at the hand, not a bystander farther off) is them.
             if fm.mode == FollowMode::Haptic && estimate.is_some_and(|e| e.state == PartnerState::Lost) {
-                vision.release_partner();
+                vision.release_partner_within(REACQUIRE_RADIUS);
                 estimate = None;
             }
             fm_out = fm;

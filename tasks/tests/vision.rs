@@ -294,3 +294,20 @@ fn a_lost_partner_is_not_inherited_by_whoever_appears_next() {
     }
     assert_eq!(t.partner_id(), Some(ids[0]), "after release, the next confirmed person");
 }
+
+#[test]
+fn a_partner_released_within_a_radius_is_not_a_far_bystander() {
+    use moca_tasks::vision::tracker::{Tracker, TrackerConfig};
+    let mut t = Tracker::new(TrackerConfig::default());
+    let mut ids = [0u32; 2];
+    t.release_partner_within(3.0);
+    // A bystander 6 m away is confirmed first; the worker appears 2 m away later.
+    for k in 0..5 {
+        t.update(k * 40_000_000, &[[6.0, 0.0]], [0.0, 0.0], &mut ids);
+    }
+    assert_eq!(t.partner_id(), None, "nobody within 3 m yet");
+    for k in 5..10 {
+        t.update(k * 40_000_000, &[[6.0, 0.1], [2.0, 0.5]], [0.0, 0.0], &mut ids);
+    }
+    assert_eq!(t.partner_id(), Some(ids[1]), "the worker near the robot");
+}

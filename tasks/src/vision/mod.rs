@@ -206,6 +206,11 @@ impl VisionTask {
         self.tracker.release_partner();
     }
 
+    /// Forgets the partner; the next one must be confirmed within `radius` (m) of the robot.
+    pub fn release_partner_within(&mut self, radius: f64) {
+        self.tracker.release_partner_within(radius);
+    }
+
     /// Whether keypoint `k` of `p` counts as detected.
     fn detected(&self, p: &Skeleton2d, k: usize) -> bool {
         p[k][2] >= self.cfg.confidence_threshold && p[k][2] > 0.0

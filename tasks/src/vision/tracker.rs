@@ -86,6 +86,8 @@ pub struct Tracker {
     tracks: [Option<Track>; MAX_TRACKS],
     next_id: u32,
     partner: Option<u32>,
+    /// A new partner must be within this distance of the robot (m).
+    acquire_radius: f64,
 }
 
 impl Tracker {
@@ -96,6 +98,7 @@ impl Tracker {
             tracks: [None; MAX_TRACKS],
             next_id: 1,
             partner: None,
+            acquire_radius: f64::INFINITY,
         }
     }
 
@@ -204,6 +207,7 @@ impl Tracker {
                 .iter()
                 .flatten()
                 .filter(|t| t.hits >= self.cfg.confirm_hits && t.last_seen_ns == now_ns)
+                .filter(|t| (t.position[0] - robot[0]).hypot(t.position[1] - robot[1]) <= self.acquire_radius)
                 .min_by(|a, b| {
                     let da = (a.position[0] - robot[0]).hypot(a.position[1] - robot[1]);
                     let db = (b.position[0] - robot[0]).hypot(b.position[1] - robot[1]);
@@ -222,5 +226,13 @@ impl Tracker {
     /// Forgets the partner (the follow-me machine starts a new search).
     pub fn release_partner(&mut self) {
         self.partner = None;
+        self.acquire_radius = f64::INFINITY;
+    }
+
+    /// Forgets the partner; the next one must be confirmed within `radius` of the robot (the
+    /// worker who was just at the robot, not a bystander across the hall).
+    pub fn release_partner_within(&mut self, radius: f64) {
+        self.partner = None;
+        self.acquire_radius = radius;
     }
 }
