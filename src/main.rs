@@ -2,6 +2,7 @@
 //! re-executes this binary for each), plus the tools around them.
 
 mod demo;
+mod latency;
 mod model_tool;
 mod plan_tool;
 mod sim_tool;
@@ -53,6 +54,10 @@ enum Command {
     /// The vision pipeline's tools.
     #[command(subcommand)]
     Vision(vision_tool::VisionCommand),
+    /// Latency benchmarks: the periodic loop beside cyclictest, the topics' round trip beside
+    /// the cache-line floor and UDP, the arm and base cycles in the real-time loop.
+    #[command(subcommand)]
+    Latency(latency::LatencyCommand),
     /// Demo hard-real-time process: 1 kHz state publisher that reads a command.
     DemoRt(demo::DemoRtArgs),
     /// Demo soft-real-time process: reads the state, checks it, answers with a command.
@@ -95,6 +100,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Sim(args) => sim_tool::run(args),
         Command::Vision(cmd) => vision_tool::run(cmd),
         Command::Plan(args) => plan_tool::run(args),
+        Command::Latency(cmd) => latency::run(cmd),
         Command::DemoRt(args) => demo::run_rt(args),
         Command::DemoSoft(args) => demo::run_soft(args),
     }

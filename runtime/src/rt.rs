@@ -183,15 +183,24 @@ pub fn kernel_is_preempt_rt() -> bool {
     kernel_version().contains("PREEMPT_RT")
 }
 
-/// `uname -v` of the running kernel.
-pub fn kernel_version() -> String {
+fn uname_field(field: fn(&libc::utsname) -> &[libc::c_char]) -> String {
     // SAFETY: utsname is plain data; uname fills it.
     let mut u: libc::utsname = unsafe { core::mem::zeroed() };
     if unsafe { libc::uname(&mut u) } != 0 {
         return String::new();
     }
-    let bytes: Vec<u8> = u.version.iter().take_while(|&&c| c != 0).map(|&c| c as u8).collect();
+    let bytes: Vec<u8> = field(&u).iter().take_while(|&&c| c != 0).map(|&c| c as u8).collect();
     String::from_utf8_lossy(&bytes).into_owned()
+}
+
+/// `uname -v` of the running kernel (its build string, which names PREEMPT_RT).
+pub fn kernel_version() -> String {
+    uname_field(|u| &u.version)
+}
+
+/// `uname -r` of the running kernel (its release, e.g. `6.1.0-28-rt-amd64`).
+pub fn kernel_release() -> String {
+    uname_field(|u| &u.release)
 }
 
 static KERNEL_WARNING: Once = Once::new();
@@ -206,6 +215,28 @@ pub fn warn_once_if_not_preempt_rt() {
             );
         }
     });
+}
+
+/// Keeps the CPUs out of deep idle states while it lives, by holding `/dev/cpu_dma_latency`
+/// open with a target of 0 us (the PM QoS interface cyclictest uses for the same reason).
+#[derive(Debug)]
+pub struct CpuDmaLatency {
+    _file: std::fs::File,
+}
+
+impl CpuDmaLatency {
+    /// Requests 0 us; `Err` says why not (no such file, not permitted): wake-ups from deep
+    /// idle states then add their exit latency.
+    pub fn hold_zero() -> Result<Self, String> {
+        use std::io::Write as _;
+        let mut file = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/cpu_dma_latency")
+            .map_err(|e| format!("/dev/cpu_dma_latency: {e}"))?;
+        file.write_all(&0i32.to_ne_bytes())
+            .map_err(|e| format!("/dev/cpu_dma_latency: {e}"))?;
+        Ok(Self { _file: file })
+    }
 }
 
 fn errno_text() -> String {

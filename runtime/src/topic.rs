@@ -555,6 +555,18 @@ impl<T: Message> LatestReader<T> {
         })
     }
 
+    /// The newest message if no read has returned it yet, by reference: no copy beyond the
+    /// one out of shared memory. What a poller waiting for the next message wants.
+    pub fn read_new(&mut self) -> Option<&T> {
+        let msg = self.slots.refresh()?;
+        let seq = msg.header().seq;
+        if seq == self.last_seq {
+            return None;
+        }
+        self.last_seq = seq;
+        Some(msg)
+    }
+
     /// The newest sample, classified against the staleness limit.
     pub fn read(&mut self, now_ns: u64) -> Input<T> {
         match self.latest(now_ns) {
