@@ -2,7 +2,7 @@
 //! visual guidance), and one replan (the planner's 10 Hz cycle: lattice search, splines,
 //! Algorithm 1) on the follow_me scenario's map, from the robot's start around o3/o4.
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, Criterion};
 use moca::lockstep::scenario_costmap;
 use moca_hal::sim::world::Scenario;
 use moca_tasks::planning::goal::{relative, Pose6};
@@ -11,6 +11,7 @@ use moca_tasks::planning::replan::{ReplanConfig, ReplanInput, ReplanStatus, Repl
 use moca_tasks::planning::spline::{spline, Boundary};
 use moca_tasks::planning::timing::TimingConfig;
 use moca_tasks::planning::trajectory::Trajectory;
+use std::hint::black_box;
 
 fn ee_at(base: [f64; 3]) -> Pose6 {
     let (s, c) = base[2].sin_cos();
