@@ -42,13 +42,16 @@ const ODOMETRY_EVERY: u64 = 10;
 const FOLLOWME_EVERY: u64 = 10;
 /// The planner runs every 100 ticks (10 Hz).
 const PLANNER_EVERY: u64 = 100;
-/// A partner lost near the robot is re-acquired within this distance of it (m).
-const REACQUIRE_RADIUS: f64 = 3.0;
+/// A partner lost in haptic guidance is re-acquired within this distance of the hand (m).
+const REACQUIRE_RADIUS: f64 = 2.0;
+/// The goal turns to face the partner again when they are this far (rad) off its heading:
+/// the camera sees about +-30 degrees.
+const REFACE_ANGLE: f64 = 0.35;
 /// Magic of a recording file, then the number of f64 per record (u32 LE), then records.
 pub const RECORDING_MAGIC: &[u8; 8] = b"MOCASIM1";
 
 /// The recorded columns, in order (one f64 each, little-endian).
-pub const RECORD_COLUMNS: [&str; 42] = [
+pub const RECORD_COLUMNS: [&str; 50] = [
     "t",
     "base_x",
     "base_y",
@@ -91,6 +94,14 @@ pub const RECORD_COLUMNS: [&str; 42] = [
     "toolbox",
     "gripper",
     "mode",
+    "partner_x",
+    "partner_y",
+    "tracked",
+    "tracked_x",
+    "tracked_y",
+    "goal_x",
+    "goal_y",
+    "ee_force",
 ];
 
 /// What can stop a run before it starts.
@@ -462,21 +473,29 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
             if fm.start_return {
                 primitive = return_trajectory(&in_base(&ee_now, &odometry.pose), &primitive_start, now);
             }
+            // Face the partner at the goal (the camera must keep them in view): the base's yaw
+            // toward them, the end effector keeping its yaw relative to the base. The position
+            // changes only past delta_goal (the machine's rule); the yaw also when the partner
+            // has moved out of the middle of the camera's view.
+            let facing = |g: &[f64; 3], p: &[f64; 3]| (p[1] - g[1]).atan2(p[0] - g[0]) + (ee_now[5] - odometry.pose[2]);
             if let Some(g) = fm.new_goal {
-                // Face the partner at the goal (the camera must keep them in view): the base's
-                // yaw toward them, the end effector keeping its yaw relative to the base.
-                let p = tracked.unwrap_or(g);
-                let bearing = (p[1] - g[1]).atan2(p[0] - g[0]);
-                let yaw = bearing + (ee_now[5] - odometry.pose[2]);
+                let yaw = facing(&g, &tracked.unwrap_or(g));
                 goal = Some([g[0], g[1], g[2], ee_now[3], ee_now[4], yaw]);
                 report.goals += 1;
+            } else if let (FollowMode::Visual, Some(p), Some(g)) = (fm.mode, tracked, goal.as_mut()) {
+                let yaw = facing(&[g[0], g[1], g[2]], &p);
+                let off = (yaw - g[5] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+                if off.abs() > REFACE_ANGLE {
+                    g[5] = yaw;
+                    report.goals += 1;
+                }
             }
-            // Near the robot, in haptic guidance, a lost partner is searched for again: the
-            // next person the camera confirms within 3 m of the robot (the worker who was just
-            // at the hand, not a bystander farther off) is them.
-            if fm.mode == FollowMode::Haptic && estimate.is_some_and(|e| e.state == PartnerState::Lost) {
-                vision.release_partner_within(REACQUIRE_RADIUS);
-                estimate = None;
+            // In haptic guidance a lost partner is searched for again: the next person the
+            // camera confirms near the hand (the worker who was just at it, not a bystander
+            // farther off) is them; the search follows the hand.
+            let searching = estimate.is_some_and(|e| matches!(e.state, PartnerState::Lost | PartnerState::Searching));
+            if fm.mode == FollowMode::Haptic && partner_id != 0 && searching {
+                vision.release_partner_near([ee_now[0], ee_now[1]], REACQUIRE_RADIUS);
             }
             fm_out = fm;
         }
@@ -515,6 +534,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 });
                 if matches!(status, moca_tasks::planning::replan::ReplanStatus::Failed(_)) {
                     report.plan_failures += 1;
+                    tracing::debug!(t = now, ?status, base = ?odometry.pose, goal = ?g, "replan failed");
                 }
             }
         }
@@ -635,6 +655,19 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 put(toolbox_code(world.toolbox()));
                 put(gripper_code(gripper));
                 put(mode_code(fm_out.mode));
+                put(partner.position[0]);
+                put(partner.position[1]);
+                let tracked = estimate
+                    .filter(|e| e.state == PartnerState::Tracked)
+                    .and_then(|e| e.position);
+                put(f64::from(u8::from(tracked.is_some())));
+                let shown = estimate.and_then(|e| e.position).unwrap_or([f64::NAN; 3]);
+                put(shown[0]);
+                put(shown[1]);
+                put(goal.map_or(f64::NAN, |g| g[0]));
+                put(goal.map_or(f64::NAN, |g| g[1]));
+                let f = arm_out.ee_wrench;
+                put((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
                 debug_assert_eq!(k, RECORD_COLUMNS.len());
                 for v in &record {
                     w.write_all(&v.to_le_bytes())?;

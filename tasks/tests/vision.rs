@@ -296,18 +296,26 @@ fn a_lost_partner_is_not_inherited_by_whoever_appears_next() {
 }
 
 #[test]
-fn a_partner_released_within_a_radius_is_not_a_far_bystander() {
+fn a_partner_released_near_the_hand_is_not_a_far_bystander() {
     use moca_tasks::vision::tracker::{Tracker, TrackerConfig};
     let mut t = Tracker::new(TrackerConfig::default());
-    let mut ids = [0u32; 2];
-    t.release_partner_within(3.0);
-    // A bystander 6 m away is confirmed first; the worker appears 2 m away later.
+    let mut ids = [0u32; 3];
+    // The hand is at (1, 1); the robot at the origin.
+    t.release_partner_near([1.0, 1.0], 2.0);
+    // A bystander 2.5 m from the hand is confirmed first; the worker appears near the hand
+    // later, with a second bystander closer to the robot than the worker but farther from the
+    // hand.
     for k in 0..5 {
-        t.update(k * 40_000_000, &[[6.0, 0.0]], [0.0, 0.0], &mut ids);
+        t.update(k * 40_000_000, &[[3.0, -0.5]], [0.0, 0.0], &mut ids);
     }
-    assert_eq!(t.partner_id(), None, "nobody within 3 m yet");
+    assert_eq!(t.partner_id(), None, "nobody within 2 m of the hand yet");
     for k in 5..10 {
-        t.update(k * 40_000_000, &[[6.0, 0.1], [2.0, 0.5]], [0.0, 0.0], &mut ids);
+        t.update(
+            k * 40_000_000,
+            &[[3.0, -0.4], [1.8, 1.9], [0.9, -0.8]],
+            [0.0, 0.0],
+            &mut ids,
+        );
     }
-    assert_eq!(t.partner_id(), Some(ids[1]), "the worker near the robot");
+    assert_eq!(t.partner_id(), Some(ids[1]), "the worker near the hand");
 }

@@ -206,9 +206,10 @@ impl VisionTask {
         self.tracker.release_partner();
     }
 
-    /// Forgets the partner; the next one must be confirmed within `radius` (m) of the robot.
-    pub fn release_partner_within(&mut self, radius: f64) {
-        self.tracker.release_partner_within(radius);
+    /// Forgets the partner; the next one must be confirmed within `radius` (m) of `center`
+    /// (x, y in the world), the closest to it.
+    pub fn release_partner_near(&mut self, center: [f64; 2], radius: f64) {
+        self.tracker.release_partner_near(center, radius);
     }
 
     /// Whether keypoint `k` of `p` counts as detected.

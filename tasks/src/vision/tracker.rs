@@ -86,7 +86,9 @@ pub struct Tracker {
     tracks: [Option<Track>; MAX_TRACKS],
     next_id: u32,
     partner: Option<u32>,
-    /// A new partner must be within this distance of the robot (m).
+    /// A new partner must be within `acquire_radius` of this point (the robot when `None`).
+    acquire_center: Option<[f64; 2]>,
+    /// See `acquire_center` (m).
     acquire_radius: f64,
 }
 
@@ -98,6 +100,7 @@ impl Tracker {
             tracks: [None; MAX_TRACKS],
             next_id: 1,
             partner: None,
+            acquire_center: None,
             acquire_radius: f64::INFINITY,
         }
     }
@@ -202,15 +205,16 @@ impl Tracker {
             }
         }
         if self.partner.is_none() {
+            let center = self.acquire_center.unwrap_or(robot);
             self.partner = self
                 .tracks
                 .iter()
                 .flatten()
                 .filter(|t| t.hits >= self.cfg.confirm_hits && t.last_seen_ns == now_ns)
-                .filter(|t| (t.position[0] - robot[0]).hypot(t.position[1] - robot[1]) <= self.acquire_radius)
+                .filter(|t| (t.position[0] - center[0]).hypot(t.position[1] - center[1]) <= self.acquire_radius)
                 .min_by(|a, b| {
-                    let da = (a.position[0] - robot[0]).hypot(a.position[1] - robot[1]);
-                    let db = (b.position[0] - robot[0]).hypot(b.position[1] - robot[1]);
+                    let da = (a.position[0] - center[0]).hypot(a.position[1] - center[1]);
+                    let db = (b.position[0] - center[0]).hypot(b.position[1] - center[1]);
                     da.total_cmp(&db)
                 })
                 .map(|t| t.id);
@@ -226,13 +230,16 @@ impl Tracker {
     /// Forgets the partner (the follow-me machine starts a new search).
     pub fn release_partner(&mut self) {
         self.partner = None;
+        self.acquire_center = None;
         self.acquire_radius = f64::INFINITY;
     }
 
-    /// Forgets the partner; the next one must be confirmed within `radius` of the robot (the
-    /// worker who was just at the robot, not a bystander across the hall).
-    pub fn release_partner_within(&mut self, radius: f64) {
+    /// Forgets the partner; the next one must be confirmed within `radius` of `center` (x, y
+    /// in the world), and the closest to it: the worker who was just at the robot's hand, not a
+    /// bystander across the hall.
+    pub fn release_partner_near(&mut self, center: [f64; 2], radius: f64) {
         self.partner = None;
+        self.acquire_center = Some(center);
         self.acquire_radius = radius;
     }
 }
