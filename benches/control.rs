@@ -49,6 +49,7 @@ fn input(mode: ControlMode) -> ArmInput {
             eta_arm: 1.0,
             nullspace_scale: 1.0,
         },
+        base_reference: None,
     }
 }
 

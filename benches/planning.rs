@@ -71,6 +71,7 @@ fn benches(c: &mut Criterion) {
                 ee_pose: ee,
                 ee_goal: goals[k % 2],
                 map: &map,
+                look_at: None,
             });
             assert!(matches!(status, ReplanStatus::Replaced(_)), "{status:?}");
             black_box(status)

@@ -69,6 +69,7 @@ impl ArmCycle {
             target: source.target,
             mode: source.mode,
             gains: source.gains,
+            base_reference: None,
         };
         let out = self.controller.step(&input);
         let mut cycle = ArmCycleOutput {

@@ -17,7 +17,7 @@ use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::{Model, ModelError};
 use moca_tasks::control::admittance::{world_to_body, AdmittanceError, BaseAdmittance};
 use moca_tasks::control::arm::{
-    ArmControlError, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets, TargetFrame,
+    ArmControlError, ArmController, ArmInput, ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame,
 };
 use moca_tasks::followme::{FollowMe, FollowMeInput, FollowMode, PrimitiveStep};
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
@@ -42,16 +42,23 @@ const ODOMETRY_EVERY: u64 = 10;
 const FOLLOWME_EVERY: u64 = 10;
 /// The planner runs every 100 ticks (10 Hz).
 const PLANNER_EVERY: u64 = 100;
-/// A partner lost in haptic guidance is re-acquired within this distance of the hand (m).
-const REACQUIRE_RADIUS: f64 = 2.0;
+/// A partner lost in haptic guidance is re-acquired among the people who appeared within this
+/// distance of the hand (m): the worker who stood at it and stepped back into the camera's view.
+const REACQUIRE_RADIUS: f64 = 1.7;
 /// The goal turns to face the partner again when they are this far (rad) off its heading:
 /// the camera sees about +-30 degrees.
-const REFACE_ANGLE: f64 = 0.35;
+const REFACE_ANGLE: f64 = 0.15;
+/// In visual guidance the base turns to face the partner by at most this much off its
+/// planned heading (rad); the arm's first joint takes up the difference.
+const MAX_FACING_TURN: f64 = 0.5;
+/// Planned around the footprint: the whole-body controller tracks the end effector, and the
+/// base follows the plan within a few centimetres (m).
+const FOOTPRINT_PADDING: f64 = 0.1;
 /// Magic of a recording file, then the number of f64 per record (u32 LE), then records.
 pub const RECORDING_MAGIC: &[u8; 8] = b"MOCASIM1";
 
 /// The recorded columns, in order (one f64 each, little-endian).
-pub const RECORD_COLUMNS: [&str; 50] = [
+pub const RECORD_COLUMNS: [&str; 55] = [
     "t",
     "base_x",
     "base_y",
@@ -102,6 +109,11 @@ pub const RECORD_COLUMNS: [&str; 50] = [
     "goal_x",
     "goal_y",
     "ee_force",
+    "ee_des_x",
+    "ee_des_y",
+    "base_ref_x",
+    "base_ref_y",
+    "base_ref_yaw",
 ];
 
 /// What can stop a run before it starts.
@@ -169,6 +181,8 @@ pub struct LockstepReport {
     pub mode_changes: u64,
     /// Goals the follow-me machine sent.
     pub goals: u64,
+    /// Times a goal was turned to face the partner again.
+    pub refaces: u64,
     /// Replans that failed.
     pub plan_failures: u64,
     /// Where the toolbox ended (resting, in_hand, on_carriage).
@@ -375,6 +389,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         neck_error_m: [f64::NAN; 2],
         mode_changes: 0,
         goals: 0,
+        refaces: 0,
         plan_failures: 0,
         toolbox: String::new(),
     };
@@ -392,7 +407,11 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
     let mut costmap = scenario_costmap(&opts.scenario, &points);
     let mut replanner = Replanner::new(
         ReplanConfig::default(),
-        PlannerConfig::default(),
+        PlannerConfig {
+            padding: FOOTPRINT_PADDING,
+            rotation_cost: 1.0,
+            ..PlannerConfig::default()
+        },
         TimingConfig::default(),
         &costmap,
     );
@@ -411,7 +430,9 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
     let mut estimate: Option<moca_tasks::vision::HumanEstimate> = None;
     let mut goal: Option<Pose6> = None;
     let mut primitive: Option<Trajectory> = None;
-    let mut primitive_start: Pose6 = [0.0; 6];
+    // The arm's start posture (the hand in the base frame at the first cycle): where the
+    // primitive returns after the release.
+    let mut start_posture: Pose6 = [0.0; 6];
     let mut hold = target_at(&[0.0; 6], &[0.0; 6], TargetFrame::Base);
     let mut visual_hold = hold;
     let mut last_out = moca_tasks::control::arm::ArmOutput::default();
@@ -453,6 +474,10 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
             });
             if fm.mode != fm_out.mode {
                 report.mode_changes += 1;
+                if fm.mode == FollowMode::Visual {
+                    // The last phase's trajectory ended elsewhere.
+                    replanner.clear();
+                }
                 // Entering a holding mode: hold where the hand is, in the base frame.
                 hold = target_at(&in_base(&ee_now, &odometry.pose), &[0.0; 6], TargetFrame::Base);
                 visual_hold = target_at(&ee_now, &[0.0; 6], TargetFrame::World);
@@ -460,7 +485,6 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
             match fm.hand {
                 Some(true) => {
                     let _ = world.gripper.close();
-                    primitive_start = in_base(&ee_now, &odometry.pose);
                 }
                 Some(false) => {
                     let _ = world.gripper.open();
@@ -471,7 +495,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 primitive = place_trajectory(&in_base(&ee_now, &odometry.pose), &opts.scenario.carriage, now);
             }
             if fm.start_return {
-                primitive = return_trajectory(&in_base(&ee_now, &odometry.pose), &primitive_start, now);
+                primitive = return_trajectory(&in_base(&ee_now, &odometry.pose), &start_posture, now);
             }
             // Face the partner at the goal (the camera must keep them in view): the base's yaw
             // toward them, the end effector keeping its yaw relative to the base. The position
@@ -487,7 +511,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 let off = (yaw - g[5] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
                 if off.abs() > REFACE_ANGLE {
                     g[5] = yaw;
-                    report.goals += 1;
+                    report.refaces += 1;
                 }
             }
             // In haptic guidance a lost partner is searched for again: the next person the
@@ -531,6 +555,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                     ee_pose: ee_now,
                     ee_goal: g,
                     map: &costmap,
+                    look_at: estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]),
                 });
                 if matches!(status, moca_tasks::planning::replan::ReplanStatus::Failed(_)) {
                     report.plan_failures += 1;
@@ -539,10 +564,15 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
             }
         }
         // The arm task's target, by mode.
+        let mut base_reference = None;
         let (mode, target) = match fm_out.mode {
             FollowMode::Visual => {
                 let t = replanner.active().and_then(|t| t.sample(now));
                 let target = t.map_or(visual_hold, |s| target_at(&s.position, &s.velocity, TargetFrame::World));
+                let partner = estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]);
+                base_reference = replanner
+                    .base_reference(now, partner, MAX_FACING_TURN, &costmap)
+                    .map(|(pose, velocity)| BaseReference { pose, velocity });
                 (ControlMode::WholeBody, target)
             }
             FollowMode::Haptic => (ControlMode::Decoupled, hold),
@@ -569,12 +599,14 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 eta_arm: fm_out.eta[1],
                 nullspace_scale: fm_out.nullspace_scale,
             },
+            base_reference,
         };
         let arm_out = arm_ctl.step(&input);
         if tick == 0 {
             // The first cycle tells where the hand is: that is the first hold.
             let ee = ee_pose6(&arm_out.ee_position, &arm_out.ee_orientation);
-            hold = target_at(&in_base(&ee, &odometry.pose), &[0.0; 6], TargetFrame::Base);
+            start_posture = in_base(&ee, &odometry.pose);
+            hold = target_at(&start_posture, &[0.0; 6], TargetFrame::Base);
             visual_hold = target_at(&ee, &[0.0; 6], TargetFrame::World);
         }
         last_out = arm_out;
@@ -668,6 +700,11 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 put(goal.map_or(f64::NAN, |g| g[1]));
                 let f = arm_out.ee_wrench;
                 put((f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt());
+                let planned = (target.frame == TargetFrame::World).then_some(target.position);
+                put(planned.map_or(f64::NAN, |p| p[0]));
+                put(planned.map_or(f64::NAN, |p| p[1]));
+                let r = base_reference.map_or([f64::NAN; 3], |r| r.pose);
+                r.iter().for_each(|v| put(*v));
                 debug_assert_eq!(k, RECORD_COLUMNS.len());
                 for v in &record {
                     w.write_all(&v.to_le_bytes())?;

@@ -22,11 +22,16 @@ fn the_follow_me_scenario_is_the_papers_experiment() {
         .step
         .iter()
         .any(|p| matches!(p, PartnerStep::Guide { max_force, .. } if *max_force <= 10.0)));
-    // o3 and o4 leave a 0.5 m gap, narrower than the robot's footprint.
+    // o3 and o4, turned alike, side by side across their common axis, leave a 0.5 m gap,
+    // narrower than the robot's footprint.
     let o3 = s.obstacle[3];
     let o4 = s.obstacle[4];
-    let gap = (o3.center[1] - o3.size[1] / 2.0) - (o4.center[1] + o4.size[1] / 2.0);
-    assert!((gap - 0.5).abs() < 1e-12, "{gap}");
+    assert_eq!(o3.yaw, o4.yaw);
+    let (dx, dy) = (o3.center[0] - o4.center[0], o3.center[1] - o4.center[1]);
+    let (sn, cs) = o3.yaw.sin_cos();
+    assert!((cs * dx + sn * dy).abs() < 1e-3, "side by side");
+    let gap = dx.hypot(dy) - (o3.size[1] + o4.size[1]) / 2.0;
+    assert!((gap - 0.5).abs() < 1e-3, "{gap}");
     assert!(s.base.footprint[1] > gap);
 }
 
@@ -34,7 +39,7 @@ fn the_follow_me_scenario_is_the_papers_experiment() {
 fn a_wrong_scenario_names_the_key() {
     let text = follow_me();
     for (bad, key) in [
-        (text.replace("duration = 120.0", "duration = -1.0"), "duration"),
+        (text.replace("duration = 150.0", "duration = -1.0"), "duration"),
         (text.replace("max_force = 10.0", "max_force = 500.0"), "partner.step[3]"),
         (text.replace("mass = 1.8", "mass = 1.8\ncolour = \"red\""), "colour"),
         (

@@ -324,6 +324,7 @@ fn input_at(plant: &ArmPlant, target: ArmTarget, stiffness: [f64; 6], scale: f64
             eta_arm: 1.0,
             nullspace_scale: scale,
         },
+        base_reference: None,
     }
 }
 
@@ -527,6 +528,7 @@ fn the_arm_controller_sends_the_safe_command_on_nan_and_recovers() {
             eta_arm: 1.0,
             nullspace_scale: 1.0,
         },
+        base_reference: None,
     };
     for _ in 0..100 {
         let out = ctl.step(&good);
@@ -585,6 +587,7 @@ fn a_mode_change_does_not_step_the_torque() {
             eta_arm: 1.0,
             nullspace_scale: 1.0,
         },
+        base_reference: None,
     };
     // Hold the pose the end effector is at, 2 cm off in x: a small, steady task.
     let mut last = ctl.step(&input);
@@ -679,6 +682,7 @@ fn a_push_on_the_hand_becomes_the_base_torque_in_haptic_guidance() {
             eta_arm: 1.0,
             nullspace_scale: 1.0,
         },
+        base_reference: None,
     };
     input.tau_ext.copy_from_slice(tau_ext.as_slice());
     let mut out = ctl.step(&input);
@@ -726,6 +730,7 @@ fn a_target_in_the_base_frame_rides_with_the_base() {
                 eta_arm: 1.0,
                 nullspace_scale: 0.0,
             },
+            base_reference: None,
         };
         // The first cycle: where the end effector is, in the target's frame.
         let first = ctl.step(&input);

@@ -47,6 +47,7 @@ fn control_cycles_allocate_nothing() {
             eta_arm: 1.0,
             nullspace_scale: 1.0,
         },
+        base_reference: None,
     };
     let mut adm = BaseAdmittance::new(1e-3, BaseLimits::default()).unwrap();
     let haptic = AdmittanceGains {

@@ -266,7 +266,7 @@ mod se2 {
 
 mod replanning {
     use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
-    use moca_tasks::planning::planner::{PlanResult, PlannerConfig};
+    use moca_tasks::planning::planner::{PlanResult, Planner, PlannerConfig};
     use moca_tasks::planning::replan::{ReplaceReason, ReplanConfig, ReplanInput, ReplanStatus, Replanner};
     use moca_tasks::planning::timing::TimingConfig;
     use nalgebra::{Isometry3, Translation3, UnitQuaternion};
@@ -322,6 +322,7 @@ mod replanning {
                 ee_pose: ee_at([0.0; 3]),
                 ee_goal: goal,
                 map: &m,
+                look_at: None,
             })
         };
         assert_eq!(
@@ -361,6 +362,7 @@ mod replanning {
                 ee_pose: ee_at([0.0; 3]),
                 ee_goal: goal,
                 map: m,
+                look_at: None,
             }
         }
         r.step(&input(&free, &rel, 0.0, goal));
@@ -381,7 +383,8 @@ mod replanning {
         nan_goal[1] = f64::NAN;
         assert_eq!(r.step(&input(&cart, &rel, 0.2, nan_goal)), ReplanStatus::BadInput);
         assert_eq!(*r.active().unwrap(), kept);
-        let inside = ee_at([3.4, 0.0, 0.0]); // the base goal would be in the cart
+        // The base goal at the cart's far edge: more than `goal_retreat` from a free pose.
+        let inside = ee_at([4.4, 0.0, 0.0]);
         assert_eq!(
             r.step(&input(&cart, &rel, 0.3, inside)),
             ReplanStatus::Failed(PlanResult::GoalInCollision)
@@ -422,6 +425,7 @@ mod replanning {
                 ee_pose: ee,
                 ee_goal: goal,
                 map: &m,
+                look_at: None,
             });
             if let ReplanStatus::Replaced(_) = status {
                 replaced += 1;
@@ -440,5 +444,88 @@ mod replanning {
         }
         assert!(side.is_some(), "the route must pass the pillar");
         assert!(replaced <= 3, "{replaced} replacements of a route that was fine");
+    }
+
+    #[test]
+    fn with_a_point_to_look_at_the_base_faces_it_along_the_way() {
+        let rel = rel();
+        let m = map_with(&[Box2 {
+            center: [5.0, 0.0],
+            size: [1.0, 1.0],
+            yaw: 0.0,
+        }]);
+        let partner = [5.0, 4.0];
+        // The worst heading error toward the partner along the trajectory, after its first
+        // second (the start heading is the robot's), before the goal's last metre.
+        let worst = |look_at: Option<[f64; 2]>| {
+            let mut r = replanner(&m);
+            let status = r.step(&ReplanInput {
+                now: 0.0,
+                base_pose: [0.0; 3],
+                base_t_ee: &rel,
+                ee_pose: ee_at([0.0; 3]),
+                ee_goal: ee_at([10.0, 0.0, 0.0]),
+                map: &m,
+                look_at,
+            });
+            assert_eq!(status, ReplanStatus::Replaced(ReplaceReason::First));
+            let t = r.active().unwrap();
+            let mut worst: f64 = 0.0;
+            let mut time = 1.0;
+            while time < t.duration() {
+                let p = t.sample(time).unwrap().position;
+                let base = [p[0] - 0.6 * p[5].cos(), p[1] - 0.6 * p[5].sin()];
+                if base[0] > 8.0 {
+                    break;
+                }
+                let facing = (partner[1] - base[1]).atan2(partner[0] - base[0]);
+                let e = (p[5] - facing + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+                worst = worst.max(e.abs());
+                time += 0.05;
+            }
+            worst
+        };
+        let (facing, planned) = (worst(Some(partner)), worst(None));
+        assert!(facing < 0.35, "facing the partner: worst heading error {facing:.2} rad");
+        assert!(
+            planned > 0.6,
+            "the planner's own headings do not face them ({planned:.2} rad)"
+        );
+    }
+
+    #[test]
+    fn a_base_goal_just_inside_an_obstacle_is_moved_back_toward_the_robot() {
+        let rel = rel();
+        let cart = map_with(&[Box2 {
+            center: [4.0, 0.0],
+            size: [0.8, 1.6],
+            yaw: 0.0,
+        }]);
+        let planner = Planner::new(PlannerConfig::default(), &cart);
+        let goal_base = [3.5, 0.0, 0.0];
+        assert!(
+            planner.pose_collides(&cart, goal_base),
+            "the requested base goal is in the cart"
+        );
+        let mut r = replanner(&cart);
+        let status = r.step(&ReplanInput {
+            now: 0.0,
+            base_pose: [0.0; 3],
+            base_t_ee: &rel,
+            ee_pose: ee_at([0.0; 3]),
+            ee_goal: ee_at(goal_base),
+            map: &cart,
+            look_at: None,
+        });
+        assert_eq!(status, ReplanStatus::Replaced(ReplaceReason::First));
+        let t = r.active().unwrap();
+        let end = t.sample(t.duration()).unwrap().position;
+        let base_end = [end[0] - 0.6, end[1], end[5]];
+        assert!(!planner.pose_collides(&cart, base_end), "ends free: {base_end:?}");
+        let short = goal_base[0] - base_end[0];
+        assert!(
+            end[1].abs() < 1e-6 && short > 0.0 && short <= 1.0,
+            "stops short on the way, by {short:.2} m"
+        );
     }
 }

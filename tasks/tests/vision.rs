@@ -318,4 +318,22 @@ fn a_partner_released_near_the_hand_is_not_a_far_bystander() {
         );
     }
     assert_eq!(t.partner_id(), Some(ids[1]), "the worker near the hand");
+    // Released again: a bystander walking up to the hand from afar is not taken, though
+    // closer to it when both are confirmed; the worker who appears beside the hand and walks
+    // off is.
+    t.release_partner_near([1.0, 1.0], 2.0);
+    for k in 10..40 {
+        let bystander = [4.5 - 0.1 * (k - 10) as f64, 1.0];
+        if k < 30 {
+            t.update(k * 40_000_000, &[bystander], [0.0, 0.0], &mut ids);
+        } else {
+            let worker = [2.4 + 0.05 * (k - 30) as f64, 0.4];
+            t.update(k * 40_000_000, &[bystander, worker], [0.0, 0.0], &mut ids);
+        }
+    }
+    let worker = t.partner_id().and_then(|id| t.track(id)).map(|tr| tr.position);
+    assert!(
+        worker.is_some_and(|p| (p[0] - 2.85).abs() < 0.1 && (p[1] - 0.4).abs() < 0.1),
+        "the worker who appeared beside the hand: {worker:?}"
+    );
 }

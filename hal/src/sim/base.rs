@@ -69,6 +69,22 @@ impl Default for SimBaseConfig {
     }
 }
 
+/// Collisions logged at most (the count goes on).
+pub const MAX_HITS: usize = 64;
+
+/// The start of a collision: when, where, and what the footprint touched.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    /// Sim time (s).
+    pub time_s: f64,
+    /// The base's true pose (x, y, yaw).
+    pub pose: [f64; 3],
+    /// Index of the scenario's obstacle touched, if one was.
+    pub obstacle: Option<usize>,
+    /// Index of the person touched (0: the partner, then the walkers), if one was.
+    pub person: Option<usize>,
+}
+
 /// The base plant.
 #[derive(Debug, Clone)]
 pub struct SimBase {
@@ -83,6 +99,7 @@ pub struct SimBase {
     in_collision: bool,
     collisions: u32,
     collision_time: f64,
+    hits: Vec<Hit>,
     rng: Rng,
 }
 
@@ -114,6 +131,7 @@ impl SimBase {
             in_collision: false,
             collisions: 0,
             collision_time: 0.0,
+            hits: Vec::with_capacity(MAX_HITS),
             rng: Rng::new(seed, 0xBA5E),
             cfg,
         }
@@ -141,6 +159,11 @@ impl SimBase {
     /// Collisions started so far, and the time spent in collision (s).
     pub fn collisions(&self) -> (u32, f64) {
         (self.collisions, self.collision_time)
+    }
+
+    /// The first `MAX_HITS` collisions.
+    pub fn hits(&self) -> &[Hit] {
+        &self.hits
     }
 
     /// The command after the wheel-speed limit: all four wheels scale down together.
@@ -206,6 +229,14 @@ impl SimBase {
         if hit {
             if !self.in_collision {
                 self.collisions += 1;
+                if self.hits.len() < MAX_HITS {
+                    self.hits.push(Hit {
+                        time_s: self.time_ns as f64 * 1e-9,
+                        pose: self.pose,
+                        obstacle: boxes.iter().position(|b| fp.overlaps(b)),
+                        person: people.iter().position(|p| fp.overlaps_circle(p)),
+                    });
+                }
             }
             self.collision_time += dt;
         }

@@ -104,7 +104,9 @@ pub enum PartnerStep {
         seconds: f64,
     },
     /// Push the end effector toward `target` (world, m) with at most `max_force` (N); when it
-    /// has been within `tolerance` for half a second, press the button.
+    /// has been within `tolerance` for half a second, press the button. The partner walks
+    /// along beside the hand: at `GUIDE_REACH` from it, on the side (in the robot's frame)
+    /// where they stood when the step began, and clear of the robot's footprint.
     Guide {
         /// Where the hand should go.
         target: [f64; 3],
@@ -114,6 +116,19 @@ pub enum PartnerStep {
         /// Bound of the push (N).
         #[serde(default = "default_max_force")]
         max_force: f64,
+    },
+    /// Wait, facing the robot, until its end effector is within `within` (x-y, m): a worker
+    /// leading the robot looks back for it; after `patience` seconds they walk back toward it
+    /// at `speed` until it is within reach.
+    WaitRobot {
+        /// How close (m).
+        within: f64,
+        /// How long before walking back (s).
+        #[serde(default = "default_patience")]
+        patience: f64,
+        /// Walking back (m/s).
+        #[serde(default = "default_return_speed")]
+        speed: f64,
     },
     /// Wait for a world event.
     WaitFor {
@@ -128,6 +143,14 @@ fn default_tolerance() -> f64 {
 
 fn default_max_force() -> f64 {
     10.0
+}
+
+fn default_patience() -> f64 {
+    8.0
+}
+
+fn default_return_speed() -> f64 {
+    0.4
 }
 
 /// Events a partner can wait for.
@@ -209,6 +232,18 @@ impl Scenario {
                     tolerance,
                     max_force,
                 } => target.iter().all(|v| v.is_finite()) && *tolerance > 0.0 && *max_force > 0.0 && *max_force <= 50.0,
+                PartnerStep::WaitRobot {
+                    within,
+                    patience,
+                    speed,
+                } => {
+                    *within > 0.0
+                        && within.is_finite()
+                        && *patience >= 0.0
+                        && patience.is_finite()
+                        && *speed > 0.0
+                        && speed.is_finite()
+                }
                 PartnerStep::WaitFor { .. } => true,
             };
             if !ok {
@@ -271,6 +306,11 @@ const SKELETON_175: [[f64; 3]; KEYPOINTS] = [
 
 /// A person's body radius seen from above (m).
 const BODY_RADIUS: f64 = 0.22;
+/// How far from the hand (x-y) a guiding partner stands (m): an arm's length, inside the
+/// paper's 0.5 m interaction zone.
+pub const GUIDE_REACH: f64 = 0.45;
+/// How fast a guiding partner steps along with the hand (m/s).
+const GUIDE_SPEED: f64 = 1.0;
 
 /// The skeleton of a person of `height` at `position` facing `heading`.
 pub fn skeleton(position: [f64; 2], heading: f64, height: f64) -> Skeleton3d {
@@ -326,6 +366,8 @@ pub struct World {
     step_started_ns: u64,
     button_hold: f64,
     button_release_ns: u64,
+    /// A guiding partner's side of the hand, in the base frame (unit x, y).
+    guide_side: Option<[f64; 2]>,
     push: [f64; 3],
     toolbox: ToolboxPlace,
     time_ns: u64,
@@ -363,6 +405,7 @@ impl World {
             step_started_ns: 0,
             button_hold: 0.0,
             button_release_ns: 0,
+            guide_side: None,
             push: [0.0; 3],
             toolbox: ToolboxPlace::Resting(scenario.toolbox.position),
             time_ns: 0,
@@ -454,6 +497,7 @@ impl World {
                 if dist > 1e-9 {
                     self.push = [e[0] / dist * f, e[1] / dist * f, e[2] / dist * f];
                 }
+                self.walk_beside_hand(dt, tcp);
                 // Face the hand.
                 self.partner_heading = (tcp[1] - self.partner_position[1]).atan2(tcp[0] - self.partner_position[0]);
                 if dist < tolerance {
@@ -470,12 +514,65 @@ impl World {
                     false
                 }
             }
+            PartnerStep::WaitRobot {
+                within,
+                patience,
+                speed,
+            } => {
+                let (dx, dy) = (tcp[0] - self.partner_position[0], tcp[1] - self.partner_position[1]);
+                let d = dx.hypot(dy);
+                self.partner_heading = dy.atan2(dx);
+                let waited = (self.time_ns - self.step_started_ns) as f64 * 1e-9;
+                if d > within && waited >= patience {
+                    let step = (speed * dt).min(d - within);
+                    self.partner_position[0] += dx / d * step;
+                    self.partner_position[1] += dy / d * step;
+                }
+                d <= within
+            }
             PartnerStep::WaitFor { event } => self.event(event),
         };
         if done {
             self.partner_step += 1;
             self.step_started_ns = self.time_ns;
             self.button_hold = 0.0;
+            self.guide_side = None;
+        }
+    }
+
+    /// A guiding partner's step toward their place beside the hand.
+    fn walk_beside_hand(&mut self, dt: f64, tcp: [f64; 3]) {
+        let [_, _, yaw] = self.base.pose();
+        let (s, c) = yaw.sin_cos();
+        let side = *self.guide_side.get_or_insert_with(|| {
+            let (dx, dy) = (self.partner_position[0] - tcp[0], self.partner_position[1] - tcp[1]);
+            let d = dx.hypot(dy);
+            if d < 1e-6 {
+                [0.0, -1.0]
+            } else {
+                [(c * dx + s * dy) / d, (-s * dx + c * dy) / d]
+            }
+        });
+        let mut place = [
+            tcp[0] + GUIDE_REACH * (c * side[0] - s * side[1]),
+            tcp[1] + GUIDE_REACH * (s * side[0] + c * side[1]),
+        ];
+        // Not against the robot: out from its centre until clear of the footprint.
+        let footprint = self.base.footprint();
+        let clear = BODY_RADIUS + 0.1;
+        let gap = footprint.distance(place);
+        if gap < clear {
+            let [x, y, _] = self.base.pose();
+            let (ox, oy) = (place[0] - x, place[1] - y);
+            let d = ox.hypot(oy).max(1e-9);
+            place = [place[0] + ox / d * (clear - gap), place[1] + oy / d * (clear - gap)];
+        }
+        let (dx, dy) = (place[0] - self.partner_position[0], place[1] - self.partner_position[1]);
+        let d = dx.hypot(dy);
+        let step = (GUIDE_SPEED * dt).min(d);
+        if d > 1e-9 {
+            self.partner_position[0] += dx / d * step;
+            self.partner_position[1] += dy / d * step;
         }
     }
 

@@ -60,8 +60,13 @@ pub struct ArmControlConfig {
     pub nullspace_stiffness: [f64; ARM_DOF],
     /// Null-space joint damping D0 (Nm s/rad).
     pub nullspace_damping: [f64; ARM_DOF],
-    /// Null-space damping of the base's virtual joints in whole-body mode (N s/m, N s/m, N m s/rad).
+    /// Null-space damping of the base's virtual joints in whole-body mode (N s/m, N s/m, N m s/rad),
+    /// on the velocity error to the base reference when there is one.
     pub base_nullspace_damping: [f64; BASE_DOF],
+    /// Null-space stiffness pulling the base's virtual joints toward the base reference in
+    /// whole-body mode (N/m, N/m, N m/rad): the base keeps to its planned path while the end
+    /// effector tracks its own.
+    pub base_nullspace_stiffness: [f64; BASE_DOF],
     /// The posture q0 the null space pulls toward (rad).
     pub posture: [f64; ARM_DOF],
     /// Share per cycle by which parameters and target approach their commanded values.
@@ -93,6 +98,7 @@ impl Default for ArmControlConfig {
             nullspace_stiffness: [0.5; ARM_DOF],
             nullspace_damping: [2.0 * 0.5f64.sqrt(); ARM_DOF],
             base_nullspace_damping: [0.0; BASE_DOF],
+            base_nullspace_stiffness: [0.0; BASE_DOF],
             posture: [
                 0.0,
                 -std::f64::consts::FRAC_PI_4,
@@ -179,6 +185,17 @@ pub struct ArmInput {
     pub mode: ControlMode,
     /// Online parameters.
     pub gains: GainTargets,
+    /// Where the base should be (whole-body mode's null space), if anywhere.
+    pub base_reference: Option<BaseReference>,
+}
+
+/// The base's reference in the world: a pose (x, y, yaw) and its velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BaseReference {
+    /// x, y (m), yaw (rad).
+    pub pose: [f64; BASE_DOF],
+    /// Their rates.
+    pub velocity: [f64; BASE_DOF],
 }
 
 /// One cycle's output.
@@ -249,6 +266,7 @@ pub struct ArmController {
     frame: usize,
     cfg: ArmControlConfig,
     admittance_mass: [f64; BASE_DOF],
+    admittance_damping: [f64; BASE_DOF],
     blend_step: f64,
     safety: TorqueSafety,
     wrench: WrenchEstimator,
@@ -299,6 +317,7 @@ impl ArmController {
         if !finite_nonneg(&cfg.nullspace_stiffness)
             || !finite_nonneg(&cfg.nullspace_damping)
             || !finite_nonneg(&cfg.base_nullspace_damping)
+            || !finite_nonneg(&cfg.base_nullspace_stiffness)
         {
             return range("nullspace_stiffness/damping", "must be finite and >= 0");
         }
@@ -332,6 +351,7 @@ impl ArmController {
             model,
             frame,
             admittance_mass: whole_body_admittance.mass,
+            admittance_damping: whole_body_admittance.damping,
             blend_step,
             safety,
             wrench,
@@ -390,7 +410,10 @@ impl ArmController {
             && g.eta_arm.is_finite()
             && g.eta_arm > 0.0
             && g.nullspace_scale.is_finite()
-            && g.nullspace_scale >= 0.0)
+            && g.nullspace_scale >= 0.0
+            && input
+                .base_reference
+                .is_none_or(|r| finite(&r.pose) && finite(&r.velocity)))
         {
             return None;
         }
@@ -538,8 +561,20 @@ impl ArmController {
             let lambda_inv = lambda_inv_r + j_v * at.fixed_view::<BASE_DOF, 6>(0, 0);
             let force = impedance_force(&gains, &error, &velocity_error, &lambda_inv, &f_ext);
             let mut tau0 = SVector::<f64, WB_DOF>::zeros();
+            let (pose_error, velocity_ref) = match input.base_reference {
+                Some(r) => {
+                    let mut e: [f64; BASE_DOF] = std::array::from_fn(|i| r.pose[i] - input.base_pose[i]);
+                    e[2] = (e[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+                    (e, r.velocity)
+                }
+                None => ([0.0; BASE_DOF], [0.0; BASE_DOF]),
+            };
+            // A spring and damper to the reference, plus the admittance's own damping at the
+            // reference velocity (the base's drag, known exactly: ours), so the base keeps up.
             for i in 0..BASE_DOF {
-                tau0[i] = -self.cfg.base_nullspace_damping[i] * input.base_velocity[i];
+                tau0[i] = self.cfg.base_nullspace_stiffness[i] * pose_error[i]
+                    + self.cfg.base_nullspace_damping[i] * (velocity_ref[i] - input.base_velocity[i])
+                    + self.admittance_damping[i] * velocity_ref[i];
             }
             tau0.fixed_rows_mut::<ARM_DOF>(BASE_DOF).copy_from(&tau0_arm);
             let solved = weighted_torque(&n, &j, &at, &force, &tau0, damping)?;

@@ -291,6 +291,31 @@ impl Planner {
         self.any_boundary_point(map, p, |q| map.cell(q).is_none_or(|(x, y)| map.lethal(x, y)))
     }
 
+    /// Whether the footprint itself, without the padding, collides at the exact pose `p`:
+    /// what a trajectory that is already being tracked must avoid (the padding is a margin for
+    /// planning, and a plan's spline may cut into it).
+    pub fn unpadded_collides(&self, map: &Costmap, p: [f64; 3]) -> bool {
+        let (hl, hw) = (self.cfg.footprint[0] / 2.0 - 1e-3, self.cfg.footprint[1] / 2.0 - 1e-3);
+        let (sn, cs) = p[2].sin_cos();
+        let spacing = map.resolution() / 2.0;
+        [
+            (-hl, -hw, hl, -hw),
+            (hl, -hw, hl, hw),
+            (hl, hw, -hl, hw),
+            (-hl, hw, -hl, -hw),
+        ]
+        .iter()
+        .any(|&(x0, y0, x1, y1)| {
+            let k = ((x1 - x0).hypot(y1 - y0) / spacing).ceil() as usize;
+            (0..k).any(|i| {
+                let t = i as f64 / k as f64;
+                let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
+                let q = [p[0] + cs * x - sn * y, p[1] + sn * x + cs * y];
+                map.cell(q).is_none_or(|(ix, iy)| map.lethal(ix, iy))
+            })
+        })
+    }
+
     /// The smallest distance from the footprint at the exact pose `p` to an obstacle (m), up
     /// to the inflation radius; half a cell is taken off for the grid.
     pub fn pose_clearance(&self, map: &Costmap, p: [f64; 3]) -> f64 {

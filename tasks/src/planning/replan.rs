@@ -1,6 +1,6 @@
 //! The planner task at 10 Hz: replans the base's route to the goal on the current costmap,
 //! and decides when the trajectory the controller tracks is replaced: at once when it is
-//! blocked or the goal moved, otherwise at most every `replace_period` (0.3 Hz) and only if
+//! blocked or the goal moved or turned, otherwise at most every `replace_period` (0.3 Hz) and only if
 //! the new route is clearly better (hysteresis: a route must cost `hysteresis` less than what
 //! is left of the current one), so the robot does not flip between two similar routes. A new
 //! trajectory starts from the current desired state (position, velocity and acceleration of
@@ -15,6 +15,10 @@ use crate::planning::timing::{allocate, TimingConfig};
 use crate::planning::trajectory::{Trajectory, MAX_SEGMENTS};
 use nalgebra::Isometry3;
 use serde::Deserialize;
+use std::f64::consts::{PI, TAU};
+
+/// Clearance beyond the padding that a heading turned off the plan's must keep (m).
+const TURN_MARGIN: f64 = 0.05;
 
 /// The replanning policy (`[planning.replan]`); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -27,6 +31,11 @@ pub struct ReplanConfig {
     pub hysteresis: f64,
     /// A goal that moved by more than this is a new goal (m).
     pub goal_change: f64,
+    /// Or that turned by more than this (rad).
+    pub goal_turn: f64,
+    /// A base goal in collision is moved to the nearest free pose within this distance (m) on
+    /// the robot's side of it: the robot stops short or beside it, never nearer the partner.
+    pub goal_retreat: f64,
     /// Spacing of the trajectory's waypoints along the planned path (m).
     pub waypoint_spacing: f64,
     /// Step of the blocked-trajectory check along the remaining trajectory (s).
@@ -39,6 +48,8 @@ impl Default for ReplanConfig {
             replace_period: 1.0 / 0.3,
             hysteresis: 0.15,
             goal_change: 0.3,
+            goal_turn: 0.1,
+            goal_retreat: 1.0,
             waypoint_spacing: 0.5,
             check_step: 0.2,
         }
@@ -76,11 +87,17 @@ pub struct Replanner {
     cfg: ReplanConfig,
     timing: TimingConfig,
     planner: Planner,
+    /// The same without the padding, for a start inside the padding (the robot stands
+    /// closer to an obstacle than the margin, as after reaching for something): it plans the
+    /// way out instead of refusing. `None` when there is no padding.
+    unpadded: Option<Planner>,
     path: Vec<[f64; 3]>,
     base_path: Vec<[f64; 3]>,
     waypoints: Vec<Pose6>,
     active: Option<Trajectory>,
     active_goal: Option<Pose6>,
+    /// The end effector's pose relative to the base that the active trajectory keeps.
+    active_base_t_ee: Isometry3<f64>,
     last_replace: f64,
     seed: u64,
 }
@@ -99,6 +116,10 @@ pub struct ReplanInput<'a> {
     pub ee_goal: Pose6,
     /// The costmap.
     pub map: &'a Costmap,
+    /// A point (world x, y) the base should face along the way where its footprint allows:
+    /// the partner, so the camera keeps them in view while the holonomic base goes around an
+    /// obstacle. `None`: the planner's headings.
+    pub look_at: Option<[f64; 2]>,
 }
 
 impl Replanner {
@@ -107,15 +128,32 @@ impl Replanner {
         Self {
             cfg,
             timing,
+            unpadded: (planner.padding > 0.0).then(|| {
+                Planner::new(
+                    PlannerConfig {
+                        padding: 0.0,
+                        ..planner
+                    },
+                    map,
+                )
+            }),
             planner: Planner::new(planner, map),
             path: Vec::with_capacity(8192),
             base_path: Vec::with_capacity(MAX_SEGMENTS),
             waypoints: Vec::with_capacity(MAX_SEGMENTS + 1),
             active: None,
             active_goal: None,
+            active_base_t_ee: Isometry3::identity(),
             last_replace: f64::NEG_INFINITY,
             seed: 1,
         }
+    }
+
+    /// Drops the trajectory and the goal (a new visual phase starts from where the robot is).
+    pub fn clear(&mut self) {
+        self.active = None;
+        self.active_goal = None;
+        self.last_replace = f64::NEG_INFINITY;
     }
 
     /// The trajectory the controller should track.
@@ -123,8 +161,39 @@ impl Replanner {
         self.active.as_ref()
     }
 
+    /// Where the base should be at `now` on the active trajectory (x, y, yaw) and its rates:
+    /// the end effector's sample with the relative pose the plan kept, undone. With a point
+    /// to look at, the heading faces it from there (turning at most `max_turn` off the plan's,
+    /// and only where the padded footprint stays clear): the camera keeps the partner in view from
+    /// wherever the detour goes, the arm taking up the turn.
+    pub fn base_reference(
+        &self,
+        now: f64,
+        look_at: Option<[f64; 2]>,
+        max_turn: f64,
+        map: &Costmap,
+    ) -> Option<([f64; 3], [f64; 3])> {
+        let s = self.active.as_ref()?.sample(now)?;
+        let mut pose = base_goal(&s.position, &self.active_base_t_ee);
+        // A rigid offset r from the base to the end effector: v_base = v_ee - w x r.
+        let w = s.velocity[5];
+        let r = [s.position[0] - pose[0], s.position[1] - pose[1]];
+        let mut velocity = [s.velocity[0] + w * r[1], s.velocity[1] - w * r[0], w];
+        if let Some(p) = look_at.filter(|p| p.iter().all(|v| v.is_finite())) {
+            let facing = (p[1] - pose[1]).atan2(p[0] - pose[0]);
+            let off = (facing - pose[2] + PI).rem_euclid(TAU) - PI;
+            let turned = [pose[0], pose[1], pose[2] + off.clamp(-max_turn, max_turn)];
+            // A turned heading is not what was planned: it gets a margin beyond the padding.
+            if !self.planner.pose_collides(map, turned) && self.planner.pose_clearance(map, turned) >= TURN_MARGIN {
+                pose = turned;
+                velocity[2] = 0.0;
+            }
+        }
+        Some((pose, velocity))
+    }
+
     /// Whether the remaining part of the active trajectory collides, mapping its samples
-    /// back to base poses.
+    /// back to base poses (the footprint itself: the planning padding is a margin).
     fn blocked(&self, now: f64, base_t_ee: &Isometry3<f64>, map: &Costmap) -> bool {
         let Some(t) = &self.active else { return false };
         let ee_to_base = base_t_ee.inverse();
@@ -141,7 +210,7 @@ impl Replanner {
                 let x = b.rotation * nalgebra::Vector3::x();
                 if self
                     .planner
-                    .pose_collides(map, [b.translation.x, b.translation.y, x.y.atan2(x.x)])
+                    .unpadded_collides(map, [b.translation.x, b.translation.y, x.y.atan2(x.x)])
                 {
                     return true;
                 }
@@ -170,15 +239,56 @@ impl Replanner {
         length
     }
 
+    /// The shift (x, y) that moves a base goal in collision to the nearest free pose within
+    /// `goal_retreat`, on the robot's side of it (the shift's component toward `start` is not
+    /// negative: with the partner beyond the goal, the goal never comes nearer to them);
+    /// rings a map cell apart, 16 headings each, the one nearest the way back to `start`
+    /// first. `None` when the goal is free or none is found (the planner then says
+    /// `GoalInCollision`).
+    fn retreat(&self, map: &Costmap, start: [f64; 3], goal: [f64; 3]) -> Option<[f64; 2]> {
+        if !self.planner.pose_collides(map, goal) {
+            return None;
+        }
+        let (dx, dy) = (start[0] - goal[0], start[1] - goal[1]);
+        let d = dx.hypot(dy);
+        if d < 1e-9 {
+            return None;
+        }
+        let back = dy.atan2(dx);
+        let step = map.resolution();
+        let mut r = step;
+        while r <= self.cfg.goal_retreat {
+            // 0, +-22.5, +-45, ..., +-90 degrees off the way back.
+            for k in 0..9 {
+                let off = (k as f64 + 1.0).div_euclid(2.0)
+                    * std::f64::consts::FRAC_PI_8
+                    * if k % 2 == 0 { 1.0 } else { -1.0 };
+                let a = back + off;
+                let shift = [r * a.cos(), r * a.sin()];
+                if !self
+                    .planner
+                    .pose_collides(map, [goal[0] + shift[0], goal[1] + shift[1], goal[2]])
+                {
+                    return Some(shift);
+                }
+            }
+            r += step;
+        }
+        None
+    }
+
     /// One step (10 Hz).
     pub fn step(&mut self, input: &ReplanInput) -> ReplanStatus {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if !(input.now.is_finite() && finite(&input.base_pose) && finite(&input.ee_pose) && finite(&input.ee_goal)) {
             return ReplanStatus::BadInput;
         }
-        let goal_moved = self
-            .active_goal
-            .is_none_or(|g| (g[0] - input.ee_goal[0]).hypot(g[1] - input.ee_goal[1]) > self.cfg.goal_change);
+        let goal_moved = self.active_goal.is_none_or(|g| {
+            let turn = (g[5] - input.ee_goal[5] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            (g[0] - input.ee_goal[0]).hypot(g[1] - input.ee_goal[1]) > self.cfg.goal_change
+                || turn.abs() > self.cfg.goal_turn
+        });
         let blocked = self.blocked(input.now, input.base_t_ee, input.map);
         // Start from the current desired state, else from where the robot is.
         let desired = self
@@ -195,8 +305,18 @@ impl Replanner {
             let x = e.rotation * nalgebra::Vector3::x();
             [e.translation.x, e.translation.y, x.y.atan2(x.x)]
         };
-        let goal = base_goal(&input.ee_goal, input.base_t_ee);
-        let result = self.planner.plan(input.map, start_base, goal, &mut self.path);
+        let mut goal = base_goal(&input.ee_goal, input.base_t_ee);
+        let mut ee_goal = input.ee_goal;
+        if let Some(shift) = self.retreat(input.map, start_base, goal) {
+            goal[0] += shift[0];
+            goal[1] += shift[1];
+            ee_goal[0] += shift[0];
+            ee_goal[1] += shift[1];
+        }
+        let mut result = self.planner.plan(input.map, start_base, goal, &mut self.path);
+        if let (PlanResult::StartInCollision, Some(unpadded)) = (result, self.unpadded.as_mut()) {
+            result = unpadded.plan(input.map, start_base, goal, &mut self.path);
+        }
         let PlanResult::Found { length, .. } = result else {
             return ReplanStatus::Failed(result);
         };
@@ -229,11 +349,20 @@ impl Replanner {
             }
         }
         self.base_path.push(self.path[self.path.len() - 1]);
+        if let Some(p) = input.look_at.filter(|p| p.iter().all(|v| v.is_finite())) {
+            let last = self.base_path.len() - 1;
+            for b in &mut self.base_path[1..last] {
+                let facing = [b[0], b[1], (p[1] - b[1]).atan2(p[0] - b[0])];
+                if !self.planner.pose_collides(input.map, facing) {
+                    *b = facing;
+                }
+            }
+        }
         ee_waypoints(
             &self.base_path,
             input.base_t_ee,
             &start_ee,
-            &input.ee_goal,
+            &ee_goal,
             &mut self.waypoints,
         );
         // The base goal maps back onto the EE goal: drop the duplicate.
@@ -258,6 +387,7 @@ impl Replanner {
         t.start_time = input.now;
         self.active = Some(t);
         self.active_goal = Some(input.ee_goal);
+        self.active_base_t_ee = *input.base_t_ee;
         self.last_replace = input.now;
         ReplanStatus::Replaced(reason)
     }

@@ -12,6 +12,8 @@ use serde::Deserialize;
 
 /// Tracks kept at most.
 pub const MAX_TRACKS: usize = 16;
+/// A track seen again after this long unseen has appeared anew where it is seen (ns).
+pub const REAPPEAR_NS: u64 = 500_000_000;
 
 /// The tracker's parameters (`[vision.tracking]`); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -54,6 +56,9 @@ pub struct Track {
     pub last_seen_ns: u64,
     /// Times seen.
     pub hits: u32,
+    /// Where it appeared: where it was first seen, or seen again after `REAPPEAR_NS` unseen
+    /// (world, m).
+    pub appeared: [f64; 2],
 }
 
 impl Track {
@@ -173,6 +178,9 @@ impl Tracker {
                         *vel += self.cfg.velocity_gain * ((new - old) / dt - *vel);
                     }
                 }
+                if now_ns.saturating_sub(t.last_seen_ns) > REAPPEAR_NS {
+                    t.appeared = o;
+                }
                 t.position = o;
                 t.last_seen_ns = now_ns;
                 t.hits += 1;
@@ -191,6 +199,7 @@ impl Tracker {
                     velocity: [0.0; 2],
                     last_seen_ns: now_ns,
                     hits: 1,
+                    appeared: *o,
                 });
                 assigned[oi] = self.next_id;
                 self.next_id += 1;
@@ -205,18 +214,25 @@ impl Tracker {
             }
         }
         if self.partner.is_none() {
-            let center = self.acquire_center.unwrap_or(robot);
+            // A first partner: the confirmed track closest to the robot. Re-acquiring near a
+            // point: a track that appeared (or reappeared) there, closest to it, wherever it has
+            // walked since (the worker steps back from the hand into view; a bystander walks up
+            // from afar).
+            let (center, origin): (_, fn(&Track) -> [f64; 2]) = match self.acquire_center {
+                Some(c) => (c, |t| t.appeared),
+                None => (robot, |t| t.position),
+            };
+            let distance = |t: &Track| {
+                let p = origin(t);
+                (p[0] - center[0]).hypot(p[1] - center[1])
+            };
             self.partner = self
                 .tracks
                 .iter()
                 .flatten()
                 .filter(|t| t.hits >= self.cfg.confirm_hits && t.last_seen_ns == now_ns)
-                .filter(|t| (t.position[0] - center[0]).hypot(t.position[1] - center[1]) <= self.acquire_radius)
-                .min_by(|a, b| {
-                    let da = (a.position[0] - center[0]).hypot(a.position[1] - center[1]);
-                    let db = (b.position[0] - center[0]).hypot(b.position[1] - center[1]);
-                    da.total_cmp(&db)
-                })
+                .filter(|t| distance(t) <= self.acquire_radius)
+                .min_by(|a, b| distance(a).total_cmp(&distance(b)))
                 .map(|t| t.id);
         }
         match self.partner.and_then(|id| self.track(id)) {
@@ -234,9 +250,9 @@ impl Tracker {
         self.acquire_radius = f64::INFINITY;
     }
 
-    /// Forgets the partner; the next one must be confirmed within `radius` of `center` (x, y
-    /// in the world), and the closest to it: the worker who was just at the robot's hand, not a
-    /// bystander across the hall.
+    /// Forgets the partner; the next one must be a track that appeared within `radius` of
+    /// `center` (x, y in the world), the closest to it: the worker who was just at the robot's
+    /// hand and stepped back into view, not a bystander who walked up from across the hall.
     pub fn release_partner_near(&mut self, center: [f64; 2], radius: f64) {
         self.partner = None;
         self.acquire_center = Some(center);
