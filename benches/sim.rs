@@ -15,6 +15,7 @@ fn benches(c: &mut Criterion) {
         seed: 1,
         duration_s: 1.0,
         record_every: 10,
+        trace_every: 0,
     };
     let mut group = c.benchmark_group("lockstep");
     group.sample_size(20);

@@ -82,6 +82,7 @@ impl MocaConfig {
         let cfg: MocaConfig = toml::from_str(text)?;
         cfg.base.haptic.validate().context("base.haptic")?;
         cfg.base.whole_body.validate().context("base.whole_body")?;
+        cfg.followme.validate()?;
         Ok(cfg)
     }
 }
@@ -97,6 +98,17 @@ mod tests {
         assert!(msg.contains("bogus"), "{msg}");
         let e = UpConfig::parse("[[process]]\nname = \"a\"\nargs = [\"demo-rt\"]\nretsart = \"never\"\n").unwrap_err();
         assert!(format!("{e:#}").contains("retsart"), "{e:#}");
+    }
+
+    #[test]
+    fn a_follow_me_threshold_out_of_range_is_named() {
+        let bad = DEFAULT_MOCA_CONFIG.replace("delta_safety = 0.7", "delta_safety = 0.4");
+        let e = MocaConfig::parse(&bad).unwrap_err();
+        assert!(format!("{e:#}").contains("followme.delta_safety"), "{e:#}");
+        let bad = DEFAULT_MOCA_CONFIG.replace("delta_goal = 1.5", "delta_goal = nan");
+        let e = MocaConfig::parse(&bad).unwrap_err();
+        assert!(format!("{e:#}").contains("followme.delta_goal"), "{e:#}");
+        assert!(MocaConfig::parse(DEFAULT_MOCA_CONFIG).is_ok());
     }
 
     #[test]

@@ -1,9 +1,11 @@
 //! The `moca` package's library: what the binary's subcommands, the end-to-end tests and the
-//! benches share: the configs, the arm and base cycles, and the lockstep runner.
+//! benches share: the configs, the arm and base cycles, the lockstep runner and the run's report.
 #![warn(missing_docs)]
 
 pub mod arm;
 pub mod base;
 pub mod config;
 pub mod lockstep;
+pub mod run_report;
+pub mod svg;
 pub mod wire;

@@ -15,6 +15,7 @@ use moca_hal::devices::{Arm, Base, GripState, Gripper};
 use moca_hal::sim::world::{Scenario, ScenarioError, ToolboxPlace, World};
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::{Model, ModelError};
+use moca_runtime::stats::Recorder;
 use moca_tasks::control::admittance::{world_to_body, AdmittanceError, BaseAdmittance};
 use moca_tasks::control::arm::{
     ArmControlError, ArmController, ArmInput, ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame,
@@ -22,6 +23,7 @@ use moca_tasks::control::arm::{
 use moca_tasks::followme::{FollowMe, FollowMeInput, FollowMode, PrimitiveStep};
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
 use moca_tasks::planning::goal::{relative, Pose6};
+use moca_tasks::planning::monitor::{CollisionMonitor, MonitorConfig};
 use moca_tasks::planning::planner::PlannerConfig;
 use moca_tasks::planning::replan::{ReplanConfig, ReplanInput, Replanner};
 use moca_tasks::planning::spline::{spline, Boundary};
@@ -50,10 +52,17 @@ const REACQUIRE_RADIUS: f64 = 1.7;
 const REFACE_ANGLE: f64 = 0.15;
 /// In visual guidance the base turns to face the partner by at most this much off its
 /// planned heading (rad); the arm's first joint takes up the difference.
-const MAX_FACING_TURN: f64 = 0.5;
+const MAX_FACING_TURN: f64 = 1.2;
 /// Planned around the footprint: the whole-body controller tracks the end effector, and the
 /// base follows the plan within a few centimetres (m).
 const FOOTPRINT_PADDING: f64 = 0.1;
+/// The robot has arrived when its end effector is within `delta_safety` + this of the
+/// partner at their final place (m), as the end-to-end test asks.
+pub const ARRIVAL_SLACK: f64 = 0.3;
+/// Clearances are measured every this many ticks.
+const CLEARANCE_EVERY: u64 = 10;
+/// Standard gravity (m/s^2).
+const GRAVITY: f64 = 9.80665;
 /// Magic of a recording file, then the number of f64 per record (u32 LE), then records.
 pub const RECORDING_MAGIC: &[u8; 8] = b"MOCASIM1";
 
@@ -183,10 +192,116 @@ pub struct LockstepReport {
     pub goals: u64,
     /// Times a goal was turned to face the partner again.
     pub refaces: u64,
+    /// The goals sent: when (s), x, y (the end effector's, m).
+    pub goals_sent: Vec<[f64; 3]>,
     /// Replans that failed.
     pub plan_failures: u64,
+    /// Base cycles the collision monitor slowed.
+    pub monitor_stops: u64,
     /// Where the toolbox ended (resting, in_hand, on_carriage).
     pub toolbox: String,
+    /// Every mode the follow-me machine entered, with when (s).
+    pub timeline: Vec<ModeChange>,
+    /// Smallest clearance of the base's footprint to an obstacle (m, 0: touching).
+    pub min_obstacle_clearance_m: f64,
+    /// Smallest clearance of the footprint to the partner's body (m).
+    pub min_partner_clearance_m: f64,
+    /// Smallest x-y distance from the end effector to the partner in visual guidance (m;
+    /// the interaction zone is `delta_human`). Infinite if never in visual guidance.
+    pub min_visual_partner_distance_m: f64,
+    /// The end effector's x-y distance to the partner at the end (m).
+    pub final_partner_distance_m: f64,
+    /// The partner's impulse in haptic guidance from the estimated end-effector force, as the
+    /// paper computes it (N s).
+    pub haptic_impulse_ns: f64,
+    /// The same from the push the sim's partner applied (N s).
+    pub haptic_push_impulse_ns: f64,
+    /// When the hand took the toolbox (s), if it did.
+    pub grasp_s: Option<f64>,
+    /// When the robot first came within `delta_safety + 0.3` m of the partner at their final
+    /// place (s), if it did.
+    pub arrival_s: Option<f64>,
+    /// Carrying the toolbox by hand over the same time, from the grasp to the arrival (or to the
+    /// end): m g T (N s).
+    pub by_hand_impulse_ns: f64,
+    /// Wall-clock compute time of each task's step in this process (the lockstep has no
+    /// periodic loops to wake: wake-up latency does not apply).
+    pub compute: Vec<TaskTiming>,
+    /// Collisions of the footprint: when, where, what.
+    pub hits: Vec<HitReport>,
+    /// Sampled signals for the plots (every `trace_every` ticks; not serialised).
+    #[serde(skip)]
+    pub trace: Vec<TracePoint>,
+}
+
+/// A mode the follow-me machine entered.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModeChange {
+    /// When (s).
+    pub t: f64,
+    /// visual, haptic, grasp, place, stopped, release, return.
+    pub mode: &'static str,
+}
+
+/// One task's compute time per step (ns).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TaskTiming {
+    /// The task.
+    pub task: &'static str,
+    /// Its rate (Hz).
+    pub rate_hz: f64,
+    /// Steps timed, min, p50, p99, p99.9, max (ns).
+    pub count: u64,
+    /// See `count`.
+    pub min_ns: u64,
+    /// See `count`.
+    pub p50_ns: u64,
+    /// See `count`.
+    pub p99_ns: u64,
+    /// See `count`.
+    pub p999_ns: u64,
+    /// See `count`.
+    pub max_ns: u64,
+}
+
+/// A collision of the footprint.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HitReport {
+    /// When (s).
+    pub t: f64,
+    /// The base's true pose (x, y, yaw).
+    pub pose: [f64; 3],
+    /// What it touched: `obstacle[i]`, `partner` or `walker[i]`.
+    pub with: String,
+}
+
+/// Signals sampled for the plots.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TracePoint {
+    /// Sim time (s).
+    pub t: f64,
+    /// The base's true pose.
+    pub base: [f64; 3],
+    /// The end effector (x, y).
+    pub ee: [f64; 2],
+    /// The planned end effector in visual guidance (NaN otherwise).
+    pub ee_planned: [f64; 2],
+    /// The planned base in visual guidance (NaN otherwise).
+    pub base_planned: [f64; 2],
+    /// The partner's true position.
+    pub partner: [f64; 2],
+    /// The partner as tracked (NaN when not seen in the latest estimate).
+    pub tracked: [f64; 2],
+    /// x-y distance from the end effector to the partner (truth, m).
+    pub distance: f64,
+    /// Norm of the joint velocities (rad/s).
+    pub joint_speed: f64,
+    /// Norm of the estimated end-effector force (N).
+    pub ee_force: f64,
+    /// The partner tracked in the latest estimate.
+    pub partner_tracked: bool,
+    /// The follow-me mode (see `mode_code`).
+    pub mode: f64,
 }
 
 /// A run's parameters.
@@ -202,6 +317,69 @@ pub struct LockstepOptions {
     pub duration_s: f64,
     /// Record every this many ticks (10: 100 Hz).
     pub record_every: u64,
+    /// Sample the plots' signals every this many ticks (0: none).
+    pub trace_every: u64,
+}
+
+/// The mode's name in reports.
+pub fn mode_name(m: FollowMode) -> &'static str {
+    match m {
+        FollowMode::Visual => "visual",
+        FollowMode::Haptic => "haptic",
+        FollowMode::Manipulation(s) => match s {
+            PrimitiveStep::Grasp => "grasp",
+            PrimitiveStep::Place => "place",
+            PrimitiveStep::Stopped => "stopped",
+            PrimitiveStep::Release => "release",
+            PrimitiveStep::Return => "return",
+        },
+    }
+}
+
+/// Compute-time recorders of the tasks, in the order reported.
+struct Timers {
+    tasks: [(&'static str, f64, Recorder); 5],
+}
+
+impl Timers {
+    fn new() -> Self {
+        Self {
+            tasks: [
+                ("arm", 1000.0, Recorder::new()),
+                ("base", 1000.0, Recorder::new()),
+                ("followme", 100.0, Recorder::new()),
+                ("planner", 10.0, Recorder::new()),
+                ("vision", 25.0, Recorder::new()),
+            ],
+        }
+    }
+
+    /// Runs `f`, recording its wall time against task `k`.
+    fn time<T>(&mut self, k: usize, f: impl FnOnce() -> T) -> T {
+        let start = std::time::Instant::now();
+        let out = f();
+        self.tasks[k].2.record(start.elapsed().as_nanos() as u64);
+        out
+    }
+
+    fn report(&self) -> Vec<TaskTiming> {
+        self.tasks
+            .iter()
+            .map(|(task, rate_hz, r)| {
+                let d = r.distribution();
+                TaskTiming {
+                    task,
+                    rate_hz: *rate_hz,
+                    count: d.count,
+                    min_ns: d.min,
+                    p50_ns: d.p50,
+                    p99_ns: d.p99,
+                    p999_ns: d.p999,
+                    max_ns: d.max,
+                }
+            })
+            .collect()
+    }
 }
 
 fn toolbox_code(t: ToolboxPlace) -> f64 {
@@ -362,6 +540,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
     let mut world = World::new(opts.scenario.clone(), arm_model, &tcp, base.mount, opts.seed)?;
     let mut arm_ctl = ArmController::new(whole_body, cfg.arm.clone(), &cfg.base.whole_body, TICK_S)?;
     let mut admittance = BaseAdmittance::new(TICK_S, cfg.base.limits)?;
+    let monitor = CollisionMonitor::new(MonitorConfig::default());
     cfg.base.haptic.validate()?;
     cfg.base.whole_body.validate()?;
 
@@ -390,9 +569,27 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         mode_changes: 0,
         goals: 0,
         refaces: 0,
+        goals_sent: Vec::new(),
         plan_failures: 0,
+        monitor_stops: 0,
         toolbox: String::new(),
+        timeline: Vec::new(),
+        min_obstacle_clearance_m: f64::INFINITY,
+        min_partner_clearance_m: f64::INFINITY,
+        min_visual_partner_distance_m: f64::INFINITY,
+        final_partner_distance_m: f64::NAN,
+        haptic_impulse_ns: 0.0,
+        haptic_push_impulse_ns: 0.0,
+        grasp_s: None,
+        arrival_s: None,
+        by_hand_impulse_ns: 0.0,
+        compute: Vec::new(),
+        hits: Vec::new(),
+        trace: Vec::new(),
     };
+    let mut timers = Timers::new();
+    // The partner's last script step: they have arrived at the final place.
+    let final_step = opts.scenario.partner.step.len().saturating_sub(1);
     let calibration = moca_hal::devices::StereoCamera::calibration(&world.camera);
     let mut vision = VisionTask::new(cfg.vision, calibration.p_left, calibration.p_right)?;
     let mut neck_errors = Vec::new();
@@ -461,7 +658,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 .and_then(|t| t.sample(now))
                 .is_some_and(|s| s.finished);
             let w = last_out.ee_wrench;
-            let fm = followme.step(&FollowMeInput {
+            let fm_input = FollowMeInput {
                 partner: tracked,
                 ee_position: last_out.ee_position,
                 joint_speeds: state.dq,
@@ -471,7 +668,14 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 hand_open: gripper == GripState::Open,
                 ee_force: (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(),
                 trajectory_done: primitive_done,
-            });
+            };
+            let fm = timers.time(2, || followme.step(&fm_input));
+            if fm.mode != fm_out.mode || tick == FOLLOWME_EVERY {
+                report.timeline.push(ModeChange {
+                    t: now,
+                    mode: mode_name(fm.mode),
+                });
+            }
             if fm.mode != fm_out.mode {
                 report.mode_changes += 1;
                 if fm.mode == FollowMode::Visual {
@@ -506,6 +710,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 let yaw = facing(&g, &tracked.unwrap_or(g));
                 goal = Some([g[0], g[1], g[2], ee_now[3], ee_now[4], yaw]);
                 report.goals += 1;
+                report.goals_sent.push([now, g[0], g[1]]);
             } else if let (FollowMode::Visual, Some(p), Some(g)) = (fm.mode, tracked, goal.as_mut()) {
                 let yaw = facing(&[g[0], g[1], g[2]], &p);
                 let off = (yaw - g[5] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
@@ -532,7 +737,12 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                     odometry.pose[0] + c * m[0] - s * m[1],
                     odometry.pose[1] + s * m[0] + c * m[1],
                 ];
-                let partner = estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]);
+                // In haptic guidance the partner is at the hand, guiding it (and out of the
+                // camera's view): the laser's returns around the hand are theirs.
+                let partner = match fm_out.mode {
+                    FollowMode::Haptic => Some([ee_now[0], ee_now[1]]),
+                    _ => estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]),
+                };
                 costmap.add_scan(
                     world.time_ns(),
                     origin,
@@ -543,12 +753,15 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                     scan.range_max,
                     partner,
                 );
-                costmap.set_keep_out(partner.map(|p| (p, cfg.followme.delta_human)));
+                // The partner's zone is no place to drive into while following them; in haptic
+                // guidance they stand at the hand, guiding it.
+                let following = fm_out.mode == FollowMode::Visual;
+                costmap.set_keep_out(partner.filter(|_| following).map(|p| (p, cfg.followme.delta_human)));
                 costmap.update(world.time_ns());
             }
             if let (FollowMode::Visual, Some(g)) = (fm_out.mode, goal) {
                 let rel = relative(&odometry.pose, &ee_now);
-                let status = replanner.step(&ReplanInput {
+                let replan_input = ReplanInput {
                     now,
                     base_pose: odometry.pose,
                     base_t_ee: &rel,
@@ -556,7 +769,8 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                     ee_goal: g,
                     map: &costmap,
                     look_at: estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]),
-                });
+                };
+                let status = timers.time(3, || replanner.step(&replan_input));
                 if matches!(status, moca_tasks::planning::replan::ReplanStatus::Failed(_)) {
                     report.plan_failures += 1;
                     tracing::debug!(t = now, ?status, base = ?odometry.pose, goal = ?g, "replan failed");
@@ -601,7 +815,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
             },
             base_reference,
         };
-        let arm_out = arm_ctl.step(&input);
+        let arm_out = timers.time(0, || arm_ctl.step(&input));
         if tick == 0 {
             // The first cycle tells where the hand is: that is the first hold.
             let ee = ee_pose6(&arm_out.ee_position, &arm_out.ee_orientation);
@@ -617,7 +831,13 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
             ControlMode::Decoupled => &cfg.base.haptic,
             ControlMode::WholeBody => &cfg.base.whole_body,
         };
-        let base_out = admittance.step(Some(&arm_out.base_torque), gains);
+        let base_out = timers.time(1, || {
+            let law = admittance.step(Some(&arm_out.base_torque), gains);
+            let limited = monitor.limit(&costmap, odometry.pose, law.velocity);
+            admittance.set_velocity(limited.velocity);
+            limited
+        });
+        report.monitor_stops += u64::from(base_out.scale < 1.0);
         let twist = world_to_body(&base_out.velocity, odometry.pose[2]);
         // Actuate: a command the devices refuse leaves the previous one (the safety stage
         // guarantees finite torques).
@@ -633,7 +853,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 stamp_ns: frame.stamp_ns,
                 base_pose: odometry.pose,
             };
-            if let Some(est) = vision.step(&input) {
+            if let Some(est) = timers.time(4, || vision.step(&input)) {
                 estimate = Some(est);
                 report.vision_estimates += 1;
                 if est.partner_id != 0 && partner_id != 0 && est.partner_id != partner_id {
@@ -660,9 +880,58 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         last_base = pose;
         let partner = world.partner();
         let push = partner.push;
-        report.max_push_n = report
-            .max_push_n
-            .max((push[0] * push[0] + push[1] * push[1] + push[2] * push[2]).sqrt());
+        let push_n = (push[0] * push[0] + push[1] * push[1] + push[2] * push[2]).sqrt();
+        report.max_push_n = report.max_push_n.max(push_n);
+        let tcp = world.tcp_world();
+        let partner_distance = (tcp[0] - partner.position[0]).hypot(tcp[1] - partner.position[1]);
+        let f = arm_out.ee_wrench;
+        let ee_force = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt();
+        match fm_out.mode {
+            FollowMode::Visual => {
+                report.min_visual_partner_distance_m = report.min_visual_partner_distance_m.min(partner_distance);
+            }
+            FollowMode::Haptic => {
+                report.haptic_impulse_ns += ee_force * TICK_S;
+                report.haptic_push_impulse_ns += push_n * TICK_S;
+            }
+            FollowMode::Manipulation(_) => {}
+        }
+        let now_s = world.time_ns() as f64 * 1e-9;
+        if report.grasp_s.is_none() && world.toolbox() == ToolboxPlace::InHand {
+            report.grasp_s = Some(now_s);
+        }
+        if report.arrival_s.is_none()
+            && partner.step >= final_step
+            && partner_distance <= cfg.followme.delta_safety + ARRIVAL_SLACK
+        {
+            report.arrival_s = Some(now_s);
+        }
+        if tick % CLEARANCE_EVERY == 0 {
+            let (obstacle, person) = world.base_clearance();
+            report.min_obstacle_clearance_m = report.min_obstacle_clearance_m.min(obstacle);
+            report.min_partner_clearance_m = report.min_partner_clearance_m.min(person);
+        }
+        if opts.trace_every > 0 && tick % opts.trace_every == 0 {
+            let planned = (target.frame == TargetFrame::World && fm_out.mode == FollowMode::Visual)
+                .then_some([target.position[0], target.position[1]]);
+            let seen = estimate
+                .filter(|e| e.state == PartnerState::Tracked)
+                .and_then(|e| e.position);
+            report.trace.push(TracePoint {
+                t: now_s,
+                base: pose,
+                ee: [tcp[0], tcp[1]],
+                ee_planned: planned.unwrap_or([f64::NAN; 2]),
+                base_planned: base_reference.map_or([f64::NAN; 2], |r| [r.pose[0], r.pose[1]]),
+                partner: partner.position,
+                tracked: seen.map_or([f64::NAN; 2], |p| [p[0], p[1]]),
+                distance: partner_distance,
+                joint_speed: state.dq.iter().map(|v| v * v).sum::<f64>().sqrt(),
+                ee_force,
+                partner_tracked: seen.is_some(),
+                mode: mode_code(fm_out.mode),
+            });
+        }
         if let Some(w) = out.as_deref_mut() {
             if (tick + 1) % opts.record_every == 0 {
                 let (q, dq) = world.arm.joints();
@@ -715,6 +984,30 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         report.ticks += 1;
     }
     let (collisions, collision_s) = world.base.collisions();
+    let walkers = opts.scenario.walker.len();
+    report.hits = world
+        .base
+        .hits()
+        .iter()
+        .map(|h| HitReport {
+            t: h.time_s,
+            pose: h.pose,
+            with: match (h.obstacle, h.person) {
+                (Some(i), _) => format!("obstacle[{i}]"),
+                (None, Some(0)) => "partner".into(),
+                (None, Some(i)) if i <= walkers => format!("walker[{}]", i - 1),
+                _ => "unknown".into(),
+            },
+        })
+        .collect();
+    let tcp = world.tcp_world();
+    let p = world.partner().position;
+    report.final_partner_distance_m = (tcp[0] - p[0]).hypot(tcp[1] - p[1]);
+    if let Some(grasp) = report.grasp_s {
+        let end = report.arrival_s.unwrap_or(world.time_ns() as f64 * 1e-9);
+        report.by_hand_impulse_ns = opts.scenario.toolbox.mass * GRAVITY * (end - grasp).max(0.0);
+    }
+    report.compute = timers.report();
     report.collisions = collisions;
     report.collision_s = collision_s;
     report.partner_step = world.partner().step;

@@ -3,6 +3,7 @@
 
 use moca::config::{MocaConfig, DEFAULT_MOCA_CONFIG};
 use moca::lockstep::{run, LockstepOptions, RECORDING_MAGIC, RECORD_COLUMNS};
+use moca::run_report::{checks, phase_starts};
 use moca_hal::sim::world::Scenario;
 use std::process::Command;
 
@@ -17,6 +18,7 @@ fn options(seed: u64, duration_s: f64) -> LockstepOptions {
         seed,
         duration_s,
         record_every: 10,
+        trace_every: 0,
     }
 }
 
@@ -52,18 +54,26 @@ fn the_partner_moves_the_robot_in_haptic_guidance() {
 
 #[test]
 fn moca_sim_runs_and_refuses_what_it_cannot_do() {
-    let path = std::env::temp_dir().join(format!("moca-sim-{}.bin", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("moca-sim-{}", std::process::id()));
     let out = Command::new(MOCA)
-        .args(["sim", "--lockstep", "--duration", "0.2", "--record"])
-        .arg(&path)
+        .args(["sim", "--lockstep", "--duration", "0.2", "--out"])
+        .arg(&dir)
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("\"lockstep_report\""), "{stdout}");
-    let bytes = std::fs::read(&path).unwrap();
+    assert!(stdout.contains("run directory"), "{stdout}");
+    let bytes = std::fs::read(dir.join("recording.bin")).unwrap();
     assert_eq!(bytes.len(), 12 + 20 * RECORD_COLUMNS.len() * 8);
-    std::fs::remove_file(&path).unwrap();
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["lockstep_report"]["ticks"], 200);
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("| collisions of the base |"), "{md}");
+    for svg in ["paths.svg", "signals.svg"] {
+        let text = std::fs::read_to_string(dir.join(svg)).unwrap();
+        assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{svg}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 
     let out = Command::new(MOCA).args(["sim"]).output().unwrap();
     assert!(!out.status.success());
@@ -82,16 +92,25 @@ fn moca_sim_runs_and_refuses_what_it_cannot_do() {
 }
 
 #[test]
-fn the_robot_approaches_is_guided_to_the_toolbox_and_places_it_on_its_carriage() {
-    // Phase 1 (visual guidance to the standing worker) and phase 2 (haptic guidance, the
-    // button, the grasp and the placement) of the paper's experiment; phase 3 is not yet
-    // reliable (see the closing note of this work).
-    let report = run(&options(1, 60.0), None).unwrap();
-    assert!(report.goals >= 1, "the follow-me machine sent a goal: {report:?}");
-    assert!(
-        report.mode_changes >= 4,
-        "visual, haptic, manipulation, haptic: {report:?}"
+fn the_papers_experiment_runs_end_to_end_in_lockstep() {
+    // config/scenarios/follow_me.toml on the defaults, its own seed: the three phases in
+    // order, the toolbox on the carriage, no collision, never inside the interaction zone in
+    // visual guidance, at the end within delta_safety + 0.3 m of the partner, and less effort
+    // for the partner than carrying the toolbox by hand.
+    let opts = options(1, 180.0);
+    let report = run(&opts, None).unwrap();
+    let followme = opts.config.followme;
+    for c in checks(&report, &followme) {
+        assert!(c.ok, "{}: {} (target {}); {report:#?}", c.what, c.value, c.target);
+    }
+    let phases = phase_starts(&report.timeline).unwrap();
+    assert!(phases[0] < phases[1] && phases[1] < phases[2]);
+    assert!(report.min_visual_partner_distance_m > followme.delta_human);
+    assert!(report.final_partner_distance_m <= followme.delta_safety + 0.3);
+    assert!(report.haptic_impulse_ns < report.by_hand_impulse_ns);
+    assert_eq!(
+        (report.collisions, report.law_failures, report.safety_faults),
+        (0, 0, 0)
     );
-    assert_eq!(report.toolbox, "on_carriage", "{report:?}");
-    assert_eq!((report.law_failures, report.safety_faults), (0, 0));
+    assert!(report.hits.is_empty());
 }

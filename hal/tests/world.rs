@@ -39,7 +39,7 @@ fn the_follow_me_scenario_is_the_papers_experiment() {
 fn a_wrong_scenario_names_the_key() {
     let text = follow_me();
     for (bad, key) in [
-        (text.replace("duration = 150.0", "duration = -1.0"), "duration"),
+        (text.replace("duration = 180.0", "duration = -1.0"), "duration"),
         (text.replace("max_force = 10.0", "max_force = 500.0"), "partner.step[3]"),
         (text.replace("mass = 1.8", "mass = 1.8\ncolour = \"red\""), "colour"),
         (

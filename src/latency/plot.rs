@@ -1,5 +1,6 @@
 //! Latency histograms as SVG, as OSADL draws them: latency on x (us), the number of samples
 //! on a log scale on y, one line per series.
+use moca::svg::{escape, nice_step, COLOURS};
 
 use moca_runtime::stats::Recorder;
 use std::fmt::Write as _;
@@ -68,13 +69,6 @@ const LEFT: f64 = 70.0;
 const RIGHT: f64 = 20.0;
 const TOP: f64 = 40.0;
 const BOTTOM: f64 = 60.0;
-const COLOURS: [&str; 8] = [
-    "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
-];
-
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
-}
 
 /// The SVG of `series`. The x axis (us) ends past the last non-empty bucket of any series;
 /// overflows are given in the legend.
@@ -186,16 +180,6 @@ pub fn histogram_svg(title: &str, x_label: &str, series: &[PlotSeries]) -> Strin
     s
 }
 
-/// 1, 2 or 5 times a power of ten, at least `raw`.
-fn nice_step(raw: f64) -> f64 {
-    let p = 10f64.powf(raw.max(1e-9).log10().floor());
-    [1.0, 2.0, 5.0, 10.0]
-        .into_iter()
-        .map(|m| m * p)
-        .find(|v| *v >= raw)
-        .unwrap_or(10.0 * p)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -216,8 +200,5 @@ mod tests {
         assert!(svg.contains("moca (1000 samples, 0 past 100 us)"));
         assert!(svg.contains("cyclictest (1001 samples, 1 past 100 us)"));
         assert!(svg.contains("t &lt;1&gt;"), "titles are escaped");
-        assert_eq!(nice_step(7.3), 10.0);
-        assert_eq!(nice_step(0.2), 0.2);
-        assert_eq!(nice_step(0.03), 0.05);
     }
 }

@@ -50,7 +50,9 @@ pub struct SimCameraConfig {
 
 impl Default for SimCameraConfig {
     /// An rc_visard 160-like pair (0.16 m baseline, about 61 x 48 degrees at 1280 x 960); the
-    /// mount, the noise and the detector's error rates are assumptions.
+    /// mount, the noise and the detector's error rates are assumptions. Nobody closer than
+    /// 0.6 m is detected: about where the 0.5 m interaction zone around the hand begins, seen
+    /// from the camera 0.2 m behind the hand (the paper cannot track the worker inside it).
     fn default() -> Self {
         Self {
             rate_hz: 25.0,
@@ -63,7 +65,7 @@ impl Default for SimCameraConfig {
             pixel_noise: 1.0,
             dropout: 0.05,
             false_positive_rate: 0.01,
-            min_distance: 0.8,
+            min_distance: 0.6,
             max_distance: 10.0,
             confidence: [0.5, 0.95],
         }

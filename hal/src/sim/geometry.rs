@@ -78,6 +78,25 @@ impl Rect {
         dx.hypot(dy)
     }
 
+    /// The distance to another rectangle (0 when they overlap): for two disjoint convex
+    /// polygons it is reached at a corner of one of them.
+    pub fn distance_to_rect(&self, other: &Rect) -> f64 {
+        if self.overlaps(other) {
+            return 0.0;
+        }
+        let a = self
+            .corners()
+            .iter()
+            .map(|c| other.distance(*c))
+            .fold(f64::INFINITY, f64::min);
+        let b = other
+            .corners()
+            .iter()
+            .map(|c| self.distance(*c))
+            .fold(f64::INFINITY, f64::min);
+        a.min(b)
+    }
+
     /// Whether the rectangle overlaps a circle.
     pub fn overlaps_circle(&self, c: &Circle) -> bool {
         self.distance(c.center) <= c.radius
@@ -182,5 +201,52 @@ mod tests {
         };
         assert!((c.ray([0.0, 0.0], std::f64::consts::FRAC_PI_2).unwrap() - 4.5).abs() < 1e-12);
         assert!(c.ray([0.0, 0.0], 0.0).is_none());
+    }
+
+    #[test]
+    fn the_distance_between_rectangles_is_the_closest_pair_of_boundary_points() {
+        // Against brute force: the smallest distance over dense samples of both boundaries.
+        let boundary = |r: &Rect| {
+            let c = r.corners();
+            (0..4)
+                .flat_map(move |k| {
+                    let (a, b) = (c[k], c[(k + 1) % 4]);
+                    (0..400).map(move |i| {
+                        let t = i as f64 / 400.0;
+                        [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
+                    })
+                })
+                .collect::<Vec<_>>()
+        };
+        let base = Rect {
+            center: [0.0, 0.0],
+            size: [0.6, 0.55],
+            yaw: 0.3,
+        };
+        for (center, yaw) in [
+            ([1.5, 0.2], 0.0),
+            ([0.9, 0.9], 0.7),
+            ([-1.0, 2.0], 1.2),
+            ([0.3, -1.1], 0.46),
+        ] {
+            let other = Rect {
+                center,
+                size: [0.6, 1.0],
+                yaw,
+            };
+            let (pa, pb) = (boundary(&base), boundary(&other));
+            let brute = pa
+                .iter()
+                .flat_map(|p| pb.iter().map(move |q| (p[0] - q[0]).hypot(p[1] - q[1])))
+                .fold(f64::INFINITY, f64::min);
+            let d = base.distance_to_rect(&other);
+            assert!((d - brute).abs() < 5e-3, "{center:?}: {d} against {brute}");
+        }
+        let touching = Rect {
+            center: [0.5, 0.0],
+            size: [0.6, 0.55],
+            yaw: 0.0,
+        };
+        assert_eq!(base.distance_to_rect(&touching), 0.0);
     }
 }

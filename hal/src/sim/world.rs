@@ -440,6 +440,20 @@ impl World {
         }
     }
 
+    /// The base footprint's clearance (m) to the nearest obstacle and to the partner's body
+    /// (0 when touching), at the true pose.
+    pub fn base_clearance(&self) -> (f64, f64) {
+        let fp = self.base.footprint();
+        let obstacles = self
+            .scenario
+            .obstacle
+            .iter()
+            .map(|o| fp.distance_to_rect(o))
+            .fold(f64::INFINITY, f64::min);
+        let partner = (fp.distance(self.partner_position) - BODY_RADIUS).max(0.0);
+        (obstacles, partner)
+    }
+
     /// The end effector's position in the world (from the true base pose).
     pub fn tcp_world(&mut self) -> [f64; 3] {
         let tcp = self.arm.tcp_placement();

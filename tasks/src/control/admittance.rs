@@ -131,6 +131,14 @@ impl BaseAdmittance {
         self.velocity
     }
 
+    /// The velocity a later stage (the collision monitor) actually sent: the law goes on
+    /// from it, not from what it asked for (no wind-up behind a stop). Non-finite is ignored.
+    pub fn set_velocity(&mut self, velocity: [f64; 3]) {
+        if velocity.iter().all(|v| v.is_finite()) {
+            self.velocity = velocity;
+        }
+    }
+
     /// One step of (7) for the torque on the virtual joints (N, N, Nm; `None` when the input
     /// is stale), with `gains` (validated by the caller, see [`AdmittanceGains::validate`]).
     pub fn step(&mut self, tau: Option<&[f64; 3]>, gains: &AdmittanceGains) -> AdmittanceOutput {

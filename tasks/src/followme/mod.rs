@@ -46,6 +46,16 @@ pub struct FollowMeConfig {
     /// In visual guidance, the partner must be missing for this many steps (100 Hz) in a row
     /// before the robot stops: a detector's dropped frame is not a loss.
     pub loss_debounce_steps: u32,
+    /// Not in the paper: a partner who has stood within `settle_radius` (m) for
+    /// `settle_steps` steps gets a goal even if they moved less than `delta_goal` since the
+    /// last one, when they are more than `settle_goal_change` (m) from where that goal was
+    /// computed. With the paper's rule alone a partner who stops just short of `delta_goal`
+    /// past the last goal leaves the robot up to `delta_goal + delta_safety` away.
+    pub settle_radius: f64,
+    /// See `settle_radius`.
+    pub settle_steps: u32,
+    /// See `settle_radius`.
+    pub settle_goal_change: f64,
 }
 
 impl Default for FollowMeConfig {
@@ -61,7 +71,60 @@ impl Default for FollowMeConfig {
             still_joint_speed: 0.02,
             still_base_speed: 0.02,
             loss_debounce_steps: 50,
+            settle_radius: 0.1,
+            settle_steps: 100,
+            settle_goal_change: 0.3,
         }
+    }
+}
+
+/// A follow-me parameter out of its range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("followme.{key}: {reason}")]
+pub struct FollowMeConfigError {
+    /// The key.
+    pub key: &'static str,
+    /// What it must be.
+    pub reason: &'static str,
+}
+
+impl FollowMeConfig {
+    /// Checks every range; the error names the key.
+    pub fn validate(&self) -> Result<(), FollowMeConfigError> {
+        let positive = |key, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(FollowMeConfigError {
+                    key,
+                    reason: "must be a finite number > 0",
+                })
+            }
+        };
+        positive("delta_human", self.delta_human)?;
+        positive("delta_safety", self.delta_safety)?;
+        positive("delta_goal", self.delta_goal)?;
+        positive("f_th", self.f_th)?;
+        positive("eta_base_manipulation", self.eta_base_manipulation)?;
+        positive("eta_base_locomotion", self.eta_base_locomotion)?;
+        positive("eta_arm", self.eta_arm)?;
+        positive("still_joint_speed", self.still_joint_speed)?;
+        positive("still_base_speed", self.still_base_speed)?;
+        positive("settle_radius", self.settle_radius)?;
+        positive("settle_goal_change", self.settle_goal_change)?;
+        if self.delta_safety <= self.delta_human {
+            return Err(FollowMeConfigError {
+                key: "delta_safety",
+                reason: "must exceed delta_human: the goal lies outside the interaction zone",
+            });
+        }
+        if self.settle_steps == 0 {
+            return Err(FollowMeConfigError {
+                key: "settle_steps",
+                reason: "must be at least 1",
+            });
+        }
+        Ok(())
     }
 }
 
@@ -146,6 +209,9 @@ pub struct FollowMe {
     goal_partner: Option<[f64; 3]>,
     button_was: bool,
     missing: u32,
+    /// Where the partner has stood since `still_steps` steps ago.
+    still_anchor: Option<[f64; 3]>,
+    still_steps: u32,
 }
 
 fn xy_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -162,6 +228,8 @@ impl FollowMe {
             goal_partner: None,
             button_was: false,
             missing: 0,
+            still_anchor: None,
+            still_steps: 0,
         }
     }
 
@@ -212,6 +280,16 @@ impl FollowMe {
         } else {
             self.missing.saturating_add(1)
         };
+        match (partner, self.still_anchor) {
+            (Some(p), Some(a)) if xy_distance(&p, &a) <= c.settle_radius => {
+                self.still_steps = self.still_steps.saturating_add(1);
+            }
+            (Some(p), _) => {
+                self.still_anchor = Some(p);
+                self.still_steps = 0;
+            }
+            (None, _) => {}
+        }
         self.mode = match self.mode {
             FollowMode::Visual if near || self.missing > c.loss_debounce_steps => FollowMode::Haptic,
             FollowMode::Visual => FollowMode::Visual,
@@ -250,8 +328,9 @@ impl FollowMe {
             FollowMode::Visual => {
                 out.whole_body = true;
                 if let Some(p) = partner {
-                    let moved = self.goal_partner.is_none_or(|g| xy_distance(&g, &p) > c.delta_goal);
-                    if moved {
+                    let from_goal = self.goal_partner.map_or(f64::INFINITY, |g| xy_distance(&g, &p));
+                    let settled = self.still_steps >= c.settle_steps && from_goal > c.settle_goal_change;
+                    if from_goal > c.delta_goal || settled {
                         let goal = self.goal_for(&p, &input.ee_position);
                         self.goal = Some(goal);
                         self.goal_partner = Some(p);

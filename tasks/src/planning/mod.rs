@@ -4,6 +4,7 @@
 
 pub mod costmap;
 pub mod goal;
+pub mod monitor;
 pub mod planner;
 pub mod replan;
 pub mod spline;

@@ -142,6 +142,27 @@ pub struct Planner {
     touched: Vec<u32>,
 }
 
+/// Whether `f` holds at any of the points `spacing` apart along the boundary of a rectangle
+/// of half sizes `hl` x `hw` at pose `p` (world x, y, yaw).
+pub fn any_boundary_point(hl: f64, hw: f64, p: [f64; 3], spacing: f64, mut f: impl FnMut([f64; 2]) -> bool) -> bool {
+    let (sn, cs) = p[2].sin_cos();
+    [
+        (-hl, -hw, hl, -hw),
+        (hl, -hw, hl, hw),
+        (hl, hw, -hl, hw),
+        (-hl, hw, -hl, -hw),
+    ]
+    .iter()
+    .any(|&(x0, y0, x1, y1)| {
+        let k = (f64::hypot(x1 - x0, y1 - y0) / spacing).ceil() as usize;
+        (0..k).any(|i| {
+            let t = i as f64 / k as f64;
+            let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
+            f([p[0] + cs * x - sn * y, p[1] + sn * x + cs * y])
+        })
+    })
+}
+
 fn angle_diff(a: f64, b: f64) -> f64 {
     let d = (a - b).rem_euclid(2.0 * PI);
     if d > PI {
@@ -254,25 +275,8 @@ impl Planner {
 
     /// The footprint's boundary at the exact pose `p`, sampled every half cell, passed to `f`
     /// until it returns true; whether it did.
-    fn any_boundary_point(&self, map: &Costmap, p: [f64; 3], mut f: impl FnMut([f64; 2]) -> bool) -> bool {
-        let (hl, hw) = (self.half_length, self.half_width);
-        let (sn, cs) = p[2].sin_cos();
-        let spacing = map.resolution() / 2.0;
-        [
-            (-hl, -hw, hl, -hw),
-            (hl, -hw, hl, hw),
-            (hl, hw, -hl, hw),
-            (-hl, hw, -hl, -hw),
-        ]
-        .iter()
-        .any(|&(x0, y0, x1, y1)| {
-            let k = (f64::hypot(x1 - x0, y1 - y0) / spacing).ceil() as usize;
-            (0..k).any(|i| {
-                let t = i as f64 / k as f64;
-                let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
-                f([p[0] + cs * x - sn * y, p[1] + sn * x + cs * y])
-            })
-        })
+    fn any_boundary_point(&self, map: &Costmap, p: [f64; 3], f: impl FnMut([f64; 2]) -> bool) -> bool {
+        any_boundary_point(self.half_length, self.half_width, p, map.resolution() / 2.0, f)
     }
 
     /// Whether the footprint at the exact pose `p` (x, y, yaw) collides: the start and the
@@ -296,23 +300,8 @@ impl Planner {
     /// planning, and a plan's spline may cut into it).
     pub fn unpadded_collides(&self, map: &Costmap, p: [f64; 3]) -> bool {
         let (hl, hw) = (self.cfg.footprint[0] / 2.0 - 1e-3, self.cfg.footprint[1] / 2.0 - 1e-3);
-        let (sn, cs) = p[2].sin_cos();
-        let spacing = map.resolution() / 2.0;
-        [
-            (-hl, -hw, hl, -hw),
-            (hl, -hw, hl, hw),
-            (hl, hw, -hl, hw),
-            (-hl, hw, -hl, -hw),
-        ]
-        .iter()
-        .any(|&(x0, y0, x1, y1)| {
-            let k = ((x1 - x0).hypot(y1 - y0) / spacing).ceil() as usize;
-            (0..k).any(|i| {
-                let t = i as f64 / k as f64;
-                let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
-                let q = [p[0] + cs * x - sn * y, p[1] + sn * x + cs * y];
-                map.cell(q).is_none_or(|(ix, iy)| map.lethal(ix, iy))
-            })
+        any_boundary_point(hl, hw, p, map.resolution() / 2.0, |q| {
+            map.cell(q).is_none_or(|(ix, iy)| map.lethal(ix, iy))
         })
     }
 
