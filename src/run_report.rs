@@ -375,7 +375,7 @@ pub fn paths_svg(report: &LockstepReport, scenario: &Scenario) -> String {
     ];
     for (i, (colour, label)) in legend.iter().enumerate() {
         let (col, row) = (i % 4, i / 4);
-        let (lx, ly) = (left + col as f64 * 230.0, top + height + 40.0 + row as f64 * 22.0);
+        let (lx, ly) = (left + col as f64 * 230.0, top + height + 56.0 + row as f64 * 22.0);
         let _ = writeln!(
             s,
             "<rect x=\"{lx}\" y=\"{:.1}\" width=\"14\" height=\"10\" fill=\"{colour}\"/><text x=\"{:.1}\" y=\"{ly:.1}\">{}</text>",
@@ -431,7 +431,8 @@ pub fn signals_svg(report: &LockstepReport, followme: &FollowMeConfig) -> String
             .filter(|v| v.is_finite())
             .fold(if k == 0 { followme.delta_human } else { 1.0 }, f64::max);
         let step = nice_step(hi / 4.0);
-        let hi = (hi / step).ceil() * step;
+        // Headroom, so a signal at its largest value is not drawn on the frame.
+        let hi = (hi * 1.05 / step).ceil() * step;
         let y_of = |v: f64| y0 + panel_h - v / hi * panel_h;
         let _ = writeln!(
             s,
