@@ -44,8 +44,9 @@ const ODOMETRY_EVERY: u64 = 10;
 const FOLLOWME_EVERY: u64 = 10;
 /// The planner runs every 100 ticks (10 Hz).
 const PLANNER_EVERY: u64 = 100;
-/// A partner lost in haptic guidance is re-acquired among the people who appeared within this
-/// distance of the hand (m): the worker who stood at it and stepped back into the camera's view.
+/// A lost partner is re-acquired among the people who appeared within this distance (m) of
+/// the hand (the worker who stood at it and stepped back into the camera's view) or of where
+/// they were last seen (the worker the camera lost while following them).
 const REACQUIRE_RADIUS: f64 = 1.7;
 /// The goal turns to face the partner again when they are this far (rad) off its heading:
 /// the camera sees about +-30 degrees.
@@ -302,6 +303,8 @@ pub struct TracePoint {
     pub partner_tracked: bool,
     /// The follow-me mode (see `mode_code`).
     pub mode: f64,
+    /// The partner's script step.
+    pub partner_step: usize,
 }
 
 /// A run's parameters.
@@ -625,6 +628,9 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         trajectory_done: false,
     });
     let mut estimate: Option<moca_tasks::vision::HumanEstimate> = None;
+    let mut last_seen: Option<[f64; 2]> = None;
+    let mut search_at_hand = true;
+    let mut braking = false;
     let mut goal: Option<Pose6> = None;
     let mut primitive: Option<Trajectory> = None;
     // The arm's start posture (the hand in the base frame at the first cycle): where the
@@ -719,12 +725,27 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                     report.refaces += 1;
                 }
             }
-            // In haptic guidance a lost partner is searched for again: the next person the
-            // camera confirms near the hand (the worker who was just at it, not a bystander
-            // farther off) is them; the search follows the hand.
+            // Where a lost partner will be looked for: at the hand if they went there (the
+            // interaction zone, the primitive), else where they were last seen (the camera lost
+            // them while following).
+            if fm_out.mode == FollowMode::Visual && fm.mode == FollowMode::Haptic {
+                // Visual guidance ended: the robot stops where it is before the partner guides it.
+                braking = true;
+                search_at_hand = last_seen
+                    .is_none_or(|p| (p[0] - ee_now[0]).hypot(p[1] - ee_now[1]) <= cfg.followme.delta_human + 0.3);
+            } else if matches!(fm.mode, FollowMode::Manipulation(_)) {
+                search_at_hand = true;
+            }
+            // In haptic guidance a lost partner is searched for again: the next person to
+            // appear near there (the worker stepping back from the hand or out from where they
+            // were hidden, not a bystander walking up from farther off) is them.
             let searching = estimate.is_some_and(|e| matches!(e.state, PartnerState::Lost | PartnerState::Searching));
             if fm.mode == FollowMode::Haptic && partner_id != 0 && searching {
-                vision.release_partner_near([ee_now[0], ee_now[1]], REACQUIRE_RADIUS);
+                let center = match (search_at_hand, last_seen) {
+                    (false, Some(p)) => p,
+                    _ => [ee_now[0], ee_now[1]],
+                };
+                vision.release_partner_near(center, REACQUIRE_RADIUS);
             }
             fm_out = fm;
         }
@@ -832,7 +853,16 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
             ControlMode::WholeBody => &cfg.base.whole_body,
         };
         let base_out = timers.time(1, || {
-            let law = admittance.step(Some(&arm_out.base_torque), gains);
+            // Braking (the partner lost while following): the admittance's safe stop, at the
+            // base's deceleration limit, then haptic guidance as usual.
+            let law = if braking {
+                let out = admittance.step(None, gains);
+                let v = out.velocity;
+                braking = v[0].hypot(v[1]) > 1e-3 || v[2].abs() > 1e-3;
+                out
+            } else {
+                admittance.step(Some(&arm_out.base_torque), gains)
+            };
             let limited = monitor.limit(&costmap, odometry.pose, law.velocity);
             admittance.set_velocity(limited.velocity);
             limited
@@ -863,6 +893,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                     partner_id = est.partner_id;
                 }
                 if est.state == PartnerState::Tracked {
+                    last_seen = est.position.map(|p| [p[0], p[1]]).or(last_seen);
                     report.partner_tracked += 1;
                     if let Some(p) = est.position {
                         let s = world.partner();
@@ -930,6 +961,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 ee_force,
                 partner_tracked: seen.is_some(),
                 mode: mode_code(fm_out.mode),
+                partner_step: partner.step,
             });
         }
         if let Some(w) = out.as_deref_mut() {

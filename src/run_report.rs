@@ -6,7 +6,7 @@
 
 use crate::lockstep::{LockstepReport, ModeChange, TracePoint};
 use crate::svg::{escape, nice_step, COLOURS};
-use moca_hal::sim::world::Scenario;
+use moca_hal::sim::world::{PartnerStep, Scenario};
 use moca_tasks::followme::FollowMeConfig;
 use std::fmt::Write as _;
 
@@ -39,11 +39,22 @@ pub struct Check {
     pub ok: bool,
 }
 
-/// The checks of the follow-me experiment on `report`.
-pub fn checks(report: &LockstepReport, followme: &FollowMeConfig) -> Vec<Check> {
+/// Whether the scenario has the paper's manipulation (the partner guides the hand to an
+/// object): then the phase, toolbox and impulse checks apply.
+pub fn has_manipulation(scenario: &Scenario) -> bool {
+    scenario
+        .partner
+        .step
+        .iter()
+        .any(|s| matches!(s, PartnerStep::Guide { .. }))
+}
+
+/// The checks of the follow-me experiment on `report` (those of the manipulation only with
+/// `manipulation`).
+pub fn checks(report: &LockstepReport, followme: &FollowMeConfig, manipulation: bool) -> Vec<Check> {
     let phases = phase_starts(&report.timeline);
     let arrive = followme.delta_safety + crate::lockstep::ARRIVAL_SLACK;
-    vec![
+    let all = vec![
         Check {
             what: "the three phases, in order",
             value: phases.map_or("not all".into(), |p| {
@@ -82,7 +93,15 @@ pub fn checks(report: &LockstepReport, followme: &FollowMeConfig) -> Vec<Check> 
             target: format!("< by hand {:.1} N s", report.by_hand_impulse_ns),
             ok: report.grasp_s.is_some() && report.haptic_impulse_ns < report.by_hand_impulse_ns,
         },
-    ]
+    ];
+    let of_manipulation = [
+        "the three phases, in order",
+        "the toolbox",
+        "partner's impulse in haptic guidance",
+    ];
+    all.into_iter()
+        .filter(|c| manipulation || !of_manipulation.contains(&c.what))
+        .collect()
 }
 
 fn us(ns: u64) -> String {
@@ -111,7 +130,7 @@ pub fn markdown(
         if rt { "" } else { "not " }
     );
     s.push_str("## Outcome\n\n| check | measured | target | |\n| --- | --- | --- | --- |\n");
-    for c in checks(report, followme) {
+    for c in checks(report, followme, has_manipulation(scenario)) {
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} |",

@@ -129,7 +129,7 @@ pub fn run(args: SimArgs) -> Result<()> {
         report.simulated_s / wall,
         report.seed
     );
-    let checks = run_report::checks(&report, &followme);
+    let checks = run_report::checks(&report, &followme, run_report::has_manipulation(&opts.scenario));
     for c in &checks {
         println!(
             "  {:<52} {:>28}  {}",

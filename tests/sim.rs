@@ -2,7 +2,7 @@
 //! another seed does not), and `moca sim` on the command line.
 
 use moca::config::{MocaConfig, DEFAULT_MOCA_CONFIG};
-use moca::lockstep::{run, LockstepOptions, RECORDING_MAGIC, RECORD_COLUMNS};
+use moca::lockstep::{run, LockstepOptions, TracePoint, RECORDING_MAGIC, RECORD_COLUMNS};
 use moca::run_report::{checks, phase_starts};
 use moca_hal::sim::world::Scenario;
 use std::process::Command;
@@ -100,7 +100,7 @@ fn the_papers_experiment_runs_end_to_end_in_lockstep() {
     let opts = options(1, 180.0);
     let report = run(&opts, None).unwrap();
     let followme = opts.config.followme;
-    for c in checks(&report, &followme) {
+    for c in checks(&report, &followme, true) {
         assert!(c.ok, "{}: {} (target {}); {report:#?}", c.what, c.value, c.target);
     }
     let phases = phase_starts(&report.timeline).unwrap();
@@ -113,4 +113,98 @@ fn the_papers_experiment_runs_end_to_end_in_lockstep() {
         (0, 0, 0)
     );
     assert!(report.hits.is_empty());
+}
+
+fn scenario_run(file: &str) -> (LockstepOptions, moca::lockstep::LockstepReport) {
+    let text = std::fs::read_to_string(format!("{}/config/scenarios/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let scenario = Scenario::parse(&text).unwrap();
+    let opts = LockstepOptions {
+        seed: scenario.seed,
+        duration_s: scenario.duration,
+        scenario,
+        config: MocaConfig::parse(DEFAULT_MOCA_CONFIG).unwrap(),
+        record_every: 10,
+        trace_every: 10,
+    };
+    let report = run(&opts, None).unwrap();
+    (opts, report)
+}
+
+/// The trace's points while the partner runs script steps `steps`.
+fn during(report: &moca::lockstep::LockstepReport, steps: std::ops::RangeInclusive<usize>) -> Vec<TracePoint> {
+    report
+        .trace
+        .iter()
+        .filter(|t| steps.contains(&t.partner_step))
+        .copied()
+        .collect()
+}
+
+#[test]
+fn a_partner_turning_on_the_spot_does_not_move_the_robot() {
+    let (_, report) = scenario_run("turn_on_the_spot.toml");
+    // Steps 1-3: the turn away, the pause, the turn back (about 16 s).
+    let turning = during(&report, 1..=3);
+    assert!(turning.len() > 1000, "{} samples", turning.len());
+    let (first, last) = (turning[0], turning[turning.len() - 1]);
+    assert!(last.t - first.t > 15.0);
+    // The machine follows the partner all along (visual guidance, partner in view) ...
+    assert!(turning.iter().all(|t| t.mode == 0.0), "left visual guidance");
+    let seen = turning.iter().filter(|t| t.partner_tracked).count();
+    assert!(seen * 2 > turning.len(), "tracked in {seen} of {}", turning.len());
+    // ... sends no goal, and the base stays where it is.
+    assert!(
+        report.goals_sent.iter().all(|g| g[0] < first.t || g[0] > last.t),
+        "{:?}",
+        report.goals_sent
+    );
+    let moved = turning
+        .iter()
+        .map(|t| (t.base[0] - first.base[0]).hypot(t.base[1] - first.base[1]))
+        .fold(0.0, f64::max);
+    let turned = turning
+        .iter()
+        .map(|t| (t.base[2] - first.base[2]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        moved < 0.02 && turned < 0.02,
+        "the base moved {moved:.3} m, turned {turned:.3} rad"
+    );
+    assert_eq!(report.collisions, 0);
+}
+
+#[test]
+fn the_robot_stops_when_tracking_is_lost_and_resumes_when_the_partner_is_seen_again() {
+    let (opts, report) = scenario_run("tracking_lost.toml");
+    // Step 2: 2 s out of the camera's sight, standing still.
+    let unseen = during(&report, 2..=2);
+    let (start, end) = (unseen[0].t, unseen[unseen.len() - 1].t);
+    assert!((end - start - 2.0).abs() < 0.05);
+    // Following when it begins; within the debounce (0.5 s) and a frame or two, stopped in
+    // haptic guidance.
+    let before = report.trace.iter().rev().find(|t| t.t < start).unwrap();
+    assert_eq!(before.mode, 0.0, "following when the camera loses them");
+    let debounce = f64::from(opts.config.followme.loss_debounce_steps) / 100.0;
+    let stopped_at = unseen.iter().find(|t| t.mode == 1.0).map(|t| t.t).unwrap();
+    assert!(
+        stopped_at - start <= debounce + 0.25,
+        "haptic {:.2} s after the loss",
+        stopped_at - start
+    );
+    // Once stopped, the base comes to rest: under 3 cm over the last second of the loss.
+    let tail: Vec<_> = unseen.iter().filter(|t| t.t >= end - 1.0).collect();
+    let drift = (tail[tail.len() - 1].base[0] - tail[0].base[0]).hypot(tail[tail.len() - 1].base[1] - tail[0].base[1]);
+    assert!(drift < 0.03, "the base moved {drift:.3} m while the partner was lost");
+    // Seen again: visual guidance resumes, and the robot comes up to them.
+    assert!(
+        report.timeline.iter().any(|m| m.t > end && m.mode == "visual"),
+        "{:?}",
+        report.timeline
+    );
+    assert!(
+        report.final_partner_distance_m <= opts.config.followme.delta_safety + 0.3,
+        "{:.2} m",
+        report.final_partner_distance_m
+    );
+    assert_eq!(report.collisions, 0);
 }

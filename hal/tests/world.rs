@@ -86,3 +86,25 @@ fn the_partner_pushes_the_hand_within_the_bound() {
     let f = (push[0] * push[0] + push[1] * push[1] + push[2] * push[2]).sqrt();
     assert!(f > 9.0 && f <= 10.0 + 1e-12, "{f} N");
 }
+
+#[test]
+fn the_other_scenarios_parse_and_their_new_steps_are_checked() {
+    for file in ["turn_on_the_spot.toml", "tracking_lost.toml"] {
+        let text =
+            std::fs::read_to_string(format!("{}/../config/scenarios/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        let s = Scenario::parse(&text).unwrap_or_else(|e| panic!("{file}: {e}"));
+        assert!(s
+            .partner
+            .step
+            .iter()
+            .any(|p| matches!(p, PartnerStep::Turn { .. } | PartnerStep::Unseen { .. })));
+        let bad = text
+            .replace(
+                "speed = 0.5\n\n[[partner.step]]\nkind = \"pause\"\nseconds = 3.0",
+                "speed = 0.0\n\n[[partner.step]]\nkind = \"pause\"\nseconds = 3.0",
+            )
+            .replace("kind = \"unseen\"\nseconds = 2.0", "kind = \"unseen\"\nseconds = -2.0");
+        let e = Scenario::parse(&bad).unwrap_err().to_string();
+        assert!(e.contains("partner.step["), "{file}: {e}");
+    }
+}

@@ -130,6 +130,19 @@ pub enum PartnerStep {
         #[serde(default = "default_return_speed")]
         speed: f64,
     },
+    /// Turn on the spot to face `heading` (rad, world) at `speed` (rad/s).
+    Turn {
+        /// The heading to face.
+        heading: f64,
+        /// How fast (rad/s).
+        speed: f64,
+    },
+    /// Stand still for `seconds` where the camera does not detect them (behind a shelf, in
+    /// glare); the laser still sees them.
+    Unseen {
+        /// How long (s).
+        seconds: f64,
+    },
     /// Wait for a world event.
     WaitFor {
         /// The event.
@@ -244,6 +257,8 @@ impl Scenario {
                         && *speed > 0.0
                         && speed.is_finite()
                 }
+                PartnerStep::Turn { heading, speed } => heading.is_finite() && *speed > 0.0 && speed.is_finite(),
+                PartnerStep::Unseen { seconds } => *seconds >= 0.0 && seconds.is_finite(),
                 PartnerStep::WaitFor { .. } => true,
             };
             if !ok {
@@ -544,6 +559,19 @@ impl World {
                 }
                 d <= within
             }
+            PartnerStep::Turn { heading, speed } => {
+                let off = (heading - self.partner_heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                let step = speed * dt;
+                if off.abs() <= step {
+                    self.partner_heading = heading;
+                    true
+                } else {
+                    self.partner_heading += step * off.signum();
+                    false
+                }
+            }
+            PartnerStep::Unseen { seconds } => self.time_ns - self.step_started_ns >= (seconds * 1e9).round() as u64,
             PartnerStep::WaitFor { event } => self.event(event),
         };
         if done {
@@ -634,11 +662,17 @@ impl World {
         self.arm.step(dt);
         self.people.clear();
         self.circles.clear();
-        self.people.push(skeleton(
-            self.partner_position,
-            self.partner_heading,
-            self.scenario.partner.height,
-        ));
+        let unseen = matches!(
+            self.scenario.partner.step.get(self.partner_step),
+            Some(PartnerStep::Unseen { .. })
+        );
+        if !unseen {
+            self.people.push(skeleton(
+                self.partner_position,
+                self.partner_heading,
+                self.scenario.partner.height,
+            ));
+        }
         self.circles.push(Circle {
             center: self.partner_position,
             radius: BODY_RADIUS,
