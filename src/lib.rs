@@ -6,6 +6,7 @@ pub mod arm;
 pub mod base;
 pub mod config;
 pub mod lockstep;
+pub mod mcap_log;
 pub mod run_report;
 pub mod svg;
 pub mod wire;

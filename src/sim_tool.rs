@@ -30,8 +30,8 @@ pub struct SimArgs {
     /// Simulated seconds (default: the scenario's duration).
     #[arg(long)]
     duration: Option<f64>,
-    /// The run's directory: report.md, report.json, paths.svg, signals.svg, recording.bin
-    /// (default: runs/<UTC date-time>/).
+    /// The run's directory: report.md, report.json, paths.svg, signals.svg, recording.bin,
+    /// recording.mcap (default: runs/<UTC date-time>/).
     #[arg(long)]
     out: Option<PathBuf>,
     /// Record every this many ms (recording.bin; columns in moca::lockstep::RECORD_COLUMNS).
@@ -101,12 +101,15 @@ pub fn run(args: SimArgs) -> Result<()> {
         trace_every: TRACE_EVERY,
     };
     let started = std::time::Instant::now();
-    let recording = dir.join("recording.bin");
-    let file = std::fs::File::create(&recording).with_context(|| format!("cannot create {}", recording.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    let report = lockstep::run(&opts, Some(&mut w))?;
-    std::io::Write::flush(&mut w).with_context(|| format!("writing {}", recording.display()))?;
+    let mut bytes = Vec::new();
+    let report = lockstep::run(&opts, Some(&mut bytes))?;
     let wall = started.elapsed().as_secs_f64();
+    let recording = dir.join("recording.bin");
+    std::fs::write(&recording, &bytes).with_context(|| format!("cannot write {}", recording.display()))?;
+    let mcap_path = dir.join("recording.mcap");
+    let file = std::fs::File::create(&mcap_path).with_context(|| format!("cannot create {}", mcap_path.display()))?;
+    moca::mcap_log::write(std::io::BufWriter::new(file), &moca::mcap_log::rows_of(&bytes)?)
+        .with_context(|| format!("writing {}", mcap_path.display()))?;
     let kernel = moca_runtime::rt::kernel_release();
     let rt = moca_runtime::rt::kernel_is_preempt_rt();
     let write = |name: &str, text: String| {

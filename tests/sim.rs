@@ -69,6 +69,8 @@ fn moca_sim_runs_and_refuses_what_it_cannot_do() {
     assert_eq!(report["lockstep_report"]["ticks"], 200);
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("| collisions of the base |"), "{md}");
+    let mcap = std::fs::read(dir.join("recording.mcap")).unwrap();
+    assert_eq!(&mcap[..8], b"\x89MCAP0\r\n", "an MCAP file");
     for svg in ["paths.svg", "signals.svg"] {
         let text = std::fs::read_to_string(dir.join(svg)).unwrap();
         assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"), "{svg}");
