@@ -764,3 +764,77 @@ fn the_project_config_holds_table_one_for_the_follow_me_machine() {
     assert!((c.eta_base_manipulation - 8f64.sqrt()).abs() < 1e-12);
     assert_eq!((c.eta_base_locomotion, c.eta_arm), (1.0, 1.0));
 }
+
+/// Whole-body control with the end effector held where it is and the base's reference 10 cm
+/// ahead (or no reference): the base through its admittance, integrated; the arm on its
+/// plant in the base frame (the base moves slowly: its inertial coupling into the arm is left
+/// out). Returns the base's final x and the end effector's largest drift (m).
+fn hold_with_base_reference(reference: Option<[f64; 3]>) -> (f64, f64) {
+    use moca_tasks::control::arm::BaseReference;
+    let arm = Model::from_urdf_str(PANDA_URDF).unwrap();
+    let mut plant = ArmPlant {
+        data: Data::new(&arm),
+        model: arm,
+        q: READY,
+        dq: [0.0; 7],
+    };
+    let wb = AdmittanceGains {
+        mass: ADMITTANCE_WB,
+        damping: [65.0, 65.0, 13.0],
+    };
+    let mut ctl = controller(ArmControlConfig {
+        base_nullspace_stiffness: [150.0, 150.0, 30.0],
+        base_nullspace_damping: [40.0, 40.0, 10.0],
+        parameter_filter: 1.0,
+        ..ArmControlConfig::default()
+    });
+    let mut admittance = BaseAdmittance::new(1e-3, BaseLimits::default()).unwrap();
+    let (mut base, mut velocity) = ([0.0f64; 3], [0.0f64; 3]);
+    let mut target = ArmTarget {
+        position: [0.0; 3],
+        orientation: [0.0, 0.0, 0.0, 1.0],
+        twist: [0.0; 6],
+        frame: TargetFrame::World,
+    };
+    let (mut first, mut drift) = (None, 0.0f64);
+    for k in 0..6000 {
+        let mut input = input_at(&plant, target, [1000.0, 1000.0, 1000.0, 50.0, 50.0, 50.0], 1.0);
+        input.mode = ControlMode::WholeBody;
+        input.base_pose = base;
+        input.base_velocity = velocity;
+        input.base_reference = reference.map(|pose| BaseReference {
+            pose,
+            velocity: [0.0; 3],
+        });
+        let out = ctl.step(&input);
+        assert!(!out.law_failed && !out.safety.fault);
+        if k == 0 {
+            target.position = out.ee_position;
+            target.orientation = out.ee_orientation;
+            first = Some(out.ee_position);
+        }
+        let p0 = first.unwrap();
+        drift = drift.max((0..3).map(|i| (out.ee_position[i] - p0[i]).powi(2)).sum::<f64>().sqrt());
+        velocity = admittance.step(Some(&out.base_torque), &wb).velocity;
+        for i in 0..3 {
+            base[i] += velocity[i] * 1e-3;
+        }
+        plant.step(&out.tau, 1e-3);
+    }
+    (base[0], drift)
+}
+
+#[test]
+fn the_base_follows_its_reference_in_the_null_space_of_the_end_effector() {
+    // With the reference 10 cm ahead the base goes there and the arm takes up the difference,
+    // the end effector held; without one the base stays.
+    let (with, drift) = hold_with_base_reference(Some([0.1, 0.0, 0.0]));
+    let (without, _) = hold_with_base_reference(None);
+    eprintln!("base x with the reference {with:.4} m, without {without:.4} m; end effector drift {drift:.2e} m");
+    assert!((with - 0.1).abs() < 0.02, "the base reached {with:.3} m of 0.1");
+    assert!(
+        without.abs() < 0.01,
+        "without a reference the base moved to {without:.3} m"
+    );
+    assert!(drift < 5e-3, "the end effector moved {drift:.4} m");
+}
