@@ -314,12 +314,20 @@ mod replanning {
         let m = map_with(&[]);
         let mut r = replanner(&m);
         let rel = rel();
+        // The robot tracks the trajectory: its base is where the trajectory wants it.
         let step = |r: &mut Replanner, now: f64, goal: [f64; 6]| {
+            let (base, ee) = r
+                .active()
+                .and_then(|t| t.sample(now))
+                .map_or(([0.0; 3], ee_at([0.0; 3])), |s| {
+                    let e = s.position;
+                    ([e[0] - 0.6 * e[5].cos(), e[1] - 0.6 * e[5].sin(), e[5]], e)
+                });
             r.step(&ReplanInput {
                 now,
-                base_pose: [0.0; 3],
+                base_pose: base,
                 base_t_ee: &rel,
-                ee_pose: ee_at([0.0; 3]),
+                ee_pose: ee,
                 ee_goal: goal,
                 map: &m,
                 look_at: None,
@@ -526,6 +534,35 @@ mod replanning {
         assert!(
             end[1].abs() < 1e-6 && short > 0.0 && short <= 1.0,
             "stops short on the way, by {short:.2} m"
+        );
+    }
+
+    #[test]
+    fn a_robot_held_back_far_from_its_trajectory_gets_one_from_where_it_is() {
+        // The collision monitor (or a push) keeps the base at the origin while the trajectory
+        // runs on: past max_deviation the replanner starts over from the robot.
+        let m = map_with(&[]);
+        let mut r = replanner(&m);
+        let rel = rel();
+        let input = |now: f64| ReplanInput {
+            now,
+            base_pose: [0.0; 3],
+            base_t_ee: &rel,
+            ee_pose: ee_at([0.0; 3]),
+            ee_goal: ee_at([6.0, 0.0, 0.0]),
+            map: &m,
+            look_at: None,
+        };
+        assert_eq!(r.step(&input(0.0)), ReplanStatus::Replaced(ReplaceReason::First));
+        assert_eq!(r.step(&input(0.1)), ReplanStatus::Kept, "still close to the plan");
+        let far = (1..100)
+            .map(|k| k as f64 * 0.1)
+            .find(|t| r.step(&input(*t)) == ReplanStatus::Replaced(ReplaceReason::Diverged))
+            .expect("never replaced");
+        let start = r.active().unwrap().sample(far).unwrap();
+        assert!(
+            (start.position[0] - 0.6).abs() < 1e-9 && start.velocity.iter().all(|v| v.abs() < 1e-9),
+            "the new trajectory starts at the robot, at rest: {start:?}"
         );
     }
 }

@@ -33,6 +33,9 @@ pub struct ReplanConfig {
     pub goal_change: f64,
     /// Or that turned by more than this (rad).
     pub goal_turn: f64,
+    /// A base farther than this from the active trajectory's base pose (m) gets a new
+    /// trajectory from where it is, not from the desired state.
+    pub max_deviation: f64,
     /// A base goal in collision is moved to the nearest free pose within this distance (m) on
     /// the robot's side of it: the robot stops short or beside it, never nearer the partner.
     pub goal_retreat: f64,
@@ -49,6 +52,7 @@ impl Default for ReplanConfig {
             hysteresis: 0.15,
             goal_change: 0.3,
             goal_turn: 0.1,
+            max_deviation: 0.25,
             goal_retreat: 1.0,
             waypoint_spacing: 0.5,
             check_step: 0.2,
@@ -80,6 +84,9 @@ pub enum ReplaceReason {
     Blocked,
     /// The new route is clearly shorter, and the replacement period has passed.
     Better,
+    /// The robot is farther than `max_deviation` from where the trajectory wants it (held
+    /// back by the collision monitor, or pushed): a new one starts from where it is.
+    Diverged,
 }
 
 /// The planner task.
@@ -291,11 +298,16 @@ impl Replanner {
         });
         let blocked = self.blocked(input.now, input.base_t_ee, input.map);
         // Start from the current desired state, else from where the robot is.
+        let diverged = self
+            .base_reference(input.now, None, 0.0, input.map)
+            .is_some_and(|(p, _)| {
+                (p[0] - input.base_pose[0]).hypot(p[1] - input.base_pose[1]) > self.cfg.max_deviation
+            });
         let desired = self
             .active
             .as_ref()
             .and_then(|t| t.sample(input.now))
-            .filter(|s| !s.finished);
+            .filter(|s| !s.finished && !diverged);
         let start_ee = desired.map_or(input.ee_pose, |s| s.position);
         let start_base = {
             let e = Isometry3::from_parts(
@@ -324,6 +336,8 @@ impl Replanner {
             Some(ReplaceReason::First)
         } else if goal_moved {
             Some(ReplaceReason::NewGoal)
+        } else if diverged {
+            Some(ReplaceReason::Diverged)
         } else if blocked {
             Some(ReplaceReason::Blocked)
         } else if input.now - self.last_replace >= self.cfg.replace_period
