@@ -45,7 +45,7 @@ pub struct MonitorOutput {
     pub velocity: [f64; 3],
     /// The share of the command kept (1: untouched, 0: stopped).
     pub scale: f64,
-    /// The footprint's clearance now (m).
+    /// The footprint's clearance now (m; a lower bound when far from every obstacle).
     pub clearance: f64,
 }
 
@@ -85,6 +85,23 @@ impl CollisionMonitor {
                 velocity: [0.0; 3],
                 scale: 0.0,
                 clearance: 0.0,
+            };
+        }
+        // Far from everything: no point of the footprint can come within the margin over the
+        // horizon (the centre's distance to the nearest obstacle, less the circumscribed radius
+        // and the farthest any point travels, still exceeds it; the costmap's chamfer distance
+        // reads up to 8 % long, hence the 1.09).
+        let (hl, hw) = (self.cfg.footprint[0] / 2.0, self.cfg.footprint[1] / 2.0);
+        let reach = hl.hypot(hw);
+        let travel = (velocity[0].hypot(velocity[1]) + velocity[2].abs() * reach) * self.cfg.horizon;
+        let centre = map
+            .cell([pose[0], pose[1]])
+            .map_or(0.0, |(x, y)| map.obstacle_distance(x, y));
+        if centre / 1.09 - map.resolution() - reach - travel > self.cfg.margin {
+            return MonitorOutput {
+                velocity,
+                scale: 1.0,
+                clearance: centre - reach,
             };
         }
         let now = self.clearance(map, pose);
