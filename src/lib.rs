@@ -5,6 +5,7 @@
 pub mod arm;
 pub mod base;
 pub mod config;
+pub mod followme;
 pub mod lockstep;
 pub mod mcap_log;
 pub mod run_report;

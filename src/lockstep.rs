@@ -4,13 +4,15 @@
 //! seed): the same seed gives the same recording, byte for byte.
 //!
 //! Per tick: read the devices (the arm's state every tick, odometry at 100 Hz as the Summit
-//! publishes it); the follow-me machine (100 Hz: mode, goal, hand, the primitive's start);
+//! publishes it); the follow-me process's step (`crate::followme`, 100 Hz: mode, goal, hand,
+//! the primitive, the brake, where to look for a lost partner);
 //! the costmap from the laser and the planner (10 Hz, in visual guidance); the arm task
 //! (1 kHz) on the target of the mode (the planner's trajectory in the world, the held pose or
 //! the primitive's trajectory in the base frame); the base task (1 kHz); actuate; advance the
 //! world by 1 ms; the vision task on each camera frame (25 Hz in, 10 Hz out); record every
 //! `record_every` ticks.
 use crate::config::MocaConfig;
+use crate::followme::{target_at, FollowMeNode, FollowMeStepInput, REACQUIRE_RADIUS};
 use moca_hal::devices::{Arm, Base, GripState, Gripper};
 use moca_hal::sim::world::{Scenario, ScenarioError, ToolboxPlace, World};
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
@@ -18,20 +20,18 @@ use moca_model::{Model, ModelError};
 use moca_runtime::stats::Recorder;
 use moca_tasks::control::admittance::{world_to_body, AdmittanceError, BaseAdmittance};
 use moca_tasks::control::arm::{
-    ArmControlError, ArmController, ArmInput, ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame,
+    ArmControlError, ArmController, ArmInput, BaseReference, ControlMode, GainTargets, TargetFrame,
 };
-use moca_tasks::followme::{FollowMe, FollowMeInput, FollowMode, PrimitiveStep};
+use moca_tasks::followme::{FollowMode, PrimitiveStep};
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
 use moca_tasks::planning::goal::{relative, Pose6};
 use moca_tasks::planning::monitor::{CollisionMonitor, MonitorConfig};
 use moca_tasks::planning::planner::PlannerConfig;
 use moca_tasks::planning::replan::{ReplanConfig, ReplanInput, Replanner};
-use moca_tasks::planning::spline::{spline, Boundary};
 use moca_tasks::planning::timing::TimingConfig;
-use moca_tasks::planning::trajectory::Trajectory;
 use moca_tasks::vision::tracker::PartnerState;
 use moca_tasks::vision::{VisionError, VisionInput, VisionTask};
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion};
 use serde::Serialize;
 use std::io::Write;
 
@@ -44,13 +44,6 @@ const ODOMETRY_EVERY: u64 = 10;
 const FOLLOWME_EVERY: u64 = 10;
 /// The planner runs every 100 ticks (10 Hz).
 const PLANNER_EVERY: u64 = 100;
-/// A lost partner is re-acquired among the people who appeared within this distance (m) of
-/// the hand (the worker who stood at it and stepped back into the camera's view) or of where
-/// they were last seen (the worker the camera lost while following them).
-const REACQUIRE_RADIUS: f64 = 1.7;
-/// The goal turns to face the partner again when they are this far (rad) off its heading:
-/// the camera sees about +-30 degrees.
-const REFACE_ANGLE: f64 = 0.15;
 /// In visual guidance the base turns to face the partner by at most this much off its
 /// planned heading (rad); the arm's first joint takes up the difference.
 const MAX_FACING_TURN: f64 = 1.2;
@@ -464,75 +457,6 @@ fn ee_pose6(position: &[f64; 3], orientation: &[f64; 4]) -> Pose6 {
     [position[0], position[1], position[2], r, p, y]
 }
 
-/// A target at `pose` (x, y, z, roll, pitch, yaw) in `frame`, with a linear velocity and a
-/// yaw rate.
-fn target_at(pose: &Pose6, velocity: &[f64; 6], frame: TargetFrame) -> ArmTarget {
-    let q = UnitQuaternion::from_euler_angles(pose[3], pose[4], pose[5]);
-    let q = q.quaternion();
-    ArmTarget {
-        position: [pose[0], pose[1], pose[2]],
-        orientation: [q.i, q.j, q.k, q.w],
-        twist: [velocity[0], velocity[1], velocity[2], 0.0, 0.0, velocity[5]],
-        frame,
-    }
-}
-
-/// `pose` (world) in the base frame at `base`.
-fn in_base(pose: &Pose6, base: &[f64; 3]) -> Pose6 {
-    let (s, c) = base[2].sin_cos();
-    let (dx, dy) = (pose[0] - base[0], pose[1] - base[1]);
-    let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -base[2])
-        * UnitQuaternion::from_euler_angles(pose[3], pose[4], pose[5]);
-    let (r, p, y) = q.euler_angles();
-    [c * dx + s * dy, -s * dx + c * dy, pose[2], r, p, y]
-}
-
-/// The primitive's path in the base frame: up, over to the carriage, down onto it.
-fn place_trajectory(from: &Pose6, carriage: &[f64; 3], now: f64) -> Option<Trajectory> {
-    let lift = 0.25;
-    let mut up = *from;
-    up[2] += lift;
-    let mut side = up;
-    side[0] = 0.1;
-    side[1] = 0.45;
-    let mut over = side;
-    over[0] = carriage[0];
-    over[1] = carriage[1];
-    let mut down = over;
-    down[2] = carriage[2] + 0.12;
-    let mut t = Trajectory::default();
-    spline(
-        &[0.0, 2.0, 4.5, 7.0, 9.0],
-        &[*from, up, side, over, down],
-        &Boundary::default(),
-        &mut t,
-    )
-    .ok()?;
-    t.start_time = now;
-    Some(t)
-}
-
-/// Back along the same way to `to`.
-fn return_trajectory(from: &Pose6, to: &Pose6, now: f64) -> Option<Trajectory> {
-    let mut up = *from;
-    up[2] = to[2] + 0.25;
-    let mut side = up;
-    side[0] = 0.1;
-    side[1] = 0.45;
-    let mut above = *to;
-    above[2] += 0.25;
-    let mut t = Trajectory::default();
-    spline(
-        &[0.0, 2.0, 4.5, 7.0, 9.0],
-        &[*from, up, side, above, *to],
-        &Boundary::default(),
-        &mut t,
-    )
-    .ok()?;
-    t.start_time = now;
-    Some(t)
-}
-
 /// Runs the scenario, writing the recording to `out` (nothing when `None`).
 pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<LockstepReport, LockstepError> {
     let arm_model = Model::from_urdf_str(PANDA_URDF)?;
@@ -615,29 +539,9 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         TimingConfig::default(),
         &costmap,
     );
-    let mut followme = FollowMe::new(cfg.followme);
-    let mut fm_out = followme.step(&FollowMeInput {
-        partner: None,
-        ee_position: [0.0; 3],
-        joint_speeds: [0.0; 7],
-        base_speed: [0.0; 2],
-        button: false,
-        hand_closed: false,
-        hand_open: true,
-        ee_force: 0.0,
-        trajectory_done: false,
-    });
+    let mut followme = FollowMeNode::new(cfg.followme, opts.scenario.carriage);
     let mut estimate: Option<moca_tasks::vision::HumanEstimate> = None;
-    let mut last_seen: Option<[f64; 2]> = None;
-    let mut search_at_hand = true;
     let mut braking = false;
-    let mut goal: Option<Pose6> = None;
-    let mut primitive: Option<Trajectory> = None;
-    // The arm's start posture (the hand in the base frame at the first cycle): where the
-    // primitive returns after the release.
-    let mut start_posture: Pose6 = [0.0; 6];
-    let mut hold = target_at(&[0.0; 6], &[0.0; 6], TargetFrame::Base);
-    let mut visual_hold = hold;
     let mut last_out = moca_tasks::control::arm::ArmOutput::default();
     let mut last_base = world.base.pose();
     let mut record = [0.0f64; RECORD_COLUMNS.len()];
@@ -654,45 +558,38 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         let ee_now = ee_pose6(&last_out.ee_position, &last_out.ee_orientation);
         // The follow-me machine (100 Hz).
         if tick % FOLLOWME_EVERY == 0 && tick > 0 {
-            // Coasting (a frame or two without the partner) still counts; lost does not.
-            let tracked = estimate
-                .filter(|e| matches!(e.state, PartnerState::Tracked | PartnerState::Coasting))
-                .and_then(|e| e.position);
-            let gripper = world.gripper.state().unwrap_or_default();
-            let primitive_done = primitive
-                .as_ref()
-                .and_then(|t| t.sample(now))
-                .is_some_and(|s| s.finished);
             let w = last_out.ee_wrench;
-            let fm_input = FollowMeInput {
-                partner: tracked,
-                ee_position: last_out.ee_position,
-                joint_speeds: state.dq,
-                base_speed: [odometry.twist[0].hypot(odometry.twist[1]), odometry.twist[2]],
-                button: world.button.pressed,
-                hand_closed: matches!(gripper, GripState::Holding | GripState::ClosedEmpty),
-                hand_open: gripper == GripState::Open,
-                ee_force: (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(),
-                trajectory_done: primitive_done,
-            };
-            let fm = timers.time(2, || followme.step(&fm_input));
-            if fm.mode != fm_out.mode || tick == FOLLOWME_EVERY {
+            let previous = followme.output().mode;
+            let step = timers.time(2, || {
+                followme.step(&FollowMeStepInput {
+                    now,
+                    estimate,
+                    partner_known: partner_id != 0,
+                    ee: ee_now,
+                    ee_force: (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(),
+                    joint_speeds: state.dq,
+                    base_pose: odometry.pose,
+                    base_speed: [odometry.twist[0].hypot(odometry.twist[1]), odometry.twist[2]],
+                    button: world.button.pressed,
+                    gripper: world.gripper.state().unwrap_or_default(),
+                })
+            });
+            let mode = followme.output().mode;
+            if step.mode_changed || tick == FOLLOWME_EVERY {
                 report.timeline.push(ModeChange {
                     t: now,
-                    mode: mode_name(fm.mode),
+                    mode: mode_name(mode),
                 });
             }
-            if fm.mode != fm_out.mode {
+            debug_assert_eq!(step.mode_changed, mode != previous);
+            if step.mode_changed {
                 report.mode_changes += 1;
-                if fm.mode == FollowMode::Visual {
-                    // The last phase's trajectory ended elsewhere.
-                    replanner.clear();
-                }
-                // Entering a holding mode: hold where the hand is, in the base frame.
-                hold = target_at(&in_base(&ee_now, &odometry.pose), &[0.0; 6], TargetFrame::Base);
-                visual_hold = target_at(&ee_now, &[0.0; 6], TargetFrame::World);
             }
-            match fm.hand {
+            if step.entered_visual {
+                // The last phase's trajectory ended elsewhere.
+                replanner.clear();
+            }
+            match step.hand {
                 Some(true) => {
                     let _ = world.gripper.close();
                 }
@@ -701,54 +598,18 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 }
                 None => {}
             }
-            if fm.start_place {
-                primitive = place_trajectory(&in_base(&ee_now, &odometry.pose), &opts.scenario.carriage, now);
-            }
-            if fm.start_return {
-                primitive = return_trajectory(&in_base(&ee_now, &odometry.pose), &start_posture, now);
-            }
-            // Face the partner at the goal (the camera must keep them in view): the base's yaw
-            // toward them, the end effector keeping its yaw relative to the base. The position
-            // changes only past delta_goal (the machine's rule); the yaw also when the partner
-            // has moved out of the middle of the camera's view.
-            let facing = |g: &[f64; 3], p: &[f64; 3]| (p[1] - g[1]).atan2(p[0] - g[0]) + (ee_now[5] - odometry.pose[2]);
-            if let Some(g) = fm.new_goal {
-                let yaw = facing(&g, &tracked.unwrap_or(g));
-                goal = Some([g[0], g[1], g[2], ee_now[3], ee_now[4], yaw]);
+            if let Some(g) = step.new_goal {
                 report.goals += 1;
                 report.goals_sent.push([now, g[0], g[1]]);
-            } else if let (FollowMode::Visual, Some(p), Some(g)) = (fm.mode, tracked, goal.as_mut()) {
-                let yaw = facing(&[g[0], g[1], g[2]], &p);
-                let off = (yaw - g[5] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-                if off.abs() > REFACE_ANGLE {
-                    g[5] = yaw;
-                    report.refaces += 1;
-                }
             }
-            // Where a lost partner will be looked for: at the hand if they went there (the
-            // interaction zone, the primitive), else where they were last seen (the camera lost
-            // them while following).
-            if fm_out.mode == FollowMode::Visual && fm.mode == FollowMode::Haptic {
-                // Visual guidance ended: the robot stops where it is before the partner guides it.
-                braking = true;
-                search_at_hand = last_seen
-                    .is_none_or(|p| (p[0] - ee_now[0]).hypot(p[1] - ee_now[1]) <= cfg.followme.delta_human + 0.3);
-            } else if matches!(fm.mode, FollowMode::Manipulation(_)) {
-                search_at_hand = true;
-            }
-            // In haptic guidance a lost partner is searched for again: the next person to
-            // appear near there (the worker stepping back from the hand or out from where they
-            // were hidden, not a bystander walking up from farther off) is them.
-            let searching = estimate.is_some_and(|e| matches!(e.state, PartnerState::Lost | PartnerState::Searching));
-            if fm.mode == FollowMode::Haptic && partner_id != 0 && searching {
-                let center = match (search_at_hand, last_seen) {
-                    (false, Some(p)) => p,
-                    _ => [ee_now[0], ee_now[1]],
-                };
+            report.refaces += u64::from(step.refaced);
+            braking |= step.brake;
+            if let Some(center) = step.release_near {
                 vision.release_partner_near(center, REACQUIRE_RADIUS);
             }
-            fm_out = fm;
         }
+        let fm_out = *followme.output();
+        let goal = followme.goal();
         // The planner (10 Hz), in visual guidance.
         if tick % PLANNER_EVERY == 0 {
             if let Ok(scan) = moca_hal::devices::Laser::read_scan(&mut world.laser) {
@@ -803,22 +664,26 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         let (mode, target) = match fm_out.mode {
             FollowMode::Visual => {
                 let t = replanner.active().and_then(|t| t.sample(now));
-                let target = t.map_or(visual_hold, |s| target_at(&s.position, &s.velocity, TargetFrame::World));
+                let target = t.map_or(followme.visual_hold(), |s| {
+                    target_at(&s.position, &s.velocity, TargetFrame::World)
+                });
                 let partner = estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]);
                 base_reference = replanner
                     .base_reference(now, partner, MAX_FACING_TURN, &costmap)
                     .map(|(pose, velocity)| BaseReference { pose, velocity });
                 (ControlMode::WholeBody, target)
             }
-            FollowMode::Haptic => (ControlMode::Decoupled, hold),
+            FollowMode::Haptic => (ControlMode::Decoupled, followme.hold()),
             FollowMode::Manipulation(PrimitiveStep::Place | PrimitiveStep::Return) => {
-                let t = primitive.as_ref().and_then(|t| t.sample(now));
+                let t = followme.primitive().and_then(|t| t.sample(now));
                 (
                     ControlMode::WholeBody,
-                    t.map_or(hold, |s| target_at(&s.position, &s.velocity, TargetFrame::Base)),
+                    t.map_or(followme.hold(), |s| {
+                        target_at(&s.position, &s.velocity, TargetFrame::Base)
+                    }),
                 )
             }
-            FollowMode::Manipulation(_) => (ControlMode::WholeBody, hold),
+            FollowMode::Manipulation(_) => (ControlMode::WholeBody, followme.hold()),
         };
         let input = ArmInput {
             q: state.q,
@@ -839,10 +704,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         let arm_out = timers.time(0, || arm_ctl.step(&input));
         if tick == 0 {
             // The first cycle tells where the hand is: that is the first hold.
-            let ee = ee_pose6(&arm_out.ee_position, &arm_out.ee_orientation);
-            start_posture = in_base(&ee, &odometry.pose);
-            hold = target_at(&start_posture, &[0.0; 6], TargetFrame::Base);
-            visual_hold = target_at(&ee, &[0.0; 6], TargetFrame::World);
+            followme.set_start(&ee_pose6(&arm_out.ee_position, &arm_out.ee_orientation), &odometry.pose);
         }
         last_out = arm_out;
         report.law_failures += u64::from(arm_out.law_failed);
@@ -892,8 +754,8 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 if est.partner_id != 0 {
                     partner_id = est.partner_id;
                 }
+                followme.observe(&est);
                 if est.state == PartnerState::Tracked {
-                    last_seen = est.position.map(|p| [p[0], p[1]]).or(last_seen);
                     report.partner_tracked += 1;
                     if let Some(p) = est.position {
                         let s = world.partner();
