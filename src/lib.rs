@@ -8,6 +8,7 @@ pub mod config;
 pub mod followme;
 pub mod lockstep;
 pub mod mcap_log;
+pub mod planner;
 pub mod run_report;
 pub mod svg;
 pub mod wire;

@@ -6,13 +6,14 @@
 //! Per tick: read the devices (the arm's state every tick, odometry at 100 Hz as the Summit
 //! publishes it); the follow-me process's step (`crate::followme`, 100 Hz: mode, goal, hand,
 //! the primitive, the brake, where to look for a lost partner);
-//! the costmap from the laser and the planner (10 Hz, in visual guidance); the arm task
+//! the costmap from the laser and the planner (`crate::planner`, 10 Hz, in visual guidance); the arm task
 //! (1 kHz) on the target of the mode (the planner's trajectory in the world, the held pose or
 //! the primitive's trajectory in the base frame); the base task (1 kHz); actuate; advance the
 //! world by 1 ms; the vision task on each camera frame (25 Hz in, 10 Hz out); record every
 //! `record_every` ticks.
 use crate::config::MocaConfig;
 use crate::followme::{target_at, FollowMeNode, FollowMeStepInput, REACQUIRE_RADIUS};
+use crate::planner::{scenario_costmap, PlannerNode};
 use moca_hal::devices::{Arm, Base, GripState, Gripper};
 use moca_hal::sim::world::{Scenario, ScenarioError, ToolboxPlace, World};
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
@@ -23,12 +24,8 @@ use moca_tasks::control::arm::{
     ArmControlError, ArmController, ArmInput, BaseReference, ControlMode, GainTargets, TargetFrame,
 };
 use moca_tasks::followme::{FollowMode, PrimitiveStep};
-use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
-use moca_tasks::planning::goal::{relative, Pose6};
+use moca_tasks::planning::goal::Pose6;
 use moca_tasks::planning::monitor::{CollisionMonitor, MonitorConfig};
-use moca_tasks::planning::planner::PlannerConfig;
-use moca_tasks::planning::replan::{ReplanConfig, ReplanInput, Replanner};
-use moca_tasks::planning::timing::TimingConfig;
 use moca_tasks::vision::tracker::PartnerState;
 use moca_tasks::vision::{VisionError, VisionInput, VisionTask};
 use nalgebra::{Quaternion, UnitQuaternion};
@@ -44,12 +41,6 @@ const ODOMETRY_EVERY: u64 = 10;
 const FOLLOWME_EVERY: u64 = 10;
 /// The planner runs every 100 ticks (10 Hz).
 const PLANNER_EVERY: u64 = 100;
-/// In visual guidance the base turns to face the partner by at most this much off its
-/// planned heading (rad); the arm's first joint takes up the difference.
-const MAX_FACING_TURN: f64 = 1.2;
-/// Planned around the footprint: the whole-body controller tracks the end effector, and the
-/// base follows the plan within a few centimetres (m).
-const FOOTPRINT_PADDING: f64 = 0.1;
 /// The robot has arrived when its end effector is within `delta_safety` + this of the
 /// partner at their final place (m), as the end-to-end test asks.
 pub const ARRIVAL_SLACK: f64 = 0.3;
@@ -411,40 +402,6 @@ fn gripper_code(g: GripState) -> f64 {
     }
 }
 
-/// The costmap of a scenario's known obstacles, covering them and `points` with a 3 m margin.
-pub fn scenario_costmap(scenario: &Scenario, points: &[[f64; 2]]) -> Costmap {
-    let mut lo = [f64::INFINITY; 2];
-    let mut hi = [f64::NEG_INFINITY; 2];
-    let mut grow = |p: [f64; 2], r: f64| {
-        lo = [lo[0].min(p[0] - r), lo[1].min(p[1] - r)];
-        hi = [hi[0].max(p[0] + r), hi[1].max(p[1] + r)];
-    };
-    for o in &scenario.obstacle {
-        grow(o.center, 0.5 * o.size[0].hypot(o.size[1]));
-    }
-    for p in points {
-        grow(*p, 0.0);
-    }
-    if !lo[0].is_finite() {
-        lo = [-5.0, -5.0];
-        hi = [5.0, 5.0];
-    }
-    let mut map = Costmap::new(
-        CostmapConfig::default(),
-        [lo[0] - 3.0, lo[1] - 3.0],
-        [hi[0] - lo[0] + 6.0, hi[1] - lo[1] + 6.0],
-    );
-    for o in &scenario.obstacle {
-        map.add_static_box(&Box2 {
-            center: o.center,
-            size: o.size,
-            yaw: o.yaw,
-        });
-    }
-    map.update(0);
-    map
-}
-
 /// The end effector's pose (x, y, z, roll, pitch, yaw) from the controller's output.
 fn ee_pose6(position: &[f64; 3], orientation: &[f64; 4]) -> Pose6 {
     let q = UnitQuaternion::from_quaternion(Quaternion::new(
@@ -528,16 +485,10 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         moca_hal::sim::world::PartnerStep::Walk { to, .. } => Some(*to),
         _ => None,
     }));
-    let mut costmap = scenario_costmap(&opts.scenario, &points);
-    let mut replanner = Replanner::new(
-        ReplanConfig::default(),
-        PlannerConfig {
-            padding: FOOTPRINT_PADDING,
-            rotation_cost: 1.0,
-            ..PlannerConfig::default()
-        },
-        TimingConfig::default(),
-        &costmap,
+    let mut planner = PlannerNode::new(
+        scenario_costmap(&opts.scenario, &points),
+        opts.scenario.laser.mount,
+        cfg.followme.delta_human,
     );
     let mut followme = FollowMeNode::new(cfg.followme, opts.scenario.carriage);
     let mut estimate: Option<moca_tasks::vision::HumanEstimate> = None;
@@ -587,7 +538,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
             }
             if step.entered_visual {
                 // The last phase's trajectory ended elsewhere.
-                replanner.clear();
+                planner.clear();
             }
             match step.hand {
                 Some(true) => {
@@ -613,46 +564,19 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         // The planner (10 Hz), in visual guidance.
         if tick % PLANNER_EVERY == 0 {
             if let Ok(scan) = moca_hal::devices::Laser::read_scan(&mut world.laser) {
-                let m = opts.scenario.laser.mount;
-                let (s, c) = odometry.pose[2].sin_cos();
-                let origin = [
-                    odometry.pose[0] + c * m[0] - s * m[1],
-                    odometry.pose[1] + s * m[0] + c * m[1],
-                ];
-                // In haptic guidance the partner is at the hand, guiding it (and out of the
-                // camera's view): the laser's returns around the hand are theirs.
-                let partner = match fm_out.mode {
-                    FollowMode::Haptic => Some([ee_now[0], ee_now[1]]),
-                    _ => estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]),
-                };
-                costmap.add_scan(
+                planner.add_scan(
                     world.time_ns(),
-                    origin,
-                    odometry.pose[2] + m[2],
-                    scan.angle_min,
-                    scan.angle_increment,
-                    &scan.ranges,
-                    scan.range_max,
-                    partner,
+                    &scan,
+                    &odometry.pose,
+                    fm_out.mode,
+                    &ee_now,
+                    estimate.as_ref(),
                 );
-                // The partner's zone is no place to drive into while following them; in haptic
-                // guidance they stand at the hand, guiding it.
-                let following = fm_out.mode == FollowMode::Visual;
-                costmap.set_keep_out(partner.filter(|_| following).map(|p| (p, cfg.followme.delta_human)));
-                costmap.update(world.time_ns());
             }
             if let (FollowMode::Visual, Some(g)) = (fm_out.mode, goal) {
-                let rel = relative(&odometry.pose, &ee_now);
-                let replan_input = ReplanInput {
-                    now,
-                    base_pose: odometry.pose,
-                    base_t_ee: &rel,
-                    ee_pose: ee_now,
-                    ee_goal: g,
-                    map: &costmap,
-                    look_at: estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]),
-                };
-                let status = timers.time(3, || replanner.step(&replan_input));
+                let status = timers.time(3, || {
+                    planner.replan(now, &odometry.pose, &ee_now, &g, estimate.as_ref())
+                });
                 if matches!(status, moca_tasks::planning::replan::ReplanStatus::Failed(_)) {
                     report.plan_failures += 1;
                     tracing::debug!(t = now, ?status, base = ?odometry.pose, goal = ?g, "replan failed");
@@ -663,13 +587,13 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         let mut base_reference = None;
         let (mode, target) = match fm_out.mode {
             FollowMode::Visual => {
-                let t = replanner.active().and_then(|t| t.sample(now));
+                let t = planner.replanner().active().and_then(|t| t.sample(now));
                 let target = t.map_or(followme.visual_hold(), |s| {
                     target_at(&s.position, &s.velocity, TargetFrame::World)
                 });
                 let partner = estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]);
-                base_reference = replanner
-                    .base_reference(now, partner, MAX_FACING_TURN, &costmap)
+                base_reference = planner
+                    .base_reference(now, partner)
                     .map(|(pose, velocity)| BaseReference { pose, velocity });
                 (ControlMode::WholeBody, target)
             }
@@ -725,7 +649,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
             } else {
                 admittance.step(Some(&arm_out.base_torque), gains)
             };
-            let limited = monitor.limit(&costmap, odometry.pose, law.velocity);
+            let limited = monitor.limit(planner.map(), odometry.pose, law.velocity);
             admittance.set_velocity(limited.velocity);
             limited
         });

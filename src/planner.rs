@@ -1,0 +1,168 @@
+//! The planner process's steps: the costmap from the scenario's map and the laser (the
+//! partner's returns left out, their zone kept out while following them), and the 10 Hz
+//! replanner toward the follow-me goal, the base turned to face the partner. The lockstep
+//! runner calls them; the base's collision monitor and reference read the same costmap.
+
+use moca_hal::devices::LaserScan;
+use moca_hal::sim::world::Scenario;
+use moca_tasks::followme::FollowMode;
+use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
+use moca_tasks::planning::goal::{relative, Pose6};
+use moca_tasks::planning::planner::PlannerConfig;
+use moca_tasks::planning::replan::{ReplanConfig, ReplanInput, ReplanStatus, Replanner};
+use moca_tasks::planning::timing::TimingConfig;
+use moca_tasks::vision::HumanEstimate;
+
+/// Planned around the footprint: the whole-body controller tracks the end effector, and the
+/// base follows the plan within a few centimetres (m).
+pub const FOOTPRINT_PADDING: f64 = 0.1;
+/// Cost of turning in the lattice search (m per rad): the base keeps its heading unless the
+/// way needs a turn, so the spline does not wobble.
+pub const ROTATION_COST: f64 = 1.0;
+/// In visual guidance the base turns to face the partner by at most this much off its
+/// planned heading (rad); the arm's first joint takes up the difference.
+pub const MAX_FACING_TURN: f64 = 1.2;
+
+/// The costmap of a scenario's known obstacles, covering them and `points` with a 3 m margin.
+pub fn scenario_costmap(scenario: &Scenario, points: &[[f64; 2]]) -> Costmap {
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    let mut grow = |p: [f64; 2], r: f64| {
+        lo = [lo[0].min(p[0] - r), lo[1].min(p[1] - r)];
+        hi = [hi[0].max(p[0] + r), hi[1].max(p[1] + r)];
+    };
+    for o in &scenario.obstacle {
+        grow(o.center, 0.5 * o.size[0].hypot(o.size[1]));
+    }
+    for p in points {
+        grow(*p, 0.0);
+    }
+    if !lo[0].is_finite() {
+        lo = [-5.0, -5.0];
+        hi = [5.0, 5.0];
+    }
+    let mut map = Costmap::new(
+        CostmapConfig::default(),
+        [lo[0] - 3.0, lo[1] - 3.0],
+        [hi[0] - lo[0] + 6.0, hi[1] - lo[1] + 6.0],
+    );
+    for o in &scenario.obstacle {
+        map.add_static_box(&Box2 {
+            center: o.center,
+            size: o.size,
+            yaw: o.yaw,
+        });
+    }
+    map.update(0);
+    map
+}
+
+/// The costmap and the replanner.
+pub struct PlannerNode {
+    map: Costmap,
+    replanner: Replanner,
+    laser_mount: [f64; 3],
+    delta_human: f64,
+}
+
+impl PlannerNode {
+    /// On `map`, with the laser at `laser_mount` (x, y, yaw on the base) and the partner's
+    /// zone `delta_human` (m).
+    pub fn new(map: Costmap, laser_mount: [f64; 3], delta_human: f64) -> Self {
+        let replanner = Replanner::new(
+            ReplanConfig::default(),
+            PlannerConfig {
+                padding: FOOTPRINT_PADDING,
+                rotation_cost: ROTATION_COST,
+                ..PlannerConfig::default()
+            },
+            TimingConfig::default(),
+            &map,
+        );
+        Self {
+            map,
+            replanner,
+            laser_mount,
+            delta_human,
+        }
+    }
+
+    /// The costmap.
+    pub fn map(&self) -> &Costmap {
+        &self.map
+    }
+
+    /// The replanner (its active trajectory, the base reference).
+    pub fn replanner(&self) -> &Replanner {
+        &self.replanner
+    }
+
+    /// Drops the trajectory (a new visual phase starts from where the robot is).
+    pub fn clear(&mut self) {
+        self.replanner.clear();
+    }
+
+    /// A laser scan at `now_ns` from the base at `base_pose`, in follow-me `mode` with the end
+    /// effector at `ee` and the vision's `estimate`.
+    pub fn add_scan(
+        &mut self,
+        now_ns: u64,
+        scan: &LaserScan,
+        base_pose: &[f64; 3],
+        mode: FollowMode,
+        ee: &Pose6,
+        estimate: Option<&HumanEstimate>,
+    ) {
+        let m = self.laser_mount;
+        let (s, c) = base_pose[2].sin_cos();
+        let origin = [base_pose[0] + c * m[0] - s * m[1], base_pose[1] + s * m[0] + c * m[1]];
+        // In haptic guidance the partner is at the hand, guiding it (and out of the camera's
+        // view): the laser's returns around the hand are theirs.
+        let partner = match mode {
+            FollowMode::Haptic => Some([ee[0], ee[1]]),
+            _ => estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]),
+        };
+        self.map.add_scan(
+            now_ns,
+            origin,
+            base_pose[2] + m[2],
+            scan.angle_min,
+            scan.angle_increment,
+            &scan.ranges,
+            scan.range_max,
+            partner,
+        );
+        // The partner's zone is no place to drive into while following them; in haptic
+        // guidance they stand at the hand, guiding it.
+        let following = mode == FollowMode::Visual;
+        self.map
+            .set_keep_out(partner.filter(|_| following).map(|p| (p, self.delta_human)));
+        self.map.update(now_ns);
+    }
+
+    /// One replanning step toward the end-effector `goal`, facing the partner of `estimate`.
+    pub fn replan(
+        &mut self,
+        now: f64,
+        base_pose: &[f64; 3],
+        ee: &Pose6,
+        goal: &Pose6,
+        estimate: Option<&HumanEstimate>,
+    ) -> ReplanStatus {
+        let rel = relative(base_pose, ee);
+        self.replanner.step(&ReplanInput {
+            now,
+            base_pose: *base_pose,
+            base_t_ee: &rel,
+            ee_pose: *ee,
+            ee_goal: *goal,
+            map: &self.map,
+            look_at: estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]),
+        })
+    }
+
+    /// Where the base should be now, facing `partner` where the footprint allows.
+    pub fn base_reference(&self, now: f64, partner: Option<[f64; 2]>) -> Option<([f64; 3], [f64; 3])> {
+        self.replanner.base_reference(now, partner, MAX_FACING_TURN, &self.map)
+    }
+}
