@@ -4,13 +4,13 @@
 //! seed): the same seed gives the same recording, byte for byte.
 //!
 //! Per tick: read the devices (the arm's state every tick, odometry at 100 Hz as the Summit
-//! publishes it); the follow-me process's step (`crate::followme`, 100 Hz: mode, goal, hand,
-//! the primitive, the brake, where to look for a lost partner);
-//! the costmap from the laser and the planner (`crate::planner`, 10 Hz, in visual guidance); the arm task
-//! (1 kHz) on the target of the mode (the planner's trajectory in the world, the held pose or
-//! the primitive's trajectory in the base frame); the base task (1 kHz); actuate; advance the
-//! world by 1 ms; the vision task on each camera frame (25 Hz in, 10 Hz out); record every
-//! `record_every` ticks.
+//! publishes it); the follow-me process's step (`crate::followme`, 100 Hz: mode, goal,
+//! hand, the primitive, the brake, where to look for a lost partner); the costmap from the
+//! laser and the planner (`crate::planner`, 10 Hz, in visual guidance); the arm task (1
+//! kHz) on the target of the mode (the planner's trajectory in the world, the held pose or
+//! the primitive's trajectory in the base frame); the base task (1 kHz); actuate; advance
+//! the world by 1 ms; the vision task on each camera frame (25 Hz in, 10 Hz out); record
+//! every `record_every` ticks.
 use crate::config::MocaConfig;
 use crate::followme::{target_at, FollowMeNode, FollowMeStepInput, REACQUIRE_RADIUS};
 use crate::planner::{scenario_costmap, PlannerNode};
