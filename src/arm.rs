@@ -1,14 +1,20 @@
 //! The arm process's 1 kHz cycle: the arm's state and the base's odometry in, the controller,
-//! the torque command, the end-effector wrench and the base's virtual torque out, as messages.
+//! the torque command, the end-effector wrench and the base's virtual torque out, as messages;
+//! and the target each follow-me mode tracks.
 //! It is the cycle `moca latency control` times and the allocation test counts.
 
 use moca_hal::devices::ArmState as DeviceArmState;
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::Model;
 use moca_runtime::msg::{ArmCommand, BaseState, BaseVirtualTorque, EeWrench};
-use moca_tasks::control::arm::{ArmController, ArmInput, ArmOutput, ArmTarget, ControlMode, GainTargets};
+use moca_tasks::control::arm::{
+    ArmController, ArmInput, ArmOutput, ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame,
+};
+use moca_tasks::followme::{FollowMode, PrimitiveStep};
+use moca_tasks::planning::trajectory::Trajectory;
 
 use crate::config::MocaConfig;
+use crate::followme::target_at;
 
 /// What one arm cycle sends.
 #[derive(Debug, Clone, Copy, Default)]
@@ -37,6 +43,45 @@ pub struct ArmCommandSource {
     pub mode: ControlMode,
     /// Online parameters.
     pub gains: GainTargets,
+    /// Where the base should be (whole-body locomotion), if anywhere.
+    pub base_reference: Option<BaseReference>,
+}
+
+/// What the arm can track in the follow-me modes.
+#[derive(Debug, Clone, Copy)]
+pub struct ModeTargets<'a> {
+    /// The planner's trajectory (world frame), visual guidance.
+    pub trajectory: Option<&'a Trajectory>,
+    /// The primitive's trajectory (base frame), placing and returning.
+    pub primitive: Option<&'a Trajectory>,
+    /// The held pose in the base frame.
+    pub hold: ArmTarget,
+    /// The held pose in the world, visual guidance before a trajectory.
+    pub visual_hold: ArmTarget,
+}
+
+/// The law and the target of follow-me `mode` at `now`: visual guidance tracks the planner's
+/// trajectory with the whole-body law (holding in the world until there is one); haptic
+/// guidance holds the pose in the base frame with the decoupled law; the primitive tracks its
+/// spline in the base frame while placing and returning, and holds while grasping, stopped
+/// and releasing, with the whole-body law.
+pub fn mode_target(mode: FollowMode, now: f64, targets: &ModeTargets) -> (ControlMode, ArmTarget) {
+    let along = |t: Option<&Trajectory>, frame| {
+        t.and_then(|t| t.sample(now))
+            .map(|s| target_at(&s.position, &s.velocity, frame))
+    };
+    match mode {
+        FollowMode::Visual => (
+            ControlMode::WholeBody,
+            along(targets.trajectory, TargetFrame::World).unwrap_or(targets.visual_hold),
+        ),
+        FollowMode::Haptic => (ControlMode::Decoupled, targets.hold),
+        FollowMode::Manipulation(PrimitiveStep::Place | PrimitiveStep::Return) => (
+            ControlMode::WholeBody,
+            along(targets.primitive, TargetFrame::Base).unwrap_or(targets.hold),
+        ),
+        FollowMode::Manipulation(_) => (ControlMode::WholeBody, targets.hold),
+    }
 }
 
 impl ArmCycle {
@@ -69,7 +114,7 @@ impl ArmCycle {
             target: source.target,
             mode: source.mode,
             gains: source.gains,
-            base_reference: None,
+            base_reference: source.base_reference,
         };
         let out = self.controller.step(&input);
         let mut cycle = ArmCycleOutput {

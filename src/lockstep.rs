@@ -11,8 +11,9 @@
 //! the primitive's trajectory in the base frame); the base task (1 kHz); actuate; advance
 //! the world by 1 ms; the vision task on each camera frame (25 Hz in, 10 Hz out); record
 //! every `record_every` ticks.
+use crate::arm::{mode_target, ModeTargets};
 use crate::config::MocaConfig;
-use crate::followme::{target_at, FollowMeNode, FollowMeStepInput, REACQUIRE_RADIUS};
+use crate::followme::{FollowMeNode, FollowMeStepInput, REACQUIRE_RADIUS};
 use crate::planner::{scenario_costmap, PlannerNode};
 use moca_hal::devices::{Arm, Base, GripState, Gripper};
 use moca_hal::sim::world::{Scenario, ScenarioError, ToolboxPlace, World};
@@ -584,31 +585,23 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
             }
         }
         // The arm task's target, by mode.
-        let mut base_reference = None;
-        let (mode, target) = match fm_out.mode {
-            FollowMode::Visual => {
-                let t = planner.replanner().active().and_then(|t| t.sample(now));
-                let target = t.map_or(followme.visual_hold(), |s| {
-                    target_at(&s.position, &s.velocity, TargetFrame::World)
-                });
+        let (mode, target) = mode_target(
+            fm_out.mode,
+            now,
+            &ModeTargets {
+                trajectory: planner.replanner().active(),
+                primitive: followme.primitive(),
+                hold: followme.hold(),
+                visual_hold: followme.visual_hold(),
+            },
+        );
+        let base_reference = (fm_out.mode == FollowMode::Visual)
+            .then(|| {
                 let partner = estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]);
-                base_reference = planner
-                    .base_reference(now, partner)
-                    .map(|(pose, velocity)| BaseReference { pose, velocity });
-                (ControlMode::WholeBody, target)
-            }
-            FollowMode::Haptic => (ControlMode::Decoupled, followme.hold()),
-            FollowMode::Manipulation(PrimitiveStep::Place | PrimitiveStep::Return) => {
-                let t = followme.primitive().and_then(|t| t.sample(now));
-                (
-                    ControlMode::WholeBody,
-                    t.map_or(followme.hold(), |s| {
-                        target_at(&s.position, &s.velocity, TargetFrame::Base)
-                    }),
-                )
-            }
-            FollowMode::Manipulation(_) => (ControlMode::WholeBody, followme.hold()),
-        };
+                planner.base_reference(now, partner)
+            })
+            .flatten()
+            .map(|(pose, velocity)| BaseReference { pose, velocity });
         let input = ArmInput {
             q: state.q,
             dq: state.dq,

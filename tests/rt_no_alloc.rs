@@ -1,5 +1,6 @@
 //! The hard-real-time steps allocate nothing: 10,000 cycles of the arm step (its topics read,
-//! the cycle, its topics written) and the base step, after start-up, on the simulated Panda,
+//! the cycle with both laws and, in whole-body control, a base reference; its topics written)
+//! and the base step, after start-up, on the simulated Panda,
 //! under a counting global allocator. The plant runs between the steps, outside the count.
 
 use moca::arm::{ArmCommandSource, ArmCycle};
@@ -11,7 +12,7 @@ use moca_model::config::PANDA_URDF;
 use moca_model::Model;
 use moca_runtime::msg::{base_status, BaseState, BaseVirtualTorque, EeWrench};
 use moca_runtime::topic::Context;
-use moca_tasks::control::arm::{ArmTarget, ControlMode, GainTargets, TargetFrame};
+use moca_tasks::control::arm::{ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame};
 use moca_testkit::{allocations_in, CountingAllocator};
 
 #[global_allocator]
@@ -57,6 +58,7 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
             eta_arm: cfg.followme.eta_arm,
             nullspace_scale: 1.0,
         },
+        base_reference: None,
     };
     // Start-up: the first cycle tells where the hand is; the target is 10 cm ahead of it.
     let first = arm.step(&plant.read_state().unwrap(), &BaseState::default(), &source);
@@ -75,6 +77,11 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
         } else {
             ControlMode::WholeBody
         };
+        // In whole-body control the base also follows a reference in the null space.
+        source.base_reference = (source.mode == ControlMode::WholeBody).then_some(BaseReference {
+            pose: [0.05, 0.0, 0.0],
+            velocity: [0.0; 3],
+        });
         let mut state = plant.read_state().unwrap();
         if k == 7000 {
             state.q[3] = f64::NAN;

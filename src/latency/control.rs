@@ -144,6 +144,7 @@ fn arm_loop(a: &ControlArgs, instance: &str, cfg: &MocaConfig, stop: &AtomicBool
             eta_arm: cfg.followme.eta_arm,
             nullspace_scale: 1.0,
         },
+        base_reference: None,
     };
     // One cycle to learn where the hand is: the target circles 5 cm around it at 0.2 Hz.
     let state = plant.read_state()?;
