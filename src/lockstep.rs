@@ -12,6 +12,7 @@
 //! the world by 1 ms; the vision task on each camera frame (25 Hz in, 10 Hz out); record
 //! every `record_every` ticks.
 use crate::arm::{mode_target, ModeTargets};
+use crate::base::BaseCycle;
 use crate::config::MocaConfig;
 use crate::followme::{FollowMeNode, FollowMeStepInput, REACQUIRE_RADIUS};
 use crate::planner::{scenario_costmap, PlannerNode};
@@ -19,8 +20,10 @@ use moca_hal::devices::{Arm, Base, GripState, Gripper};
 use moca_hal::sim::world::{Scenario, ScenarioError, ToolboxPlace, World};
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::{Model, ModelError};
+use moca_runtime::msg::BaseVirtualTorque;
 use moca_runtime::stats::Recorder;
-use moca_tasks::control::admittance::{world_to_body, AdmittanceError, BaseAdmittance};
+use moca_runtime::topic::{Input, Sample};
+use moca_tasks::control::admittance::AdmittanceError;
 use moca_tasks::control::arm::{
     ArmControlError, ArmController, ArmInput, BaseReference, ControlMode, GainTargets, TargetFrame,
 };
@@ -129,6 +132,9 @@ pub enum LockstepError {
     /// The base controller's parameters.
     #[error("base controller: {0}")]
     Admittance(#[from] AdmittanceError),
+    /// The base cycle's parameters.
+    #[error("base controller: {0}")]
+    BaseCycle(String),
     /// The vision task's parameters or the camera's calibration.
     #[error(transparent)]
     Vision(#[from] VisionError),
@@ -424,10 +430,8 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
     let tcp = cfg.arm.frame.clone();
     let mut world = World::new(opts.scenario.clone(), arm_model, &tcp, base.mount, opts.seed)?;
     let mut arm_ctl = ArmController::new(whole_body, cfg.arm.clone(), &cfg.base.whole_body, TICK_S)?;
-    let mut admittance = BaseAdmittance::new(TICK_S, cfg.base.limits)?;
+    let mut base = BaseCycle::new(cfg, TICK_S).map_err(|e| LockstepError::BaseCycle(format!("{e:#}")))?;
     let monitor = CollisionMonitor::new(MonitorConfig::default());
-    cfg.base.haptic.validate()?;
-    cfg.base.whole_body.validate()?;
 
     if let Some(w) = out.as_deref_mut() {
         w.write_all(RECORDING_MAGIC)?;
@@ -493,7 +497,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
     );
     let mut followme = FollowMeNode::new(cfg.followme, opts.scenario.carriage);
     let mut estimate: Option<moca_tasks::vision::HumanEstimate> = None;
-    let mut braking = false;
+    let mut brake = false;
     let mut last_out = moca_tasks::control::arm::ArmOutput::default();
     let mut last_base = world.base.pose();
     let mut record = [0.0f64; RECORD_COLUMNS.len()];
@@ -555,7 +559,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 report.goals_sent.push([now, g[0], g[1]]);
             }
             report.refaces += u64::from(step.refaced);
-            braking |= step.brake;
+            brake |= step.brake;
             if let Some(center) = step.release_near {
                 vision.release_partner_near(center, REACQUIRE_RADIUS);
             }
@@ -626,28 +630,25 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         last_out = arm_out;
         report.law_failures += u64::from(arm_out.law_failed);
         report.safety_faults += u64::from(arm_out.safety.fault);
-        // The base task.
-        let gains = match mode {
-            ControlMode::Decoupled => &cfg.base.haptic,
-            ControlMode::WholeBody => &cfg.base.whole_body,
-        };
-        let base_out = timers.time(1, || {
-            // Braking (the partner lost while following): the admittance's safe stop, at the
-            // base's deceleration limit, then haptic guidance as usual.
-            let law = if braking {
-                let out = admittance.step(None, gains);
-                let v = out.velocity;
-                braking = v[0].hypot(v[1]) > 1e-3 || v[2].abs() > 1e-3;
-                out
-            } else {
-                admittance.step(Some(&arm_out.base_torque), gains)
-            };
-            let limited = monitor.limit(planner.map(), odometry.pose, law.velocity);
-            admittance.set_velocity(limited.velocity);
-            limited
+        // The base task: the whole-body gains for the whole-body law's torque, else haptic.
+        if brake {
+            base.brake();
+            brake = false;
+        }
+        let torque = Input::Fresh(Sample {
+            msg: BaseVirtualTorque {
+                tau: arm_out.base_torque,
+                active: u32::from(mode == ControlMode::WholeBody),
+                ..BaseVirtualTorque::default()
+            },
+            age_ns: 0,
+            is_new: true,
         });
-        report.monitor_stops += u64::from(base_out.scale < 1.0);
-        let twist = world_to_body(&base_out.velocity, odometry.pose[2]);
+        let (command, kept) = timers.time(1, || {
+            base.step_monitored(&torque, &odometry.pose, &monitor, planner.map())
+        });
+        report.monitor_stops += u64::from(kept < 1.0);
+        let twist = command.twist;
         // Actuate: a command the devices refuse leaves the previous one (the safety stage
         // guarantees finite torques).
         let _ = world.arm.write_torque(&arm_out.tau);

@@ -1,7 +1,7 @@
 //! The hard-real-time steps allocate nothing: 10,000 cycles of the arm step (its topics read,
 //! the cycle with both laws and, in whole-body control, a base reference; its topics written)
-//! and the base step, after start-up, on the simulated Panda,
-//! under a counting global allocator. The plant runs between the steps, outside the count.
+//! and the base step, after start-up, on the simulated Panda, under a counting global
+//! allocator. The plant runs between the steps, outside the count.
 
 use moca::arm::{ArmCommandSource, ArmCycle};
 use moca::base::BaseCycle;

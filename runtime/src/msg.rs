@@ -200,6 +200,10 @@ pub mod base_status {
     pub const LIMITED: u32 = 1 << 2;
     /// The drive reported a fault.
     pub const DRIVE_FAULT: u32 = 1 << 3;
+    /// The base is braking to rest (visual guidance ended) before following its torque.
+    pub const BRAKING: u32 = 1 << 4;
+    /// The collision monitor slowed the command.
+    pub const SLOWED: u32 = 1 << 5;
 }
 
 /// A velocity command for the base.
