@@ -5,7 +5,7 @@
 //! joint speed, end-effector force, tracked, mode over time).
 
 use crate::lockstep::{LockstepReport, ModeChange, TracePoint};
-use crate::svg::{escape, nice_step, COLOURS};
+use crate::svg::{document, escape, nice_step, COLOURS};
 use moca_hal::sim::world::{PartnerStep, Scenario};
 use moca_tasks::followme::FollowMeConfig;
 use std::fmt::Write as _;
@@ -295,18 +295,13 @@ pub fn paths_svg(report: &LockstepReport, scenario: &Scenario) -> String {
         height,
     };
     let total_h = top + height + bottom;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{total_h:.0}\" font-family=\"sans-serif\" font-size=\"12\">"
-    );
-    let _ = writeln!(s, "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>");
-    let _ = writeln!(
-        s,
-        "<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">{} (seed {}): partner tracked, goals, planned and executed paths</text>",
-        width / 2.0,
-        escape(&report.scenario),
-        report.seed
+    let mut s = document(
+        width,
+        total_h,
+        &format!(
+            "{} (seed {}): partner tracked, goals, planned and executed paths",
+            report.scenario, report.seed
+        ),
     );
     // A 1 m grid.
     let mut x = lo[0].ceil();
@@ -431,18 +426,13 @@ pub fn signals_svg(report: &LockstepReport, followme: &FollowMeConfig) -> String
     let t_end = trace.last().map_or(1.0, |t| t.t).max(1e-3);
     let plot_w = width - left - right;
     let total_h = top + panels.len() as f64 * (panel_h + gap) + 30.0;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{total_h:.0}\" font-family=\"sans-serif\" font-size=\"12\">"
-    );
-    let _ = writeln!(s, "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>");
-    let _ = writeln!(
-        s,
-        "<text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">{} (seed {}): the signals that switch the modes</text>",
-        width / 2.0,
-        escape(&report.scenario),
-        report.seed
+    let mut s = document(
+        width,
+        total_h,
+        &format!(
+            "{} (seed {}): the signals that switch the modes",
+            report.scenario, report.seed
+        ),
     );
     let x_of = |t: f64| left + t / t_end * plot_w;
     for (k, (label, value)) in panels.iter().enumerate() {

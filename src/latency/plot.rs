@@ -1,6 +1,6 @@
 //! Latency histograms as SVG, as OSADL draws them: latency on x (us), the number of samples
 //! on a log scale on y, one line per series.
-use moca::svg::{escape, nice_step, COLOURS};
+use moca::svg::{document, escape, nice_step, COLOURS};
 
 use moca_runtime::stats::Recorder;
 use std::fmt::Write as _;
@@ -98,18 +98,7 @@ pub fn histogram_svg(title: &str, x_label: &str, series: &[PlotSeries]) -> Strin
         let v = if c == 0 { -0.3 } else { (c as f64).log10() };
         TOP + plot_h - (v + 0.3) / (decades + 0.3) * plot_h
     };
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{WIDTH}" height="{HEIGHT}" viewBox="0 0 {WIDTH} {HEIGHT}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="22" text-anchor="middle" font-size="14">{}</text>"#,
-        WIDTH / 2.0,
-        escape(title)
-    );
+    let mut s = document(WIDTH, HEIGHT, title);
     // Axes, decades and x ticks.
     let _ = writeln!(
         s,
