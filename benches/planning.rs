@@ -48,7 +48,7 @@ fn benches(c: &mut Criterion) {
     let scenario = Scenario::parse(include_str!("../config/scenarios/follow_me.toml")).expect("follow_me.toml");
     let start = [0.0, 0.0, 0.0];
     let goals = [ee_at([9.5, 0.0, 0.0]), ee_at([9.0, 2.2, 0.5])];
-    let map = scenario_costmap(&scenario, &[[0.0, 0.0], [9.5, 0.0], [9.0, 2.2]]);
+    let map = scenario_costmap(&scenario, &[[0.0, 0.0], [9.5, 0.0], [9.0, 2.2]]).expect("map");
     let ee = ee_at(start);
     let rel = relative(&start, &ee);
     let mut replanner = Replanner::new(

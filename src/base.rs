@@ -5,7 +5,7 @@
 
 use moca_runtime::msg::{base_status, BaseCommand, BaseVirtualTorque};
 use moca_runtime::topic::Input;
-use moca_tasks::control::admittance::{world_to_body, AdmittanceGains, BaseAdmittance};
+use moca_tasks::control::admittance::{world_to_body, AdmittanceError, AdmittanceGains, BaseAdmittance};
 use moca_tasks::planning::costmap::Costmap;
 use moca_tasks::planning::monitor::CollisionMonitor;
 
@@ -22,7 +22,7 @@ pub struct BaseCycle {
 
 impl BaseCycle {
     /// The cycle with `config`'s gains and limits, at sampling time `ts` (s).
-    pub fn new(config: &MocaConfig, ts: f64) -> anyhow::Result<Self> {
+    pub fn new(config: &MocaConfig, ts: f64) -> Result<Self, AdmittanceError> {
         config.base.haptic.validate()?;
         config.base.whole_body.validate()?;
         Ok(Self {

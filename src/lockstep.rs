@@ -132,9 +132,9 @@ pub enum LockstepError {
     /// The base controller's parameters.
     #[error("base controller: {0}")]
     Admittance(#[from] AdmittanceError),
-    /// The base cycle's parameters.
-    #[error("base controller: {0}")]
-    BaseCycle(String),
+    /// The scenario's map.
+    #[error(transparent)]
+    Map(#[from] crate::planner::MapTooLarge),
     /// The vision task's parameters or the camera's calibration.
     #[error(transparent)]
     Vision(#[from] VisionError),
@@ -430,7 +430,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
     let tcp = cfg.arm.frame.clone();
     let mut world = World::new(opts.scenario.clone(), arm_model, &tcp, base.mount, opts.seed)?;
     let mut arm_ctl = ArmController::new(whole_body, cfg.arm.clone(), &cfg.base.whole_body, TICK_S)?;
-    let mut base = BaseCycle::new(cfg, TICK_S).map_err(|e| LockstepError::BaseCycle(format!("{e:#}")))?;
+    let mut base = BaseCycle::new(cfg, TICK_S)?;
     let monitor = CollisionMonitor::new(MonitorConfig::default());
 
     if let Some(w) = out.as_deref_mut() {
@@ -491,7 +491,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         _ => None,
     }));
     let mut planner = PlannerNode::new(
-        scenario_costmap(&opts.scenario, &points),
+        scenario_costmap(&opts.scenario, &points)?,
         opts.scenario.laser.mount,
         cfg.followme.delta_human,
     );

@@ -3,8 +3,8 @@
 //! time and the result code.
 
 use anyhow::{bail, Context as _, Result};
+use moca::planner::scenario_costmap;
 use moca_hal::sim::world::Scenario;
-use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
 use moca_tasks::planning::planner::{PlanResult, Planner, PlannerConfig};
 use serde_json::json;
 use std::path::PathBuf;
@@ -53,34 +53,7 @@ pub fn run(args: PlanArgs) -> Result<()> {
     };
     let (start, goal) = (pose("from", &args.from)?, pose("to", &args.to)?);
     // The map: the obstacles' extent, the start and the goal, with a 3 m margin.
-    let (mut lo, mut hi) = (
-        [start[0].min(goal[0]), start[1].min(goal[1])],
-        [start[0].max(goal[0]), start[1].max(goal[1])],
-    );
-    for o in &scenario.obstacle {
-        let r = 0.5 * o.size[0].hypot(o.size[1]);
-        lo = [lo[0].min(o.center[0] - r), lo[1].min(o.center[1] - r)];
-        hi = [hi[0].max(o.center[0] + r), hi[1].max(o.center[1] + r)];
-    }
-    let origin = [lo[0] - 3.0, lo[1] - 3.0];
-    let size = [hi[0] - lo[0] + 6.0, hi[1] - lo[1] + 6.0];
-    let cfg = CostmapConfig::default();
-    if size[0] * size[1] / (cfg.resolution * cfg.resolution) > 25e6 {
-        bail!(
-            "the map would be {:.0} x {:.0} m: too large for one costmap",
-            size[0],
-            size[1]
-        );
-    }
-    let mut map = Costmap::new(cfg, origin, size);
-    for o in &scenario.obstacle {
-        map.add_static_box(&Box2 {
-            center: o.center,
-            size: o.size,
-            yaw: o.yaw,
-        });
-    }
-    map.update(0);
+    let map = scenario_costmap(&scenario, &[[start[0], start[1]], [goal[0], goal[1]]])?;
     let mut planner = Planner::new(PlannerConfig::default(), &map);
     let mut path = Vec::new();
     let t0 = std::time::Instant::now();

@@ -23,8 +23,16 @@ pub const ROTATION_COST: f64 = 1.0;
 /// planned heading (rad); the arm's first joint takes up the difference.
 pub const MAX_FACING_TURN: f64 = 1.2;
 
+/// A map too large for one costmap.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("the map would be {0:.0} x {1:.0} m: too large for one costmap")]
+pub struct MapTooLarge(pub f64, pub f64);
+
+/// Cells one costmap holds at the most (a 250 x 250 m hall at 0.05 m).
+pub const MAX_CELLS: f64 = 25e6;
+
 /// The costmap of a scenario's known obstacles, covering them and `points` with a 3 m margin.
-pub fn scenario_costmap(scenario: &Scenario, points: &[[f64; 2]]) -> Costmap {
+pub fn scenario_costmap(scenario: &Scenario, points: &[[f64; 2]]) -> Result<Costmap, MapTooLarge> {
     let mut lo = [f64::INFINITY; 2];
     let mut hi = [f64::NEG_INFINITY; 2];
     let mut grow = |p: [f64; 2], r: f64| {
@@ -41,11 +49,12 @@ pub fn scenario_costmap(scenario: &Scenario, points: &[[f64; 2]]) -> Costmap {
         lo = [-5.0, -5.0];
         hi = [5.0, 5.0];
     }
-    let mut map = Costmap::new(
-        CostmapConfig::default(),
-        [lo[0] - 3.0, lo[1] - 3.0],
-        [hi[0] - lo[0] + 6.0, hi[1] - lo[1] + 6.0],
-    );
+    let cfg = CostmapConfig::default();
+    let size = [hi[0] - lo[0] + 6.0, hi[1] - lo[1] + 6.0];
+    if size[0] * size[1] / (cfg.resolution * cfg.resolution) > MAX_CELLS {
+        return Err(MapTooLarge(size[0], size[1]));
+    }
+    let mut map = Costmap::new(cfg, [lo[0] - 3.0, lo[1] - 3.0], size);
     for o in &scenario.obstacle {
         map.add_static_box(&Box2 {
             center: o.center,
@@ -54,7 +63,7 @@ pub fn scenario_costmap(scenario: &Scenario, points: &[[f64; 2]]) -> Costmap {
         });
     }
     map.update(0);
-    map
+    Ok(map)
 }
 
 /// The costmap and the replanner.
