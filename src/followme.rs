@@ -156,17 +156,8 @@ impl FollowMeNode {
     /// With the machine's parameters and the carriage's place on the base (x, y, z).
     pub fn new(cfg: FollowMeConfig, carriage: [f64; 3]) -> Self {
         let mut machine = FollowMe::new(cfg);
-        let out = machine.step(&FollowMeInput {
-            partner: None,
-            ee_position: [0.0; 3],
-            joint_speeds: [0.0; 7],
-            base_speed: [0.0; 2],
-            button: false,
-            hand_closed: false,
-            hand_open: true,
-            ee_force: 0.0,
-            trajectory_done: false,
-        });
+        // The output before the first real step: what the machine makes of nothing sensed.
+        let out = machine.step(&FollowMeInput::default());
         let hold = target_at(&[0.0; 6], &[0.0; 6], TargetFrame::Base);
         Self {
             machine,

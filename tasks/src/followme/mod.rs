@@ -177,6 +177,23 @@ pub struct FollowMeInput {
     pub trajectory_done: bool,
 }
 
+impl Default for FollowMeInput {
+    /// Nothing sensed: no partner, the robot still at the origin, the hand open.
+    fn default() -> Self {
+        Self {
+            partner: None,
+            ee_position: [0.0; 3],
+            joint_speeds: [0.0; 7],
+            base_speed: [0.0; 2],
+            button: false,
+            hand_closed: false,
+            hand_open: true,
+            ee_force: 0.0,
+            trajectory_done: false,
+        }
+    }
+}
+
 /// What the machine asks for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FollowMeOutput {
@@ -364,15 +381,8 @@ mod tests {
 
     fn input() -> FollowMeInput {
         FollowMeInput {
-            partner: None,
             ee_position: [0.5, 0.0, 0.9],
-            joint_speeds: [0.0; 7],
-            base_speed: [0.0; 2],
-            button: false,
-            hand_closed: false,
-            hand_open: true,
-            ee_force: 0.0,
-            trajectory_done: false,
+            ..FollowMeInput::default()
         }
     }
 
