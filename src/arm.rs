@@ -47,6 +47,30 @@ pub struct ArmCommandSource {
     pub base_reference: Option<BaseReference>,
 }
 
+impl ArmCommandSource {
+    /// Law `mode` with the config's stiffness, the locomotion weights and K0 in full, no base
+    /// reference, and a target at the world origin for the caller to set (from the first
+    /// cycle's end effector, as a process does at start-up).
+    pub fn with_config_gains(config: &MocaConfig, mode: ControlMode) -> Self {
+        Self {
+            target: ArmTarget {
+                position: [0.0; 3],
+                orientation: [1.0, 0.0, 0.0, 0.0],
+                twist: [0.0; 6],
+                frame: TargetFrame::World,
+            },
+            mode,
+            gains: GainTargets {
+                stiffness: config.arm.stiffness,
+                eta_base: config.followme.eta_base_locomotion,
+                eta_arm: config.followme.eta_arm,
+                nullspace_scale: 1.0,
+            },
+            base_reference: None,
+        }
+    }
+}
+
 /// What the arm can track in the follow-me modes.
 #[derive(Debug, Clone, Copy)]
 pub struct ModeTargets<'a> {

@@ -12,7 +12,7 @@ use moca_model::config::PANDA_URDF;
 use moca_model::Model;
 use moca_runtime::msg::{base_status, BaseState, BaseVirtualTorque, EeWrench};
 use moca_runtime::topic::Context;
-use moca_tasks::control::arm::{ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame};
+use moca_tasks::control::arm::{BaseReference, ControlMode};
 use moca_testkit::{allocations_in, CountingAllocator};
 
 #[global_allocator]
@@ -44,22 +44,7 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
     .unwrap();
     let mut arm = ArmCycle::new(&cfg, 1e-3).unwrap();
     let mut base = BaseCycle::new(&cfg, 1e-3).unwrap();
-    let mut source = ArmCommandSource {
-        target: ArmTarget {
-            position: [0.0; 3],
-            orientation: [1.0, 0.0, 0.0, 0.0],
-            twist: [0.0; 6],
-            frame: TargetFrame::World,
-        },
-        mode: ControlMode::Decoupled,
-        gains: GainTargets {
-            stiffness: cfg.arm.stiffness,
-            eta_base: cfg.followme.eta_base_locomotion,
-            eta_arm: cfg.followme.eta_arm,
-            nullspace_scale: 1.0,
-        },
-        base_reference: None,
-    };
+    let mut source = ArmCommandSource::with_config_gains(&cfg, ControlMode::Decoupled);
     // Start-up: the first cycle tells where the hand is; the target is 10 cm ahead of it.
     let first = arm.step(&plant.read_state().unwrap(), &BaseState::default(), &source);
     let p = first.controller.ee_position;

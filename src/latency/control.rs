@@ -22,7 +22,7 @@ use moca_runtime::periodic::{OverrunPolicy, PeriodicLoop};
 use moca_runtime::rt::{self, CpuDmaLatency, RtSettings};
 use moca_runtime::stats::{self, LoopStats};
 use moca_runtime::topic::Context;
-use moca_tasks::control::arm::{ArmTarget, ControlMode, GainTargets, TargetFrame};
+use moca_tasks::control::arm::ControlMode;
 use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -130,22 +130,7 @@ fn arm_loop(a: &ControlArgs, instance: &str, cfg: &MocaConfig, stop: &AtomicBool
     let model = Model::from_urdf_str(PANDA_URDF)?;
     let mut plant = SimArm::new(model, &cfg.arm.frame, 0.0, SimArmConfig::default(), 1)?;
     let mut cycle = ArmCycle::new(cfg, TS)?;
-    let mut source = ArmCommandSource {
-        target: ArmTarget {
-            position: [0.0; 3],
-            orientation: [1.0, 0.0, 0.0, 0.0],
-            twist: [0.0; 6],
-            frame: TargetFrame::World,
-        },
-        mode: ControlMode::WholeBody,
-        gains: GainTargets {
-            stiffness: cfg.arm.stiffness,
-            eta_base: cfg.followme.eta_base_locomotion,
-            eta_arm: cfg.followme.eta_arm,
-            nullspace_scale: 1.0,
-        },
-        base_reference: None,
-    };
+    let mut source = ArmCommandSource::with_config_gains(cfg, ControlMode::WholeBody);
     // One cycle to learn where the hand is: the target circles 5 cm around it at 0.2 Hz.
     let state = plant.read_state()?;
     let first = cycle.step(&state, &BaseState::default(), &source);
