@@ -7,7 +7,7 @@
 //! obstacle is never slowed, so a base inside the margin can always back away.
 
 use crate::planning::costmap::Costmap;
-use crate::planning::planner::any_boundary_point;
+use crate::planning::planner::{any_boundary_point, SUMMIT_FOOTPRINT};
 use serde::Deserialize;
 
 /// The monitor's parameters (`[planning.monitor]`); a key left out takes its default.
@@ -30,7 +30,7 @@ impl Default for MonitorConfig {
     /// 0.5 m/s in 0.04 m.
     fn default() -> Self {
         Self {
-            footprint: [0.6, 0.55],
+            footprint: SUMMIT_FOOTPRINT,
             margin: 0.06,
             horizon: 0.5,
             steps: 10,

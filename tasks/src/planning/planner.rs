@@ -20,6 +20,12 @@ use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::f64::consts::PI;
 
+/// The Summit-XL Steel's footprint as the sim models it: length, width (m).
+pub const SUMMIT_FOOTPRINT: [f64; 2] = [0.6, 0.55];
+
+/// The eight lattice neighbours of a cell.
+const NEIGHBOURS: [(i64, i64); 8] = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)];
+
 /// The planner's parameters (`[planning.planner]`); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -52,7 +58,7 @@ impl Default for PlannerConfig {
     /// The Summit-XL Steel's footprint as the sim models it (0.6 x 0.55 m).
     fn default() -> Self {
         Self {
-            footprint: [0.6, 0.55],
+            footprint: SUMMIT_FOOTPRINT,
             padding: 0.0,
             yaw_bins: 16,
             step_cells: 2,
@@ -371,16 +377,7 @@ impl Planner {
             let cost_at = |cx: usize, cy: usize| map.cost((cx * s).min(w - 1), (cy * s).min(hgt - 1));
             // The step into cell i costs by i's inflation (as in the search).
             let weight = 1.0 + self.cfg.cost_weight * f64::from(cost_at(x as usize, y as usize)) / 252.0;
-            for (dx, dy) in [
-                (1i64, 0i64),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
+            for (dx, dy) in NEIGHBOURS {
                 let (nx, ny) = (x + dx, y + dy);
                 if nx < 0 || ny < 0 || nx >= self.cw as i64 || ny >= self.ch as i64 {
                     continue;
@@ -481,17 +478,8 @@ impl Planner {
                 return PlanResult::BudgetExhausted { expansions };
             }
             let g0 = self.g[iu];
-            for (dx, dy) in [
-                (0i64, 0i64),
-                (1, 0),
-                (-1, 0),
-                (0, 1),
-                (0, -1),
-                (1, 1),
-                (1, -1),
-                (-1, 1),
-                (-1, -1),
-            ] {
+            // Staying in the cell (a turn on the spot), then the eight neighbours.
+            for (dx, dy) in std::iter::once((0, 0)).chain(NEIGHBOURS) {
                 let (nx, ny) = (cx as i64 + dx, cy as i64 + dy);
                 if nx < 0 || ny < 0 || nx >= self.cw as i64 || ny >= self.ch as i64 {
                     continue;
