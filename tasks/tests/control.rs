@@ -283,6 +283,17 @@ struct ArmPlant {
 }
 
 impl ArmPlant {
+    /// The Panda at rest in its ready posture.
+    fn at_ready() -> Self {
+        let model = Model::from_urdf_str(PANDA_URDF).unwrap();
+        Self {
+            data: Data::new(&model),
+            model,
+            q: READY,
+            dq: [0.0; 7],
+        }
+    }
+
     fn step(&mut self, tau: &[f64; ARM_DOF], dt: f64) {
         let sub = 10;
         let h = dt / sub as f64;
@@ -339,13 +350,7 @@ fn step_response(mode: ControlMode, damping_ratio: f64, axis: usize) -> (f64, f6
         nullspace_stiffness: [0.0; 7],
         ..ArmControlConfig::default()
     };
-    let arm = Model::from_urdf_str(PANDA_URDF).unwrap();
-    let mut plant = ArmPlant {
-        data: Data::new(&arm),
-        model: arm,
-        q: READY,
-        dq: [0.0; 7],
-    };
+    let mut plant = ArmPlant::at_ready();
     // A first cycle of a throw-away controller says where the end effector is.
     let probe = controller(cfg.clone()).step(&input_at(
         &plant,
@@ -413,13 +418,7 @@ fn the_impedance_converges_without_more_overshoot_than_its_damping_predicts() {
 
 #[test]
 fn null_space_motion_leaves_the_end_effector_still() {
-    let arm = Model::from_urdf_str(PANDA_URDF).unwrap();
-    let mut plant = ArmPlant {
-        data: Data::new(&arm),
-        model: arm,
-        q: READY,
-        dq: [0.0; 7],
-    };
+    let mut plant = ArmPlant::at_ready();
     // Pull the posture 0.5 rad away on joints 1, 3 and 5; the end effector must hold.
     let mut posture = READY;
     posture[0] += 0.5;
@@ -771,13 +770,7 @@ fn the_project_config_holds_table_one_for_the_follow_me_machine() {
 /// out). Returns the base's final x and the end effector's largest drift (m).
 fn hold_with_base_reference(reference: Option<[f64; 3]>) -> (f64, f64) {
     use moca_tasks::control::arm::BaseReference;
-    let arm = Model::from_urdf_str(PANDA_URDF).unwrap();
-    let mut plant = ArmPlant {
-        data: Data::new(&arm),
-        model: arm,
-        q: READY,
-        dq: [0.0; 7],
-    };
+    let mut plant = ArmPlant::at_ready();
     let wb = AdmittanceGains {
         mass: ADMITTANCE_WB,
         damping: [65.0, 65.0, 13.0],

@@ -300,6 +300,32 @@ mod replanning {
         ]
     }
 
+    /// A replanning step's input for the robot at `base` with its end effector at `ee`,
+    /// heading for `goal` on `m`, with no point to look at.
+    fn input<'a>(
+        m: &'a Costmap,
+        rel: &'a Isometry3<f64>,
+        now: f64,
+        base: [f64; 3],
+        ee: [f64; 6],
+        goal: [f64; 6],
+    ) -> ReplanInput<'a> {
+        ReplanInput {
+            now,
+            base_pose: base,
+            base_t_ee: rel,
+            ee_pose: ee,
+            ee_goal: goal,
+            map: m,
+            look_at: None,
+        }
+    }
+
+    /// The same for the robot standing at the origin.
+    fn at_origin<'a>(m: &'a Costmap, rel: &'a Isometry3<f64>, now: f64, goal: [f64; 6]) -> ReplanInput<'a> {
+        input(m, rel, now, [0.0; 3], ee_at([0.0; 3]), goal)
+    }
+
     fn replanner(m: &Costmap) -> Replanner {
         Replanner::new(
             ReplanConfig::default(),
@@ -323,15 +349,7 @@ mod replanning {
                     let e = s.position;
                     ([e[0] - 0.6 * e[5].cos(), e[1] - 0.6 * e[5].sin(), e[5]], e)
                 });
-            r.step(&ReplanInput {
-                now,
-                base_pose: base,
-                base_t_ee: &rel,
-                ee_pose: ee,
-                ee_goal: goal,
-                map: &m,
-                look_at: None,
-            })
+            r.step(&input(&m, &rel, now, base, ee, goal))
         };
         assert_eq!(
             step(&mut r, 0.0, ee_at([6.0, 0.0, 0.0])),
@@ -362,18 +380,7 @@ mod replanning {
         let free = map_with(&[]);
         let mut r = replanner(&free);
         let goal = ee_at([8.0, 0.0, 0.0]);
-        fn input<'a>(m: &'a Costmap, rel: &'a Isometry3<f64>, now: f64, goal: [f64; 6]) -> ReplanInput<'a> {
-            ReplanInput {
-                now,
-                base_pose: [0.0; 3],
-                base_t_ee: rel,
-                ee_pose: ee_at([0.0; 3]),
-                ee_goal: goal,
-                map: m,
-                look_at: None,
-            }
-        }
-        r.step(&input(&free, &rel, 0.0, goal));
+        r.step(&at_origin(&free, &rel, 0.0, goal));
         let first = *r.active().unwrap();
         // A cart appears across the straight route.
         let cart = map_with(&[Box2 {
@@ -382,19 +389,19 @@ mod replanning {
             yaw: 0.0,
         }]);
         assert_eq!(
-            r.step(&input(&cart, &rel, 0.1, goal)),
+            r.step(&at_origin(&cart, &rel, 0.1, goal)),
             ReplanStatus::Replaced(ReplaceReason::Blocked)
         );
         assert_ne!(*r.active().unwrap(), first);
         let kept = *r.active().unwrap();
         let mut nan_goal = goal;
         nan_goal[1] = f64::NAN;
-        assert_eq!(r.step(&input(&cart, &rel, 0.2, nan_goal)), ReplanStatus::BadInput);
+        assert_eq!(r.step(&at_origin(&cart, &rel, 0.2, nan_goal)), ReplanStatus::BadInput);
         assert_eq!(*r.active().unwrap(), kept);
         // The base goal at the cart's far edge: more than `goal_retreat` from a free pose.
         let inside = ee_at([4.4, 0.0, 0.0]);
         assert_eq!(
-            r.step(&input(&cart, &rel, 0.3, inside)),
+            r.step(&at_origin(&cart, &rel, 0.3, inside)),
             ReplanStatus::Failed(PlanResult::GoalInCollision)
         );
         assert_eq!(
@@ -426,15 +433,7 @@ mod replanning {
                 .map_or(ee_at(base), |s| s.position);
             // The base follows the desired end effector exactly.
             base = [ee[0] - 0.6 * ee[5].cos(), ee[1] - 0.6 * ee[5].sin(), ee[5]];
-            let status = r.step(&ReplanInput {
-                now,
-                base_pose: base,
-                base_t_ee: &rel,
-                ee_pose: ee,
-                ee_goal: goal,
-                map: &m,
-                look_at: None,
-            });
+            let status = r.step(&input(&m, &rel, now, base, ee, goal));
             if let ReplanStatus::Replaced(_) = status {
                 replaced += 1;
             }
@@ -468,13 +467,8 @@ mod replanning {
         let worst = |look_at: Option<[f64; 2]>| {
             let mut r = replanner(&m);
             let status = r.step(&ReplanInput {
-                now: 0.0,
-                base_pose: [0.0; 3],
-                base_t_ee: &rel,
-                ee_pose: ee_at([0.0; 3]),
-                ee_goal: ee_at([10.0, 0.0, 0.0]),
-                map: &m,
                 look_at,
+                ..at_origin(&m, &rel, 0.0, ee_at([10.0, 0.0, 0.0]))
             });
             assert_eq!(status, ReplanStatus::Replaced(ReplaceReason::First));
             let t = r.active().unwrap();
@@ -516,15 +510,7 @@ mod replanning {
             "the requested base goal is in the cart"
         );
         let mut r = replanner(&cart);
-        let status = r.step(&ReplanInput {
-            now: 0.0,
-            base_pose: [0.0; 3],
-            base_t_ee: &rel,
-            ee_pose: ee_at([0.0; 3]),
-            ee_goal: ee_at(goal_base),
-            map: &cart,
-            look_at: None,
-        });
+        let status = r.step(&at_origin(&cart, &rel, 0.0, ee_at(goal_base)));
         assert_eq!(status, ReplanStatus::Replaced(ReplaceReason::First));
         let t = r.active().unwrap();
         let end = t.sample(t.duration()).unwrap().position;
@@ -544,20 +530,19 @@ mod replanning {
         let m = map_with(&[]);
         let mut r = replanner(&m);
         let rel = rel();
-        let input = |now: f64| ReplanInput {
-            now,
-            base_pose: [0.0; 3],
-            base_t_ee: &rel,
-            ee_pose: ee_at([0.0; 3]),
-            ee_goal: ee_at([6.0, 0.0, 0.0]),
-            map: &m,
-            look_at: None,
-        };
-        assert_eq!(r.step(&input(0.0)), ReplanStatus::Replaced(ReplaceReason::First));
-        assert_eq!(r.step(&input(0.1)), ReplanStatus::Kept, "still close to the plan");
+        let goal = ee_at([6.0, 0.0, 0.0]);
+        assert_eq!(
+            r.step(&at_origin(&m, &rel, 0.0, goal)),
+            ReplanStatus::Replaced(ReplaceReason::First)
+        );
+        assert_eq!(
+            r.step(&at_origin(&m, &rel, 0.1, goal)),
+            ReplanStatus::Kept,
+            "still close to the plan"
+        );
         let far = (1..100)
             .map(|k| k as f64 * 0.1)
-            .find(|t| r.step(&input(*t)) == ReplanStatus::Replaced(ReplaceReason::Diverged))
+            .find(|t| r.step(&at_origin(&m, &rel, *t, goal)) == ReplanStatus::Replaced(ReplaceReason::Diverged))
             .expect("never replaced");
         let start = r.active().unwrap().sample(far).unwrap();
         assert!(
