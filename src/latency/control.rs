@@ -6,7 +6,7 @@
 //! arrives from the FCI before the cycle starts).
 
 use super::plot::Buckets;
-use super::{load, write_json, write_plot, Common, MachineInfo};
+use super::{hold_idle_states, start_load, write_json, write_plot, Common, MachineInfo};
 use anyhow::{bail, Context as _, Result};
 use clap::Args;
 use moca::arm::{ArmCommandSource, ArmCycle};
@@ -19,7 +19,7 @@ use moca_model::Model;
 use moca_runtime::clock::{Clock as _, MonotonicClock};
 use moca_runtime::msg::{BaseState, BaseVirtualTorque, Distribution, LoopStatsMsg};
 use moca_runtime::periodic::{OverrunPolicy, PeriodicLoop};
-use moca_runtime::rt::{self, CpuDmaLatency, RtSettings};
+use moca_runtime::rt::{self, RtSettings};
 use moca_runtime::stats::{self, LoopStats};
 use moca_runtime::topic::Context;
 use moca_tasks::control::arm::ControlMode;
@@ -213,12 +213,8 @@ pub fn run(a: ControlArgs) -> Result<()> {
         }
     }
     let cfg = MocaConfig::parse(DEFAULT_MOCA_CONFIG).context("config/moca.toml")?;
-    let load = load::start_if(a.common.load)?;
-    let machine = MachineInfo::now(load.as_ref().map_or("none", |l| l.name()));
-    let dma = CpuDmaLatency::hold_zero();
-    if let Err(e) = &dma {
-        eprintln!("warning: cannot hold the CPUs out of deep idle states: {e}");
-    }
+    let (load, machine) = start_load(a.common.load)?;
+    let _held_idle = hold_idle_states(); // held until the run ends
     eprintln!(
         "moca latency control: arm and base cycles at 1 kHz, {} cycles, P:{}/{}; {}",
         a.loops,

@@ -10,7 +10,7 @@
 //! several rounds, so a slow moment of the machine falls on all of them.
 
 use super::plot::Buckets;
-use super::{load, write_json, write_plot, Common, MachineInfo};
+use super::{start_load, write_json, write_plot, Common, MachineInfo};
 use anyhow::{bail, Context as _, Result};
 use clap::{Args, ValueEnum};
 use moca_runtime::clock::monotonic_now_ns;
@@ -606,8 +606,7 @@ pub fn run(a: IpcArgs) -> Result<()> {
     if cleaned > 0 {
         eprintln!("removed the iceoryx2 resources of {cleaned} dead node(s) from earlier runs");
     }
-    let load = load::start_if(a.common.load)?;
-    let machine = MachineInfo::now(load.as_ref().map_or("none", |l| l.name()));
+    let (load, machine) = start_load(a.common.load)?;
     let cpus = [a.cpu_a, a.cpu_b];
     eprintln!(
         "moca latency ipc: {} round trips x {} rounds per transport, {} bytes, CPUs {} and {}; {}",

@@ -102,6 +102,23 @@ impl MachineInfo {
     }
 }
 
+/// Starts the `--load` generator when `on`, and describes the machine with it.
+fn start_load(on: bool) -> Result<(Option<load::Load>, MachineInfo)> {
+    let load = load::start_if(on)?;
+    let machine = MachineInfo::now(load.as_ref().map_or("none", |l| l.name()));
+    Ok((load, machine))
+}
+
+/// Holds the CPUs out of deep idle states while the value lives, as cyclictest does for
+/// itself; says so on stderr when it cannot (the measurement goes on).
+fn hold_idle_states() -> Result<moca_runtime::rt::CpuDmaLatency, String> {
+    let dma = moca_runtime::rt::CpuDmaLatency::hold_zero();
+    if let Err(e) = &dma {
+        eprintln!("warning: cannot hold the CPUs out of deep idle states: {e}");
+    }
+    dma
+}
+
 /// Writes `value` as pretty JSON to `path`.
 fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> Result<()> {
     let text = serde_json::to_string_pretty(value)?;

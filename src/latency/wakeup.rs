@@ -5,12 +5,12 @@
 
 use super::cyclictest::{self, LoopSettings};
 use super::hist::{Summary, UsHistogram};
-use super::{load, write_json, write_plot, Common, MachineInfo};
+use super::{hold_idle_states, start_load, write_json, write_plot, Common, MachineInfo};
 use anyhow::{bail, Result};
 use clap::Args;
 use moca_runtime::clock::MonotonicClock;
 use moca_runtime::periodic::{OverrunPolicy, PeriodicLoop};
-use moca_runtime::rt::{self, CpuDmaLatency, RtSettings};
+use moca_runtime::rt::{self, RtSettings};
 use serde::Serialize;
 
 /// Histogram buckets of our loop (us), as many as cyclictest gets.
@@ -223,13 +223,9 @@ pub fn run(a: LoopArgs) -> Result<()> {
         cpu: a.affinity,
         mlockall: a.mlockall,
     };
-    let load = load::start_if(a.common.load)?;
-    let machine = MachineInfo::now(load.as_ref().map_or("none", |l| l.name()));
+    let (load, machine) = start_load(a.common.load)?;
     // What cyclictest does for itself; ours holds it for its own run.
-    let dma = CpuDmaLatency::hold_zero();
-    if let Err(e) = &dma {
-        eprintln!("warning: cannot hold the CPUs out of deep idle states: {e}");
-    }
+    let dma = hold_idle_states();
     eprintln!(
         "moca latency loop: {} thread(s), P:{} I:{} us C:{} per thread, CPU {}, mlockall {}; {}",
         s.threads,
