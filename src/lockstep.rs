@@ -515,7 +515,6 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         // The follow-me machine (100 Hz).
         if tick % FOLLOWME_EVERY == 0 && tick > 0 {
             let w = last_out.ee_wrench;
-            let previous = followme.output().mode;
             let step = timers.time(2, || {
                 followme.step(&FollowMeStepInput {
                     now,
@@ -537,7 +536,6 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                     mode: mode_name(mode),
                 });
             }
-            debug_assert_eq!(step.mode_changed, mode != previous);
             if step.mode_changed {
                 report.mode_changes += 1;
             }

@@ -54,54 +54,50 @@ pub fn has_manipulation(scenario: &Scenario) -> bool {
 pub fn checks(report: &LockstepReport, followme: &FollowMeConfig, manipulation: bool) -> Vec<Check> {
     let phases = phase_starts(&report.timeline);
     let arrive = followme.delta_safety + crate::lockstep::ARRIVAL_SLACK;
-    let all = vec![
-        Check {
+    let mut checks = Vec::with_capacity(6);
+    if manipulation {
+        checks.push(Check {
             what: "the three phases, in order",
             value: phases.map_or("not all".into(), |p| {
                 format!("visual {:.1} s, haptic {:.1} s, visual {:.1} s", p[0], p[1], p[2])
             }),
             target: "1, 2, 3".into(),
             ok: phases.is_some(),
-        },
-        Check {
+        });
+        checks.push(Check {
             what: "the toolbox",
             value: report.toolbox.clone(),
             target: "on_carriage".into(),
             ok: report.toolbox == "on_carriage",
-        },
-        Check {
-            what: "collisions of the base",
-            value: format!("{} ({:.2} s)", report.collisions, report.collision_s),
-            target: "0".into(),
-            ok: report.collisions == 0,
-        },
-        Check {
-            what: "closest end effector to partner in visual guidance",
-            value: format!("{:.2} m", report.min_visual_partner_distance_m),
-            target: format!("> delta_human = {:.2} m", followme.delta_human),
-            ok: report.min_visual_partner_distance_m > followme.delta_human,
-        },
-        Check {
-            what: "end effector to partner at the end",
-            value: format!("{:.2} m", report.final_partner_distance_m),
-            target: format!("<= delta_safety + 0.3 = {arrive:.2} m"),
-            ok: report.final_partner_distance_m <= arrive,
-        },
-        Check {
+        });
+    }
+    checks.push(Check {
+        what: "collisions of the base",
+        value: format!("{} ({:.2} s)", report.collisions, report.collision_s),
+        target: "0".into(),
+        ok: report.collisions == 0,
+    });
+    checks.push(Check {
+        what: "closest end effector to partner in visual guidance",
+        value: format!("{:.2} m", report.min_visual_partner_distance_m),
+        target: format!("> delta_human = {:.2} m", followme.delta_human),
+        ok: report.min_visual_partner_distance_m > followme.delta_human,
+    });
+    checks.push(Check {
+        what: "end effector to partner at the end",
+        value: format!("{:.2} m", report.final_partner_distance_m),
+        target: format!("<= delta_safety + 0.3 = {arrive:.2} m"),
+        ok: report.final_partner_distance_m <= arrive,
+    });
+    if manipulation {
+        checks.push(Check {
             what: "partner's impulse in haptic guidance",
             value: format!("{:.1} N s", report.haptic_impulse_ns),
             target: format!("< by hand {:.1} N s", report.by_hand_impulse_ns),
             ok: report.grasp_s.is_some() && report.haptic_impulse_ns < report.by_hand_impulse_ns,
-        },
-    ];
-    let of_manipulation = [
-        "the three phases, in order",
-        "the toolbox",
-        "partner's impulse in haptic guidance",
-    ];
-    all.into_iter()
-        .filter(|c| manipulation || !of_manipulation.contains(&c.what))
-        .collect()
+        });
+    }
+    checks
 }
 
 fn us(ns: u64) -> String {
