@@ -178,10 +178,6 @@ pub struct LockstepReport {
     pub partner_switches: u64,
     /// Median and 95th percentile of the tracked neck's error against the truth (m).
     pub neck_error_m: [f64; 2],
-    /// Follow-me mode changes.
-    pub mode_changes: u64,
-    /// Goals the follow-me machine sent.
-    pub goals: u64,
     /// Times a goal was turned to face the partner again.
     pub refaces: u64,
     /// The goals sent: when (s), x, y (the end effector's, m).
@@ -455,8 +451,6 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
         partner_tracked: 0,
         partner_switches: 0,
         neck_error_m: [f64::NAN; 2],
-        mode_changes: 0,
-        goals: 0,
         refaces: 0,
         goals_sent: Vec::new(),
         plan_failures: 0,
@@ -536,9 +530,6 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                     mode: mode_name(mode),
                 });
             }
-            if step.mode_changed {
-                report.mode_changes += 1;
-            }
             if step.entered_visual {
                 // The last phase's trajectory ended elsewhere.
                 planner.clear();
@@ -553,7 +544,6 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Lo
                 None => {}
             }
             if let Some(g) = step.new_goal {
-                report.goals += 1;
                 report.goals_sent.push([now, g[0], g[1]]);
             }
             report.refaces += u64::from(step.refaced);

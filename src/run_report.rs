@@ -160,7 +160,7 @@ pub fn markdown(
         report.min_obstacle_clearance_m,
         report.min_partner_clearance_m,
         report.base_travel_m,
-        report.goals,
+        report.goals_sent.len(),
         report.refaces,
         report.plan_failures,
         report.monitor_stops,
