@@ -161,6 +161,7 @@ mod tests {
             pose[0] += out.velocity[0] * 1e-3;
         }
         let front = pose[0] + 0.3;
+        eprintln!("stopped with the front {:.3} m short of the wall", 1.4 - front);
         assert!(front < 1.4, "the front at {front:.3} m crossed the wall at 1.4 m");
         assert!(
             front > 1.4 - 0.15,
