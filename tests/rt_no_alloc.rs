@@ -1,7 +1,8 @@
 //! The hard-real-time steps allocate nothing: 10,000 cycles of the arm step (its topics read,
 //! the cycle with both laws and, in whole-body control, a base reference; its topics written)
-//! and the base step, after start-up, on the simulated Panda, under a counting global
-//! allocator. The plant runs between the steps, outside the count.
+//! and the base step with its collision monitor and a brake request, after start-up, on the
+//! simulated Panda, under a counting global allocator. The plant runs between the steps,
+//! outside the count.
 
 use moca::arm::{ArmCommandSource, ArmCycle};
 use moca::base::BaseCycle;
@@ -13,6 +14,8 @@ use moca_model::Model;
 use moca_runtime::msg::{base_status, BaseState, BaseVirtualTorque, EeWrench};
 use moca_runtime::topic::Context;
 use moca_tasks::control::arm::{BaseReference, ControlMode};
+use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
+use moca_tasks::planning::monitor::{CollisionMonitor, MonitorConfig};
 use moca_testkit::{allocations_in, CountingAllocator};
 
 #[global_allocator]
@@ -53,7 +56,17 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
 
     let mut odometry = BaseState::default();
     let (mut arm_allocs, mut base_allocs) = (0, 0);
-    let (mut whole_body_torque, mut max_speed, mut stale) = (0.0f64, 0.0f64, 0);
+    let (mut whole_body_torque, mut max_speed, mut stale, mut braking) = (0.0f64, 0.0f64, 0, 0);
+    // The base's collision monitor on a map with a wall 0.2 m ahead of the base's front: near
+    // enough that every cycle runs the monitor's whole projection (no early exit).
+    let monitor = CollisionMonitor::new(MonitorConfig::default());
+    let mut wall = Costmap::new(CostmapConfig::default(), [-3.0, -3.0], [6.0, 6.0]);
+    wall.add_static_box(&Box2 {
+        center: [0.6, 0.0],
+        size: [0.2, 2.0],
+        yaw: 0.0,
+    });
+    wall.update(0);
     for k in 0..10_000u64 {
         let now = k * 1_000_000;
         // Both laws, the cross-fade between them, and one cycle on a state with a NaN.
@@ -87,7 +100,11 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
                     whole_body_torque = whole_body_torque.max(s.msg.tau[0].abs());
                 }
             }
-            let cmd = base.step(&input, odometry.pose[2]);
+            if k == 5000 {
+                base.brake();
+            }
+            let (cmd, _) = base.step_monitored(&input, &odometry.pose, &monitor, &wall);
+            braking += u32::from(cmd.status & base_status::BRAKING != 0);
             stale += u32::from(cmd.status & base_status::STALE_INPUT != 0);
             odometry.twist = cmd.twist;
             for i in 0..3 {
@@ -105,4 +122,5 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
     assert!(whole_body_torque > 0.1, "whole-body base torque {whole_body_torque}");
     assert!(max_speed > 1e-3, "base speed {max_speed}");
     assert_eq!(stale, 0, "the base read a fresh torque every cycle");
+    assert!(braking > 0, "the brake request was served");
 }
