@@ -6,7 +6,13 @@
 use moca_hal::devices::ArmState as DeviceArmState;
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::Model;
-use moca_runtime::msg::{ArmCommand, BaseState, BaseVirtualTorque, EeWrench};
+use moca_runtime::msg::{
+    ArmCommand, ArmStatus, BaseState, BaseVirtualTorque, EeWrench, FollowMeMsg, PlannerStatus, Trajectory as TrajectoryMsg,
+};
+use moca_runtime::periodic::Tick;
+use moca_runtime::topic::{Context, LatestReader, LatestWriter, TopicError};
+use moca_tasks::planning::goal::Pose6;
+use std::ops::ControlFlow;
 use moca_tasks::control::arm::{
     ArmController, ArmInput, ArmOutput, ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame,
 };
@@ -14,7 +20,9 @@ use moca_tasks::followme::{FollowMode, PrimitiveStep};
 use moca_tasks::planning::trajectory::Trajectory;
 
 use crate::config::MocaConfig;
-use crate::followme::target_at;
+use crate::followme::{in_base, target_at};
+use crate::node::{run_loop, NodeOptions};
+use crate::topics::*;
 
 /// What one arm cycle sends.
 #[derive(Debug, Clone, Copy, Default)]
@@ -152,4 +160,183 @@ impl ArmCycle {
         cycle.base_torque.active = u32::from(source.mode == ControlMode::WholeBody);
         cycle
     }
+}
+
+/// Where the arm process's targets come from: the follow-me output and the two trajectories,
+/// kept between cycles (a trajectory message comes only when it changes).
+struct ArmProcess {
+    cycle: ArmCycle,
+    stiffness: [f64; 6],
+    state: LatestReader<moca_runtime::msg::ArmState>,
+    odometry: LatestReader<BaseState>,
+    followme: LatestReader<FollowMeMsg>,
+    primitive_topic: LatestReader<TrajectoryMsg>,
+    trajectory_topic: LatestReader<TrajectoryMsg>,
+    planner: LatestReader<PlannerStatus>,
+    command: LatestWriter<ArmCommand>,
+    base_torque: LatestWriter<BaseVirtualTorque>,
+    status: LatestWriter<ArmStatus>,
+    primitive: Option<Trajectory>,
+    trajectory: Option<Trajectory>,
+    /// The hold of the last follow-me output (or of the first cycle's pose).
+    hold: Option<ArmTarget>,
+    visual_hold: Option<ArmTarget>,
+    law_failures: u32,
+    safety_faults: u32,
+}
+
+impl ArmProcess {
+    fn step(&mut self, tick: &Tick) {
+        let now_ns = tick.deadline_ns;
+        let now = crate::node::seconds(tick);
+        // No fresh state, no command (the FCI's contract: a command answers a state).
+        let Some(state) = self.state.read(now_ns).fresh().map(|s| s.msg) else {
+            return;
+        };
+        let Some(odometry) = self.odometry.latest(now_ns).map(|s| s.msg) else {
+            return;
+        };
+        if let Some(m) = self.primitive_topic.read_new() {
+            self.primitive = crate::wire::trajectory_from_msg(m);
+        }
+        if let Some(m) = self.trajectory_topic.read_new() {
+            self.trajectory = crate::wire::trajectory_from_msg(m);
+        }
+        // A stale or missing follow-me output: hold the pose in the base frame (haptic law).
+        let fm = self.followme.read(now_ns).fresh().map(|s| s.msg);
+        let mode = fm
+            .and_then(|m| crate::wire::mode_from_code(m.mode))
+            .unwrap_or(FollowMode::Haptic);
+        if let Some(m) = fm {
+            self.hold = crate::wire::target_of_pose7(&m.hold, TargetFrame::Base).or(self.hold);
+            self.visual_hold = crate::wire::target_of_pose7(&m.visual_hold, TargetFrame::World).or(self.visual_hold);
+        }
+        let device_state = crate::wire::arm_state_of(&state);
+        let Some(hold) = self.hold else {
+            // The first cycle: where is the hand? Hold it there; send nothing this cycle.
+            let probe = ArmCommandSource {
+                target: target_at(&[0.0; 6], &[0.0; 6], TargetFrame::World),
+                mode: ControlMode::Decoupled,
+                gains: GainTargets {
+                    stiffness: self.stiffness,
+                    eta_base: 1.0,
+                    eta_arm: 1.0,
+                    nullspace_scale: 1.0,
+                },
+                base_reference: None,
+            };
+            let out = self.cycle.step(&device_state, &odometry, &probe).controller;
+            let ee = ee_pose6(&out.ee_position, &out.ee_orientation);
+            let base = in_base(&ee, &odometry.pose);
+            self.hold = Some(target_at(&base, &[0.0; 6], TargetFrame::Base));
+            self.visual_hold = Some(target_at(&ee, &[0.0; 6], TargetFrame::World));
+            return;
+        };
+        let (control_mode, target) = mode_target(
+            mode,
+            now,
+            &ModeTargets {
+                trajectory: self.trajectory.as_ref(),
+                primitive: self.primitive.as_ref(),
+                hold,
+                visual_hold: self.visual_hold.unwrap_or(hold),
+            },
+        );
+        // The planner's base reference, carried forward from its stamp at its rate.
+        let base_reference = self
+            .planner
+            .read(now_ns)
+            .fresh()
+            .filter(|s| mode == FollowMode::Visual && s.msg.reference_valid != 0)
+            .map(|s| {
+                let dt = now_ns.saturating_sub(s.msg.header.stamp_ns) as f64 * 1e-9;
+                let (p, v) = (s.msg.base_pose, s.msg.base_velocity);
+                BaseReference {
+                    pose: [p[0] + v[0] * dt, p[1] + v[1] * dt, p[2] + v[2] * dt],
+                    velocity: v,
+                }
+            });
+        let (eta, nullspace_scale) = fm.map_or(([1.0, 1.0], 1.0), |m| (m.eta, m.nullspace_scale));
+        let source = ArmCommandSource {
+            target,
+            mode: control_mode,
+            gains: GainTargets {
+                stiffness: self.stiffness,
+                eta_base: eta[0],
+                eta_arm: eta[1],
+                nullspace_scale,
+            },
+            base_reference,
+        };
+        let mut out = self.cycle.step(&device_state, &odometry, &source);
+        let stamp = state.header.stamp_ns;
+        self.command.publish(stamp, &mut out.command);
+        self.base_torque.publish(stamp, &mut out.base_torque);
+        let c = &out.controller;
+        self.law_failures += u32::from(c.law_failed);
+        self.safety_faults += u32::from(c.safety.fault);
+        let mut status = ArmStatus {
+            ee_pose: ee_pose6(&c.ee_position, &c.ee_orientation),
+            ee_wrench: c.ee_wrench,
+            tau: c.tau,
+            target_position: target.position,
+            target_frame: u32::from(target.frame == TargetFrame::Base),
+            control_mode: u32::from(control_mode == ControlMode::WholeBody),
+            law_failures: self.law_failures,
+            safety_faults: self.safety_faults,
+            ..ArmStatus::default()
+        };
+        self.status.publish(stamp, &mut status);
+    }
+}
+
+/// The end effector's pose (x, y, z, roll, pitch, yaw) from a position and a quaternion
+/// (x, y, z, w).
+pub fn ee_pose6(position: &[f64; 3], orientation: &[f64; 4]) -> Pose6 {
+    let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        orientation[3],
+        orientation[0],
+        orientation[1],
+        orientation[2],
+    ));
+    let (r, p, y) = q.euler_angles();
+    [position[0], position[1], position[2], r, p, y]
+}
+
+/// The arm process: the arm cycle at 1 kHz, a quarter period after the sim publishes the state.
+pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
+    let cycle = ArmCycle::new(&opts.config, 1e-3)?;
+    let stiffness = opts.config.arm.stiffness;
+    let setup = move |ctx: &Context| -> Result<ArmProcess, TopicError> {
+        Ok(ArmProcess {
+            cycle,
+            stiffness,
+            state: ctx.latest_reader(ARM_STATE.0, ARM_STATE.1, ARM_STATE_STALE_NS)?,
+            odometry: ctx.latest_reader(ODOMETRY.0, ODOMETRY.1, ODOMETRY_STALE_NS)?,
+            followme: ctx.latest_reader(FOLLOWME.0, FOLLOWME.1, FOLLOWME_STALE_NS)?,
+            primitive_topic: ctx.latest_reader(PRIMITIVE.0, PRIMITIVE.1, NEVER_STALE)?,
+            trajectory_topic: ctx.latest_reader(TRAJECTORY.0, TRAJECTORY.1, NEVER_STALE)?,
+            planner: ctx.latest_reader(PLANNER.0, PLANNER.1, PLANNER_STALE_NS)?,
+            command: ctx.latest_writer(ARM_COMMAND.0, ARM_COMMAND.1)?,
+            base_torque: ctx.latest_writer(BASE_TORQUE.0, BASE_TORQUE.1)?,
+            status: ctx.latest_writer(ARM_STATUS.0, ARM_STATUS.1)?,
+            primitive: None,
+            trajectory: None,
+            hold: None,
+            visual_hold: None,
+            law_failures: 0,
+            safety_faults: 0,
+        })
+    };
+    run_loop(
+        opts,
+        1000.0,
+        Some(crate::node::phase::ARM),
+        move |ctx| setup(ctx).map_err(|e| e.to_string()),
+        |s: &mut ArmProcess, tick| {
+            s.step(tick);
+            ControlFlow::<()>::Continue(())
+        },
+    )?;
+    Ok(())
 }

@@ -3,13 +3,21 @@
 //! out. A stale or missing torque, or a brake request, brings the base to rest within its
 //! limits and says so in the command's status.
 
-use moca_runtime::msg::{base_status, BaseCommand, BaseVirtualTorque};
-use moca_runtime::topic::Input;
+use moca_runtime::msg::{
+    base_status, BaseCommand, BaseState, BaseVirtualTorque, FollowMeMsg, ObstacleWindowMsg, OBSTACLE_WINDOW_CELLS,
+};
+use moca_runtime::periodic::Tick;
+use moca_runtime::topic::{Context, Input, LatestReader, LatestWriter, TopicError};
+use moca_tasks::planning::costmap::ObstacleWindow;
+use moca_tasks::planning::monitor::MonitorConfig;
+use std::ops::ControlFlow;
 use moca_tasks::control::admittance::{world_to_body, AdmittanceError, AdmittanceGains, BaseAdmittance};
-use moca_tasks::planning::costmap::Costmap;
+use moca_tasks::planning::costmap::ObstacleField;
 use moca_tasks::planning::monitor::CollisionMonitor;
 
 use crate::config::MocaConfig;
+use crate::node::{run_loop, NodeOptions};
+use crate::topics::*;
 
 /// The base admittance with the conversions between messages and its input and output.
 #[derive(Debug, Clone)]
@@ -48,7 +56,7 @@ impl BaseCycle {
         torque: &Input<BaseVirtualTorque>,
         pose: &[f64; 3],
         monitor: &CollisionMonitor,
-        map: &Costmap,
+        map: &impl ObstacleField,
     ) -> (BaseCommand, f64) {
         let (velocity, mut status) = self.law(torque);
         let limited = monitor.limit(map, *pose, velocity);
@@ -158,4 +166,82 @@ mod tests {
         }
         assert!(v > 0.1, "following again: {v}");
     }
+}
+
+struct BaseProcess {
+    cycle: BaseCycle,
+    monitor: CollisionMonitor,
+    window: ObstacleWindow,
+    torque: LatestReader<BaseVirtualTorque>,
+    odometry: LatestReader<BaseState>,
+    obstacles: LatestReader<ObstacleWindowMsg>,
+    followme: LatestReader<FollowMeMsg>,
+    command: LatestWriter<BaseCommand>,
+    brakes_seen: Option<u32>,
+    slowed: u32,
+}
+
+impl BaseProcess {
+    fn step(&mut self, tick: &Tick) {
+        let now_ns = tick.deadline_ns;
+        let torque = self.torque.read(now_ns);
+        if let Some(m) = self.obstacles.read_new() {
+            // A window that does not fit keeps the last one.
+            let _ = crate::wire::window_from_msg(m, &mut self.window);
+        }
+        if let Some(fm) = self.followme.latest(now_ns) {
+            let brakes = fm.msg.brakes;
+            if self.brakes_seen.is_some_and(|b| brakes != b) {
+                self.cycle.brake();
+            }
+            self.brakes_seen = Some(brakes);
+        }
+        let mut command = match self.odometry.read(now_ns) {
+            Input::Fresh(s) => {
+                let (c, kept) = self
+                    .cycle
+                    .step_monitored(&torque, &s.msg.pose, &self.monitor, &self.window);
+                self.slowed += u32::from(kept < 1.0);
+                c
+            }
+            // Without odometry the monitor cannot tell where the base is: stop.
+            _ => BaseCommand {
+                status: base_status::STALE_INPUT,
+                ..self.cycle.step(&Input::NeverWritten, 0.0)
+            },
+        };
+        command.slowed_cycles = self.slowed;
+        self.command.publish(now_ns, &mut command);
+    }
+}
+
+/// The base process: the admittance and the collision monitor at 1 kHz, half a period after
+/// the sim publishes (a quarter after the arm's torque).
+pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
+    let cycle = BaseCycle::new(&opts.config, 1e-3)?;
+    let setup = move |ctx: &Context| -> Result<BaseProcess, TopicError> {
+        Ok(BaseProcess {
+            cycle,
+            monitor: CollisionMonitor::new(MonitorConfig::default()),
+            window: ObstacleWindow::new(OBSTACLE_WINDOW_CELLS),
+            torque: ctx.latest_reader(BASE_TORQUE.0, BASE_TORQUE.1, BASE_TORQUE_STALE_NS)?,
+            odometry: ctx.latest_reader(ODOMETRY.0, ODOMETRY.1, ODOMETRY_STALE_NS)?,
+            obstacles: ctx.latest_reader(OBSTACLES.0, OBSTACLES.1, NEVER_STALE)?,
+            followme: ctx.latest_reader(FOLLOWME.0, FOLLOWME.1, NEVER_STALE)?,
+            command: ctx.latest_writer(BASE_COMMAND.0, BASE_COMMAND.1)?,
+            brakes_seen: None,
+            slowed: 0,
+        })
+    };
+    run_loop(
+        opts,
+        1000.0,
+        Some(crate::node::phase::BASE),
+        move |ctx| setup(ctx).map_err(|e| e.to_string()),
+        |s: &mut BaseProcess, tick| {
+            s.step(tick);
+            ControlFlow::<()>::Continue(())
+        },
+    )?;
+    Ok(())
 }

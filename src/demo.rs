@@ -153,6 +153,7 @@ pub fn run_rt(args: DemoRtArgs) -> Result<()> {
         rt: args.lp.rt(),
         overrun: Default::default(),
         max_cycles: args.lp.cycles,
+        phase_ns: None,
     };
     let m = monitor.clone();
     let handle = spawn_loop(
@@ -222,6 +223,7 @@ pub fn run_soft(args: DemoSoftArgs) -> Result<()> {
         rt: args.lp.rt(),
         overrun: Default::default(),
         max_cycles: args.lp.cycles,
+        phase_ns: None,
     };
     let m = monitor.clone();
     let until_seq = args.until_seq;

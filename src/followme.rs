@@ -5,7 +5,16 @@
 //! ends, and where a lost partner is looked for again. The lockstep runner calls it in its
 //! tick; it reads no clock and allocates nothing after construction.
 
+use crate::node::{run_loop, NodeOptions};
+use crate::topics::*;
 use moca_hal::devices::GripState;
+use moca_runtime::msg::{
+    ArmState as ArmStateMsg, ArmStatus, BaseState, DevicesMsg, FollowMeMsg, HandCommand, HumanPose,
+    Trajectory as TrajectoryMsg,
+};
+use moca_runtime::periodic::Tick;
+use moca_runtime::topic::{Context, LatestReader, LatestWriter, TopicError};
+use std::ops::ControlFlow;
 use moca_tasks::control::arm::{ArmTarget, TargetFrame};
 use moca_tasks::followme::{FollowMe, FollowMeConfig, FollowMeInput, FollowMeOutput, FollowMode};
 use moca_tasks::planning::goal::Pose6;
@@ -150,6 +159,9 @@ pub struct FollowMeNode {
     visual_hold: ArmTarget,
     last_seen: Option<[f64; 2]>,
     search_at_hand: bool,
+    goals: u32,
+    refaces: u32,
+    stepped: bool,
 }
 
 impl FollowMeNode {
@@ -171,6 +183,9 @@ impl FollowMeNode {
             visual_hold: hold,
             last_seen: None,
             search_at_hand: true,
+            goals: 0,
+            refaces: 0,
+            stepped: false,
         }
     }
 
@@ -192,6 +207,17 @@ impl FollowMeNode {
     /// The machine's latest output (mode, weights, hold flag).
     pub fn output(&self) -> &FollowMeOutput {
         &self.out
+    }
+
+    /// What the machine decided, once it has stepped: the mode, the goal and the counts of
+    /// goals sent and re-faced.
+    pub fn view(&self) -> Option<crate::run_record::FollowMeView> {
+        self.stepped.then_some(crate::run_record::FollowMeView {
+            mode: self.out.mode,
+            goal: self.goal,
+            goals: self.goals,
+            refaces: self.refaces,
+        })
     }
 
     /// The end-effector goal of visual guidance (x, y, z, roll, pitch, yaw), if any.
@@ -263,12 +289,14 @@ impl FollowMeNode {
             let yaw = facing(&g, &tracked.unwrap_or(g));
             self.goal = Some([g[0], g[1], g[2], ee[3], ee[4], yaw]);
             step.new_goal = Some(g);
+            self.goals += 1;
         } else if let (FollowMode::Visual, Some(p), Some(g)) = (fm.mode, tracked, self.goal.as_mut()) {
             let yaw = facing(&[g[0], g[1], g[2]], &p);
             let off = (yaw - g[5] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
             if off.abs() > REFACE_ANGLE {
                 g[5] = yaw;
                 step.refaced = true;
+                self.refaces += 1;
             }
         }
         // Where a lost partner will be looked for: at the hand if they went there (the
@@ -296,6 +324,129 @@ impl FollowMeNode {
             });
         }
         self.out = fm;
+        self.stepped = true;
         step
     }
+}
+
+struct FollowMeProcess {
+    node: FollowMeNode,
+    arm_status: LatestReader<ArmStatus>,
+    arm_state: LatestReader<ArmStateMsg>,
+    odometry: LatestReader<BaseState>,
+    devices: LatestReader<DevicesMsg>,
+    human: LatestReader<HumanPose>,
+    output: LatestWriter<FollowMeMsg>,
+    primitive_topic: LatestWriter<TrajectoryMsg>,
+    hand: LatestWriter<HandCommand>,
+    msg: FollowMeMsg,
+    primitive_msg: Box<TrajectoryMsg>,
+    primitive_start: f64,
+    estimate: Option<HumanEstimate>,
+    partner_known: bool,
+    started: bool,
+}
+
+impl FollowMeProcess {
+    fn step(&mut self, tick: &Tick) {
+        let now_ns = tick.deadline_ns;
+        let now = crate::node::seconds(tick);
+        // The machine waits for the arm: its first pose is the first hold.
+        let Some(arm) = self.arm_status.read(now_ns).fresh().map(|s| s.msg) else {
+            return;
+        };
+        let (Some(state), Some(odometry)) = (
+            self.arm_state.latest(now_ns).map(|s| s.msg),
+            self.odometry.latest(now_ns).map(|s| s.msg),
+        ) else {
+            return;
+        };
+        if !self.started {
+            self.node.set_start(&arm.ee_pose, &odometry.pose);
+            self.started = true;
+        }
+        if let Some(h) = self.human.read_new().and_then(crate::wire::estimate_of) {
+            self.node.observe(&h);
+            self.partner_known |= h.partner_id != 0;
+            self.estimate = Some(h);
+        }
+        let devices = self.devices.latest(now_ns).map(|s| s.msg).unwrap_or_default();
+        let w = arm.ee_wrench;
+        let t = odometry.twist;
+        let step = self.node.step(&FollowMeStepInput {
+            now,
+            estimate: self.estimate,
+            partner_known: self.partner_known,
+            ee: arm.ee_pose,
+            ee_force: (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(),
+            joint_speeds: state.dq,
+            base_pose: odometry.pose,
+            base_speed: [t[0].hypot(t[1]), t[2]],
+            button: devices.button != 0,
+            gripper: crate::wire::grip_from_code(devices.gripper).unwrap_or_default(),
+        });
+        if let Some(close) = step.hand {
+            let mut h = HandCommand {
+                close: u32::from(close),
+                ..HandCommand::default()
+            };
+            self.hand.publish(now_ns, &mut h);
+        }
+        if let Some(p) = self.node.primitive().filter(|p| p.start_time != self.primitive_start) {
+            self.primitive_start = p.start_time;
+            crate::wire::trajectory_to_msg(p, 0, &mut self.primitive_msg);
+            self.primitive_topic.publish(now_ns, &mut self.primitive_msg);
+        }
+        let out = self.node.output();
+        let m = &mut self.msg;
+        m.mode = crate::wire::mode_code(out.mode);
+        m.has_goal = u32::from(self.node.goal().is_some());
+        m.goal = self.node.goal().unwrap_or([0.0; 6]);
+        m.eta = out.eta;
+        m.nullspace_scale = out.nullspace_scale;
+        m.hold = crate::wire::pose7_of(&self.node.hold());
+        m.visual_hold = crate::wire::pose7_of(&self.node.visual_hold());
+        m.release = u32::from(step.release_near.is_some());
+        m.release_near = step.release_near.unwrap_or([0.0; 2]);
+        m.brakes += u32::from(step.brake);
+        m.visual_phases += u32::from(step.entered_visual);
+        (m.goals, m.refaces) = (self.node.goals, self.node.refaces);
+        self.output.publish(now_ns, m);
+    }
+}
+
+/// The follow-me process: the machine at 100 Hz once the arm reports its pose.
+pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
+    opts.config.followme.validate()?;
+    let node = FollowMeNode::new(opts.config.followme, opts.scenario.carriage);
+    let setup = move |ctx: &Context| -> Result<FollowMeProcess, TopicError> {
+        Ok(FollowMeProcess {
+            node,
+            arm_status: ctx.latest_reader(ARM_STATUS.0, ARM_STATUS.1, ARM_STATUS_STALE_NS)?,
+            arm_state: ctx.latest_reader(ARM_STATE.0, ARM_STATE.1, NEVER_STALE)?,
+            odometry: ctx.latest_reader(ODOMETRY.0, ODOMETRY.1, NEVER_STALE)?,
+            devices: ctx.latest_reader(DEVICES.0, DEVICES.1, NEVER_STALE)?,
+            human: ctx.latest_reader(HUMAN.0, HUMAN.1, NEVER_STALE)?,
+            output: ctx.latest_writer(FOLLOWME.0, FOLLOWME.1)?,
+            primitive_topic: ctx.latest_writer(PRIMITIVE.0, PRIMITIVE.1)?,
+            hand: ctx.latest_writer(HAND.0, HAND.1)?,
+            msg: FollowMeMsg::default(),
+            primitive_msg: Box::default(),
+            primitive_start: f64::NAN,
+            estimate: None,
+            partner_known: false,
+            started: false,
+        })
+    };
+    run_loop(
+        opts,
+        100.0,
+        None,
+        move |ctx| setup(ctx).map_err(|e| e.to_string()),
+        |s: &mut FollowMeProcess, tick| {
+            s.step(tick);
+            ControlFlow::<()>::Continue(())
+        },
+    )?;
+    Ok(())
 }

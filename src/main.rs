@@ -5,6 +5,8 @@ mod demo;
 mod latency;
 mod model_tool;
 mod plan_tool;
+mod process_tool;
+mod sim_processes;
 mod sim_tool;
 mod vision_tool;
 
@@ -49,6 +51,8 @@ enum Command {
     Model(model_tool::ModelArgs),
     /// The paper's experiment in simulation (`--lockstep`: one process, virtual clock).
     Sim(sim_tool::SimArgs),
+    /// One process of `moca sim` (sim, arm, base, followme, planner, vision) on the runtime.
+    Process(process_tool::ProcessArgs),
     /// The base planner on a scenario's map: path, length, clearance, time, result code.
     Plan(plan_tool::PlanArgs),
     /// The vision pipeline's tools.
@@ -100,6 +104,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Sim(args) => sim_tool::run(args),
         Command::Vision(cmd) => vision_tool::run(cmd),
         Command::Plan(args) => plan_tool::run(args),
+        Command::Process(args) => process_tool::run(args),
         Command::Latency(cmd) => latency::run(cmd),
         Command::DemoRt(args) => demo::run_rt(args),
         Command::DemoSoft(args) => demo::run_soft(args),

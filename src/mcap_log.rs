@@ -1,9 +1,9 @@
 //! The run's recording as MCAP (`recording.mcap`): one channel per topic, JSON messages
 //! with a JSON schema each, so Foxglove and the `mcap` tools open and plot it. Written after
-//! the run from the recording's rows (see [`crate::lockstep::RECORD_COLUMNS`]), off any
+//! the run from the recording's rows (see [`crate::run_record::RECORD_COLUMNS`]), off any
 //! real-time path; a non-finite value is written as `null`.
 
-use crate::lockstep::RECORD_COLUMNS;
+use crate::run_record::RECORD_COLUMNS;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 

@@ -3,7 +3,17 @@
 //! replanner toward the follow-me goal, the base turned to face the partner. The lockstep
 //! runner calls them; the base's collision monitor and reference read the same costmap.
 
+use crate::node::{run_loop, NodeOptions};
+use crate::topics::*;
 use moca_hal::devices::LaserScan;
+use moca_runtime::msg::{
+    ArmStatus, BaseState, FollowMeMsg, HumanPose, LaserScanMsg, ObstacleWindowMsg, PlannerStatus,
+    Trajectory as TrajectoryMsg, MAX_BEAMS, OBSTACLE_WINDOW_CELLS,
+};
+use moca_runtime::periodic::Tick;
+use moca_runtime::topic::{Context, LatestReader, LatestWriter, TopicError};
+use moca_tasks::planning::costmap::ObstacleWindow;
+use std::ops::ControlFlow;
 use moca_hal::sim::world::Scenario;
 use moca_tasks::followme::FollowMode;
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
@@ -174,4 +184,133 @@ impl PlannerNode {
     pub fn base_reference(&self, now: f64, partner: Option<[f64; 2]>) -> Option<([f64; 3], [f64; 3])> {
         self.replanner.base_reference(now, partner, MAX_FACING_TURN, &self.map)
     }
+}
+
+/// Replans every this many cycles of the planner's 100 Hz loop (10 Hz).
+const REPLAN_EVERY: u64 = 10;
+
+struct PlannerProcess {
+    node: PlannerNode,
+    window: ObstacleWindow,
+    scan: LaserScan,
+    followme: LatestReader<FollowMeMsg>,
+    arm_status: LatestReader<ArmStatus>,
+    odometry: LatestReader<BaseState>,
+    human: LatestReader<HumanPose>,
+    scan_topic: LatestReader<LaserScanMsg>,
+    trajectory_topic: LatestWriter<TrajectoryMsg>,
+    status_topic: LatestWriter<PlannerStatus>,
+    obstacles_topic: LatestWriter<ObstacleWindowMsg>,
+    trajectory_msg: Box<TrajectoryMsg>,
+    window_msg: Box<ObstacleWindowMsg>,
+    visual_phases: u32,
+    plan_failures: u32,
+    cycles: u64,
+}
+
+impl PlannerProcess {
+    fn step(&mut self, tick: &Tick) {
+        let now_ns = tick.deadline_ns;
+        let now = crate::node::seconds(tick);
+        let (Some(fm), Some(arm), Some(odometry)) = (
+            self.followme.latest(now_ns).map(|s| s.msg),
+            self.arm_status.latest(now_ns).map(|s| s.msg),
+            self.odometry.latest(now_ns).map(|s| s.msg),
+        ) else {
+            let mut status = PlannerStatus::default();
+            self.status_topic.publish(now_ns, &mut status);
+            return;
+        };
+        self.cycles += 1;
+        let mode = crate::wire::mode_from_code(fm.mode).unwrap_or(FollowMode::Haptic);
+        if fm.visual_phases != self.visual_phases {
+            // The last phase's trajectory ended elsewhere.
+            self.visual_phases = fm.visual_phases;
+            self.node.clear();
+        }
+        let estimate = self.human.latest(now_ns).and_then(|s| crate::wire::estimate_of(&s.msg));
+        let ee = arm.ee_pose;
+        if let Some(m) = self.scan_topic.read_new() {
+            if crate::wire::scan_from_msg(m, &mut self.scan) {
+                let stamp = m.header.stamp_ns;
+                self.node
+                    .add_scan(stamp, &self.scan, &odometry.pose, mode, &ee, estimate.as_ref());
+                self.window.copy_from(self.node.map(), [odometry.pose[0], odometry.pose[1]]);
+                crate::wire::window_to_msg(&self.window, &mut self.window_msg);
+                self.obstacles_topic.publish(now_ns, &mut self.window_msg);
+            }
+        }
+        if self.cycles.is_multiple_of(REPLAN_EVERY) {
+            if let (FollowMode::Visual, true) = (mode, fm.has_goal != 0) {
+                let status = self.node.replan(now, &odometry.pose, &ee, &fm.goal, estimate.as_ref());
+                if matches!(status, ReplanStatus::Failed(_)) {
+                    self.plan_failures += 1;
+                }
+            }
+            match self.node.replanner().active() {
+                Some(t) => crate::wire::trajectory_to_msg(t, fm.goals, &mut self.trajectory_msg),
+                None => self.trajectory_msg.segment_count = 0,
+            }
+            self.trajectory_topic.publish(now_ns, &mut self.trajectory_msg);
+        }
+        let reference = (mode == FollowMode::Visual)
+            .then(|| {
+                let partner = estimate.and_then(|e| e.position).map(|p| [p[0], p[1]]);
+                self.node.base_reference(now, partner)
+            })
+            .flatten();
+        let mut status = PlannerStatus {
+            base_pose: reference.map_or([0.0; 3], |r| r.0),
+            base_velocity: reference.map_or([0.0; 3], |r| r.1),
+            reference_valid: u32::from(reference.is_some()),
+            plan_failures: self.plan_failures,
+            ..PlannerStatus::default()
+        };
+        self.status_topic.publish(now_ns, &mut status);
+    }
+}
+
+/// The planner process: the costmap on each scan, a replan at 10 Hz in visual guidance, the
+/// base reference at 100 Hz, the obstacle window for the base's monitor.
+pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
+    let start = opts.scenario.base.initial_pose;
+    let map = scenario_costmap(&opts.scenario, &crate::lockstep::map_points(&opts.scenario, start))?;
+    let node = PlannerNode::new(map, opts.scenario.laser.mount, opts.config.followme.delta_human);
+    let setup = move |ctx: &Context| -> Result<PlannerProcess, TopicError> {
+        Ok(PlannerProcess {
+            node,
+            window: ObstacleWindow::new(OBSTACLE_WINDOW_CELLS),
+            scan: LaserScan {
+                angle_min: 0.0,
+                angle_increment: 0.0,
+                ranges: Vec::with_capacity(MAX_BEAMS),
+                range_max: 0.0,
+                stamp_ns: 0,
+            },
+            followme: ctx.latest_reader(FOLLOWME.0, FOLLOWME.1, NEVER_STALE)?,
+            arm_status: ctx.latest_reader(ARM_STATUS.0, ARM_STATUS.1, NEVER_STALE)?,
+            odometry: ctx.latest_reader(ODOMETRY.0, ODOMETRY.1, NEVER_STALE)?,
+            human: ctx.latest_reader(HUMAN.0, HUMAN.1, NEVER_STALE)?,
+            scan_topic: ctx.latest_reader(SCAN.0, SCAN.1, NEVER_STALE)?,
+            trajectory_topic: ctx.latest_writer(TRAJECTORY.0, TRAJECTORY.1)?,
+            status_topic: ctx.latest_writer(PLANNER.0, PLANNER.1)?,
+            obstacles_topic: ctx.latest_writer(OBSTACLES.0, OBSTACLES.1)?,
+            trajectory_msg: Box::default(),
+            window_msg: Box::default(),
+            visual_phases: 0,
+            plan_failures: 0,
+            cycles: 0,
+        })
+    };
+    run_loop(
+        opts,
+        100.0,
+        None,
+        move |ctx| setup(ctx).map_err(|e| e.to_string()),
+        |s: &mut PlannerProcess, tick| {
+            s.step(tick);
+            ControlFlow::<()>::Continue(())
+        },
+    )?;
+    Ok(())
 }

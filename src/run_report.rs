@@ -4,7 +4,7 @@
 //! goals, the planned and executed paths, the obstacles) and `signals.svg` (Fig. 5: distance,
 //! joint speed, end-effector force, tracked, mode over time).
 
-use crate::lockstep::{LockstepReport, ModeChange, TracePoint};
+use crate::run_record::{ModeChange, RunReport, TracePoint};
 use crate::svg::{document, escape, nice_step, COLOURS};
 use moca_hal::sim::world::{PartnerStep, Scenario};
 use moca_tasks::followme::FollowMeConfig;
@@ -51,9 +51,9 @@ pub fn has_manipulation(scenario: &Scenario) -> bool {
 
 /// The checks of the follow-me experiment on `report` (those of the manipulation only with
 /// `manipulation`).
-pub fn checks(report: &LockstepReport, followme: &FollowMeConfig, manipulation: bool) -> Vec<Check> {
+pub fn checks(report: &RunReport, followme: &FollowMeConfig, manipulation: bool) -> Vec<Check> {
     let phases = phase_starts(&report.timeline);
-    let arrive = followme.delta_safety + crate::lockstep::ARRIVAL_SLACK;
+    let arrive = followme.delta_safety + crate::run_record::ARRIVAL_SLACK;
     let mut checks = Vec::with_capacity(6);
     if manipulation {
         checks.push(Check {
@@ -106,7 +106,7 @@ fn us(ns: u64) -> String {
 
 /// `report.md`.
 pub fn markdown(
-    report: &LockstepReport,
+    report: &RunReport,
     scenario: &Scenario,
     followme: &FollowMeConfig,
     wall_s: f64,
@@ -114,16 +114,28 @@ pub fn markdown(
     rt: bool,
 ) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "# moca sim: {} (lockstep, seed {})\n", report.scenario, report.seed);
+    let lockstep = report.loops.is_empty();
     let _ = writeln!(
         s,
-        "{:.1} s simulated in {:.1} s of wall time ({:.0}x real time) on kernel {} ({}PREEMPT_RT). \
-         Every task ran in one process on a virtual clock, 1 ms per tick.\n",
+        "# moca sim: {} ({}, seed {})\n",
+        report.scenario,
+        if lockstep { "lockstep" } else { "multi-process" },
+        report.seed
+    );
+    let _ = writeln!(
+        s,
+        "{:.1} s simulated in {:.1} s of wall time ({:.1}x real time) on kernel {} ({}PREEMPT_RT). {}\n",
         report.simulated_s,
         wall_s,
         report.simulated_s / wall_s.max(1e-9),
         kernel,
-        if rt { "" } else { "not " }
+        if rt { "" } else { "not " },
+        if lockstep {
+            "Every task ran in one process on a virtual clock, 1 ms per tick."
+        } else {
+            "Every task ran in its own process on the runtime (iceoryx2 topics, periodic loops on \
+             CLOCK_MONOTONIC); the recorder sampled the topics at 100 Hz."
+        }
     );
     s.push_str("## Outcome\n\n| check | measured | target | |\n| --- | --- | --- | --- |\n");
     for c in checks(report, followme, has_manipulation(scenario)) {
@@ -180,25 +192,59 @@ pub fn markdown(
             );
         }
     }
-    s.push_str(
-        "\n## Compute time per task step (us)\n\nWall-clock time of each task's step in the lockstep \
-         process; there are no periodic loops to wake, so wake-up latency does not apply (the \
-         multi-process run measures it).\n\n| task | rate (Hz) | steps | min | p50 | p99 | p99.9 | max |\n\
-         | --- | --- | --- | --- | --- | --- | --- | --- |\n",
-    );
-    for t in &report.compute {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
-            t.task,
-            t.rate_hz,
-            t.count,
-            us(t.min_ns),
-            us(t.p50_ns),
-            us(t.p99_ns),
-            us(t.p999_ns),
-            us(t.max_ns)
+    if !report.compute.is_empty() {
+        s.push_str(
+            "\n## Compute time per task step (us)\n\nWall-clock time of each task's step in the lockstep \
+             process; there are no periodic loops to wake, so wake-up latency does not apply (the \
+             multi-process run measures it).\n\n| task | rate (Hz) | steps | min | p50 | p99 | p99.9 | max |\n\
+             | --- | --- | --- | --- | --- | --- | --- | --- |\n",
         );
+        for t in &report.compute {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                t.task,
+                t.rate_hz,
+                t.count,
+                us(t.min_ns),
+                us(t.p50_ns),
+                us(t.p99_ns),
+                us(t.p999_ns),
+                us(t.max_ns)
+            );
+        }
+    }
+    if !report.loops.is_empty() {
+        s.push_str(
+            "\n## Loop latency (us)\n\nEvery process's periodic loop: wake-up latency (wake-up minus \
+             deadline) and compute time of its step; an overrun is a cycle that ended after the next \
+             deadline.\n\n| loop | rate (Hz) | priority | cycles | overruns | wake-up min / p50 / p99 / \
+             p99.9 / max | compute min / p50 / p99 / p99.9 / max |\n| --- | --- | --- | --- | --- | --- | --- |\n",
+        );
+        for l in &report.loops {
+            let d = |x: &moca_runtime::msg::Distribution| {
+                format!(
+                    "{} / {} / {} / {} / {}",
+                    us(x.min),
+                    us(x.p50),
+                    us(x.p99),
+                    us(x.p999),
+                    us(x.max)
+                )
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} ({:.3} %) | {} | {} |",
+                l.name,
+                l.rate_hz,
+                if l.priority > 0 { format!("FIFO {}", l.priority) } else { "other".into() },
+                l.cycles,
+                l.overruns,
+                100.0 * l.overrun_share(),
+                d(&l.wakeup),
+                d(&l.compute)
+            );
+        }
     }
     let _ = writeln!(
         s,
@@ -256,7 +302,7 @@ fn polyline(s: &mut String, f: &Frame, pts: impl Iterator<Item = [f64; 2]>, styl
 }
 
 /// `paths.svg`: the x-y plane as the paper's Fig. 4 draws it.
-pub fn paths_svg(report: &LockstepReport, scenario: &Scenario) -> String {
+pub fn paths_svg(report: &RunReport, scenario: &Scenario) -> String {
     let trace = &report.trace;
     let mut lo = [f64::INFINITY; 2];
     let mut hi = [f64::NEG_INFINITY; 2];
@@ -408,7 +454,7 @@ pub fn paths_svg(report: &LockstepReport, scenario: &Scenario) -> String {
 }
 
 /// `signals.svg`: the paper's Fig. 5 signals over time, one panel each.
-pub fn signals_svg(report: &LockstepReport, followme: &FollowMeConfig) -> String {
+pub fn signals_svg(report: &RunReport, followme: &FollowMeConfig) -> String {
     type Signal = (&'static str, fn(&TracePoint) -> f64);
     let panels: [Signal; 5] = [
         ("distance to partner (m)", |t| t.distance),

@@ -1,5 +1,6 @@
 //! `moca sim`: the paper's experiment in simulation, into a run directory (report, plots,
-//! recording). `--lockstep` runs every task in this process on a virtual clock
+//! recording). Without `--lockstep` every task runs in its own process under the supervisor
+//! (`crate::sim_processes`); `--lockstep` runs them in this process on a virtual clock
 //! (deterministic, faster than real time).
 
 use anyhow::{bail, Context as _, Result};
@@ -34,9 +35,16 @@ pub struct SimArgs {
     /// recording.mcap (default: runs/<UTC date-time>/).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Record every this many ms (recording.bin; columns in moca::lockstep::RECORD_COLUMNS).
+    /// Record every this many ms (recording.bin; columns in moca::run_record::RECORD_COLUMNS).
     #[arg(long, default_value_t = 10)]
     record_every_ms: u64,
+    /// The instance name of the processes' topics (default: sim<pid>).
+    #[arg(long)]
+    instance: Option<String>,
+    /// Run every process at SCHED_OTHER (default: the arm and base at SCHED_FIFO 80/79 on CPU
+    /// 1, the sim at 70 on CPU 0, where permitted).
+    #[arg(long)]
+    no_rt: bool,
 }
 
 /// `runs/<UTC date-time>`, e.g. `runs/20261215-013000`.
@@ -63,25 +71,29 @@ fn default_run_dir() -> PathBuf {
     ))
 }
 
-/// Runs `moca sim`.
-pub fn run(args: SimArgs) -> Result<()> {
-    if !args.lockstep {
-        bail!(
-            "the multi-process `moca sim` (every task in its own process on the runtime) is not built yet; \
-             run `moca sim --lockstep`"
-        );
-    }
-    let scenario = match &args.scenario {
+/// The scenario in `path`, or the built-in follow-me scenario.
+pub fn load_scenario(path: Option<&std::path::Path>) -> Result<Scenario> {
+    match path {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("cannot read scenario {}", p.display()))?;
-            Scenario::parse(&text).with_context(|| format!("scenario {}", p.display()))?
+            Scenario::parse(&text).with_context(|| format!("scenario {}", p.display()))
         }
-        None => Scenario::parse(FOLLOW_ME).context("config/scenarios/follow_me.toml")?,
-    };
-    let config = match &args.config {
-        Some(p) => MocaConfig::load(p)?,
-        None => MocaConfig::parse(DEFAULT_MOCA_CONFIG).context("config/moca.toml")?,
-    };
+        None => Scenario::parse(FOLLOW_ME).context("config/scenarios/follow_me.toml"),
+    }
+}
+
+/// The config in `path`, or the built-in defaults (config/moca.toml).
+pub fn load_config(path: Option<&std::path::Path>) -> Result<MocaConfig> {
+    match path {
+        Some(p) => Ok(MocaConfig::load(p)?),
+        None => MocaConfig::parse(DEFAULT_MOCA_CONFIG).context("config/moca.toml"),
+    }
+}
+
+/// Runs `moca sim`.
+pub fn run(args: SimArgs) -> Result<()> {
+    let scenario = load_scenario(args.scenario.as_deref())?;
+    let config = load_config(args.config.as_deref())?;
     let duration_s = args.duration.unwrap_or(scenario.duration);
     if !(duration_s.is_finite() && duration_s > 0.0) {
         bail!("--duration {duration_s}: must be a positive number of seconds");
@@ -92,17 +104,34 @@ pub fn run(args: SimArgs) -> Result<()> {
     let dir = args.out.clone().unwrap_or_else(default_run_dir);
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
     let followme = config.followme;
-    let opts = LockstepOptions {
-        seed: args.seed.unwrap_or(scenario.seed),
-        scenario,
-        config,
-        duration_s,
-        record_every: args.record_every_ms,
-        trace_every: TRACE_EVERY,
-    };
+    let seed = args.seed.unwrap_or(scenario.seed);
     let started = std::time::Instant::now();
     let mut bytes = Vec::new();
-    let report = lockstep::run(&opts, Some(&mut bytes))?;
+    let report = if args.lockstep {
+        let opts = LockstepOptions {
+            seed,
+            scenario: scenario.clone(),
+            config,
+            duration_s,
+            record_every: args.record_every_ms,
+            trace_every: TRACE_EVERY,
+        };
+        lockstep::run(&opts, Some(&mut bytes))?
+    } else {
+        crate::sim_processes::run(&crate::sim_processes::Options {
+            scenario: &scenario,
+            scenario_path: args.scenario.as_deref(),
+            config: &config,
+            config_path: args.config.as_deref(),
+            seed,
+            duration_s,
+            dir: &dir,
+            instance: args.instance.clone(),
+            realtime: !args.no_rt,
+            record_every_ms: args.record_every_ms,
+            trace_every_ms: TRACE_EVERY,
+        }, &mut bytes)?
+    };
     let wall = started.elapsed().as_secs_f64();
     let recording = dir.join("recording.bin");
     std::fs::write(&recording, &bytes).with_context(|| format!("cannot write {}", recording.display()))?;
@@ -116,29 +145,38 @@ pub fn run(args: SimArgs) -> Result<()> {
         let path = dir.join(name);
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))
     };
-    write(
-        "report.md",
-        run_report::markdown(&report, &opts.scenario, &followme, wall, &kernel, rt),
-    )?;
-    write("paths.svg", run_report::paths_svg(&report, &opts.scenario))?;
+    write("report.md", run_report::markdown(&report, &scenario, &followme, wall, &kernel, rt))?;
+    write("paths.svg", run_report::paths_svg(&report, &scenario))?;
     write("signals.svg", run_report::signals_svg(&report, &followme))?;
-    let json = serde_json::json!({ "lockstep_report": report, "wall_s": wall, "kernel": kernel, "preempt_rt": rt });
+    let json = serde_json::json!({ "run_report": report, "wall_s": wall, "kernel": kernel, "preempt_rt": rt });
     write("report.json", format!("{json:#}\n"))?;
     println!(
-        "{}: {:.1} s simulated in {:.2} s ({:.0}x real time), seed {}",
+        "{}: {:.1} s simulated in {:.2} s ({:.1}x real time), seed {}, {}",
         report.scenario,
         report.simulated_s,
         wall,
         report.simulated_s / wall,
-        report.seed
+        report.seed,
+        if args.lockstep { "lockstep" } else { "multi-process" }
     );
-    let checks = run_report::checks(&report, &followme, run_report::has_manipulation(&opts.scenario));
+    let checks = run_report::checks(&report, &followme, run_report::has_manipulation(&scenario));
     for c in &checks {
         println!(
             "  {:<52} {:>28}  {}",
             c.what,
             c.value,
             if c.ok { "ok" } else { "FAILED" }
+        );
+    }
+    for l in &report.loops {
+        println!(
+            "  loop {:<10} {:>5} Hz  wake-up p99 {:>8.1} us  max {:>8.1} us  overruns {} of {}",
+            l.name,
+            l.rate_hz,
+            l.wakeup.p99 as f64 / 1e3,
+            l.wakeup.max as f64 / 1e3,
+            l.overruns,
+            l.cycles
         );
     }
     println!("run directory: {}", dir.display());

@@ -2,7 +2,8 @@
 //! another seed does not), and `moca sim` on the command line.
 
 use moca::config::{MocaConfig, DEFAULT_MOCA_CONFIG};
-use moca::lockstep::{run, LockstepOptions, TracePoint, RECORDING_MAGIC, RECORD_COLUMNS};
+use moca::lockstep::{run, LockstepOptions};
+use moca::run_record::{TracePoint, RECORDING_MAGIC, RECORD_COLUMNS};
 use moca::run_report::{checks, phase_starts};
 use moca_hal::sim::world::Scenario;
 use std::process::Command;
@@ -117,7 +118,7 @@ fn the_papers_experiment_runs_end_to_end_in_lockstep() {
     assert!(report.hits.is_empty());
 }
 
-fn scenario_run(file: &str) -> (LockstepOptions, moca::lockstep::LockstepReport) {
+fn scenario_run(file: &str) -> (LockstepOptions, moca::run_record::RunReport) {
     let text = std::fs::read_to_string(format!("{}/config/scenarios/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let scenario = Scenario::parse(&text).unwrap();
     let opts = LockstepOptions {
@@ -133,7 +134,7 @@ fn scenario_run(file: &str) -> (LockstepOptions, moca::lockstep::LockstepReport)
 }
 
 /// The trace's points while the partner runs script steps `steps`.
-fn during(report: &moca::lockstep::LockstepReport, steps: std::ops::RangeInclusive<usize>) -> Vec<TracePoint> {
+fn during(report: &moca::run_record::RunReport, steps: std::ops::RangeInclusive<usize>) -> Vec<TracePoint> {
     report
         .trace
         .iter()

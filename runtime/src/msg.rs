@@ -209,7 +209,7 @@ pub mod base_status {
 /// A velocity command for the base.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("moca.BaseCommand.v1")]
+#[type_name("moca.BaseCommand.v2")]
 pub struct BaseCommand {
     /// Message header.
     pub header: Header,
@@ -217,8 +217,8 @@ pub struct BaseCommand {
     pub twist: [f64; BASE_DOF],
     /// Bit flags, see [`base_status`].
     pub status: u32,
-    /// Keeps the layout padding-free; always 0.
-    pub reserved: u32,
+    /// Cycles the collision monitor slowed since the base process started.
+    pub slowed_cycles: u32,
 }
 
 /// The whole-body controller's torque on the base's virtual joints (input of eq. 7).
@@ -339,32 +339,36 @@ pub struct Trajectory {
 /// The tracked partner's 3D pose.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("moca.HumanPose.v1")]
+#[type_name("moca.HumanPose.v2")]
 pub struct HumanPose {
     /// Message header; `stamp_ns` is the stamp of the camera frames the pose came from.
     pub header: Header,
     /// BODY_25 keypoints in the world frame (m).
     pub keypoints: [[f64; 3]; KEYPOINTS],
+    /// Floor velocity of the partner's track (m/s).
+    pub velocity: [f64; 2],
     /// Bit i set when keypoint i is valid.
     pub valid: u32,
     /// Identity of the tracked partner; stays the same while the partner is tracked.
     pub person_id: u32,
     /// See [`Tracking`].
     pub tracking: u32,
-    /// Keeps the layout padding-free; always 0.
-    pub reserved: u32,
+    /// People triangulated in the last frame.
+    pub people_seen: u32,
 }
 
 /// The partner-tracking states.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u32)]
 pub enum Tracking {
-    /// No partner acquired yet.
+    /// No partner acquired yet (or released, to be chosen again).
     None = 0,
     /// The partner is tracked and the pose is current.
     Tracked = 1,
     /// The partner was tracked and is lost; the pose is the last known one.
     Lost = 2,
+    /// Not seen in the last frame, predicted for a short while.
+    Coasting = 3,
 }
 
 impl Tracking {
@@ -374,9 +378,217 @@ impl Tracking {
             0 => Self::None,
             1 => Self::Tracked,
             2 => Self::Lost,
+            3 => Self::Coasting,
             _ => return None,
         })
     }
+}
+
+/// Beams one [`LaserScanMsg`] carries at the most (a 270 degree scanner at 0.25 degree).
+pub const MAX_BEAMS: usize = 1081;
+/// People one view of a [`StereoFrameMsg`] carries at the most.
+pub const MAX_VIEW_PEOPLE: usize = 8;
+/// Cells across (and up) an [`ObstacleWindowMsg`].
+pub const OBSTACLE_WINDOW_CELLS: usize = 128;
+
+/// A 2D laser scan (ROS `sensor_msgs/LaserScan`, the subset moca uses).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.LaserScan.v1")]
+pub struct LaserScanMsg {
+    /// Message header; `stamp_ns` is the scan's time.
+    pub header: Header,
+    /// Angle of the first beam (rad).
+    pub angle_min: f64,
+    /// Angle between beams (rad).
+    pub angle_increment: f64,
+    /// Maximum range (m).
+    pub range_max: f64,
+    /// Number of valid entries of `ranges`.
+    pub count: u32,
+    /// Keeps the layout padding-free; always 0.
+    pub reserved: u32,
+    /// Ranges (m); infinite when nothing is within `range_max`.
+    pub ranges: [f64; MAX_BEAMS],
+}
+
+/// One stereo frame of 2D skeletons, BODY_25 (u, v, confidence) per keypoint and person.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.StereoFrame.v1")]
+pub struct StereoFrameMsg {
+    /// Message header; `stamp_ns` is the capture time.
+    pub header: Header,
+    /// Left view's people, `left_count` of them valid.
+    pub left: [[[f64; 3]; KEYPOINTS]; MAX_VIEW_PEOPLE],
+    /// Right view's people, `right_count` of them valid.
+    pub right: [[[f64; 3]; KEYPOINTS]; MAX_VIEW_PEOPLE],
+    /// Valid entries of `left`.
+    pub left_count: u32,
+    /// Valid entries of `right`.
+    pub right_count: u32,
+}
+
+/// The hand's and the button's state.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.Devices.v1")]
+pub struct DevicesMsg {
+    /// Message header.
+    pub header: Header,
+    /// Non-zero while the button on the hand is pressed.
+    pub button: u32,
+    /// The gripper: 0 open, 1 closing, 2 closed empty, 3 holding, 4 opening.
+    pub gripper: u32,
+}
+
+/// A command for the hand: each new message is one request.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.HandCommand.v1")]
+pub struct HandCommand {
+    /// Message header.
+    pub header: Header,
+    /// Non-zero: close the hand (grasp); zero: open it.
+    pub close: u32,
+    /// Keeps the layout padding-free; always 0.
+    pub reserved: u32,
+}
+
+/// What the arm process computed in its cycle, for the follow-me, planner and recorder.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.ArmStatus.v1")]
+pub struct ArmStatus {
+    /// Message header; `stamp_ns` is the stamp of the state the cycle answered.
+    pub header: Header,
+    /// End effector in the world: x, y, z (m), roll, pitch, yaw (rad).
+    pub ee_pose: [f64; 6],
+    /// Estimated wrench at the end effector, world-aligned: force (N), torque (Nm).
+    pub ee_wrench: [f64; 6],
+    /// Commanded torques (Nm).
+    pub tau: [f64; ARM_DOF],
+    /// The target's position (m), in the frame `target_frame` says.
+    pub target_position: [f64; 3],
+    /// 0: the target is in the world, 1: in the base frame.
+    pub target_frame: u32,
+    /// 0: decoupled law (arm impedance, base admittance), 1: whole-body law.
+    pub control_mode: u32,
+    /// Cycles whose law failed (safe command sent), since start.
+    pub law_failures: u32,
+    /// Cycles the safety stage flagged a fault, since start.
+    pub safety_faults: u32,
+}
+
+/// The follow-me process's decisions, for the arm, base, planner and vision processes.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.FollowMe.v1")]
+pub struct FollowMeMsg {
+    /// Message header.
+    pub header: Header,
+    /// 0 visual, 1 haptic, 2 grasp, 3 place, 4 stopped, 5 release, 6 return.
+    pub mode: u32,
+    /// Non-zero when `goal` holds the end-effector goal of visual guidance.
+    pub has_goal: u32,
+    /// The end-effector goal in the world: x, y, z, roll, pitch, yaw.
+    pub goal: [f64; 6],
+    /// Whole-body weights eta_B, eta_A.
+    pub eta: [f64; 2],
+    /// Share of the null-space stiffness K0 (0 in the primitive).
+    pub nullspace_scale: f64,
+    /// The held pose in the base frame: x, y, z, then the quaternion x, y, z, w.
+    pub hold: [f64; 7],
+    /// The held pose in the world (visual guidance before a trajectory), same layout.
+    pub visual_hold: [f64; 7],
+    /// Where a lost partner is searched for (x, y), when `release` is non-zero.
+    pub release_near: [f64; 2],
+    /// Non-zero: the vision releases its partner and re-acquires near `release_near`.
+    pub release: u32,
+    /// Counts the brakes requested (visual guidance ended): the base brakes on each increment.
+    pub brakes: u32,
+    /// Counts the visual phases begun: the planner drops its trajectory on each increment.
+    pub visual_phases: u32,
+    /// Counts the goals turned to face the partner again.
+    pub refaces: u32,
+    /// Counts the goals sent.
+    pub goals: u32,
+    /// Keeps the layout padding-free; always 0.
+    pub reserved: u32,
+}
+
+/// The planner's base reference and counters.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.PlannerStatus.v1")]
+pub struct PlannerStatus {
+    /// Message header; `stamp_ns` is the time the reference is for.
+    pub header: Header,
+    /// Where the base should be: x, y, yaw in the world.
+    pub base_pose: [f64; BASE_DOF],
+    /// Its rate: vx, vy (world), yaw rate.
+    pub base_velocity: [f64; BASE_DOF],
+    /// Non-zero when the reference is valid (a trajectory runs in visual guidance).
+    pub reference_valid: u32,
+    /// Replans that failed, since start.
+    pub plan_failures: u32,
+}
+
+/// A window of the costmap's obstacle distances around the base, for its collision monitor.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.ObstacleWindow.v1")]
+pub struct ObstacleWindowMsg {
+    /// Message header.
+    pub header: Header,
+    /// World position of the window's lower-left corner (m).
+    pub origin: [f64; 2],
+    /// Cell size (m).
+    pub resolution: f64,
+    /// Cells across; at most [`OBSTACLE_WINDOW_CELLS`].
+    pub width: u32,
+    /// Cells up; at most [`OBSTACLE_WINDOW_CELLS`].
+    pub height: u32,
+    /// Row-major, `width` per row: distance from each cell's centre to the nearest obstacle
+    /// (m; 0 on an obstacle, infinite beyond the inflation radius).
+    pub distance: [f32; OBSTACLE_WINDOW_CELLS * OBSTACLE_WINDOW_CELLS],
+}
+
+/// The simulation's ground truth, for the recorder and the run's report (never for a task).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.SimTruth.v1")]
+pub struct SimTruth {
+    /// Message header.
+    pub header: Header,
+    /// Simulated time since the scenario started (ns).
+    pub sim_time_ns: u64,
+    /// The base's true pose (x, y, yaw).
+    pub base_pose: [f64; BASE_DOF],
+    /// The end effector's true position (m).
+    pub tcp: [f64; 3],
+    /// The joints' true positions and velocities.
+    pub q: [f64; ARM_DOF],
+    /// See `q`.
+    pub dq: [f64; ARM_DOF],
+    /// The partner's position (x, y) and heading.
+    pub partner: [f64; 3],
+    /// The partner's push on the hand (N).
+    pub push: [f64; 3],
+    /// Time the footprint spent in collision (s).
+    pub collision_s: f64,
+    /// Smallest clearance of the footprint to an obstacle and to the partner so far (m).
+    pub min_clearance: [f64; 2],
+    /// Distance the base travelled (m).
+    pub base_travel: f64,
+    /// Collisions so far.
+    pub collisions: u32,
+    /// The partner's script step.
+    pub partner_step: u32,
+    /// 0 resting, 1 in the hand, 2 on the carriage.
+    pub toolbox: u32,
+    /// Non-zero once the scenario ended.
+    pub finished: u32,
 }
 
 /// Distribution of one loop quantity, in ns.
@@ -527,6 +739,15 @@ message!(
     Goal,
     Trajectory,
     HumanPose,
+    LaserScanMsg,
+    StereoFrameMsg,
+    DevicesMsg,
+    HandCommand,
+    ArmStatus,
+    FollowMeMsg,
+    PlannerStatus,
+    ObstacleWindowMsg,
+    SimTruth,
     LoopStatsMsg,
     DemoState,
     DemoCommand,
@@ -555,7 +776,22 @@ mod tests {
             size_of::<Trajectory>(),
             h + 8 + 8 + MAX_TRAJECTORY_SEGMENTS * size_of::<BezierSegment>()
         );
-        assert_eq!(size_of::<HumanPose>(), h + 8 * 75 + 16);
+        assert_eq!(size_of::<HumanPose>(), h + 8 * 77 + 16);
+        assert_eq!(size_of::<LaserScanMsg>(), h + 8 * 3 + 8 + 8 * MAX_BEAMS);
+        assert_eq!(
+            size_of::<StereoFrameMsg>(),
+            h + 2 * 8 * MAX_VIEW_PEOPLE * KEYPOINTS * 3 + 8
+        );
+        assert_eq!(size_of::<DevicesMsg>(), h + 8);
+        assert_eq!(size_of::<HandCommand>(), h + 8);
+        assert_eq!(size_of::<ArmStatus>(), h + 8 * (6 + 6 + 7 + 3) + 16);
+        assert_eq!(size_of::<FollowMeMsg>(), h + 8 + 8 * (6 + 2 + 1 + 7 + 7 + 2) + 24);
+        assert_eq!(size_of::<PlannerStatus>(), h + 8 * 6 + 8);
+        assert_eq!(
+            size_of::<ObstacleWindowMsg>(),
+            h + 8 * 3 + 8 + 4 * OBSTACLE_WINDOW_CELLS * OBSTACLE_WINDOW_CELLS
+        );
+        assert_eq!(size_of::<SimTruth>(), h + 8 + 8 * (3 + 3 + 14 + 3 + 3 + 1 + 2 + 1) + 16);
         assert_eq!(size_of::<Distribution>(), 7 * 8);
         assert_eq!(size_of::<LoopStatsMsg>(), h + 32 + 4 * 8 + 3 * 56 + 8);
         assert_eq!(size_of::<DemoState>(), h + 8 * 32 + 16);
@@ -604,7 +840,8 @@ mod tests {
         }
         assert_eq!(Mode::from_code(99), None);
         assert_eq!(Tracking::from_code(2), Some(Tracking::Lost));
-        assert_eq!(Tracking::from_code(3), None);
+        assert_eq!(Tracking::from_code(3), Some(Tracking::Coasting));
+        assert_eq!(Tracking::from_code(4), None);
         assert_eq!(RobotMode::from_code(6), Some(RobotMode::AutomaticErrorRecovery));
         assert_eq!(RobotMode::from_code(7), None);
     }

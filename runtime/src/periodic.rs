@@ -95,6 +95,20 @@ impl<C: Clock> PeriodicLoop<C> {
         })
     }
 
+    /// The same loop with its deadlines on the clock's grid of `period_ns`, shifted by
+    /// `phase_ns`: deadline k is at `n * period + phase` for whole n. Loops of one period
+    /// aligned this way keep a fixed order within each period (a plant's state at phase 0,
+    /// its controller at 0.25 ms, ...) whenever each wakes and computes within its share.
+    pub fn aligned(mut self, phase_ns: u64) -> Self {
+        let p = self.period_ns;
+        let now = self.start_ns;
+        // The grid point at or before now, so that the first deadline (one period on) comes
+        // within one period of now.
+        let base = now - now % p + phase_ns % p;
+        self.start_ns = if base > now { base - p } else { base };
+        self
+    }
+
     /// The deadline of cycle `index`.
     pub fn deadline_of(&self, index: u64) -> u64 {
         self.start_ns + index * self.period_ns
@@ -268,6 +282,25 @@ mod tests {
         assert_eq!(n, 2500);
         assert_eq!(due, 2);
         assert_eq!(l.stats().cycles, 2500);
+    }
+
+    #[test]
+    fn an_aligned_loop_wakes_on_the_clocks_grid_at_its_phase() {
+        let clock = VirtualClock::new(10 * MS + 700_000);
+        let mut l = PeriodicLoop::new("a", clock.clone(), MS, OverrunPolicy::SkipMissed)
+            .unwrap()
+            .aligned(250_000);
+        let t = l.wait_next();
+        assert_eq!(t.deadline_ns, 11 * MS + 250_000);
+        clock.advance_ns(10);
+        l.finish(&t);
+        assert_eq!(l.wait_next().deadline_ns, 12 * MS + 250_000);
+        // Started just before its phase: the first deadline is the phase within this period.
+        let clock = VirtualClock::new(10 * MS + 200_000);
+        let mut l = PeriodicLoop::new("b", clock, MS, OverrunPolicy::SkipMissed)
+            .unwrap()
+            .aligned(250_000);
+        assert_eq!(l.wait_next().deadline_ns, 10 * MS + 250_000);
     }
 
     #[test]

@@ -32,6 +32,10 @@ pub struct LoopSpec {
     pub overrun: OverrunPolicy,
     /// Stop after this many cycles (None: until a stop is requested or the step breaks).
     pub max_cycles: Option<u64>,
+    /// Deadlines on the monotonic clock's grid of the period at this offset (ns), so loops
+    /// of one rate in different processes keep their order within a period; `None`: the
+    /// first deadline is one period after the start.
+    pub phase_ns: Option<u64>,
 }
 
 /// A loop that could not start.
@@ -124,6 +128,9 @@ where
                 reason,
             })?;
             let mut lp = PeriodicLoop::new(&spec.process, MonotonicClock, period_ns, spec.overrun)?;
+            if let Some(phase) = spec.phase_ns {
+                lp = lp.aligned(phase);
+            }
             lp.stats_mut()
                 .set_placement(report.effective_priority, report.effective_cpu);
             let mut result = None;

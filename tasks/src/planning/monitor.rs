@@ -6,7 +6,7 @@
 //! not drive into what the robot sees. A motion that does not bring the footprint nearer an
 //! obstacle is never slowed, so a base inside the margin can always back away.
 
-use crate::planning::costmap::Costmap;
+use crate::planning::costmap::ObstacleField;
 use crate::planning::planner::{any_boundary_point, SUMMIT_FOOTPRINT};
 use serde::Deserialize;
 
@@ -63,14 +63,11 @@ impl CollisionMonitor {
 
     /// The footprint's clearance at `pose` (x, y, yaw) to the nearest lethal cell of `map`
     /// (m; 0 off the map or on an obstacle), half a cell taken off for the grid.
-    pub fn clearance(&self, map: &Costmap, pose: [f64; 3]) -> f64 {
+    pub fn clearance(&self, map: &impl ObstacleField, pose: [f64; 3]) -> f64 {
         let (hl, hw) = (self.cfg.footprint[0] / 2.0, self.cfg.footprint[1] / 2.0);
         let mut min = f64::INFINITY;
         any_boundary_point(hl, hw, pose, map.resolution() / 2.0, |q| {
-            match map.cell(q) {
-                Some((x, y)) if !map.lethal(x, y) => min = min.min(map.obstacle_distance(x, y)),
-                _ => min = 0.0,
-            }
+            min = min.min(map.obstacle_distance_at(q));
             false
         });
         (min - map.resolution() / 2.0).max(0.0)
@@ -79,7 +76,7 @@ impl CollisionMonitor {
     /// Limits `velocity` (world frame) at `pose`: the largest share of it, in the projection's
     /// steps, whose projected footprint keeps `margin` or does not come nearer an obstacle than
     /// it is now. Non-finite input stops the base.
-    pub fn limit(&self, map: &Costmap, pose: [f64; 3], velocity: [f64; 3]) -> MonitorOutput {
+    pub fn limit(&self, map: &impl ObstacleField, pose: [f64; 3], velocity: [f64; 3]) -> MonitorOutput {
         if !(pose.iter().chain(velocity.iter()).all(|v| v.is_finite())) {
             return MonitorOutput {
                 velocity: [0.0; 3],
@@ -94,9 +91,7 @@ impl CollisionMonitor {
         let (hl, hw) = (self.cfg.footprint[0] / 2.0, self.cfg.footprint[1] / 2.0);
         let reach = hl.hypot(hw);
         let travel = (velocity[0].hypot(velocity[1]) + velocity[2].abs() * reach) * self.cfg.horizon;
-        let centre = map
-            .cell([pose[0], pose[1]])
-            .map_or(0.0, |(x, y)| map.obstacle_distance(x, y));
+        let centre = map.obstacle_distance_at([pose[0], pose[1]]);
         if centre / 1.09 - map.resolution() - reach - travel > self.cfg.margin {
             return MonitorOutput {
                 velocity,
@@ -136,7 +131,7 @@ impl CollisionMonitor {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planning::costmap::{Box2, CostmapConfig};
+    use crate::planning::costmap::{Box2, Costmap, CostmapConfig};
 
     fn wall_map() -> Costmap {
         let mut m = Costmap::new(CostmapConfig::default(), [-2.0, -2.0], [6.0, 4.0]);
