@@ -7,17 +7,18 @@ use moca_hal::devices::ArmState as DeviceArmState;
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::Model;
 use moca_runtime::msg::{
-    ArmCommand, ArmStatus, BaseState, BaseVirtualTorque, EeWrench, FollowMeMsg, PlannerStatus, Trajectory as TrajectoryMsg,
+    ArmCommand, ArmStatus, BaseState, BaseVirtualTorque, EeWrench, FollowMeMsg, PlannerStatus,
+    Trajectory as TrajectoryMsg,
 };
 use moca_runtime::periodic::Tick;
 use moca_runtime::topic::{Context, LatestReader, LatestWriter, TopicError};
-use moca_tasks::planning::goal::Pose6;
-use std::ops::ControlFlow;
 use moca_tasks::control::arm::{
     ArmController, ArmInput, ArmOutput, ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame,
 };
 use moca_tasks::followme::{FollowMode, PrimitiveStep};
+use moca_tasks::planning::goal::Pose6;
 use moca_tasks::planning::trajectory::Trajectory;
+use std::ops::ControlFlow;
 
 use crate::config::MocaConfig;
 use crate::followme::{in_base, target_at};

@@ -8,12 +8,12 @@ use moca_runtime::msg::{
 };
 use moca_runtime::periodic::Tick;
 use moca_runtime::topic::{Context, Input, LatestReader, LatestWriter, TopicError};
-use moca_tasks::planning::costmap::ObstacleWindow;
-use moca_tasks::planning::monitor::MonitorConfig;
-use std::ops::ControlFlow;
 use moca_tasks::control::admittance::{world_to_body, AdmittanceError, AdmittanceGains, BaseAdmittance};
 use moca_tasks::planning::costmap::ObstacleField;
+use moca_tasks::planning::costmap::ObstacleWindow;
 use moca_tasks::planning::monitor::CollisionMonitor;
+use moca_tasks::planning::monitor::MonitorConfig;
+use std::ops::ControlFlow;
 
 use crate::config::MocaConfig;
 use crate::node::{run_loop, NodeOptions};
@@ -117,57 +117,6 @@ impl BaseCycle {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::config::DEFAULT_MOCA_CONFIG;
-    use moca_runtime::topic::Sample;
-
-    fn push(tau: f64) -> Input<BaseVirtualTorque> {
-        Input::Fresh(Sample {
-            msg: BaseVirtualTorque {
-                tau: [tau, 0.0, 0.0],
-                ..BaseVirtualTorque::default()
-            },
-            age_ns: 0,
-            is_new: true,
-        })
-    }
-
-    #[test]
-    fn a_brake_stops_the_base_at_its_deceleration_limit_then_it_follows_again() {
-        let cfg = MocaConfig::parse(DEFAULT_MOCA_CONFIG).unwrap();
-        let mut base = BaseCycle::new(&cfg, 1e-3).unwrap();
-        // A 10 N push for 2 s: the haptic admittance (D = 40 N s/m) nears 0.25 m/s.
-        let mut v = 0.0;
-        for _ in 0..2000 {
-            v = base.step(&push(10.0), 0.0).twist[0];
-        }
-        assert!(v > 0.2, "{v}");
-        base.brake();
-        let decel = cfg.base.limits.linear_acceleration;
-        let mut cycles = 0;
-        loop {
-            let c = base.step(&push(10.0), 0.0);
-            cycles += 1;
-            if c.status & base_status::BRAKING == 0 {
-                break;
-            }
-            assert!(cycles < 1000, "never stopped");
-            let dv = v - c.twist[0];
-            assert!(dv <= decel * 1e-3 + 1e-12, "decelerated {dv} in a cycle");
-            v = c.twist[0];
-        }
-        // Braking took v / decel, to the cycle; then the push moves it again.
-        assert!(v.abs() < 1e-3);
-        assert!((cycles as f64 * 1e-3 - 0.25 / decel).abs() < 0.05, "{cycles} cycles");
-        for _ in 0..500 {
-            v = base.step(&push(10.0), 0.0).twist[0];
-        }
-        assert!(v > 0.1, "following again: {v}");
-    }
-}
-
 struct BaseProcess {
     cycle: BaseCycle,
     monitor: CollisionMonitor,
@@ -244,4 +193,55 @@ pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
         },
     )?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::DEFAULT_MOCA_CONFIG;
+    use moca_runtime::topic::Sample;
+
+    fn push(tau: f64) -> Input<BaseVirtualTorque> {
+        Input::Fresh(Sample {
+            msg: BaseVirtualTorque {
+                tau: [tau, 0.0, 0.0],
+                ..BaseVirtualTorque::default()
+            },
+            age_ns: 0,
+            is_new: true,
+        })
+    }
+
+    #[test]
+    fn a_brake_stops_the_base_at_its_deceleration_limit_then_it_follows_again() {
+        let cfg = MocaConfig::parse(DEFAULT_MOCA_CONFIG).unwrap();
+        let mut base = BaseCycle::new(&cfg, 1e-3).unwrap();
+        // A 10 N push for 2 s: the haptic admittance (D = 40 N s/m) nears 0.25 m/s.
+        let mut v = 0.0;
+        for _ in 0..2000 {
+            v = base.step(&push(10.0), 0.0).twist[0];
+        }
+        assert!(v > 0.2, "{v}");
+        base.brake();
+        let decel = cfg.base.limits.linear_acceleration;
+        let mut cycles = 0;
+        loop {
+            let c = base.step(&push(10.0), 0.0);
+            cycles += 1;
+            if c.status & base_status::BRAKING == 0 {
+                break;
+            }
+            assert!(cycles < 1000, "never stopped");
+            let dv = v - c.twist[0];
+            assert!(dv <= decel * 1e-3 + 1e-12, "decelerated {dv} in a cycle");
+            v = c.twist[0];
+        }
+        // Braking took v / decel, to the cycle; then the push moves it again.
+        assert!(v.abs() < 1e-3);
+        assert!((cycles as f64 * 1e-3 - 0.25 / decel).abs() < 0.05, "{cycles} cycles");
+        for _ in 0..500 {
+            v = base.step(&push(10.0), 0.0).twist[0];
+        }
+        assert!(v > 0.1, "following again: {v}");
+    }
 }

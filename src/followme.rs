@@ -14,7 +14,6 @@ use moca_runtime::msg::{
 };
 use moca_runtime::periodic::Tick;
 use moca_runtime::topic::{Context, LatestReader, LatestWriter, TopicError};
-use std::ops::ControlFlow;
 use moca_tasks::control::arm::{ArmTarget, TargetFrame};
 use moca_tasks::followme::{FollowMe, FollowMeConfig, FollowMeInput, FollowMeOutput, FollowMode};
 use moca_tasks::planning::goal::Pose6;
@@ -23,6 +22,7 @@ use moca_tasks::planning::trajectory::Trajectory;
 use moca_tasks::vision::tracker::PartnerState;
 use moca_tasks::vision::HumanEstimate;
 use nalgebra::{UnitQuaternion, Vector3};
+use std::ops::ControlFlow;
 
 /// The goal turns to face the partner again when they are this far (rad) off its heading:
 /// the camera sees about +-30 degrees.

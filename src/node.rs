@@ -5,10 +5,10 @@
 
 use crate::config::MocaConfig;
 use moca_hal::sim::world::Scenario;
+use moca_runtime::periodic::Tick;
 use moca_runtime::process::{spawn_loop, LoopSpec};
 use moca_runtime::rt::RtSettings;
 use moca_runtime::topic::Context;
-use moca_runtime::periodic::Tick;
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 

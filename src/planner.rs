@@ -6,22 +6,22 @@
 use crate::node::{run_loop, NodeOptions};
 use crate::topics::*;
 use moca_hal::devices::LaserScan;
+use moca_hal::sim::world::Scenario;
 use moca_runtime::msg::{
     ArmStatus, BaseState, FollowMeMsg, HumanPose, LaserScanMsg, ObstacleWindowMsg, PlannerStatus,
     Trajectory as TrajectoryMsg, MAX_BEAMS, OBSTACLE_WINDOW_CELLS,
 };
 use moca_runtime::periodic::Tick;
 use moca_runtime::topic::{Context, LatestReader, LatestWriter, TopicError};
-use moca_tasks::planning::costmap::ObstacleWindow;
-use std::ops::ControlFlow;
-use moca_hal::sim::world::Scenario;
 use moca_tasks::followme::FollowMode;
+use moca_tasks::planning::costmap::ObstacleWindow;
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
 use moca_tasks::planning::goal::{relative, Pose6};
 use moca_tasks::planning::planner::PlannerConfig;
 use moca_tasks::planning::replan::{ReplanConfig, ReplanInput, ReplanStatus, Replanner};
 use moca_tasks::planning::timing::TimingConfig;
 use moca_tasks::vision::HumanEstimate;
+use std::ops::ControlFlow;
 
 /// Planned around the footprint: the whole-body controller tracks the end effector, and the
 /// base follows the plan within a few centimetres (m).
@@ -235,7 +235,8 @@ impl PlannerProcess {
                 let stamp = m.header.stamp_ns;
                 self.node
                     .add_scan(stamp, &self.scan, &odometry.pose, mode, &ee, estimate.as_ref());
-                self.window.copy_from(self.node.map(), [odometry.pose[0], odometry.pose[1]]);
+                self.window
+                    .copy_from(self.node.map(), [odometry.pose[0], odometry.pose[1]]);
                 crate::wire::window_to_msg(&self.window, &mut self.window_msg);
                 self.obstacles_topic.publish(now_ns, &mut self.window_msg);
             }
@@ -245,6 +246,7 @@ impl PlannerProcess {
                 let status = self.node.replan(now, &odometry.pose, &ee, &fm.goal, estimate.as_ref());
                 if matches!(status, ReplanStatus::Failed(_)) {
                     self.plan_failures += 1;
+                    tracing::debug!(t = now, ?status, base = ?odometry.pose, goal = ?fm.goal, "replan failed");
                 }
             }
             match self.node.replanner().active() {

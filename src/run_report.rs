@@ -237,7 +237,11 @@ pub fn markdown(
                 "| {} | {} | {} | {} | {} ({:.3} %) | {} | {} |",
                 l.name,
                 l.rate_hz,
-                if l.priority > 0 { format!("FIFO {}", l.priority) } else { "other".into() },
+                if l.priority > 0 {
+                    format!("FIFO {}", l.priority)
+                } else {
+                    "other".into()
+                },
                 l.cycles,
                 l.overruns,
                 100.0 * l.overrun_share(),

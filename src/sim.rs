@@ -232,7 +232,11 @@ impl SimProcess {
         let twist = self.base_command.read(now).fresh().map_or([0.0; 3], |s| s.msg.twist);
         let _ = w.base.write_twist(&twist);
         if let Some(h) = self.hand.read_new() {
-            let _ = if h.close != 0 { w.gripper.close() } else { w.gripper.open() };
+            let _ = if h.close != 0 {
+                w.gripper.close()
+            } else {
+                w.gripper.open()
+            };
         }
         if self.steps.is_multiple_of(LASER_EVERY) {
             if let Ok(scan) = w.laser.read_scan() {

@@ -4,7 +4,7 @@
 //! progress, and collects each loop's statistics at the end.
 
 use anyhow::{Context as _, Result};
-use moca::run_record::{FollowMeView, LoopReport, Observation, RunCounters, RunObserver, RunReport, HitReport};
+use moca::run_record::{FollowMeView, HitReport, LoopReport, Observation, RunCounters, RunObserver, RunReport};
 use moca::run_record::{RECORDING_MAGIC, RECORD_COLUMNS};
 use moca::sim::SimSummary;
 use moca::topics::*;
@@ -49,15 +49,19 @@ pub struct Options<'a> {
 }
 
 /// The processes, in start order (the consumers first, the sim last: it starts the world once
-/// every other one answers), with their real-time placement.
+/// every other one answers), with their real-time placement: SCHED_FIFO priority and CPU.
+/// With `realtime`, everything else (the soft loops, the recorder, the processes' other
+/// threads) stays on CPU 0, so CPU 1 is the arm's and the base's, as `isolcpus` would make it.
 const PROCESSES: [(&str, Option<(u8, usize)>); 6] = [
     ("vision", None),
     ("planner", None),
     ("followme", None),
-    ("base", Some((79, 1))),
-    ("arm", Some((80, 1))),
+    ("base", Some((79, RT_CPU))),
+    ("arm", Some((80, RT_CPU))),
     ("sim", Some((70, 0))),
 ];
+/// The CPU of the arm and base loops.
+const RT_CPU: usize = 1;
 
 fn specs(o: &Options) -> Vec<ProcessSpec> {
     PROCESSES
@@ -178,7 +182,10 @@ fn mode_label(o: &Observation) -> &'static str {
 /// Runs the processes and records them into `bytes` (the recording's format); returns the
 /// report.
 pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<RunReport> {
-    let instance = o.instance.clone().unwrap_or_else(|| format!("sim{}", std::process::id()));
+    let instance = o
+        .instance
+        .clone()
+        .unwrap_or_else(|| format!("sim{}", std::process::id()));
     let (cleaned, _) = topic::cleanup_dead_nodes();
     if cleaned > 0 {
         tracing::info!("removed the iceoryx2 resources of {cleaned} dead node(s) from earlier runs");
@@ -193,6 +200,17 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<RunReport> {
         instance: instance.clone(),
         grace: Duration::from_secs(3),
     };
+    if o.realtime {
+        // The children inherit this thread's CPU set; their hard loops move to RT_CPU.
+        let others = core_affinity::get_core_ids()
+            .unwrap_or_default()
+            .into_iter()
+            .find(|c| c.id != RT_CPU);
+        match others {
+            Some(c) if core_affinity::set_for_current(c) => {}
+            _ => tracing::warn!("could not keep the soft processes off CPU {RT_CPU}"),
+        }
+    }
     let supervisor = std::thread::spawn(move || supervisor::run(&specs, &sup));
 
     bytes.extend_from_slice(RECORDING_MAGIC);

@@ -118,19 +118,22 @@ pub fn run(args: SimArgs) -> Result<()> {
         };
         lockstep::run(&opts, Some(&mut bytes))?
     } else {
-        crate::sim_processes::run(&crate::sim_processes::Options {
-            scenario: &scenario,
-            scenario_path: args.scenario.as_deref(),
-            config: &config,
-            config_path: args.config.as_deref(),
-            seed,
-            duration_s,
-            dir: &dir,
-            instance: args.instance.clone(),
-            realtime: !args.no_rt,
-            record_every_ms: args.record_every_ms,
-            trace_every_ms: TRACE_EVERY,
-        }, &mut bytes)?
+        crate::sim_processes::run(
+            &crate::sim_processes::Options {
+                scenario: &scenario,
+                scenario_path: args.scenario.as_deref(),
+                config: &config,
+                config_path: args.config.as_deref(),
+                seed,
+                duration_s,
+                dir: &dir,
+                instance: args.instance.clone(),
+                realtime: !args.no_rt,
+                record_every_ms: args.record_every_ms,
+                trace_every_ms: TRACE_EVERY,
+            },
+            &mut bytes,
+        )?
     };
     let wall = started.elapsed().as_secs_f64();
     let recording = dir.join("recording.bin");
@@ -145,7 +148,10 @@ pub fn run(args: SimArgs) -> Result<()> {
         let path = dir.join(name);
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))
     };
-    write("report.md", run_report::markdown(&report, &scenario, &followme, wall, &kernel, rt))?;
+    write(
+        "report.md",
+        run_report::markdown(&report, &scenario, &followme, wall, &kernel, rt),
+    )?;
     write("paths.svg", run_report::paths_svg(&report, &scenario))?;
     write("signals.svg", run_report::signals_svg(&report, &followme))?;
     let json = serde_json::json!({ "run_report": report, "wall_s": wall, "kernel": kernel, "preempt_rt": rt });

@@ -198,7 +198,7 @@ pub fn frame_to_msg(f: &StereoFrame, out: &mut msg::StereoFrameMsg) {
 /// The frame of a message; `None` when a count exceeds the people a view holds.
 pub fn frame_from_msg(m: &msg::StereoFrameMsg) -> Option<StereoFrame> {
     let (l, r) = (m.left_count as usize, m.right_count as usize);
-    (l <= MAX_PEOPLE && r <= MAX_PEOPLE).then(|| StereoFrame {
+    (l <= MAX_PEOPLE && r <= MAX_PEOPLE).then_some(StereoFrame {
         left: ViewDetections {
             people: m.left,
             count: l,

@@ -353,8 +353,10 @@ fn open_or_create_blackboard<T: Message>(
         reason,
     };
     // Whoever comes first creates the entry with the all-zero "never written" message; a
-    // creation race is resolved by opening again.
-    for _ in 0..100 {
+    // creation race is resolved by opening again. A service another process is still
+    // creating reads as corrupted until it is done: that, too, is retried, for up to a second.
+    let mut last = String::new();
+    for _ in 0..CREATION_RETRIES {
         match node
             .service_builder(sn)
             .blackboard_opener::<u64>()
@@ -363,6 +365,11 @@ fn open_or_create_blackboard<T: Message>(
         {
             Ok(s) => return Ok(s),
             Err(BlackboardOpenError::DoesNotExist) => {}
+            Err(e @ BlackboardOpenError::ServiceInCorruptedState) => {
+                last = format!("open: {e:?}");
+                std::thread::sleep(Duration::from_millis(1));
+                continue;
+            }
             Err(e) => return Err(err(format!("open: {e:?}"))),
         }
         let mut creator = node
@@ -381,28 +388,48 @@ fn open_or_create_blackboard<T: Message>(
             Err(e) => return Err(err(format!("create: {e:?}"))),
         }
     }
-    Err(err(
-        "the service kept appearing and disappearing (another process creating and removing it?)".into(),
-    ))
+    Err(err(format!(
+        "the service kept appearing and disappearing, or stayed half-created, for {CREATION_RETRIES} \
+         attempts (another process creating and removing it, or one that died creating it?); last: {last}"
+    )))
 }
+
+/// Attempts (1 ms apart) to open a service another process is creating.
+const CREATION_RETRIES: usize = 1000;
 
 fn open_or_create_queue<T: Message>(
     node: &Node<Ipc>,
     topic: &str,
     sn: &ServiceName,
 ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, TopicError> {
-    node.service_builder(sn)
-        .publish_subscribe::<T>()
-        .history_size(QUEUE_DEPTH)
-        .subscriber_max_buffer_size(QUEUE_DEPTH)
-        .enable_safe_overflow(true)
-        .max_publishers(4)
-        .max_subscribers(MAX_READERS)
-        .open_or_create()
-        .map_err(|e| TopicError::Service {
-            topic: topic.to_owned(),
-            reason: format!("{e:?}"),
-        })
+    // As for the blackboard: a service another process is still creating is retried.
+    let mut attempt = 0;
+    loop {
+        let result = node
+            .service_builder(sn)
+            .publish_subscribe::<T>()
+            .history_size(QUEUE_DEPTH)
+            .subscriber_max_buffer_size(QUEUE_DEPTH)
+            .enable_safe_overflow(true)
+            .max_publishers(4)
+            .max_subscribers(MAX_READERS)
+            .open_or_create();
+        match result {
+            Ok(s) => return Ok(s),
+            Err(e) => {
+                let reason = format!("{e:?}");
+                attempt += 1;
+                let transient = reason.contains("CorruptedState") || reason.contains("BeingCreated");
+                if !transient || attempt >= CREATION_RETRIES {
+                    return Err(TopicError::Service {
+                        topic: topic.to_owned(),
+                        reason,
+                    });
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        }
+    }
 }
 
 /// Writes the latest value of a topic.
