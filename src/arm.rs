@@ -304,7 +304,7 @@ pub fn ee_pose6(position: &[f64; 3], orientation: &[f64; 4]) -> Pose6 {
     [position[0], position[1], position[2], r, p, y]
 }
 
-/// The arm process: the arm cycle at 1 kHz, a quarter period after the sim publishes the state.
+/// The arm process: the arm cycle at 1 kHz, half a period after the sim publishes the state.
 pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
     let cycle = ArmCycle::new(&opts.config, 1e-3)?;
     let stiffness = opts.config.arm.stiffness;

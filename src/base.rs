@@ -164,8 +164,8 @@ impl BaseProcess {
     }
 }
 
-/// The base process: the admittance and the collision monitor at 1 kHz, half a period after
-/// the sim publishes (a quarter after the arm's torque).
+/// The base process: the admittance and the collision monitor at 1 kHz, three quarters of a
+/// period after the sim publishes (a quarter after the arm's torque).
 pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
     let cycle = BaseCycle::new(&opts.config, 1e-3)?;
     let setup = move |ctx: &Context| -> Result<BaseProcess, TopicError> {

@@ -35,13 +35,15 @@ pub struct NodeOptions {
 
 /// The phase (ns into each period) of the 1 kHz loops: the sim publishes the state, the arm
 /// answers with its torque, the base with its velocity, and the sim applies both next period.
+/// (Here the arm at 0.25 ms woke with a p99 latency three times that at 0.5 ms, in repeated
+/// runs: something periodic of this machine's lies there.)
 pub mod phase {
     /// The sim.
     pub const SIM: u64 = 0;
     /// The arm.
-    pub const ARM: u64 = 250_000;
+    pub const ARM: u64 = 500_000;
     /// The base.
-    pub const BASE: u64 = 500_000;
+    pub const BASE: u64 = 750_000;
 }
 
 /// Runs `step` at `rate_hz` (at `phase_ns` of each period, when given) until a stop is

@@ -60,6 +60,10 @@ const PROCESSES: [(&str, Option<(u8, usize)>); 6] = [
     ("arm", Some((80, RT_CPU))),
     ("sim", Some((70, 0))),
 ];
+/// The arm's and the base's entries in [`PROCESSES`].
+const BASE: usize = 3;
+/// See [`BASE`].
+const ARM: usize = 4;
 /// The CPU of the arm and base loops.
 const RT_CPU: usize = 1;
 
@@ -253,17 +257,31 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<RunReport> {
                 samples += 1;
                 if Instant::now() >= next_progress {
                     next_progress += Duration::from_secs(if interactive { 1 } else { 10 });
-                    let arm = rec.loops[4].latest(0).map(|s| s.msg);
+                    let mut health = |k: usize| {
+                        rec.loops[k].latest(0).map_or("-".to_string(), |s| {
+                            let m = s.msg;
+                            format!(
+                                "{} wake-up p99 {:.0} max {:.0} us, {} overruns",
+                                m.name_str(),
+                                m.wakeup.p99 as f64 / 1e3,
+                                m.wakeup.max as f64 / 1e3,
+                                m.overruns
+                            )
+                        })
+                    };
+                    let tracked = obs
+                        .estimate
+                        .is_some_and(|e| e.state == moca_tasks::vision::tracker::PartnerState::Tracked);
                     let line = format!(
-                        "t {:6.1}/{:.0} s  mode {:<8} partner {:4.2} m  tracked {:<3}  collisions {}  arm wake-up p99 {}  overruns {}",
+                        "t {:6.1}/{:.0} s  {:<8} partner {:4.2} m {:<9} collisions {}  {}; {}",
                         t.sim_time_ns as f64 * 1e-9,
                         o.duration_s,
                         mode_label(&obs),
                         (t.tcp[0] - t.partner[0]).hypot(t.tcp[1] - t.partner[1]),
-                        if obs.estimate.is_some_and(|e| e.position.is_some() && e.state == moca_tasks::vision::tracker::PartnerState::Tracked) { "yes" } else { "no" },
+                        if tracked { "tracked" } else { "not seen" },
                         t.collisions,
-                        arm.map_or("-".into(), |a| format!("{:.1} us", a.wakeup.p99 as f64 / 1e3)),
-                        arm.map_or(0, |a| a.overruns),
+                        health(ARM),
+                        health(BASE),
                     );
                     if interactive {
                         eprint!("\r{line}");

@@ -67,7 +67,7 @@ fn moca_sim_runs_and_refuses_what_it_cannot_do() {
     let bytes = std::fs::read(dir.join("recording.bin")).unwrap();
     assert_eq!(bytes.len(), 12 + 20 * RECORD_COLUMNS.len() * 8);
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
-    assert_eq!(report["lockstep_report"]["ticks"], 200);
+    assert_eq!(report["run_report"]["ticks"], 200);
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("| collisions of the base |"), "{md}");
     let mcap = std::fs::read(dir.join("recording.mcap")).unwrap();
@@ -78,9 +78,9 @@ fn moca_sim_runs_and_refuses_what_it_cannot_do() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 
-    let out = Command::new(MOCA).args(["sim"]).output().unwrap();
+    let out = Command::new(MOCA).args(["sim", "--duration=-1"]).output().unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--lockstep"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--duration"));
 
     let bad = std::env::temp_dir().join(format!("moca-sim-bad-{}.toml", std::process::id()));
     std::fs::write(&bad, "name = \"x\"\nduration = 1.0\nspeed = 3\n").unwrap();
