@@ -35,8 +35,8 @@ pub struct NodeOptions {
 
 /// The phase (ns into each period) of the 1 kHz loops: the sim publishes the state, the arm
 /// answers with its torque, the base with its velocity, and the sim applies both next period.
-/// (Here the arm at 0.25 ms woke with a p99 latency three times that at 0.5 ms, in repeated
-/// runs: something periodic of this machine's lies there.)
+/// (On the 2-core VM of benches/README.md the arm at 0.25 ms woke with a p99 latency three
+/// times that at 0.5 ms, 146 against 51 us in 40 s runs.)
 pub mod phase {
     /// The sim.
     pub const SIM: u64 = 0;
