@@ -11,7 +11,7 @@ use moca_runtime::msg::{
     Trajectory as TrajectoryMsg,
 };
 use moca_runtime::periodic::Tick;
-use moca_runtime::topic::{Context, LatestReader, LatestWriter, TopicError};
+use moca_runtime::topic::{Context, LatestReader, LatestWriter};
 use moca_tasks::control::arm::{
     ArmController, ArmInput, ArmOutput, ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame,
 };
@@ -163,9 +163,10 @@ impl ArmCycle {
     }
 }
 
-/// Where the arm process's targets come from: the follow-me output and the two trajectories,
-/// kept between cycles (a trajectory message comes only when it changes).
-struct ArmProcess {
+/// The arm process's cycle on its topics: the state in, the target from the follow-me output
+/// and the two trajectories (kept between cycles: a trajectory message comes only when it
+/// changes), the command, the base torque and the status out.
+pub struct ArmProcess {
     cycle: ArmCycle,
     stiffness: [f64; 6],
     state: LatestReader<moca_runtime::msg::ArmState>,
@@ -187,7 +188,31 @@ struct ArmProcess {
 }
 
 impl ArmProcess {
-    fn step(&mut self, tick: &Tick) {
+    /// The cycle with `config`'s parameters, on the topics of `ctx`'s instance.
+    pub fn open(ctx: &Context, config: &MocaConfig) -> anyhow::Result<Self> {
+        Ok(Self {
+            cycle: ArmCycle::new(config, 1e-3)?,
+            stiffness: config.arm.stiffness,
+            state: ctx.latest_reader(ARM_STATE.0, ARM_STATE.1, ARM_STATE_STALE_NS)?,
+            odometry: ctx.latest_reader(ODOMETRY.0, ODOMETRY.1, ODOMETRY_STALE_NS)?,
+            followme: ctx.latest_reader(FOLLOWME.0, FOLLOWME.1, FOLLOWME_STALE_NS)?,
+            primitive_topic: ctx.latest_reader(PRIMITIVE.0, PRIMITIVE.1, NEVER_STALE)?,
+            trajectory_topic: ctx.latest_reader(TRAJECTORY.0, TRAJECTORY.1, NEVER_STALE)?,
+            planner: ctx.latest_reader(PLANNER.0, PLANNER.1, PLANNER_STALE_NS)?,
+            command: ctx.latest_writer(ARM_COMMAND.0, ARM_COMMAND.1)?,
+            base_torque: ctx.latest_writer(BASE_TORQUE.0, BASE_TORQUE.1)?,
+            status: ctx.latest_writer(ARM_STATUS.0, ARM_STATUS.1)?,
+            primitive: None,
+            trajectory: None,
+            hold: None,
+            visual_hold: None,
+            law_failures: 0,
+            safety_faults: 0,
+        })
+    }
+
+    /// One cycle at `tick`. Allocates nothing.
+    pub fn step(&mut self, tick: &Tick) {
         let now_ns = tick.deadline_ns;
         let now = crate::node::seconds(tick);
         // No fresh state, no command (the FCI's contract: a command answers a state).
@@ -306,34 +331,12 @@ pub fn ee_pose6(position: &[f64; 3], orientation: &[f64; 4]) -> Pose6 {
 
 /// The arm process: the arm cycle at 1 kHz, half a period after the sim publishes the state.
 pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
-    let cycle = ArmCycle::new(&opts.config, 1e-3)?;
-    let stiffness = opts.config.arm.stiffness;
-    let setup = move |ctx: &Context| -> Result<ArmProcess, TopicError> {
-        Ok(ArmProcess {
-            cycle,
-            stiffness,
-            state: ctx.latest_reader(ARM_STATE.0, ARM_STATE.1, ARM_STATE_STALE_NS)?,
-            odometry: ctx.latest_reader(ODOMETRY.0, ODOMETRY.1, ODOMETRY_STALE_NS)?,
-            followme: ctx.latest_reader(FOLLOWME.0, FOLLOWME.1, FOLLOWME_STALE_NS)?,
-            primitive_topic: ctx.latest_reader(PRIMITIVE.0, PRIMITIVE.1, NEVER_STALE)?,
-            trajectory_topic: ctx.latest_reader(TRAJECTORY.0, TRAJECTORY.1, NEVER_STALE)?,
-            planner: ctx.latest_reader(PLANNER.0, PLANNER.1, PLANNER_STALE_NS)?,
-            command: ctx.latest_writer(ARM_COMMAND.0, ARM_COMMAND.1)?,
-            base_torque: ctx.latest_writer(BASE_TORQUE.0, BASE_TORQUE.1)?,
-            status: ctx.latest_writer(ARM_STATUS.0, ARM_STATUS.1)?,
-            primitive: None,
-            trajectory: None,
-            hold: None,
-            visual_hold: None,
-            law_failures: 0,
-            safety_faults: 0,
-        })
-    };
+    let config = opts.config.clone();
     run_loop(
         opts,
         1000.0,
         Some(crate::node::phase::ARM),
-        move |ctx| setup(ctx).map_err(|e| e.to_string()),
+        move |ctx| ArmProcess::open(ctx, &config).map_err(|e| format!("{e:#}")),
         |s: &mut ArmProcess, tick| {
             s.step(tick);
             ControlFlow::<()>::Continue(())

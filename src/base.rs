@@ -7,7 +7,7 @@ use moca_runtime::msg::{
     base_status, BaseCommand, BaseState, BaseVirtualTorque, FollowMeMsg, ObstacleWindowMsg, OBSTACLE_WINDOW_CELLS,
 };
 use moca_runtime::periodic::Tick;
-use moca_runtime::topic::{Context, Input, LatestReader, LatestWriter, TopicError};
+use moca_runtime::topic::{Context, Input, LatestReader, LatestWriter};
 use moca_tasks::control::admittance::{world_to_body, AdmittanceError, AdmittanceGains, BaseAdmittance};
 use moca_tasks::planning::costmap::ObstacleField;
 use moca_tasks::planning::costmap::ObstacleWindow;
@@ -117,7 +117,9 @@ impl BaseCycle {
     }
 }
 
-struct BaseProcess {
+/// The base process's cycle on its topics: the arm's torque, the odometry, the obstacle
+/// window and the brake requests in, the velocity command out.
+pub struct BaseProcess {
     cycle: BaseCycle,
     monitor: CollisionMonitor,
     window: ObstacleWindow,
@@ -131,7 +133,24 @@ struct BaseProcess {
 }
 
 impl BaseProcess {
-    fn step(&mut self, tick: &Tick) {
+    /// The cycle with `config`'s parameters, on the topics of `ctx`'s instance.
+    pub fn open(ctx: &Context, config: &MocaConfig) -> anyhow::Result<Self> {
+        Ok(Self {
+            cycle: BaseCycle::new(config, 1e-3)?,
+            monitor: CollisionMonitor::new(MonitorConfig::default()),
+            window: ObstacleWindow::new(OBSTACLE_WINDOW_CELLS),
+            torque: ctx.latest_reader(BASE_TORQUE.0, BASE_TORQUE.1, BASE_TORQUE_STALE_NS)?,
+            odometry: ctx.latest_reader(ODOMETRY.0, ODOMETRY.1, ODOMETRY_STALE_NS)?,
+            obstacles: ctx.latest_reader(OBSTACLES.0, OBSTACLES.1, NEVER_STALE)?,
+            followme: ctx.latest_reader(FOLLOWME.0, FOLLOWME.1, NEVER_STALE)?,
+            command: ctx.latest_writer(BASE_COMMAND.0, BASE_COMMAND.1)?,
+            brakes_seen: None,
+            slowed: 0,
+        })
+    }
+
+    /// One cycle at `tick`. Allocates nothing.
+    pub fn step(&mut self, tick: &Tick) {
         let now_ns = tick.deadline_ns;
         let torque = self.torque.read(now_ns);
         if let Some(m) = self.obstacles.read_new() {
@@ -167,26 +186,12 @@ impl BaseProcess {
 /// The base process: the admittance and the collision monitor at 1 kHz, three quarters of a
 /// period after the sim publishes (a quarter after the arm's torque).
 pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
-    let cycle = BaseCycle::new(&opts.config, 1e-3)?;
-    let setup = move |ctx: &Context| -> Result<BaseProcess, TopicError> {
-        Ok(BaseProcess {
-            cycle,
-            monitor: CollisionMonitor::new(MonitorConfig::default()),
-            window: ObstacleWindow::new(OBSTACLE_WINDOW_CELLS),
-            torque: ctx.latest_reader(BASE_TORQUE.0, BASE_TORQUE.1, BASE_TORQUE_STALE_NS)?,
-            odometry: ctx.latest_reader(ODOMETRY.0, ODOMETRY.1, ODOMETRY_STALE_NS)?,
-            obstacles: ctx.latest_reader(OBSTACLES.0, OBSTACLES.1, NEVER_STALE)?,
-            followme: ctx.latest_reader(FOLLOWME.0, FOLLOWME.1, NEVER_STALE)?,
-            command: ctx.latest_writer(BASE_COMMAND.0, BASE_COMMAND.1)?,
-            brakes_seen: None,
-            slowed: 0,
-        })
-    };
+    let config = opts.config.clone();
     run_loop(
         opts,
         1000.0,
         Some(crate::node::phase::BASE),
-        move |ctx| setup(ctx).map_err(|e| e.to_string()),
+        move |ctx| BaseProcess::open(ctx, &config).map_err(|e| format!("{e:#}")),
         |s: &mut BaseProcess, tick| {
             s.step(tick);
             ControlFlow::<()>::Continue(())

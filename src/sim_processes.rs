@@ -184,8 +184,8 @@ fn mode_label(o: &Observation) -> &'static str {
 }
 
 /// Runs the processes and records them into `bytes` (the recording's format); returns the
-/// report.
-pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<RunReport> {
+/// report, and whether the scenario ran to its end (not stopped by Ctrl-C or a failure).
+pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, bool)> {
     let instance = o
         .instance
         .clone()
@@ -328,13 +328,6 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<RunReport> {
     if !failed.is_empty() {
         tracing::warn!("process(es) failed: {}", failed.join(", "));
     }
-    match summary {
-        Some(s) if s.completed => {}
-        _ => tracing::warn!(
-            "the scenario did not run to its end: {:.1} of {:.1} s simulated",
-            report.simulated_s,
-            o.duration_s
-        ),
-    }
-    Ok(report)
+    let completed = summary.is_some_and(|s| s.completed);
+    Ok((report, completed))
 }

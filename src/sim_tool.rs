@@ -107,7 +107,7 @@ pub fn run(args: SimArgs) -> Result<()> {
     let seed = args.seed.unwrap_or(scenario.seed);
     let started = std::time::Instant::now();
     let mut bytes = Vec::new();
-    let report = if args.lockstep {
+    let (report, completed) = if args.lockstep {
         let opts = LockstepOptions {
             seed,
             scenario: scenario.clone(),
@@ -116,7 +116,7 @@ pub fn run(args: SimArgs) -> Result<()> {
             record_every: args.record_every_ms,
             trace_every: TRACE_EVERY,
         };
-        lockstep::run(&opts, Some(&mut bytes))?
+        (lockstep::run(&opts, Some(&mut bytes))?, true)
     } else {
         crate::sim_processes::run(
             &crate::sim_processes::Options {
@@ -186,6 +186,14 @@ pub fn run(args: SimArgs) -> Result<()> {
         );
     }
     println!("run directory: {}", dir.display());
+    if !completed {
+        bail!(
+            "the run stopped after {:.1} of {:.1} simulated seconds (Ctrl-C, or a process failed: see \
+             above); the run directory has what was recorded",
+            report.simulated_s,
+            duration_s
+        );
+    }
     Ok(())
 }
 

@@ -124,3 +124,139 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
     assert_eq!(stale, 0, "the base read a fresh torque every cycle");
     assert!(braking > 0, "the brake request was served");
 }
+
+/// The processes' cycles as `moca sim` runs them, their topics included: 10,000 cycles of the
+/// arm process (haptic guidance, then visual guidance on a planner's trajectory with a base
+/// reference) and of the base process (its collision monitor on an obstacle window, a brake
+/// request) allocate nothing after start-up.
+#[test]
+fn ten_thousand_arm_and_base_process_cycles_allocate_nothing() {
+    use moca::arm::ArmProcess;
+    use moca::base::BaseProcess;
+    use moca::topics::*;
+    use moca::wire;
+    use moca_runtime::msg::{
+        ArmCommand, ArmState, BaseCommand, FollowMeMsg, ObstacleWindowMsg, PlannerStatus, Trajectory as TrajectoryMsg,
+    };
+    use moca_runtime::periodic::Tick;
+    use moca_tasks::planning::costmap::ObstacleWindow;
+    use moca_tasks::planning::spline::{spline, Boundary};
+    use moca_tasks::planning::trajectory::Trajectory;
+
+    let cfg = MocaConfig::parse(DEFAULT_MOCA_CONFIG).unwrap();
+    let instance = format!("noallocp{}", std::process::id());
+    let sim = Context::new(&instance, "sim").unwrap();
+    let mut state_out = sim.latest_writer::<ArmState>(ARM_STATE.0, ARM_STATE.1).unwrap();
+    let mut odometry_out = sim.latest_writer::<BaseState>(ODOMETRY.0, ODOMETRY.1).unwrap();
+    let mut followme_out = sim.latest_writer::<FollowMeMsg>(FOLLOWME.0, FOLLOWME.1).unwrap();
+    let mut trajectory_out = sim.latest_writer::<TrajectoryMsg>(TRAJECTORY.0, TRAJECTORY.1).unwrap();
+    let mut planner_out = sim.latest_writer::<PlannerStatus>(PLANNER.0, PLANNER.1).unwrap();
+    let mut obstacles_out = sim
+        .latest_writer::<ObstacleWindowMsg>(OBSTACLES.0, OBSTACLES.1)
+        .unwrap();
+    let mut command_in = sim
+        .latest_reader::<ArmCommand>(ARM_COMMAND.0, ARM_COMMAND.1, u64::MAX)
+        .unwrap();
+    let mut base_in = sim
+        .latest_reader::<BaseCommand>(BASE_COMMAND.0, BASE_COMMAND.1, u64::MAX)
+        .unwrap();
+    let arm_ctx = Context::new(&instance, "arm").unwrap();
+    let base_ctx = Context::new(&instance, "base").unwrap();
+    let mut arm = ArmProcess::open(&arm_ctx, &cfg).unwrap();
+    let mut base = BaseProcess::open(&base_ctx, &cfg).unwrap();
+
+    let mut plant = SimArm::new(
+        Model::from_urdf_str(PANDA_URDF).unwrap(),
+        &cfg.arm.frame,
+        0.0,
+        SimArmConfig::default(),
+        3,
+    )
+    .unwrap();
+    // A wall 0.2 m ahead of the base's front, in the window the base's monitor reads.
+    let mut wall = Costmap::new(CostmapConfig::default(), [-3.0, -3.0], [6.0, 6.0]);
+    wall.add_static_box(&Box2 {
+        center: [0.6, 0.0],
+        size: [0.2, 2.0],
+        yaw: 0.0,
+    });
+    wall.update(0);
+    let mut window = ObstacleWindow::new(moca_runtime::msg::OBSTACLE_WINDOW_CELLS);
+    window.copy_from(&wall, [0.0, 0.0]);
+    let mut window_msg = Box::<ObstacleWindowMsg>::default();
+    wire::window_to_msg(&window, &mut window_msg);
+    let start = 1_000_000_000u64;
+    obstacles_out.publish(start, &mut window_msg);
+
+    let mut odometry = BaseState::default();
+    let (mut arm_allocs, mut base_allocs, mut commands, mut moving) = (0, 0, 0, 0);
+    let mut fm = FollowMeMsg {
+        mode: 1,
+        eta: [1.0, 1.0],
+        nullspace_scale: 1.0,
+        ..FollowMeMsg::default()
+    };
+    let mut trajectory_msg = Box::<TrajectoryMsg>::default();
+    for k in 0..12_000u64 {
+        let now = start + k * 1_000_000;
+        let tick = Tick {
+            index: k,
+            deadline_ns: now,
+            wake_ns: now,
+            stats_due: false,
+        };
+        if k == 5000 {
+            // Visual guidance: a trajectory from where the hand is, 10 cm on in 5 s.
+            fm.mode = 0;
+            let from = [0.3, 0.0, 0.5, std::f64::consts::PI, 0.0, 0.0];
+            let mut to = from;
+            to[0] += 0.1;
+            let mut t = Trajectory::default();
+            spline(&[0.0, 5.0], &[from, to], &Boundary::default(), &mut t).unwrap();
+            t.start_time = now as f64 * 1e-9;
+            wire::trajectory_to_msg(&t, 1, &mut trajectory_msg);
+            trajectory_out.publish(now, &mut trajectory_msg);
+        }
+        if k == 9000 {
+            fm.brakes += 1;
+        }
+        let mut state = ArmState::default();
+        wire::arm_state_to_msg(&plant.read_state().unwrap(), &mut state);
+        state_out.publish(now, &mut state);
+        if k % 10 == 0 {
+            odometry_out.publish(now, &mut odometry);
+        }
+        followme_out.publish(now, &mut fm);
+        let mut reference = PlannerStatus {
+            base_pose: [0.02, 0.0, 0.0],
+            reference_valid: u32::from(fm.mode == 0),
+            ..PlannerStatus::default()
+        };
+        planner_out.publish(now, &mut reference);
+        // After start-up (the first cycles open and fill what they read), every cycle counts.
+        let counted = k >= 2000;
+        let a = allocations_in(|| arm.step(&tick));
+        let b = allocations_in(|| base.step(&tick));
+        if counted {
+            arm_allocs += a;
+            base_allocs += b;
+        }
+        if let Some(c) = command_in.read_new() {
+            commands += 1;
+            plant.write_torque(&c.tau).unwrap();
+        }
+        if let Some(c) = base_in.read_new() {
+            odometry.twist = c.twist;
+            moving += u32::from(c.twist[0].hypot(c.twist[1]) > 1e-4);
+            for i in 0..3 {
+                odometry.pose[i] += 1e-3 * c.twist[i];
+            }
+        }
+        plant.step(1e-3);
+    }
+    assert_eq!(arm_allocs, 0, "allocations in 10,000 arm process cycles");
+    assert_eq!(base_allocs, 0, "allocations in 10,000 base process cycles");
+    // They did their work: a command answered nearly every state, the base moved.
+    assert!(commands > 11_000, "{commands} commands");
+    assert!(moving > 0, "the base never moved");
+}

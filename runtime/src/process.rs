@@ -123,16 +123,20 @@ where
             report.log(&spec.process);
             // A hard loop keeps the CPUs out of deep idle states while it runs, as cyclictest
             // does: waking a vCPU or a core from them costs up to milliseconds.
-            let _idle_guard = spec.rt.priority.is_some().then(|| match rt::CpuDmaLatency::hold_zero() {
-                Ok(g) => {
-                    tracing::info!(thread = %spec.process, "holding /dev/cpu_dma_latency at 0 us");
-                    Some(g)
-                }
-                Err(e) => {
-                    tracing::warn!(thread = %spec.process, "deep idle states stay allowed: {e}");
-                    None
-                }
-            });
+            let _idle_guard = spec
+                .rt
+                .priority
+                .is_some()
+                .then(|| match rt::CpuDmaLatency::hold_zero() {
+                    Ok(g) => {
+                        tracing::info!(thread = %spec.process, "holding /dev/cpu_dma_latency at 0 us");
+                        Some(g)
+                    }
+                    Err(e) => {
+                        tracing::warn!(thread = %spec.process, "deep idle states stay allowed: {e}");
+                        None
+                    }
+                });
             let ctx = Context::new(&spec.instance, &spec.process)?;
             let mut stats_writer = ctx.latest_writer::<LoopStatsMsg>(&spec.process, LOOP_STATS_TOPIC)?;
             let mut state = setup(&ctx).map_err(|reason| ProcessError::Setup {

@@ -260,18 +260,15 @@ pub fn apply(settings: &RtSettings) -> RtReport {
     }
 
     if let Some(cpu) = settings.cpu {
-        let ids = core_affinity::get_core_ids().unwrap_or_default();
-        report.affinity = match ids.into_iter().find(|c| c.id == cpu) {
-            Some(id) if core_affinity::set_for_current(id) => {
+        // Any online CPU the cpuset allows, not only those of the inherited mask (a supervisor
+        // keeps its children off the real-time CPU; their real-time threads move onto it).
+        report.affinity = match pin_current_thread(cpu) {
+            Ok(()) => {
                 report.effective_cpu = Some(cpu);
                 StepOutcome::Ok(format!("pinned to CPU {cpu}"))
             }
-            Some(_) => StepOutcome::Warn(format!(
-                "could not pin to CPU {cpu} ({}); check the process's cpuset",
-                errno_text()
-            )),
-            None => StepOutcome::Warn(format!(
-                "CPU {cpu} is not in this process's affinity mask; check taskset/cpuset"
+            Err(e) => StepOutcome::Warn(format!(
+                "could not pin to CPU {cpu} ({e}); is it online and in the process's cpuset?"
             )),
         };
     }
@@ -288,6 +285,25 @@ pub fn apply(settings: &RtSettings) -> RtReport {
         report.stack = StepOutcome::Ok(format!("{} KiB of stack touched", settings.prefault_stack_bytes / 1024));
     }
     report
+}
+
+/// Pins the calling thread to `cpu` (`sched_setaffinity`).
+fn pin_current_thread(cpu: usize) -> Result<(), String> {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return Err(format!("CPU {cpu} is beyond the {} a CPU set holds", libc::CPU_SETSIZE));
+    }
+    // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes within it (cpu checked
+    // above); sched_setaffinity reads size_of::<cpu_set_t>() bytes of it.
+    let rc = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set)
+    };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(errno_text())
+    }
 }
 
 fn set_fifo(priority: u8) -> StepOutcome {

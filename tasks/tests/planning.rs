@@ -524,6 +524,52 @@ mod replanning {
     }
 
     #[test]
+    fn a_start_the_map_calls_a_collision_is_planned_from_the_nearest_free_pose() {
+        // A post a few centimetres inside the footprint's front-left corner (0.3, 0.275): laser
+        // noise or the grid put it there, and the robot can back away from it.
+        let rel = rel();
+        let post = map_with(&[Box2 {
+            center: [0.3, 0.25],
+            size: [0.12, 0.12],
+            yaw: 0.0,
+        }]);
+        let planner = Planner::new(PlannerConfig::default(), &post);
+        assert!(planner.pose_collides(&post, [0.0; 3]), "the start collides");
+        let mut r = Replanner::new(
+            ReplanConfig {
+                start_escape: 0.0,
+                ..ReplanConfig::default()
+            },
+            PlannerConfig::default(),
+            TimingConfig::default(),
+            &post,
+        );
+        let goal = ee_at([4.0, 0.0, 0.0]);
+        assert_eq!(
+            r.step(&at_origin(&post, &rel, 0.0, goal)),
+            ReplanStatus::Failed(PlanResult::StartInCollision),
+            "without the escape"
+        );
+        let mut r = replanner(&post);
+        assert_eq!(
+            r.step(&at_origin(&post, &rel, 0.0, goal)),
+            ReplanStatus::Replaced(ReplaceReason::First)
+        );
+        // The trajectory begins where the end effector is and its base path moves clear
+        // within start_escape (its second waypoint, mapped back to the base, is free).
+        let t = r.active().unwrap();
+        let first = t.sample(0.0).unwrap().position;
+        assert!((first[0] - 0.6).abs() < 1e-9 && first[1].abs() < 1e-9, "{first:?}");
+        let end = t.sample(t.duration()).unwrap().position;
+        assert!((end[0] - goal[0]).hypot(end[1] - goal[1]) < 1e-6, "{end:?}");
+        let away = (1..40)
+            .map(|k| t.sample(k as f64 * 0.05).unwrap().position)
+            .map(|p| [p[0] - 0.6 * p[5].cos(), p[1] - 0.6 * p[5].sin(), p[5]])
+            .find(|b| !planner.pose_collides(&post, *b));
+        assert!(away.is_some(), "the base never gets clear in the first 2 s");
+    }
+
+    #[test]
     fn a_robot_held_back_far_from_its_trajectory_gets_one_from_where_it_is() {
         // The collision monitor (or a push) keeps the base at the origin while the trajectory
         // runs on: past max_deviation the replanner starts over from the robot.

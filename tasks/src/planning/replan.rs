@@ -39,6 +39,10 @@ pub struct ReplanConfig {
     /// A base goal in collision is moved to the nearest free pose within this distance (m) on
     /// the robot's side of it: the robot stops short or beside it, never nearer the partner.
     pub goal_retreat: f64,
+    /// A start the footprint collides at (the costmap's cells and the laser's noise can
+    /// put an obstacle cell under a base that does not touch anything) is planned from the
+    /// nearest free pose within this distance (m), the trajectory beginning where the robot is.
+    pub start_escape: f64,
     /// Spacing of the trajectory's waypoints along the planned path (m).
     pub waypoint_spacing: f64,
     /// Step of the blocked-trajectory check along the remaining trajectory (s).
@@ -54,6 +58,7 @@ impl Default for ReplanConfig {
             goal_turn: 0.1,
             max_deviation: 0.25,
             goal_retreat: 1.0,
+            start_escape: 0.2,
             waypoint_spacing: 0.5,
             check_step: 0.2,
         }
@@ -284,6 +289,25 @@ impl Replanner {
         None
     }
 
+    /// The nearest pose within `start_escape` of `start` where the unpadded footprint is free:
+    /// rings a map cell apart, 16 directions each, the heading kept. `None` when none is.
+    fn escape(&self, map: &Costmap, start: [f64; 3]) -> Option<[f64; 3]> {
+        let planner = self.unpadded.as_ref().unwrap_or(&self.planner);
+        let step = map.resolution();
+        let mut r = step;
+        while r <= self.cfg.start_escape {
+            for k in 0..16 {
+                let (s, c) = (k as f64 * std::f64::consts::FRAC_PI_8).sin_cos();
+                let p = [start[0] + r * c, start[1] + r * s, start[2]];
+                if !planner.pose_collides(map, p) {
+                    return Some(p);
+                }
+            }
+            r += step;
+        }
+        None
+    }
+
     /// One step (10 Hz).
     pub fn step(&mut self, input: &ReplanInput) -> ReplanStatus {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
@@ -328,6 +352,12 @@ impl Replanner {
         let mut result = self.planner.plan(input.map, start_base, goal, &mut self.path);
         if let (PlanResult::StartInCollision, Some(unpadded)) = (result, self.unpadded.as_mut()) {
             result = unpadded.plan(input.map, start_base, goal, &mut self.path);
+        }
+        if result == PlanResult::StartInCollision {
+            if let Some(free) = self.escape(input.map, start_base) {
+                let planner = self.unpadded.as_mut().unwrap_or(&mut self.planner);
+                result = planner.plan(input.map, free, goal, &mut self.path);
+            }
         }
         let PlanResult::Found { length, .. } = result else {
             return ReplanStatus::Failed(result);
