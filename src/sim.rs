@@ -331,6 +331,8 @@ pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
             "the `{who}` process never answered within {} s: the scenario did not start",
             START_TIMEOUT_NS / 1_000_000_000
         ),
+        // Stopped on request (Ctrl-C): a clean end; sim.json says how far it got.
+        SimEnd::Done if !completed && moca_runtime::signals::stop_requested() => Ok(()),
         SimEnd::Done if !completed => anyhow::bail!("stopped after {steps} of {ticks} steps"),
         SimEnd::Done => Ok(()),
     }
