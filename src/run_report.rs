@@ -252,7 +252,7 @@ pub fn markdown(
     }
     let _ = writeln!(
         s,
-        "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); neck error \
+        "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); neck error (in the odometry frame the robot believes, so its drift counts) \
          against the truth: median {:.3} m, p95 {:.3} m.\n\n## Arm and base\n\n{} law failure(s), {} safety \
          fault(s); largest push on the hand {:.1} N.",
         report.vision_estimates,
