@@ -76,7 +76,7 @@ pub fn run_loop<S: 'static, B: Send + 'static>(
     Ok(outcome.result)
 }
 
-/// The follow-me step's clock: seconds of CLOCK_MONOTONIC at the cycle's deadline, the clock
+/// The tasks' clock in a process: seconds of CLOCK_MONOTONIC at the cycle's deadline, the clock
 /// every process stamps with (trajectories start and are sampled on it).
 pub fn seconds(tick: &Tick) -> f64 {
     tick.deadline_ns as f64 * 1e-9

@@ -291,13 +291,52 @@ impl Costmap {
     }
 }
 
-/// What the base's collision monitor reads of a map: the distance to the nearest obstacle.
+/// What the base's collision monitor reads of a map: the distance to the nearest obstacle,
+/// on a grid of cells.
 pub trait ObstacleField {
     /// Cell size (m).
     fn resolution(&self) -> f64;
-    /// Distance (m) from the centre of the cell holding `p` to the nearest obstacle: 0 on an
-    /// obstacle or off the field, infinite beyond the inflation radius.
-    fn obstacle_distance_at(&self, p: [f64; 2]) -> f64;
+    /// World position of the grid's lower-left corner (m).
+    fn grid_origin(&self) -> [f64; 2];
+    /// Distance (m) from the centre of cell (ix, iy) to the nearest obstacle: 0 on an obstacle
+    /// or off the field, infinite beyond the inflation radius.
+    fn cell_distance(&self, ix: i64, iy: i64) -> f64;
+
+    /// The distance of the cell holding `p` (see [`ObstacleField::cell_distance`]).
+    fn obstacle_distance_at(&self, p: [f64; 2]) -> f64 {
+        let (o, r) = (self.grid_origin(), self.resolution());
+        let (x, y) = ((p[0] - o[0]) / r, (p[1] - o[1]) / r);
+        if !(x.is_finite() && y.is_finite()) {
+            return 0.0;
+        }
+        self.cell_distance(x.floor() as i64, y.floor() as i64)
+    }
+
+    /// The distance at `p` interpolated bilinearly between the four nearest cell centres, so
+    /// that it changes smoothly as `p` moves (a nearest-cell read stays flat across a cell).
+    /// Next to an obstacle it reads the distance to the obstacle's edge plus half a cell.
+    /// Where a neighbour lies beyond the inflation radius, the smallest of the four.
+    fn obstacle_distance_smooth(&self, p: [f64; 2]) -> f64 {
+        let (o, r) = (self.grid_origin(), self.resolution());
+        let (x, y) = ((p[0] - o[0]) / r - 0.5, (p[1] - o[1]) / r - 0.5);
+        if !(x.is_finite() && y.is_finite()) {
+            return 0.0;
+        }
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let (ix, iy) = (x0 as i64, y0 as i64);
+        let d = [
+            self.cell_distance(ix, iy),
+            self.cell_distance(ix + 1, iy),
+            self.cell_distance(ix, iy + 1),
+            self.cell_distance(ix + 1, iy + 1),
+        ];
+        if d.iter().all(|v| v.is_finite()) {
+            (d[0] * (1.0 - fx) + d[1] * fx) * (1.0 - fy) + (d[2] * (1.0 - fx) + d[3] * fx) * fy
+        } else {
+            d.iter().copied().fold(f64::INFINITY, f64::min)
+        }
+    }
 }
 
 impl ObstacleField for Costmap {
@@ -305,8 +344,15 @@ impl ObstacleField for Costmap {
         self.cfg.resolution
     }
 
-    fn obstacle_distance_at(&self, p: [f64; 2]) -> f64 {
-        self.cell(p).map_or(0.0, |(x, y)| self.obstacle_distance(x, y))
+    fn grid_origin(&self) -> [f64; 2] {
+        self.origin
+    }
+
+    fn cell_distance(&self, ix: i64, iy: i64) -> f64 {
+        if ix < 0 || iy < 0 || ix as usize >= self.width || iy as usize >= self.height {
+            return 0.0;
+        }
+        self.obstacle_distance(ix as usize, iy as usize)
     }
 }
 
@@ -436,14 +482,15 @@ impl ObstacleField for ObstacleWindow {
         self.resolution
     }
 
-    fn obstacle_distance_at(&self, p: [f64; 2]) -> f64 {
-        let x = (p[0] - self.origin[0]) / self.resolution;
-        let y = (p[1] - self.origin[1]) / self.resolution;
-        if x >= 0.0 && y >= 0.0 && (x as usize) < self.width && (y as usize) < self.height {
-            f64::from(self.distance[y as usize * self.width + x as usize])
-        } else {
-            0.0
+    fn grid_origin(&self) -> [f64; 2] {
+        self.origin
+    }
+
+    fn cell_distance(&self, ix: i64, iy: i64) -> f64 {
+        if ix < 0 || iy < 0 || ix as usize >= self.width || iy as usize >= self.height {
+            return 0.0;
         }
+        f64::from(self.distance[iy as usize * self.width + ix as usize])
     }
 }
 
@@ -542,6 +589,13 @@ mod tests {
             assert_eq!(w.obstacle_distance_at(p), m.obstacle_distance_at(p), "at {p:?}");
         }
         assert_eq!(w.obstacle_distance_at([-2.9, 1.0]), 0.0);
+        // Away from the window's edge the smooth read agrees too (to the rounding of the
+        // window's own origin).
+        for i in 0..100 {
+            let p = [0.5 + i as f64 * 0.013, -0.5 + i as f64 * 0.009];
+            let (a, b) = (w.obstacle_distance_smooth(p), m.obstacle_distance_smooth(p));
+            assert!((a - b).abs() < 1e-9 || a == b, "at {p:?}: {a} against {b}");
+        }
         // Near the map's edge the window stays on the map.
         w.copy_from(&m, [-2.9, -1.9]);
         assert_eq!(w.origin(), [-3.0, -2.0]);
@@ -557,5 +611,26 @@ mod tests {
             back.set([f64::NAN, 0.0], 0.05, 8, 8, &copy),
             Err(WindowError::Geometry { .. })
         ));
+    }
+
+    #[test]
+    fn the_smooth_distance_reads_the_distance_to_an_edge_plus_half_a_cell() {
+        // A wall whose face is at x = 1.0, on 5 cm cells: approaching it, the smooth read falls
+        // linearly, 1:1 with the true distance, where the nearest-cell read steps by 5 cm.
+        let mut m = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [3.0, 3.0]);
+        m.add_static_box(&Box2 {
+            center: [1.5, 1.5],
+            size: [1.0, 2.0],
+            yaw: 0.0,
+        });
+        m.update(0);
+        for k in 0..40 {
+            let x = 0.55 + k as f64 * 0.01;
+            let truth = 1.0 - x;
+            let smooth = m.obstacle_distance_smooth([x, 1.5]) - 0.025;
+            assert!((smooth - truth).abs() < 1e-6, "at x = {x}: {smooth} against {truth}");
+        }
+        assert_eq!(m.obstacle_distance_smooth([1.2, 1.5]), 0.0);
+        assert_eq!(m.obstacle_distance_smooth([-1.0, 1.5]), 0.0, "off the map");
     }
 }

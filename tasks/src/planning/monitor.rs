@@ -61,13 +61,16 @@ impl CollisionMonitor {
         Self { cfg }
     }
 
-    /// The footprint's clearance at `pose` (x, y, yaw) to the nearest lethal cell of `map`
-    /// (m; 0 off the map or on an obstacle), half a cell taken off for the grid.
+    /// The footprint's clearance at `pose` (x, y, yaw) to the obstacles of `map` (m; 0 off the
+    /// map or on an obstacle): the smallest smooth distance read along its boundary, half a
+    /// cell taken off for the grid. Smooth, so that creeping toward an obstacle within a cell
+    /// reads as coming nearer (a nearest-cell read would let the base advance a whole cell,
+    /// 5 cm, at a constant clearance).
     pub fn clearance(&self, map: &impl ObstacleField, pose: [f64; 3]) -> f64 {
         let (hl, hw) = (self.cfg.footprint[0] / 2.0, self.cfg.footprint[1] / 2.0);
         let mut min = f64::INFINITY;
         any_boundary_point(hl, hw, pose, map.resolution() / 2.0, |q| {
-            min = min.min(map.obstacle_distance_at(q));
+            min = min.min(map.obstacle_distance_smooth(q));
             false
         });
         (min - map.resolution() / 2.0).max(0.0)
@@ -91,7 +94,7 @@ impl CollisionMonitor {
         let (hl, hw) = (self.cfg.footprint[0] / 2.0, self.cfg.footprint[1] / 2.0);
         let reach = hl.hypot(hw);
         let travel = (velocity[0].hypot(velocity[1]) + velocity[2].abs() * reach) * self.cfg.horizon;
-        let centre = map.obstacle_distance_at([pose[0], pose[1]]);
+        let centre = map.obstacle_distance_smooth([pose[0], pose[1]]);
         if centre / 1.09 - map.resolution() - reach - travel > self.cfg.margin {
             return MonitorOutput {
                 velocity,
