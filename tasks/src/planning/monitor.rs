@@ -69,8 +69,14 @@ impl CollisionMonitor {
     pub fn clearance(&self, map: &impl ObstacleField, pose: [f64; 3]) -> f64 {
         let (hl, hw) = (self.cfg.footprint[0] / 2.0, self.cfg.footprint[1] / 2.0);
         let mut min = f64::INFINITY;
+        // The smooth read is within 1.5 cells of the nearest-cell one (the field changes by at
+        // most about a cell per cell): a point whose cheap read is farther than that beyond
+        // the smallest so far cannot be the smallest.
+        let slack = 1.5 * map.resolution();
         any_boundary_point(hl, hw, pose, map.resolution() / 2.0, |q| {
-            min = min.min(map.obstacle_distance_smooth(q));
+            if map.obstacle_distance_at(q) - slack < min {
+                min = min.min(map.obstacle_distance_smooth(q));
+            }
             false
         });
         (min - map.resolution() / 2.0).max(0.0)
