@@ -43,6 +43,11 @@ pub struct ReplanConfig {
     /// put an obstacle cell under a base that does not touch anything) is planned from the
     /// nearest free pose within this distance (m), the trajectory beginning where the robot is.
     pub start_escape: f64,
+    /// A start inside the planning padding is planned with this smaller padding instead (m).
+    /// Above the base's collision monitor's margin (0.06 m), so that such a path is one the
+    /// monitor lets the base follow: a path hugging an obstacle closer than the margin is one
+    /// it stops the base on, for good.
+    pub escape_padding: f64,
     /// Spacing of the trajectory's waypoints along the planned path (m).
     pub waypoint_spacing: f64,
     /// Step of the blocked-trajectory check along the remaining trajectory (s).
@@ -59,6 +64,7 @@ impl Default for ReplanConfig {
             max_deviation: 0.25,
             goal_retreat: 1.0,
             start_escape: 0.2,
+            escape_padding: 0.08,
             waypoint_spacing: 0.5,
             check_step: 0.2,
         }
@@ -99,10 +105,10 @@ pub struct Replanner {
     cfg: ReplanConfig,
     timing: TimingConfig,
     planner: Planner,
-    /// The same without the padding, for a start inside the padding (the robot stands
-    /// closer to an obstacle than the margin, as after reaching for something): it plans the
-    /// way out instead of refusing. `None` when there is no padding.
-    unpadded: Option<Planner>,
+    /// The same with the smaller `escape_padding`, for a start inside the padding (the robot
+    /// stands closer to an obstacle than the margin, as after reaching for something): it plans
+    /// the way out instead of refusing. `None` when the padding is not larger.
+    escape_planner: Option<Planner>,
     path: Vec<[f64; 3]>,
     base_path: Vec<[f64; 3]>,
     waypoints: Vec<Pose6>,
@@ -140,10 +146,10 @@ impl Replanner {
         Self {
             cfg,
             timing,
-            unpadded: (planner.padding > 0.0).then(|| {
+            escape_planner: (planner.padding > cfg.escape_padding).then(|| {
                 Planner::new(
                     PlannerConfig {
-                        padding: 0.0,
+                        padding: cfg.escape_padding,
                         ..planner
                     },
                     map,
@@ -289,10 +295,11 @@ impl Replanner {
         None
     }
 
-    /// The nearest pose within `start_escape` of `start` where the unpadded footprint is free:
-    /// rings a map cell apart, 16 directions each, the heading kept. `None` when none is.
+    /// The nearest pose within `start_escape` of `start` where the footprint with the escape
+    /// padding is free: rings a map cell apart, 16 directions each, the heading kept. `None`
+    /// when none is.
     fn escape(&self, map: &Costmap, start: [f64; 3]) -> Option<[f64; 3]> {
-        let planner = self.unpadded.as_ref().unwrap_or(&self.planner);
+        let planner = self.escape_planner.as_ref().unwrap_or(&self.planner);
         let step = map.resolution();
         let mut r = step;
         while r <= self.cfg.start_escape {
@@ -350,12 +357,12 @@ impl Replanner {
             ee_goal[1] += shift[1];
         }
         let mut result = self.planner.plan(input.map, start_base, goal, &mut self.path);
-        if let (PlanResult::StartInCollision, Some(unpadded)) = (result, self.unpadded.as_mut()) {
-            result = unpadded.plan(input.map, start_base, goal, &mut self.path);
+        if let (PlanResult::StartInCollision, Some(escape)) = (result, self.escape_planner.as_mut()) {
+            result = escape.plan(input.map, start_base, goal, &mut self.path);
         }
         if result == PlanResult::StartInCollision {
             if let Some(free) = self.escape(input.map, start_base) {
-                let planner = self.unpadded.as_mut().unwrap_or(&mut self.planner);
+                let planner = self.escape_planner.as_mut().unwrap_or(&mut self.planner);
                 result = planner.plan(input.map, free, goal, &mut self.path);
             }
         }
