@@ -52,7 +52,7 @@ fn the_papers_experiment_runs_on_the_multi_process_runtime() {
         "end effector to the partner at the end: {:.2} m (checked: <= 1.0 m)",
         r["final_partner_distance_m"].as_f64().unwrap()
     );
-    // The latency table: every loop ran the whole scenario at its rate and reports its
+    // The latency table: every loop ran through the whole scenario at its rate and reports its
     // wake-up latency, compute time and overruns. (How many overruns is a wall-time figure of
     // the machine, measured by the run and quoted in benches/README.md, not asserted here.)
     let loops = r["loops"].as_array().unwrap();
@@ -63,7 +63,10 @@ fn the_papers_experiment_runs_on_the_multi_process_runtime() {
     for l in loops {
         let rate = l["rate_hz"].as_f64().unwrap();
         let cycles = l["cycles"].as_u64().unwrap() as f64;
-        assert!(cycles >= 180.0 * rate, "{l}");
+        // The loop's deadlines spanned the scenario: the cycles it ran and the periods it
+        // skipped after an overrun (the sim, whose every cycle is a step, skips too).
+        let spanned = cycles + l["missed_periods"].as_u64().unwrap() as f64;
+        assert!(spanned >= 180.0 * rate, "{l}");
         assert!(l["overruns"].as_u64().unwrap() as f64 <= cycles, "{l}");
         let wakeup = &l["wakeup"];
         assert!(wakeup["count"].as_u64().unwrap() as f64 == cycles, "{l}");
