@@ -109,6 +109,46 @@ impl CollisionMonitor {
             };
         }
         let now = self.clearance(map, pose);
+        let Some(scale) = self.safe_share(map, pose, velocity, now) else {
+            return MonitorOutput {
+                velocity,
+                scale: 1.0,
+                clearance: now,
+            };
+        };
+        // Held back: slide along instead where that is safe. The part of the motion toward the
+        // obstacle (against the clearance's gradient) and the turn are dropped; what is left
+        // goes on if its whole projection is safe. (Scaling the whole twist down would stop the
+        // base on its way past an obstacle for as long as the controllers push it that way.)
+        let e = map.resolution();
+        let gx =
+            self.clearance(map, [pose[0] + e, pose[1], pose[2]]) - self.clearance(map, [pose[0] - e, pose[1], pose[2]]);
+        let gy =
+            self.clearance(map, [pose[0], pose[1] + e, pose[2]]) - self.clearance(map, [pose[0], pose[1] - e, pose[2]]);
+        let g = gx.hypot(gy);
+        if g > 1e-9 {
+            let n = [gx / g, gy / g];
+            let toward = (velocity[0] * n[0] + velocity[1] * n[1]).min(0.0);
+            let slide = [velocity[0] - toward * n[0], velocity[1] - toward * n[1], 0.0];
+            let kept = slide[0].hypot(slide[1]) / velocity[0].hypot(velocity[1]).max(1e-12);
+            if kept > scale && self.safe_share(map, pose, slide, now).is_none() {
+                return MonitorOutput {
+                    velocity: slide,
+                    scale: kept.min(1.0 - 1e-9),
+                    clearance: now,
+                };
+            }
+        }
+        MonitorOutput {
+            velocity: velocity.map(|v| v * scale),
+            scale,
+            clearance: now,
+        }
+    }
+
+    /// `None` when the whole projection of `velocity` from `pose` (clearance `now`) keeps the
+    /// margin or does not come nearer; else the share that reaches the last safe step.
+    fn safe_share(&self, map: &impl ObstacleField, pose: [f64; 3], velocity: [f64; 3], now: f64) -> Option<f64> {
         let steps = self.cfg.steps.max(1);
         let dt = self.cfg.horizon / steps as f64;
         for k in 1..=steps {
@@ -120,20 +160,10 @@ impl CollisionMonitor {
             ];
             let c = self.clearance(map, ahead);
             if c < self.cfg.margin && c < now {
-                // Keep the share that reaches the last safe step by the horizon's end.
-                let scale = (k - 1) as f64 / steps as f64;
-                return MonitorOutput {
-                    velocity: velocity.map(|v| v * scale),
-                    scale,
-                    clearance: now,
-                };
+                return Some((k - 1) as f64 / steps as f64);
             }
         }
-        MonitorOutput {
-            velocity,
-            scale: 1.0,
-            clearance: now,
-        }
+        None
     }
 }
 
