@@ -21,15 +21,13 @@ fn the_papers_experiment_runs_on_the_multi_process_runtime() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stdout}\n{stderr}");
-    // The lockstep's checks, as `moca sim` prints them: six of them.
+    // The same checks as the lockstep's end-to-end test, all met.
     let checks: Vec<&str> = stdout
         .lines()
         .filter(|l| l.trim_end().ends_with(" ok") || l.trim_end().ends_with("FAILED"))
         .collect();
     assert_eq!(checks.len(), 6, "{stdout}");
-    // Every one met but the last distance: in about a third of the runs here the base stays
-    // wedged beside an obstacle in phase 3 (issue 8's note), so that one is reported, not
-    // asserted.
+    assert!(checks.iter().all(|l| l.trim_end().ends_with(" ok")), "{stdout}");
     let json: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
     let r = &json["run_report"];
     let phases: Vec<&str> = r["timeline"]
@@ -47,11 +45,8 @@ fn the_papers_experiment_runs_on_the_multi_process_runtime() {
     assert_eq!(r["toolbox"], "on_carriage");
     assert_eq!(r["collisions"], 0);
     assert!(r["min_visual_partner_distance_m"].as_f64().unwrap() > 0.5);
+    assert!(r["final_partner_distance_m"].as_f64().unwrap() <= 1.0);
     assert!(r["haptic_impulse_ns"].as_f64().unwrap() < r["by_hand_impulse_ns"].as_f64().unwrap());
-    eprintln!(
-        "end effector to the partner at the end: {:.2} m (checked: <= 1.0 m)",
-        r["final_partner_distance_m"].as_f64().unwrap()
-    );
     // The latency table: every loop ran through the whole scenario at its rate and reports its
     // wake-up latency, compute time and overruns. (How many overruns is a wall-time figure of
     // the machine, measured by the run and quoted in benches/README.md, not asserted here.)
