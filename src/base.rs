@@ -19,6 +19,40 @@ use crate::config::MocaConfig;
 use crate::node::{run_loop, NodeOptions};
 use crate::topics::*;
 
+/// The collision monitor's margin in haptic guidance (m): the worker guides the base with their
+/// hand beside it, and must be able to bring it nearer a table or a stand than the 6 cm the
+/// monitor keeps in whole-body locomotion, where the robot drives itself.
+pub const HAPTIC_MARGIN: f64 = 0.03;
+
+/// The collision monitors of the two laws.
+#[derive(Debug, Clone)]
+pub struct BaseMonitors {
+    whole_body: CollisionMonitor,
+    haptic: CollisionMonitor,
+}
+
+impl Default for BaseMonitors {
+    fn default() -> Self {
+        Self {
+            whole_body: CollisionMonitor::new(MonitorConfig::default()),
+            haptic: CollisionMonitor::new(MonitorConfig {
+                margin: HAPTIC_MARGIN,
+                ..MonitorConfig::default()
+            }),
+        }
+    }
+}
+
+impl BaseMonitors {
+    /// The monitor for the law `torque` comes from (the haptic one when there is none).
+    fn for_torque(&self, torque: &Input<BaseVirtualTorque>) -> &CollisionMonitor {
+        match torque {
+            Input::Fresh(s) if s.msg.active != 0 => &self.whole_body,
+            _ => &self.haptic,
+        }
+    }
+}
+
 /// The base admittance with the conversions between messages and its input and output.
 #[derive(Debug, Clone)]
 pub struct BaseCycle {
@@ -47,7 +81,7 @@ impl BaseCycle {
         self.braking = true;
     }
 
-    /// One cycle with the collision monitor on `map` for the base at `pose` (x, y, yaw in the
+    /// One cycle with the collision monitor of the torque's law on `map` for the base at `pose` (x, y, yaw in the
     /// map's frame): the admittance's velocity, limited so the footprint keeps its margin, in
     /// the base frame; the admittance goes on from what was sent. Returns the command and the
     /// share of the velocity the monitor kept. Allocates nothing.
@@ -55,11 +89,11 @@ impl BaseCycle {
         &mut self,
         torque: &Input<BaseVirtualTorque>,
         pose: &[f64; 3],
-        monitor: &CollisionMonitor,
+        monitors: &BaseMonitors,
         map: &impl ObstacleField,
     ) -> (BaseCommand, f64) {
         let (velocity, mut status) = self.law(torque);
-        let limited = monitor.limit(map, *pose, velocity);
+        let limited = monitors.for_torque(torque).limit(map, *pose, velocity);
         self.admittance.set_velocity(limited.velocity);
         if limited.scale < 1.0 {
             status |= base_status::SLOWED;
@@ -121,7 +155,7 @@ impl BaseCycle {
 /// window and the brake requests in, the velocity command out.
 pub struct BaseProcess {
     cycle: BaseCycle,
-    monitor: CollisionMonitor,
+    monitors: BaseMonitors,
     window: ObstacleWindow,
     torque: LatestReader<BaseVirtualTorque>,
     odometry: LatestReader<BaseState>,
@@ -137,7 +171,7 @@ impl BaseProcess {
     pub fn open(ctx: &Context, config: &MocaConfig) -> anyhow::Result<Self> {
         Ok(Self {
             cycle: BaseCycle::new(config, 1e-3)?,
-            monitor: CollisionMonitor::new(MonitorConfig::default()),
+            monitors: BaseMonitors::default(),
             window: ObstacleWindow::new(OBSTACLE_WINDOW_CELLS),
             torque: ctx.latest_reader(BASE_TORQUE.0, BASE_TORQUE.1, BASE_TORQUE_STALE_NS)?,
             odometry: ctx.latest_reader(ODOMETRY.0, ODOMETRY.1, ODOMETRY_STALE_NS)?,
@@ -168,7 +202,7 @@ impl BaseProcess {
             Input::Fresh(s) => {
                 let (c, kept) = self
                     .cycle
-                    .step_monitored(&torque, &s.msg.pose, &self.monitor, &self.window);
+                    .step_monitored(&torque, &s.msg.pose, &self.monitors, &self.window);
                 self.slowed += u32::from(kept < 1.0);
                 c
             }

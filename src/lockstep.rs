@@ -32,7 +32,6 @@ use moca_tasks::control::arm::{
     ArmControlError, ArmController, ArmInput, BaseReference, ControlMode, GainTargets, TargetFrame,
 };
 use moca_tasks::followme::FollowMode;
-use moca_tasks::planning::monitor::{CollisionMonitor, MonitorConfig};
 use moca_tasks::vision::{VisionError, VisionInput, VisionTask};
 use std::io::Write;
 
@@ -145,7 +144,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
     let mut sim = SimNode::new(opts.scenario.clone(), &cfg.arm.frame, opts.seed)?;
     let mut arm_ctl = ArmController::new(whole_body, cfg.arm.clone(), &cfg.base.whole_body, TICK_S)?;
     let mut base = BaseCycle::new(cfg, TICK_S)?;
-    let monitor = CollisionMonitor::new(MonitorConfig::default());
+    let monitors = crate::base::BaseMonitors::default();
 
     if let Some(w) = out.as_deref_mut() {
         w.write_all(RECORDING_MAGIC)?;
@@ -295,7 +294,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
             is_new: true,
         });
         let (command, kept) = timers.time(1, || {
-            base.step_monitored(&torque, &odometry.pose, &monitor, planner.map())
+            base.step_monitored(&torque, &odometry.pose, &monitors, planner.map())
         });
         counters.monitor_stops += u64::from(kept < 1.0);
         // Actuate: a command the devices refuse leaves the previous one (the safety stage

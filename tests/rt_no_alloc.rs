@@ -15,7 +15,6 @@ use moca_runtime::msg::{base_status, BaseState, BaseVirtualTorque, EeWrench};
 use moca_runtime::topic::Context;
 use moca_tasks::control::arm::{BaseReference, ControlMode};
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
-use moca_tasks::planning::monitor::{CollisionMonitor, MonitorConfig};
 use moca_testkit::{allocations_in, CountingAllocator};
 
 #[global_allocator]
@@ -59,7 +58,7 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
     let (mut whole_body_torque, mut max_speed, mut stale, mut braking) = (0.0f64, 0.0f64, 0, 0);
     // The base's collision monitor on a map with a wall 0.2 m ahead of the base's front: near
     // enough that every cycle runs the monitor's whole projection (no early exit).
-    let monitor = CollisionMonitor::new(MonitorConfig::default());
+    let monitors = moca::base::BaseMonitors::default();
     let mut wall = Costmap::new(CostmapConfig::default(), [-3.0, -3.0], [6.0, 6.0]);
     wall.add_static_box(&Box2 {
         center: [0.6, 0.0],
@@ -103,7 +102,7 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
             if k == 5000 {
                 base.brake();
             }
-            let (cmd, _) = base.step_monitored(&input, &odometry.pose, &monitor, &wall);
+            let (cmd, _) = base.step_monitored(&input, &odometry.pose, &monitors, &wall);
             braking += u32::from(cmd.status & base_status::BRAKING != 0);
             stale += u32::from(cmd.status & base_status::STALE_INPUT != 0);
             odometry.twist = cmd.twist;
