@@ -18,11 +18,10 @@ use moca_tasks::control::arm::{
 use moca_tasks::followme::{FollowMode, PrimitiveStep};
 use moca_tasks::planning::goal::Pose6;
 use moca_tasks::planning::trajectory::Trajectory;
-use std::ops::ControlFlow;
 
 use crate::config::MocaConfig;
 use crate::followme::{in_base, target_at};
-use crate::node::{run_loop, NodeOptions};
+use crate::node::{run_steps, NodeOptions};
 use crate::topics::*;
 
 /// What one arm cycle sends.
@@ -332,15 +331,11 @@ pub fn ee_pose6(position: &[f64; 3], orientation: &[f64; 4]) -> Pose6 {
 /// The arm process: the arm cycle at 1 kHz, half a period after the sim publishes the state.
 pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
     let config = opts.config.clone();
-    run_loop(
+    run_steps(
         opts,
         1000.0,
         Some(crate::node::phase::ARM),
-        move |ctx| ArmProcess::open(ctx, &config).map_err(|e| format!("{e:#}")),
-        |s: &mut ArmProcess, tick| {
-            s.step(tick);
-            ControlFlow::<()>::Continue(())
-        },
-    )?;
-    Ok(())
+        move |ctx| ArmProcess::open(ctx, &config),
+        ArmProcess::step,
+    )
 }

@@ -13,10 +13,9 @@ use moca_tasks::planning::costmap::ObstacleField;
 use moca_tasks::planning::costmap::ObstacleWindow;
 use moca_tasks::planning::monitor::CollisionMonitor;
 use moca_tasks::planning::monitor::MonitorConfig;
-use std::ops::ControlFlow;
 
 use crate::config::MocaConfig;
-use crate::node::{run_loop, NodeOptions};
+use crate::node::{run_steps, NodeOptions};
 use crate::topics::*;
 
 /// The collision monitor's margin in haptic guidance (m): the worker guides the base with their
@@ -221,17 +220,13 @@ impl BaseProcess {
 /// period after the sim publishes (a quarter after the arm's torque).
 pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
     let config = opts.config.clone();
-    run_loop(
+    run_steps(
         opts,
         1000.0,
         Some(crate::node::phase::BASE),
-        move |ctx| BaseProcess::open(ctx, &config).map_err(|e| format!("{e:#}")),
-        |s: &mut BaseProcess, tick| {
-            s.step(tick);
-            ControlFlow::<()>::Continue(())
-        },
-    )?;
-    Ok(())
+        move |ctx| BaseProcess::open(ctx, &config),
+        BaseProcess::step,
+    )
 }
 
 #[cfg(test)]

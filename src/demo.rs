@@ -44,13 +44,7 @@ pub struct LoopArgs {
 
 impl LoopArgs {
     fn rt(&self) -> RtSettings {
-        match self.priority {
-            Some(p) => RtSettings::hard(p, self.cpu),
-            None => RtSettings {
-                cpu: self.cpu,
-                ..RtSettings::default()
-            },
-        }
+        RtSettings::for_loop(self.priority, self.cpu)
     }
 }
 

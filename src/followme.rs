@@ -5,7 +5,7 @@
 //! ends, and where a lost partner is looked for again. The lockstep runner calls it in its
 //! tick; it reads no clock and allocates nothing after construction.
 
-use crate::node::{run_loop, NodeOptions};
+use crate::node::{run_steps, NodeOptions};
 use crate::topics::*;
 use moca_hal::devices::GripState;
 use moca_runtime::msg::{
@@ -22,7 +22,6 @@ use moca_tasks::planning::trajectory::Trajectory;
 use moca_tasks::vision::tracker::PartnerState;
 use moca_tasks::vision::HumanEstimate;
 use nalgebra::{UnitQuaternion, Vector3};
-use std::ops::ControlFlow;
 
 /// The goal turns to face the partner again when they are this far (rad) off its heading:
 /// the camera sees about +-30 degrees.
@@ -438,15 +437,5 @@ pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
             started: false,
         })
     };
-    run_loop(
-        opts,
-        100.0,
-        None,
-        move |ctx| setup(ctx).map_err(|e| e.to_string()),
-        |s: &mut FollowMeProcess, tick| {
-            s.step(tick);
-            ControlFlow::<()>::Continue(())
-        },
-    )?;
-    Ok(())
+    run_steps(opts, 100.0, None, setup, FollowMeProcess::step)
 }

@@ -15,7 +15,7 @@ use crate::arm::{ee_pose6, mode_target, ModeTargets};
 use crate::base::BaseCycle;
 use crate::config::MocaConfig;
 use crate::followme::{FollowMeNode, FollowMeStepInput, REACQUIRE_RADIUS};
-use crate::planner::{scenario_costmap, PlannerNode};
+use crate::planner::{experiment_points, scenario_costmap, PlannerNode};
 use crate::run_record::{
     Observation, RunCounters, RunObserver, RunReport, TaskTiming, RECORDING_MAGIC, RECORD_COLUMNS,
 };
@@ -158,7 +158,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
     let mut vision = VisionTask::new(cfg.vision, calibration.p_left, calibration.p_right)?;
     let mut odometry = sim.world.base.read_odometry().unwrap_or_default();
     let mut planner = PlannerNode::new(
-        scenario_costmap(&opts.scenario, &map_points(&opts.scenario, sim.world.base.pose()))?,
+        scenario_costmap(&opts.scenario, &experiment_points(&opts.scenario))?,
         opts.scenario.laser.mount,
         cfg.followme.delta_human,
     );
@@ -166,6 +166,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
     let mut estimate: Option<moca_tasks::vision::HumanEstimate> = None;
     let mut brake = false;
     let mut last_out = moca_tasks::control::arm::ArmOutput::default();
+    let mut scan = moca_hal::devices::LaserScan::default();
     for tick in 0..ticks {
         let world = &mut sim.world;
         // Devices.
@@ -217,7 +218,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
         let goal = followme.goal();
         // The planner (10 Hz), in visual guidance.
         if tick % PLANNER_EVERY == 0 {
-            if let Ok(scan) = moca_hal::devices::Laser::read_scan(&mut world.laser) {
+            if moca_hal::devices::Laser::read_scan(&mut world.laser, &mut scan).is_ok() {
                 planner.add_scan(
                     world.time_ns(),
                     &scan,
@@ -351,15 +352,4 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
     let mut report = observer.finish(sim.truth(), &counters, hits);
     report.compute = timers.report();
     Ok(report)
-}
-
-/// The points the scenario's costmap must cover beyond its obstacles: the robot's start, the
-/// partner's start and every place they walk to.
-pub fn map_points(scenario: &Scenario, base_start: [f64; 3]) -> Vec<[f64; 2]> {
-    let mut points = vec![[base_start[0], base_start[1]], scenario.partner.start];
-    points.extend(scenario.partner.step.iter().filter_map(|s| match s {
-        moca_hal::sim::world::PartnerStep::Walk { to, .. } => Some(*to),
-        _ => None,
-    }));
-    points
 }

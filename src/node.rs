@@ -76,6 +76,28 @@ pub fn run_loop<S: 'static, B: Send + 'static>(
     Ok(outcome.result)
 }
 
+/// Runs `step` at `rate_hz` (at `phase_ns` of each period, when given) on what `setup` opens,
+/// until a stop is requested: the shape of every process but the sim, which ends the run.
+pub fn run_steps<S: 'static, E: std::fmt::Display>(
+    opts: &NodeOptions,
+    rate_hz: f64,
+    phase_ns: Option<u64>,
+    setup: impl FnOnce(&Context) -> Result<S, E> + Send + 'static,
+    mut step: impl FnMut(&mut S, &Tick) + Send + 'static,
+) -> anyhow::Result<()> {
+    run_loop(
+        opts,
+        rate_hz,
+        phase_ns,
+        move |ctx| setup(ctx).map_err(|e| format!("{e:#}")),
+        move |s: &mut S, tick| {
+            step(s, tick);
+            ControlFlow::<()>::Continue(())
+        },
+    )?;
+    Ok(())
+}
+
 /// The tasks' clock in a process: seconds of CLOCK_MONOTONIC at the cycle's deadline, the clock
 /// every process stamps with (trajectories start and are sampled on it).
 pub fn seconds(tick: &Tick) -> f64 {

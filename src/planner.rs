@@ -3,7 +3,7 @@
 //! replanner toward the follow-me goal, the base turned to face the partner. The lockstep
 //! runner calls them; the base's collision monitor and reference read the same costmap.
 
-use crate::node::{run_loop, NodeOptions};
+use crate::node::{run_steps, NodeOptions};
 use crate::topics::*;
 use moca_hal::devices::LaserScan;
 use moca_hal::sim::world::Scenario;
@@ -21,7 +21,6 @@ use moca_tasks::planning::planner::PlannerConfig;
 use moca_tasks::planning::replan::{ReplanConfig, ReplanInput, ReplanStatus, Replanner};
 use moca_tasks::planning::timing::TimingConfig;
 use moca_tasks::vision::HumanEstimate;
-use std::ops::ControlFlow;
 
 /// Planned around the footprint: the whole-body controller tracks the end effector, and the
 /// base follows the plan within a few centimetres (m).
@@ -74,6 +73,18 @@ pub fn scenario_costmap(scenario: &Scenario, points: &[[f64; 2]]) -> Result<Cost
     }
     map.update(0);
     Ok(map)
+}
+
+/// The points the experiment's costmap must cover beyond the scenario's obstacles: the robot's
+/// start, the partner's start and every place they walk to.
+pub fn experiment_points(scenario: &Scenario) -> Vec<[f64; 2]> {
+    let start = scenario.base.initial_pose;
+    let mut points = vec![[start[0], start[1]], scenario.partner.start];
+    points.extend(scenario.partner.step.iter().filter_map(|s| match s {
+        moca_hal::sim::world::PartnerStep::Walk { to, .. } => Some(*to),
+        _ => None,
+    }));
+    points
 }
 
 /// The costmap and the replanner.
@@ -275,8 +286,7 @@ impl PlannerProcess {
 /// The planner process: the costmap on each scan, a replan at 10 Hz in visual guidance, the
 /// base reference at 100 Hz, the obstacle window for the base's monitor.
 pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
-    let start = opts.scenario.base.initial_pose;
-    let map = scenario_costmap(&opts.scenario, &crate::lockstep::map_points(&opts.scenario, start))?;
+    let map = scenario_costmap(&opts.scenario, &experiment_points(&opts.scenario))?;
     let node = PlannerNode::new(map, opts.scenario.laser.mount, opts.config.followme.delta_human);
     let setup = move |ctx: &Context| -> Result<PlannerProcess, TopicError> {
         Ok(PlannerProcess {
@@ -304,15 +314,5 @@ pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
             cycles: 0,
         })
     };
-    run_loop(
-        opts,
-        100.0,
-        None,
-        move |ctx| setup(ctx).map_err(|e| e.to_string()),
-        |s: &mut PlannerProcess, tick| {
-            s.step(tick);
-            ControlFlow::<()>::Continue(())
-        },
-    )?;
-    Ok(())
+    run_steps(opts, 100.0, None, setup, PlannerProcess::step)
 }

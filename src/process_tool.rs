@@ -1,8 +1,8 @@
 //! `moca process <kind>`: one process of `moca sim` (the supervisor starts each this way; a
 //! bring-up starts them by hand, one at a time).
 
-use crate::sim_tool::{load_config, load_scenario};
-use anyhow::{bail, Result};
+use crate::sim_tool::{World, WorldArgs};
+use anyhow::Result;
 use moca::node::NodeOptions;
 use moca_runtime::rt::RtSettings;
 use std::path::PathBuf;
@@ -36,18 +36,8 @@ pub struct ProcessArgs {
     /// This process's name (default: the kind).
     #[arg(long)]
     process_name: Option<String>,
-    /// The world (default: config/scenarios/follow_me.toml).
-    #[arg(long)]
-    scenario: Option<PathBuf>,
-    /// The controllers' parameters (default: config/moca.toml).
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Seed of the world's randomness (default: the scenario's).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Simulated seconds (default: the scenario's duration).
-    #[arg(long)]
-    duration: Option<f64>,
+    #[command(flatten)]
+    world: WorldArgs,
     /// Directory for what the process leaves for the report (the sim's sim.json).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -61,29 +51,23 @@ pub struct ProcessArgs {
 
 /// Runs `moca process`.
 pub fn run(args: ProcessArgs) -> Result<()> {
-    let scenario = load_scenario(args.scenario.as_deref())?;
-    let config = load_config(args.config.as_deref())?;
-    let duration_s = args.duration.unwrap_or(scenario.duration);
-    if !(duration_s.is_finite() && duration_s > 0.0) {
-        bail!("--duration {duration_s}: must be a positive number of seconds");
-    }
+    let World {
+        scenario,
+        config,
+        seed,
+        duration_s,
+    } = args.world.load()?;
     let kind = args.kind;
     let name = format!("{kind:?}").to_lowercase();
     let opts = NodeOptions {
         instance: args.instance,
         process: args.process_name.unwrap_or(name),
-        seed: args.seed.unwrap_or(scenario.seed),
+        seed,
         scenario,
         config,
         duration_s,
         out: args.out,
-        rt: match args.priority {
-            Some(p) => RtSettings::hard(p, args.cpu),
-            None => RtSettings {
-                cpu: args.cpu,
-                ..RtSettings::default()
-            },
-        },
+        rt: RtSettings::for_loop(args.priority, args.cpu),
     };
     match kind {
         Kind::Sim => moca::sim::run_process(&opts),

@@ -5,7 +5,7 @@
 use crate::node::{phase, run_loop, NodeOptions};
 use crate::run_record::HitReport;
 use crate::topics::*;
-use moca_hal::devices::{Arm, Base, Gripper, Laser, StereoCamera};
+use moca_hal::devices::{Arm, Base, Gripper, Laser, LaserScan, StereoCamera};
 use moca_hal::sim::world::{Scenario, ScenarioError, ToolboxPlace, World};
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::Model;
@@ -159,6 +159,7 @@ struct SimProcess {
     followme: LatestReader<FollowMeMsg>,
     planner: LatestReader<PlannerStatus>,
     human: LatestReader<HumanPose>,
+    scan_buf: LaserScan,
     scan_msg: Box<LaserScanMsg>,
     frame_msg: Box<StereoFrameMsg>,
 }
@@ -238,11 +239,9 @@ impl SimProcess {
                 w.gripper.open()
             };
         }
-        if self.steps.is_multiple_of(LASER_EVERY) {
-            if let Ok(scan) = w.laser.read_scan() {
-                crate::wire::scan_to_msg(&scan, &mut self.scan_msg);
-                self.scan.publish(now, &mut self.scan_msg);
-            }
+        if self.steps.is_multiple_of(LASER_EVERY) && w.laser.read_scan(&mut self.scan_buf).is_ok() {
+            crate::wire::scan_to_msg(&self.scan_buf, &mut self.scan_msg);
+            self.scan.publish(now, &mut self.scan_msg);
         }
         self.node.step();
         self.steps += 1;
@@ -301,6 +300,7 @@ pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
             followme: ctx.latest_reader(FOLLOWME.0, FOLLOWME.1, NEVER_STALE)?,
             planner: ctx.latest_reader(PLANNER.0, PLANNER.1, NEVER_STALE)?,
             human: ctx.latest_reader(HUMAN.0, HUMAN.1, NEVER_STALE)?,
+            scan_buf: LaserScan::default(),
             scan_msg: Box::default(),
             frame_msg: Box::default(),
         })

@@ -139,9 +139,11 @@ impl Recorder {
         })
     }
 
-    /// What every topic shows now, with the truth `truth`.
-    fn observe(&mut self, truth: SimTruth) -> (Observation, RunCounters) {
+    /// What every topic shows now, with the truth `truth`; and whether the vision's estimate
+    /// is one not seen before.
+    fn observe(&mut self, truth: SimTruth) -> (Observation, RunCounters, bool) {
         let now = truth.header.stamp_ns;
+        let human = self.human.latest(now);
         let fm = self.followme.latest(now).map(|s| s.msg);
         let fm_mode = fm.and_then(|m| wire::mode_from_code(m.mode));
         let arm = self.arm.latest(now).map(|s| s.msg).unwrap_or_default();
@@ -157,7 +159,7 @@ impl Recorder {
                 goals: m.goals,
                 refaces: m.refaces,
             }),
-            estimate: self.human.latest(now).and_then(|s| wire::estimate_of(&s.msg)),
+            estimate: human.and_then(|s| wire::estimate_of(&s.msg)),
             tau: arm.tau,
             base_torque: self.base_torque.latest(now).map_or([0.0; 3], |s| s.msg.tau),
             ee_wrench: arm.ee_wrench,
@@ -175,7 +177,7 @@ impl Recorder {
             plan_failures: u64::from(planner.plan_failures),
             monitor_stops: u64::from(base.slowed_cycles),
         };
-        (o, counters)
+        (o, counters, human.is_some_and(|s| s.is_new))
     }
 }
 
@@ -224,7 +226,6 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, bool)> {
     let period = Duration::from_millis(o.record_every_ms);
     let trace_every = (o.trace_every_ms / o.record_every_ms).max(1);
     let mut last_time = 0;
-    let mut human_seq = None;
     let mut samples = 0u64;
     let mut last_truth = SimTruth::default();
     let interactive = std::io::stderr().is_terminal();
@@ -237,16 +238,13 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, bool)> {
                 let dt = (t.sim_time_ns - last_time) as f64 * 1e-9;
                 last_time = t.sim_time_ns;
                 last_truth = t;
-                let (obs, c) = rec.observe(t);
+                let (obs, c, new_estimate) = rec.observe(t);
                 counters = c;
-                let seq = rec.human.latest(0).map_or(0, |s| s.msg.header.seq);
-                // The estimate published before the world started is the vision saying it is up.
-                if human_seq.is_some_and(|s| s != seq) {
-                    if let Some(e) = obs.estimate {
-                        observer.estimate(&e, &t);
-                    }
+                // The estimate there at the first sample was published before the world started:
+                // the vision saying it is up.
+                if let (true, true, Some(e)) = (new_estimate, samples > 0, obs.estimate) {
+                    observer.estimate(&e, &t);
                 }
-                human_seq = Some(seq);
                 observer.observe(&obs, dt);
                 if samples.is_multiple_of(trace_every) {
                     observer.trace(&obs);

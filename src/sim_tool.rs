@@ -13,24 +13,62 @@ use std::path::PathBuf;
 /// The project's scenario of the paper's experiment, built in.
 const FOLLOW_ME: &str = include_str!("../config/scenarios/follow_me.toml");
 
+/// The world and the parameters of a run, as `moca sim` and `moca process` take them.
+#[derive(Debug, Clone, clap::Args)]
+pub struct WorldArgs {
+    /// The world (default: config/scenarios/follow_me.toml).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// The controllers' parameters (default: config/moca.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Seed of the world's randomness (default: the scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Simulated seconds (default: the scenario's duration).
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+/// What [`WorldArgs`] name, loaded and checked.
+pub struct World {
+    /// The world.
+    pub scenario: Scenario,
+    /// The controllers' parameters.
+    pub config: MocaConfig,
+    /// Seed.
+    pub seed: u64,
+    /// Simulated seconds.
+    pub duration_s: f64,
+}
+
+impl WorldArgs {
+    /// Loads the scenario and the config (the built-in ones when not given) and checks the
+    /// duration.
+    pub fn load(&self) -> Result<World> {
+        let scenario = load_scenario(self.scenario.as_deref())?;
+        let config = load_config(self.config.as_deref())?;
+        let duration_s = self.duration.unwrap_or(scenario.duration);
+        if !(duration_s.is_finite() && duration_s > 0.0) {
+            bail!("--duration {duration_s}: must be a positive number of seconds");
+        }
+        Ok(World {
+            seed: self.seed.unwrap_or(scenario.seed),
+            scenario,
+            config,
+            duration_s,
+        })
+    }
+}
+
 /// Arguments of `moca sim`.
 #[derive(Debug, clap::Args)]
 pub struct SimArgs {
     /// All tasks in one process on a virtual clock, in a fixed order per 1 ms tick.
     #[arg(long)]
     lockstep: bool,
-    /// The world (default: config/scenarios/follow_me.toml).
-    #[arg(long)]
-    scenario: Option<PathBuf>,
-    /// The controllers' parameters (default: config/moca.toml).
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Seed of the randomness (default: the scenario's).
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Simulated seconds (default: the scenario's duration).
-    #[arg(long)]
-    duration: Option<f64>,
+    #[command(flatten)]
+    world: WorldArgs,
     /// The run's directory: report.md, report.json, paths.svg, signals.svg, recording.bin,
     /// recording.mcap (default: runs/<UTC date-time>/).
     #[arg(long)]
@@ -72,7 +110,7 @@ fn default_run_dir() -> PathBuf {
 }
 
 /// The scenario in `path`, or the built-in follow-me scenario.
-pub fn load_scenario(path: Option<&std::path::Path>) -> Result<Scenario> {
+fn load_scenario(path: Option<&std::path::Path>) -> Result<Scenario> {
     match path {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("cannot read scenario {}", p.display()))?;
@@ -83,7 +121,7 @@ pub fn load_scenario(path: Option<&std::path::Path>) -> Result<Scenario> {
 }
 
 /// The config in `path`, or the built-in defaults (config/moca.toml).
-pub fn load_config(path: Option<&std::path::Path>) -> Result<MocaConfig> {
+fn load_config(path: Option<&std::path::Path>) -> Result<MocaConfig> {
     match path {
         Some(p) => Ok(MocaConfig::load(p)?),
         None => MocaConfig::parse(DEFAULT_MOCA_CONFIG).context("config/moca.toml"),
@@ -92,19 +130,18 @@ pub fn load_config(path: Option<&std::path::Path>) -> Result<MocaConfig> {
 
 /// Runs `moca sim`.
 pub fn run(args: SimArgs) -> Result<()> {
-    let scenario = load_scenario(args.scenario.as_deref())?;
-    let config = load_config(args.config.as_deref())?;
-    let duration_s = args.duration.unwrap_or(scenario.duration);
-    if !(duration_s.is_finite() && duration_s > 0.0) {
-        bail!("--duration {duration_s}: must be a positive number of seconds");
-    }
+    let World {
+        scenario,
+        config,
+        seed,
+        duration_s,
+    } = args.world.load()?;
     if args.record_every_ms == 0 {
         bail!("--record-every-ms 0: must be at least 1");
     }
     let dir = args.out.clone().unwrap_or_else(default_run_dir);
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
     let followme = config.followme;
-    let seed = args.seed.unwrap_or(scenario.seed);
     let started = std::time::Instant::now();
     let mut bytes = Vec::new();
     let (report, completed) = if args.lockstep {
@@ -121,9 +158,9 @@ pub fn run(args: SimArgs) -> Result<()> {
         crate::sim_processes::run(
             &crate::sim_processes::Options {
                 scenario: &scenario,
-                scenario_path: args.scenario.as_deref(),
+                scenario_path: args.world.scenario.as_deref(),
                 config: &config,
-                config_path: args.config.as_deref(),
+                config_path: args.world.config.as_deref(),
                 seed,
                 duration_s,
                 dir: &dir,

@@ -4,7 +4,7 @@
 //! where it says.
 
 use crate::followme::REACQUIRE_RADIUS;
-use crate::node::{run_loop, NodeOptions};
+use crate::node::{run_steps, NodeOptions};
 use crate::topics::*;
 use moca_hal::devices::StereoCamera;
 use moca_hal::sim::camera::SimCamera;
@@ -12,7 +12,6 @@ use moca_runtime::msg::{BaseState, FollowMeMsg, HumanPose, StereoFrameMsg};
 use moca_runtime::periodic::Tick;
 use moca_runtime::topic::{Context, LatestReader, LatestWriter, QueueReceiver, TopicError};
 use moca_tasks::vision::{VisionInput, VisionTask};
-use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
@@ -88,16 +87,7 @@ pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
             lost_frames: lost,
         })
     };
-    run_loop(
-        opts,
-        100.0,
-        None,
-        move |ctx| setup(ctx).map_err(|e| e.to_string()),
-        |s: &mut VisionProcess, tick| {
-            s.step(tick);
-            ControlFlow::<()>::Continue(())
-        },
-    )?;
+    run_steps(opts, 100.0, None, setup, VisionProcess::step)?;
     let (bad, lost) = (bad_frames.load(Ordering::Relaxed), lost_frames.load(Ordering::Relaxed));
     if bad + lost > 0 {
         tracing::warn!(

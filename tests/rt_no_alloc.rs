@@ -20,6 +20,31 @@ use moca_testkit::{allocations_in, CountingAllocator};
 #[global_allocator]
 static GLOBAL: CountingAllocator = CountingAllocator;
 
+/// The simulated Panda the steps control.
+fn plant(cfg: &MocaConfig) -> SimArm {
+    SimArm::new(
+        Model::from_urdf_str(PANDA_URDF).unwrap(),
+        &cfg.arm.frame,
+        0.0,
+        SimArmConfig::default(),
+        3,
+    )
+    .unwrap()
+}
+
+/// A costmap with a wall 0.2 m ahead of the front of a base at the origin: near enough that
+/// every cycle runs the collision monitor's whole projection (no early exit).
+fn wall_ahead() -> Costmap {
+    let mut wall = Costmap::new(CostmapConfig::default(), [-3.0, -3.0], [6.0, 6.0]);
+    wall.add_static_box(&Box2 {
+        center: [0.6, 0.0],
+        size: [0.2, 2.0],
+        yaw: 0.0,
+    });
+    wall.update(0);
+    wall
+}
+
 #[test]
 fn ten_thousand_arm_and_base_steps_allocate_nothing() {
     let cfg = MocaConfig::parse(DEFAULT_MOCA_CONFIG).unwrap();
@@ -36,14 +61,7 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
         .unwrap();
     let mut odometry_out = base_ctx.latest_writer::<BaseState>("base", "state").unwrap();
 
-    let mut plant = SimArm::new(
-        Model::from_urdf_str(PANDA_URDF).unwrap(),
-        &cfg.arm.frame,
-        0.0,
-        SimArmConfig::default(),
-        3,
-    )
-    .unwrap();
+    let mut plant = plant(&cfg);
     let mut arm = ArmCycle::new(&cfg, 1e-3).unwrap();
     let mut base = BaseCycle::new(&cfg, 1e-3).unwrap();
     let mut source = ArmCommandSource::with_config_gains(&cfg, ControlMode::Decoupled);
@@ -56,16 +74,8 @@ fn ten_thousand_arm_and_base_steps_allocate_nothing() {
     let mut odometry = BaseState::default();
     let (mut arm_allocs, mut base_allocs) = (0, 0);
     let (mut whole_body_torque, mut max_speed, mut stale, mut braking) = (0.0f64, 0.0f64, 0, 0);
-    // The base's collision monitor on a map with a wall 0.2 m ahead of the base's front: near
-    // enough that every cycle runs the monitor's whole projection (no early exit).
     let monitors = moca::base::BaseMonitors::default();
-    let mut wall = Costmap::new(CostmapConfig::default(), [-3.0, -3.0], [6.0, 6.0]);
-    wall.add_static_box(&Box2 {
-        center: [0.6, 0.0],
-        size: [0.2, 2.0],
-        yaw: 0.0,
-    });
-    wall.update(0);
+    let wall = wall_ahead();
     for k in 0..10_000u64 {
         let now = k * 1_000_000;
         // Both laws, the cross-fade between them, and one cycle on a state with a NaN.
@@ -164,22 +174,9 @@ fn ten_thousand_arm_and_base_process_cycles_allocate_nothing() {
     let mut arm = ArmProcess::open(&arm_ctx, &cfg).unwrap();
     let mut base = BaseProcess::open(&base_ctx, &cfg).unwrap();
 
-    let mut plant = SimArm::new(
-        Model::from_urdf_str(PANDA_URDF).unwrap(),
-        &cfg.arm.frame,
-        0.0,
-        SimArmConfig::default(),
-        3,
-    )
-    .unwrap();
-    // A wall 0.2 m ahead of the base's front, in the window the base's monitor reads.
-    let mut wall = Costmap::new(CostmapConfig::default(), [-3.0, -3.0], [6.0, 6.0]);
-    wall.add_static_box(&Box2 {
-        center: [0.6, 0.0],
-        size: [0.2, 2.0],
-        yaw: 0.0,
-    });
-    wall.update(0);
+    let mut plant = plant(&cfg);
+    // The wall, in the window the base's monitor reads.
+    let wall = wall_ahead();
     let mut window = ObstacleWindow::new(moca_runtime::msg::OBSTACLE_WINDOW_CELLS);
     window.copy_from(&wall, [0.0, 0.0]);
     let mut window_msg = Box::<ObstacleWindowMsg>::default();

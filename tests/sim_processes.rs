@@ -62,13 +62,14 @@ fn the_papers_experiment_runs_on_the_multi_process_runtime() {
         // skipped after an overrun (the sim, whose every cycle is a step, skips too).
         let spanned = cycles + l["missed_periods"].as_u64().unwrap() as f64;
         assert!(spanned >= 180.0 * rate, "{l}");
-        assert!(l["overruns"].as_u64().unwrap() as f64 <= cycles, "{l}");
-        let wakeup = &l["wakeup"];
-        assert!(wakeup["count"].as_u64().unwrap() as f64 == cycles, "{l}");
+        // Every overrun skipped at least the period it ran into (the loops skip missed
+        // deadlines), and every cycle's wake-up was recorded.
         assert!(
-            wakeup["p50"].as_u64().unwrap() <= wakeup["p99"].as_u64().unwrap(),
+            l["missed_periods"].as_u64().unwrap() >= l["overruns"].as_u64().unwrap(),
             "{l}"
         );
+        let wakeup = &l["wakeup"];
+        assert!(wakeup["count"].as_u64().unwrap() as f64 == cycles, "{l}");
         eprintln!(
             "{}: {} overruns in {cycles} cycles ({:.3} %), wake-up p99 {} ns",
             l["name"],

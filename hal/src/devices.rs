@@ -195,8 +195,9 @@ pub struct LaserScan {
 
 /// A 2D laser scanner.
 pub trait Laser {
-    /// The latest scan.
-    fn read_scan(&mut self) -> Result<LaserScan, HalError>;
+    /// The latest scan, into `out` (its ranges keep their capacity: a reading allocates
+    /// nothing once `out` holds a scan's worth).
+    fn read_scan(&mut self, out: &mut LaserScan) -> Result<(), HalError>;
 }
 
 /// The button on the end effector.

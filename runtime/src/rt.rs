@@ -24,6 +24,15 @@ pub struct RtSettings {
 }
 
 impl RtSettings {
+    /// A loop's settings from a command line: [`RtSettings::hard`] at `priority` when one is
+    /// given, else SCHED_OTHER, pinned to `cpu` either way when one is given.
+    pub fn for_loop(priority: Option<u8>, cpu: Option<usize>) -> Self {
+        match priority {
+            Some(p) => Self::hard(p, cpu),
+            None => Self { cpu, ..Self::default() },
+        }
+    }
+
     /// Settings for a hard-real-time loop: SCHED_FIFO at `priority`, memory locked, 256 KiB of
     /// stack pre-faulted.
     pub fn hard(priority: u8, cpu: Option<usize>) -> Self {

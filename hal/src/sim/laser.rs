@@ -97,8 +97,9 @@ impl SimLaser {
 }
 
 impl Laser for SimLaser {
-    fn read_scan(&mut self) -> Result<LaserScan, HalError> {
-        Ok(self.scan.clone())
+    fn read_scan(&mut self, out: &mut LaserScan) -> Result<(), HalError> {
+        out.clone_from(&self.scan);
+        Ok(())
     }
 }
 
@@ -119,7 +120,8 @@ mod tests {
             yaw: 0.0,
         };
         l.capture(0, &[0.0, 0.0, 0.0], &[wall], &[]);
-        let scan = l.read_scan().unwrap();
+        let mut scan = LaserScan::default();
+        l.read_scan(&mut scan).unwrap();
         let mid = scan.ranges.len() / 2;
         // Laser at x = 0.3, wall face at 3.2.
         assert!((scan.ranges[mid] - 2.9).abs() < 1e-9, "{}", scan.ranges[mid]);
