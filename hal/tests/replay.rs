@@ -26,6 +26,32 @@ fn a_real_openpose_file_is_read_into_its_keypoints() {
 }
 
 #[test]
+fn a_real_two_person_openpose_file_is_read_person_by_person() {
+    // Real OpenPose 1.3 `--write_json` output with two people, from perfanalytics/pose2sim
+    // (Pose2Sim/Demo/.../S00_P00_T01_BalancingTrial/pose/cam01_json/cam01.0028.json,
+    // commit a4d38da980be); its model is BODY_25B (25 keypoints, another order), see
+    // tests/fixtures/openpose/README.md. The reader keeps each person's 25 triplets as written.
+    let path = Path::new(FIXTURES).join("pose2sim_cam01.0028.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let view = parse_openpose(&text, &path).unwrap();
+    assert_eq!(view.count, 2);
+    let (first, second) = (&view.people()[0], &view.people()[1]);
+    assert_eq!(first[0], [694.51, 526.373, 0.695784]);
+    assert_eq!(first[3], [0.0, 0.0, 0.0], "not detected");
+    assert_eq!(first[24], [210.797, 1073.01, 0.546467]);
+    assert_eq!(second[0], [79.4037, 336.935, 0.474612]);
+    assert_eq!(second[6], [0.0, 0.0, 0.0], "not detected");
+    assert_eq!(second[12], [0.0, 0.0, 0.0], "not detected");
+    assert_eq!(second[24], [0.0, 0.0, 0.0], "not detected");
+    assert_eq!(second[22][2], 0.298729, "low confidence");
+    let detected = |p: &[[f64; 3]; 25]| p.iter().filter(|k| k[2] > 0.0).count();
+    assert_eq!((detected(first), detected(second)), (24, 22));
+    // The bystander at the frame's edge is below the paper's p_th = 0.65 at every keypoint.
+    let confident = |p: &[[f64; 3]; 25]| p.iter().filter(|k| k[2] >= 0.65).count();
+    assert_eq!((confident(first), confident(second)), (14, 0));
+}
+
+#[test]
 fn several_people_and_the_v13_format_are_read() {
     // OpenPose 1.3 adds person_id; two people, the second with most keypoints missing.
     let mut a = vec![0.0f64; 75];
