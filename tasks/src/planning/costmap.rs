@@ -6,6 +6,7 @@
 //! leave a trail of ghosts); the partner is kept out by the planner instead.
 
 use serde::Deserialize;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Cost of an obstacle cell.
 pub const LETHAL: u8 = 254;
@@ -80,7 +81,11 @@ pub struct Costmap {
     distance: Vec<f32>,
     queue: Vec<u32>,
     keep_out: Option<([f64; 2], f64)>,
+    revision: u64,
 }
+
+/// The source of [`Costmap::revision`]: unique across every map of the process.
+static REVISIONS: AtomicU64 = AtomicU64::new(1);
 
 impl Costmap {
     /// A map of `size` metres with its lower-left corner at `origin`, all free.
@@ -99,7 +104,14 @@ impl Costmap {
             distance: vec![f32::INFINITY; n],
             queue: Vec::with_capacity(n),
             keep_out: None,
+            revision: REVISIONS.fetch_add(1, Ordering::Relaxed),
         }
+    }
+
+    /// Changes whenever the costs change (at [`Costmap::new`] and each
+    /// [`Costmap::update`]), and differs between maps: what a cache of the costs is keyed by.
+    pub fn revision(&self) -> u64 {
+        self.revision
     }
 
     /// Parameters.
@@ -142,6 +154,12 @@ impl Costmap {
     #[inline]
     pub fn cost(&self, ix: usize, iy: usize) -> u8 {
         self.cost[iy * self.width + ix]
+    }
+
+    /// Every cell's cost, row by row (`iy * width + ix`).
+    #[inline]
+    pub fn costs(&self) -> &[u8] {
+        &self.cost
     }
 
     /// Whether a cell is an obstacle.
@@ -220,6 +238,7 @@ impl Costmap {
     /// Fades old laser marks and recomputes the inflated costs (a brushfire from the
     /// obstacles, out to the inflation radius).
     pub fn update(&mut self, now_ns: u64) {
+        self.revision = REVISIONS.fetch_add(1, Ordering::Relaxed);
         let fade = (self.cfg.fade_time * 1e9) as u64;
         let res = self.cfg.resolution as f32;
         self.queue.clear();
@@ -282,6 +301,12 @@ impl Costmap {
                 0
             };
         }
+    }
+
+    /// Every cell's obstacle distance (see [`Costmap::obstacle_distance`]), row by row.
+    #[inline]
+    pub fn obstacle_distances(&self) -> &[f32] {
+        &self.distance
     }
 
     /// Distance from the centre of a cell to the nearest obstacle, up to the inflation

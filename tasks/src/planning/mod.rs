@@ -4,8 +4,10 @@
 
 pub mod costmap;
 pub mod goal;
+pub mod heuristic;
 pub mod monitor;
 pub mod planner;
+pub mod radix_heap;
 pub mod replan;
 pub mod spline;
 pub mod timing;

@@ -3,18 +3,18 @@
 //! one yaw bin or not while stepping, or turning in place), the robot's true rectangular
 //! footprint checked at every state, and a bounded number of expansions.
 //!
-//! The heuristic is the cost-to-goal of the 2D relaxation on the cells where the footprint's
-//! inscribed circle fits (a reverse-resumable A* from the goal, computed lazily, with the
-//! search's own step costs, inflation included): it never overestimates (the footprint always covers its
-//! inscribed circle, and turning only adds cost), it is tight where yaw does not matter, and
-//! it is infinite behind a gap narrower than the footprint's width, so the search does not
-//! spend its budget trying to squeeze through one.
+//! The heuristic is the 2D relaxation's cost-to-goal ([`Heuristic2d`]). A state is queued on
+//! a lower bound of it, and given the exact value when it comes out of the queue (and queued
+//! again if that raised its priority): the states the search only queues, behind the start
+//! or off to the side, cost the heuristic nothing.
 //!
 //! Footprint checks: a state is free when the obstacle distance at its centre exceeds the
 //! footprint's circumscribed radius, blocked when it is below the inscribed radius, and
-//! otherwise decided by the rotated rectangle's boundary, sampled every half cell.
+//! otherwise decided by the rotated rectangle's boundary, sampled every half cell (for a
+//! lattice state, by the cells those samples fall in, found once per yaw bin).
 
-use crate::planning::costmap::{Costmap, INSCRIBED};
+use crate::planning::costmap::{Costmap, LETHAL};
+use crate::planning::heuristic::Heuristic2d;
 use serde::Deserialize;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -119,9 +119,12 @@ impl PlanResult {
     }
 }
 
-const UNKNOWN: u8 = 0;
-const FREE: u8 = 1;
-const BLOCKED: u8 = 2;
+/// A state's flags: its cost and parent are set (otherwise the cost is infinite), it is
+/// expanded, its footprint was checked, and the check found a collision.
+const SEEN: u8 = 1;
+const CLOSED: u8 = 2;
+const CHECKED: u8 = 4;
+const BLOCKED: u8 = 8;
 
 /// The planner and its preallocated search state, for one map size.
 pub struct Planner {
@@ -131,20 +134,24 @@ pub struct Planner {
     step: f64,
     /// Boundary samples of the footprint per yaw bin, in the base frame (m).
     boundary: Vec<Vec<[f64; 2]>>,
+    /// The cells those samples fall in when the base frame is at a cell's centre, as offsets
+    /// in the cost array (`dy * width + dx`), each cell once.
+    boundary_cells: Vec<Vec<isize>>,
+    /// The largest |dx| or |dy| of those cells.
+    boundary_reach: usize,
     inscribed: f64,
     circumscribed: f64,
     half_length: f64,
     half_width: f64,
+    /// The search's states, (cell, yaw bin) with the bin innermost: their flags (a byte each,
+    /// so that the whole lattice's stay in cache), and their cost and parent, read only where
+    /// the flags say they are set.
+    flags: Vec<u8>,
     g: Vec<f32>,
     parent: Vec<u32>,
-    closed: Vec<bool>,
-    collision: Vec<u8>,
-    heuristic: Vec<f32>,
-    settled: Vec<bool>,
-    rev_target: (usize, usize),
-    rev_touched: Vec<u32>,
-    heap: BinaryHeap<Reverse<(u32, u32)>>,
-    dijkstra: BinaryHeap<Reverse<(u32, u32)>>,
+    heuristic: Heuristic2d,
+    /// The open states, keyed by their priority's bits above their index.
+    heap: BinaryHeap<Reverse<u64>>,
     touched: Vec<u32>,
 }
 
@@ -167,6 +174,13 @@ pub fn any_boundary_point(hl: f64, hw: f64, p: [f64; 3], spacing: f64, mut f: im
             f([p[0] + cs * x - sn * y, p[1] + sn * x + cs * y])
         })
     })
+}
+
+/// A queue entry: a non-negative priority's bits above the state's index, so that entries
+/// order as (priority, index) pairs in one integer comparison.
+#[inline]
+fn queue_key(priority: f32, state: u32) -> u64 {
+    (u64::from(priority.to_bits()) << 32) | u64::from(state)
 }
 
 fn angle_diff(a: f64, b: f64) -> f64 {
@@ -193,7 +207,7 @@ impl Planner {
             cfg.footprint[0] / 2.0 + cfg.padding - 1e-3,
             cfg.footprint[1] / 2.0 + cfg.padding - 1e-3,
         );
-        let boundary = (0..bins)
+        let boundary: Vec<Vec<[f64; 2]>> = (0..bins)
             .map(|b| {
                 let yaw = b as f64 * 2.0 * PI / bins as f64;
                 let (sn, cs) = yaw.sin_cos();
@@ -216,26 +230,41 @@ impl Planner {
                 pts
             })
             .collect();
+        let mut boundary_reach = 0;
+        let boundary_cells = boundary
+            .iter()
+            .map(|pts| {
+                let mut cells: Vec<(i64, i64)> = pts
+                    .iter()
+                    .map(|o| ((0.5 + o[0] / res).floor() as i64, (0.5 + o[1] / res).floor() as i64))
+                    .collect();
+                cells.sort_unstable();
+                cells.dedup();
+                for &(dx, dy) in &cells {
+                    boundary_reach = boundary_reach
+                        .max(dx.unsigned_abs() as usize)
+                        .max(dy.unsigned_abs() as usize);
+                }
+                cells.iter().map(|&(dx, dy)| (dy * w as i64 + dx) as isize).collect()
+            })
+            .collect();
         Self {
             cfg,
             cw,
             ch,
             step: s as f64 * res,
             boundary,
+            boundary_cells,
+            boundary_reach,
             inscribed: hw.min(hl),
             circumscribed: hl.hypot(hw),
             half_length: hl,
             half_width: hw,
+            flags: vec![0; n],
             g: vec![f32::INFINITY; n],
             parent: vec![u32::MAX; n],
-            closed: vec![false; n],
-            collision: vec![UNKNOWN; n],
-            heuristic: vec![f32::INFINITY; cw * ch],
-            settled: vec![false; cw * ch],
-            rev_target: (0, 0),
-            rev_touched: Vec::with_capacity(cw * ch),
+            heuristic: Heuristic2d::new(cw, ch, s, s as f64 * res, cfg.cost_weight),
             heap: BinaryHeap::with_capacity(cfg.max_expansions * 4),
-            dijkstra: BinaryHeap::with_capacity(cw * ch),
             touched: Vec::with_capacity(cfg.max_expansions * 8),
         }
     }
@@ -254,10 +283,17 @@ impl Planner {
         ((yaw.rem_euclid(2.0 * PI) / (2.0 * PI) * bins).round() as usize) % self.cfg.yaw_bins
     }
 
-    fn lattice_center(&self, map: &Costmap, cx: usize, cy: usize) -> [f64; 2] {
+    /// The costmap cell a lattice point sits on.
+    #[inline]
+    fn lattice_map_cell(&self, map: &Costmap, cx: usize, cy: usize) -> (usize, usize) {
         let s = self.cfg.step_cells.max(1);
         let (w, h) = map.size();
-        map.center((cx * s).min(w - 1), (cy * s).min(h - 1))
+        ((cx * s).min(w - 1), (cy * s).min(h - 1))
+    }
+
+    fn lattice_center(&self, map: &Costmap, cx: usize, cy: usize) -> [f64; 2] {
+        let (ix, iy) = self.lattice_map_cell(map, cx, cy);
+        map.center(ix, iy)
     }
 
     /// Whether the footprint at `p` with yaw bin `b` collides.
@@ -277,6 +313,47 @@ impl Planner {
                 Some((x, y)) => map.lethal(x, y),
                 None => true,
             })
+    }
+
+    /// Whether the footprint with yaw bin `b` collides with its base frame at the centre of
+    /// cell (`ix`, `iy`): the test of [`Planner::footprint_collides`], on the boundary's cells
+    /// found once per yaw bin instead of each sample's cell.
+    fn cell_footprint_collides(&self, map: &Costmap, ix: usize, iy: usize, b: usize) -> bool {
+        let d = map.obstacle_distance(ix, iy);
+        if d > (self.circumscribed + map.resolution()) * 1.09 {
+            return false;
+        }
+        if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
+            return true;
+        }
+        let (w, h) = map.size();
+        let r = self.boundary_reach;
+        if ix < r || iy < r || ix + r >= w || iy + r >= h {
+            return self.footprint_collides(map, map.center(ix, iy), b);
+        }
+        let costs = map.costs();
+        let base = (iy * w + ix) as isize;
+        self.boundary_cells[b]
+            .iter()
+            .any(|&o| costs[(base + o) as usize] == LETHAL)
+    }
+
+    /// [`Planner::pose_clearance`] of the footprint with yaw bin `b` and its base frame at
+    /// the centre of cell (`ix`, `iy`), on the boundary's cells.
+    fn cell_clearance(&self, map: &Costmap, ix: usize, iy: usize, b: usize) -> f64 {
+        let (w, h) = map.size();
+        let r = self.boundary_reach;
+        if ix < r || iy < r || ix + r >= w || iy + r >= h {
+            let c = map.center(ix, iy);
+            return self.pose_clearance(map, [c[0], c[1], self.yaw_of(b)]);
+        }
+        let distances = map.obstacle_distances();
+        let base = (iy * w + ix) as isize;
+        let min = self.boundary_cells[b]
+            .iter()
+            .map(|&o| distances[(base + o) as usize])
+            .fold(f32::INFINITY, f32::min);
+        f64::from(min) - map.resolution() / 2.0
     }
 
     /// The footprint's boundary at the exact pose `p`, sampled every half cell, passed to `f`
@@ -330,82 +407,11 @@ impl Planner {
         Some((((ix + s / 2) / s).min(self.cw - 1), ((iy + s / 2) / s).min(self.ch - 1)))
     }
 
-    /// Starts the heuristic: the cost-to-goal of the 2D relaxation (the same step costs,
-    /// inflation included, yaw ignored) on the lattice cells the inscribed circle fits in,
-    /// computed lazily by a reverse-resumable A* (Silver 2005): a search from the goal
-    /// toward the start, resumed whenever the SE(2) search asks for a cell it has not
-    /// settled yet, so that only the cells the search needs are computed.
-    fn start_heuristic(&mut self, goal: (usize, usize), start: (usize, usize)) {
-        for &i in &self.rev_touched {
-            self.heuristic[i as usize] = f32::INFINITY;
-            self.settled[i as usize] = false;
-        }
-        self.rev_touched.clear();
-        self.dijkstra.clear();
-        self.rev_target = start;
-        let gi = goal.1 * self.cw + goal.0;
-        self.heuristic[gi] = 0.0;
-        self.rev_touched.push(gi as u32);
-        let f = self.octile(goal);
-        self.dijkstra.push(Reverse((f.to_bits(), gi as u32)));
-    }
-
-    /// The octile distance from a lattice cell to the reverse search's target (m).
-    #[inline]
-    fn octile(&self, c: (usize, usize)) -> f32 {
-        let dx = (c.0 as f64 - self.rev_target.0 as f64).abs();
-        let dy = (c.1 as f64 - self.rev_target.1 as f64).abs();
-        (self.step * (dx.max(dy) + (std::f64::consts::SQRT_2 - 1.0) * dx.min(dy))) as f32
-    }
-
-    /// The heuristic of a lattice cell: resumes the reverse search until the cell is settled
-    /// (infinite if it never is: the goal is not reachable from it).
-    fn h(&mut self, map: &Costmap, cell: usize) -> f32 {
-        let s = self.cfg.step_cells.max(1);
-        let (w, hgt) = map.size();
-        while !self.settled[cell] {
-            let Some(Reverse((_, i))) = self.dijkstra.pop() else {
-                return f32::INFINITY;
-            };
-            let i = i as usize;
-            if self.settled[i] {
-                continue;
-            }
-            self.settled[i] = true;
-            let d = self.heuristic[i];
-            let (x, y) = ((i % self.cw) as i64, (i / self.cw) as i64);
-            let cost_at = |cx: usize, cy: usize| map.cost((cx * s).min(w - 1), (cy * s).min(hgt - 1));
-            // The step into cell i costs by i's inflation (as in the search).
-            let weight = 1.0 + self.cfg.cost_weight * f64::from(cost_at(x as usize, y as usize)) / 252.0;
-            for (dx, dy) in NEIGHBOURS {
-                let (nx, ny) = (x + dx, y + dy);
-                if nx < 0 || ny < 0 || nx >= self.cw as i64 || ny >= self.ch as i64 {
-                    continue;
-                }
-                let (ux, uy) = (nx as usize, ny as usize);
-                let j = uy * self.cw + ux;
-                if self.settled[j] || cost_at(ux, uy) >= INSCRIBED {
-                    continue;
-                }
-                let nd = d + (self.step * ((dx * dx + dy * dy) as f64).sqrt() * weight) as f32;
-                if nd < self.heuristic[j] {
-                    if !self.heuristic[j].is_finite() {
-                        self.rev_touched.push(j as u32);
-                    }
-                    self.heuristic[j] = nd;
-                    let f = nd + self.octile((ux, uy));
-                    self.dijkstra.push(Reverse((f.to_bits(), j as u32)));
-                }
-            }
-        }
-        self.heuristic[cell]
-    }
-
     /// The heuristic's cost-to-goal at `p` for the last plan's goal (m; infinite where the
     /// inscribed circle cannot reach the goal), for diagnostics.
     pub fn heuristic_at(&mut self, map: &Costmap, p: [f64; 2]) -> f64 {
         match self.lattice_cell(map, p) {
-            Some((cx, cy)) => f64::from(self.h(map, cy * self.cw + cx)),
+            Some(c) => f64::from(self.heuristic.exact(c)),
             None => f64::INFINITY,
         }
     }
@@ -433,39 +439,55 @@ impl Planner {
         if !goal_ok {
             return PlanResult::GoalInCollision;
         }
-        self.start_heuristic(g_cell, s_cell);
-        if !self.h(map, s_cell.1 * self.cw + s_cell.0).is_finite() {
+        self.heuristic.start(map, g_cell, s_cell);
+        let h_start = self.heuristic.exact(s_cell);
+        if !h_start.is_finite() {
             return PlanResult::NoPath;
         }
         // Reset only what the last search touched.
         for &i in &self.touched {
-            let i = i as usize;
-            self.g[i] = f32::INFINITY;
-            self.parent[i] = u32::MAX;
-            self.closed[i] = false;
-            self.collision[i] = UNKNOWN;
+            self.flags[i as usize] = 0;
         }
         self.touched.clear();
         self.heap.clear();
         let cw = self.cw;
         let index = move |cx: usize, cy: usize, b: usize| ((cy * cw + cx) * bins + b) as u32;
         let start_i = index(s_cell.0, s_cell.1, self.bin_of(start[2]));
+        self.flags[start_i as usize] = SEEN;
         self.g[start_i as usize] = 0.0;
         self.touched.push(start_i);
         let eps = self.cfg.heuristic_weight.max(1.0) as f32;
-        let h0 = self.h(map, s_cell.1 * self.cw + s_cell.0) * eps;
-        self.heap.push(Reverse((h0.to_bits(), start_i)));
+        let h0 = h_start * eps;
+        self.heap.push(Reverse(queue_key(h0, start_i)));
         let mut expansions = 0;
         let mut reached = None;
-        while let Some(Reverse((_, i))) = self.heap.pop() {
+        // The moves: staying in the cell (a turn on the spot), then the eight neighbours.
+        let moves: [(i64, i64, f64); 9] = std::array::from_fn(|k| {
+            let (dx, dy) = if k == 0 { (0, 0) } else { NEIGHBOURS[k - 1] };
+            (dx, dy, self.step * ((dx * dx + dy * dy) as f64).sqrt())
+        });
+        let turn_cost = self.cfg.rotation_cost * 2.0 * PI / bins as f64;
+        while let Some(Reverse(key)) = self.heap.pop() {
+            let i = key as u32;
             let iu = i as usize;
-            if self.closed[iu] {
+            if self.flags[iu] & CLOSED != 0 {
                 continue;
             }
-            self.closed[iu] = true;
-            expansions += 1;
             let b = iu % bins;
             let cell = iu / bins;
+            // A state queued on a lower bound of its heuristic gets the exact value now, and
+            // goes back in the queue if that raised its priority.
+            let f = self.g[iu] + self.heuristic.exact((cell % self.cw, cell / self.cw)) * eps;
+            if !f.is_finite() {
+                self.flags[iu] |= CLOSED;
+                continue;
+            }
+            if f > f32::from_bits((key >> 32) as u32) {
+                self.heap.push(Reverse(queue_key(f, i)));
+                continue;
+            }
+            self.flags[iu] |= CLOSED;
+            expansions += 1;
             let (cx, cy) = (cell % self.cw, cell / self.cw);
             let p = self.lattice_center(map, cx, cy);
             if (p[0] - goal[0]).hypot(p[1] - goal[1]) <= self.cfg.goal_tolerance
@@ -478,50 +500,56 @@ impl Planner {
                 return PlanResult::BudgetExhausted { expansions };
             }
             let g0 = self.g[iu];
-            // Staying in the cell (a turn on the spot), then the eight neighbours.
-            for (dx, dy) in std::iter::once((0, 0)).chain(NEIGHBOURS) {
+            for (k, &(dx, dy, dist)) in moves.iter().enumerate() {
                 let (nx, ny) = (cx as i64 + dx, cy as i64 + dy);
                 if nx < 0 || ny < 0 || nx >= self.cw as i64 || ny >= self.ch as i64 {
                     continue;
                 }
                 let (ux, uy) = (nx as usize, ny as usize);
-                let h = self.h(map, uy * self.cw + ux) * eps;
+                let h = self.heuristic.bound((ux, uy)) * eps;
                 if !h.is_finite() {
                     continue;
                 }
-                let dist = self.step * ((dx * dx + dy * dy) as f64).sqrt();
-                let q = self.lattice_center(map, ux, uy);
-                let cell_cost = map.cell(q).map_or(0.0, |(x, y)| f64::from(map.cost(x, y)));
+                let (mx, my) = self.lattice_map_cell(map, ux, uy);
+                let cell_cost = f64::from(map.cost(mx, my));
+                let base = index(ux, uy, 0) as usize;
+                // Turning one bin either way, or (not on the spot) keeping the heading.
                 for turn in [-1i64, 0, 1] {
-                    if dx == 0 && dy == 0 && turn == 0 {
+                    if k == 0 && turn == 0 {
                         continue;
                     }
-                    let nb = ((b as i64 + turn).rem_euclid(bins as i64)) as usize;
-                    let j = index(ux, uy, nb) as usize;
-                    if self.closed[j] {
+                    let nb = match turn {
+                        -1 if b == 0 => bins - 1,
+                        -1 => b - 1,
+                        1 if b + 1 == bins => 0,
+                        1 => b + 1,
+                        _ => b,
+                    };
+                    let j = base + nb;
+                    let flags = self.flags[j];
+                    if flags & CLOSED != 0 {
                         continue;
                     }
-                    if self.collision[j] == UNKNOWN {
-                        self.collision[j] = if self.footprint_collides(map, q, nb) {
-                            BLOCKED
-                        } else {
-                            FREE
-                        };
-                        self.touched.push(j as u32);
-                    }
-                    if self.collision[j] == BLOCKED {
-                        continue;
-                    }
-                    let step_cost = dist * (1.0 + self.cfg.cost_weight * cell_cost / 252.0)
-                        + self.cfg.rotation_cost * (turn.abs() as f64) * 2.0 * PI / bins as f64;
-                    let ng = g0 + step_cost as f32;
-                    if ng < self.g[j] {
-                        if !self.g[j].is_finite() {
+                    if flags & CHECKED == 0 {
+                        let blocked = self.cell_footprint_collides(map, mx, my, nb);
+                        if flags == 0 {
                             self.touched.push(j as u32);
                         }
+                        self.flags[j] = flags | CHECKED | if blocked { BLOCKED } else { 0 };
+                        if blocked {
+                            continue;
+                        }
+                    } else if flags & BLOCKED != 0 {
+                        continue;
+                    }
+                    let rotation = if turn == 0 { 0.0 } else { turn_cost };
+                    let step_cost = dist * (1.0 + self.cfg.cost_weight * cell_cost / 252.0) + rotation;
+                    let ng = g0 + step_cost as f32;
+                    if flags & SEEN == 0 || ng < self.g[j] {
+                        self.flags[j] |= SEEN;
                         self.g[j] = ng;
                         self.parent[j] = i;
-                        self.heap.push(Reverse(((ng + h).to_bits(), j as u32)));
+                        self.heap.push(Reverse(queue_key(ng + h, j as u32)));
                     }
                 }
             }
@@ -529,40 +557,42 @@ impl Planner {
         let Some(end) = reached else {
             return PlanResult::NoPath;
         };
-        // Walk back, then reverse in place.
+        // Walk back, then reverse in place; the lattice states' clearance on the way.
+        let mut min_clearance = f64::INFINITY;
         let mut i = end;
         loop {
             let b = i % bins;
             let cell = i / bins;
-            let p = self.lattice_center(map, cell % self.cw, cell / self.cw);
+            let (ix, iy) = self.lattice_map_cell(map, cell % self.cw, cell / self.cw);
+            let p = map.center(ix, iy);
             path.push([p[0], p[1], self.yaw_of(b)]);
             if i == start_i as usize {
                 break;
             }
+            min_clearance = min_clearance.min(self.cell_clearance(map, ix, iy, b));
             i = self.parent[i] as usize;
         }
         path.reverse();
         path[0] = start;
+        min_clearance = min_clearance.min(self.pose_clearance(map, start));
         let last = path.len() - 1;
         let end_yaw = path[last][2];
-        if !self.pose_collides(map, goal) {
-            path.push(goal);
-        } else if !self.pose_collides(map, [goal[0], goal[1], end_yaw]) {
-            path.push([goal[0], goal[1], end_yaw]);
+        for end in [goal, [goal[0], goal[1], end_yaw]] {
+            if !self.pose_collides(map, end) {
+                path.push(end);
+                min_clearance = min_clearance.min(self.pose_clearance(map, end));
+                break;
+            }
         }
         // Unwrap the yaws so consecutive poses differ by less than pi.
         for k in 1..path.len() {
             let d = (path[k][2] - path[k - 1][2] + PI).rem_euclid(2.0 * PI) - PI;
             path[k][2] = path[k - 1][2] + d;
         }
-        let mut length = 0.0;
-        let mut min_clearance = f64::INFINITY;
-        for k in 0..path.len() {
-            if k > 0 {
-                length += (path[k][0] - path[k - 1][0]).hypot(path[k][1] - path[k - 1][1]);
-            }
-            min_clearance = min_clearance.min(self.pose_clearance(map, path[k]));
-        }
+        let length = path
+            .windows(2)
+            .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
+            .sum();
         PlanResult::Found {
             length,
             min_clearance,

@@ -1,0 +1,201 @@
+//! The SE(2) planner's heuristic: the cost-to-goal of the 2D relaxation of its search (the
+//! same step costs, inflation included, yaw ignored) on the lattice cells where the
+//! footprint's inscribed circle fits. It never overestimates (the footprint always covers
+//! its inscribed circle, and turning only adds cost), it is tight where yaw does not matter,
+//! and it is infinite behind a gap narrower than the footprint's width, so the search does
+//! not spend its budget trying to squeeze through one.
+//!
+//! It is computed lazily by a reverse-resumable A* (Silver 2005): a search from the goal
+//! toward the start, resumed whenever the planner asks for a cell it has not settled yet,
+//! so that only the cells the planner needs are computed. Where the planner can do with a
+//! lower bound (a state it only queues), [`Heuristic2d::bound`] gives one without resuming.
+
+use crate::planning::costmap::{Costmap, INSCRIBED};
+use crate::planning::radix_heap::RadixHeap;
+
+/// The eight lattice moves, and whether each is diagonal.
+const MOVES: [(i64, i64, bool); 8] = [
+    (1, 0, false),
+    (-1, 0, false),
+    (0, 1, false),
+    (0, -1, false),
+    (1, 1, true),
+    (1, -1, true),
+    (-1, 1, true),
+    (-1, -1, true),
+];
+
+/// The lazily computed 2D cost-to-goal on a planner's lattice, and its preallocated state.
+pub struct Heuristic2d {
+    /// Lattice cells across and up.
+    cw: usize,
+    ch: usize,
+    /// Lattice step in costmap cells.
+    step_cells: usize,
+    /// Costs of a straight and a diagonal step before inflation (m).
+    straight: f32,
+    diagonal: f32,
+    /// Extra cost per unit of inflation cost and metre.
+    cost_weight: f32,
+    /// The costmap's costs at the lattice cells, with a border of blocked cells one wide
+    /// (rows of `cw + 2`), and the map revision they were read at.
+    cost: Vec<u8>,
+    revision: Option<u64>,
+    /// Cost-to-goal found so far, and whether it is final, per bordered lattice cell.
+    value: Vec<f32>,
+    settled: Vec<bool>,
+    /// Cells given a value by the current search (to reset the next).
+    touched: Vec<u32>,
+    queue: RadixHeap,
+    /// Offsets of the eight moves in the bordered layout.
+    offsets: [isize; 8],
+    goal: (usize, usize),
+    target: (usize, usize),
+}
+
+impl Heuristic2d {
+    /// For a lattice of `cw` x `ch` cells `step_cells` costmap cells apart, `step` metres; a
+    /// step costs `length (1 + cost_weight cost / 252)`.
+    pub fn new(cw: usize, ch: usize, step_cells: usize, step: f64, cost_weight: f64) -> Self {
+        let pw = cw + 2;
+        let n = pw * (ch + 2);
+        let offsets = MOVES.map(|(dx, dy, _)| dy as isize * pw as isize + dx as isize);
+        Self {
+            cw,
+            ch,
+            step_cells: step_cells.max(1),
+            straight: step as f32,
+            diagonal: (step * std::f64::consts::SQRT_2) as f32,
+            cost_weight: (cost_weight / 252.0) as f32,
+            cost: vec![u8::MAX; n],
+            revision: None,
+            value: vec![f32::INFINITY; n],
+            settled: vec![false; n],
+            touched: Vec::with_capacity(n),
+            queue: RadixHeap::with_capacity(1024),
+            offsets,
+            goal: (0, 0),
+            target: (0, 0),
+        }
+    }
+
+    #[inline]
+    fn index(&self, c: (usize, usize)) -> usize {
+        (c.1 + 1) * (self.cw + 2) + c.0 + 1
+    }
+
+    /// Reads the lattice's costs from `map` unless they were read at its current revision.
+    fn read_costs(&mut self, map: &Costmap) {
+        if self.revision == Some(map.revision()) {
+            return;
+        }
+        let (w, s) = (map.size().0, self.step_cells);
+        let costs = map.costs();
+        let pw = self.cw + 2;
+        for cy in 0..self.ch {
+            let row = &costs[cy * s * w..];
+            let out = &mut self.cost[(cy + 1) * pw + 1..(cy + 1) * pw + 1 + self.cw];
+            for (cx, c) in out.iter_mut().enumerate() {
+                // cx < cw = ceil(width / s) keeps cx s on the map.
+                *c = row[cx * s];
+            }
+        }
+        self.revision = Some(map.revision());
+    }
+
+    /// Starts a search for the lattice cell `goal`, guided toward `start`.
+    pub fn start(&mut self, map: &Costmap, goal: (usize, usize), start: (usize, usize)) {
+        self.read_costs(map);
+        for &i in &self.touched {
+            self.value[i as usize] = f32::INFINITY;
+            self.settled[i as usize] = false;
+        }
+        self.touched.clear();
+        self.queue.clear();
+        self.goal = goal;
+        self.target = start;
+        let gi = self.index(goal);
+        self.value[gi] = 0.0;
+        self.touched.push(gi as u32);
+        let f = self.octile(goal, start);
+        self.queue.push(f.to_bits(), gi as u32);
+    }
+
+    /// The octile distance between two lattice cells (m).
+    #[inline]
+    fn octile(&self, a: (usize, usize), b: (usize, usize)) -> f32 {
+        let dx = a.0.abs_diff(b.0) as f32;
+        let dy = a.1.abs_diff(b.1) as f32;
+        self.straight * (dx.max(dy) + (std::f32::consts::SQRT_2 - 1.0) * dx.min(dy))
+    }
+
+    /// A lower bound on the cost-to-goal of a lattice cell, without resuming the search: its
+    /// value if settled; else the larger of the octile distance to the goal (every step costs
+    /// at least its length) and the search's last popped key less the cell's octile distance
+    /// to the start (the search settles in the order of that key, so an unsettled cell's key
+    /// is no smaller); infinite where the inscribed circle does not fit.
+    #[inline]
+    pub fn bound(&self, c: (usize, usize)) -> f32 {
+        let i = self.index(c);
+        if self.settled[i] {
+            return self.value[i];
+        }
+        if self.cost[i] >= INSCRIBED && c != self.goal {
+            return f32::INFINITY;
+        }
+        let frontier = f32::from_bits(self.queue.last_popped()) - self.octile(c, self.target);
+        self.octile(c, self.goal).max(frontier)
+    }
+
+    /// The cost-to-goal of a lattice cell (m): resumes the search until the cell is settled
+    /// (infinite if it never is: the goal is not reachable from it).
+    #[inline]
+    pub fn exact(&mut self, c: (usize, usize)) -> f32 {
+        let i = self.index(c);
+        if self.settled[i] {
+            return self.value[i];
+        }
+        self.resume(i)
+    }
+
+    fn resume(&mut self, cell: usize) -> f32 {
+        // A blocked cell is never queued (the goal is, whatever its cost).
+        if self.value[cell].is_infinite() && self.cost[cell] >= INSCRIBED {
+            return f32::INFINITY;
+        }
+        let pw = self.cw + 2;
+        while !self.settled[cell] {
+            let Some((_, i)) = self.queue.pop() else {
+                return f32::INFINITY;
+            };
+            let i = i as usize;
+            if self.settled[i] {
+                continue;
+            }
+            self.settled[i] = true;
+            let d = self.value[i];
+            let (x, y) = (i % pw - 1, i / pw - 1);
+            // The step into cell i costs by i's inflation (as in the planner's search).
+            let weight = 1.0 + self.cost_weight * f32::from(self.cost[i]);
+            let (straight, diagonal) = (self.straight * weight, self.diagonal * weight);
+            for (k, &(dx, dy, diag)) in MOVES.iter().enumerate() {
+                // The border's cost keeps j on the lattice.
+                let j = (i as isize + self.offsets[k]) as usize;
+                if self.cost[j] >= INSCRIBED || self.settled[j] {
+                    continue;
+                }
+                let nd = d + if diag { diagonal } else { straight };
+                if nd < self.value[j] {
+                    if self.value[j].is_infinite() {
+                        self.touched.push(j as u32);
+                    }
+                    self.value[j] = nd;
+                    let c = ((x as i64 + dx) as usize, (y as i64 + dy) as usize);
+                    let f = nd + self.octile(c, self.target);
+                    self.queue.push(f.to_bits(), j as u32);
+                }
+            }
+        }
+        self.value[cell]
+    }
+}
