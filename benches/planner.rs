@@ -2,8 +2,9 @@
 //! cell with random boxes, 100 random start/goal pairs more than 3 m apart (both poses free
 //! for the footprint); for each, the SE(2) planner with the 0.6 x 0.55 m footprint, and a
 //! plain 8-connected grid A* (the `pathfinding` crate) on the same map's cells where the
-//! inscribed circle fits. Prints success rate, path length, planning time p50/p99 and the
-//! minimum footprint clearance, as a table and a JSON line. Run with
+//! inscribed circle fits. Prints success rate, path length, planning time p50/p99/mean (each
+//! pair's median of a few plans, the two planners alternating), on how many pairs ours was
+//! faster, and the minimum footprint clearance, as a table and a JSON line. Run with
 //! `cargo bench --bench planner`.
 
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig, INSCRIBED};
@@ -13,6 +14,9 @@ use moca_tasks::planning::timing::{allocate, TimingConfig};
 use moca_tasks::planning::trajectory::Trajectory;
 use moca_testkit::SplitMix64 as Rng;
 use std::time::Instant;
+
+/// Each pair is planned this many times by each planner, alternating; its time is the median.
+const REPEATS: usize = 5;
 
 /// Whether any costmap cell whose centre lies under the 0.6 x 0.55 m footprint at `p` is
 /// an obstacle (the map's origin is 0, 0).
@@ -35,6 +39,48 @@ fn footprint_hits(map: &Costmap, p: [f64; 3]) -> bool {
         }
     }
     false
+}
+
+/// The plain 8-connected grid A* (the `pathfinding` crate) on the cells where the inscribed
+/// circle fits, costs 1000 per cell straight and 1414 diagonal, the octile heuristic.
+fn grid_astar(map: &Costmap, start: (usize, usize), goal: (usize, usize)) -> Option<(Vec<(usize, usize)>, u32)> {
+    let (w, h) = map.size();
+    pathfinding::prelude::astar(
+        &start,
+        |&(x, y)| {
+            let mut out = Vec::with_capacity(8);
+            for (dx, dy, c) in [
+                (1i64, 0i64, 1000u32),
+                (-1, 0, 1000),
+                (0, 1, 1000),
+                (0, -1, 1000),
+                (1, 1, 1414),
+                (1, -1, 1414),
+                (-1, 1, 1414),
+                (-1, -1, 1414),
+            ] {
+                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                if nx >= 0
+                    && ny >= 0
+                    && (nx as usize) < w
+                    && (ny as usize) < h
+                    && map.cost(nx as usize, ny as usize) < INSCRIBED
+                {
+                    out.push(((nx as usize, ny as usize), c));
+                }
+            }
+            out
+        },
+        |&(x, y)| {
+            let (dx, dy) = ((x as i64 - goal.0 as i64).abs(), (y as i64 - goal.1 as i64).abs());
+            (1000 * (dx.max(dy) - dx.min(dy)) + 1414 * dx.min(dy)) as u32
+        },
+        |&p| p == goal,
+    )
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    percentile(v, 0.5)
 }
 
 fn percentile(v: &mut [f64], q: f64) -> f64 {
@@ -80,7 +126,7 @@ fn main() {
         pairs += 1;
         let t0 = Instant::now();
         let r = planner.plan(&map, s, g, &mut path);
-        ours_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        let ours_first = t0.elapsed().as_secs_f64() * 1e3;
         *codes.entry(r.code()).or_insert(0) += 1;
         if let PlanResult::Found {
             length, min_clearance, ..
@@ -121,39 +167,20 @@ fn main() {
         let start = map.cell([s[0], s[1]]).unwrap();
         let goal = map.cell([g[0], g[1]]).unwrap();
         let t0 = Instant::now();
-        let res = pathfinding::prelude::astar(
-            &start,
-            |&(x, y)| {
-                let mut out = Vec::with_capacity(8);
-                for (dx, dy, c) in [
-                    (1i64, 0i64, 1000u32),
-                    (-1, 0, 1000),
-                    (0, 1, 1000),
-                    (0, -1, 1000),
-                    (1, 1, 1414),
-                    (1, -1, 1414),
-                    (-1, 1, 1414),
-                    (-1, -1, 1414),
-                ] {
-                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                    if nx >= 0
-                        && ny >= 0
-                        && (nx as usize) < w
-                        && (ny as usize) < h
-                        && map.cost(nx as usize, ny as usize) < INSCRIBED
-                    {
-                        out.push(((nx as usize, ny as usize), c));
-                    }
-                }
-                out
-            },
-            |&(x, y)| {
-                let (dx, dy) = ((x as i64 - goal.0 as i64).abs(), (y as i64 - goal.1 as i64).abs());
-                (1000 * (dx.max(dy) - dx.min(dy)) + 1414 * dx.min(dy)) as u32
-            },
-            |&p| p == goal,
-        );
-        grid_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        let res = grid_astar(&map, start, goal);
+        let mut grid_times = vec![t0.elapsed().as_secs_f64() * 1e3];
+        // Both planners again, alternating, for the median of their times.
+        let mut ours_times = vec![ours_first];
+        for _ in 1..REPEATS {
+            let t0 = Instant::now();
+            planner.plan(&map, s, g, &mut path);
+            ours_times.push(t0.elapsed().as_secs_f64() * 1e3);
+            let t0 = Instant::now();
+            std::hint::black_box(grid_astar(&map, start, goal));
+            grid_times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        ours_ms.push(median(&mut ours_times));
+        grid_ms.push(median(&mut grid_times));
         if let Some((cells, _)) = res {
             grid_found += 1;
             let len: f64 = cells
@@ -172,32 +199,39 @@ fn main() {
         percentile(&mut grid_ms.clone(), 0.99),
     );
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let (o_mean, g_mean) = (mean(&ours_ms), mean(&grid_ms));
+    let ours_faster = ours_ms.iter().zip(&grid_ms).filter(|(o, g)| o < g).count();
     let min_clear = clearances.iter().copied().fold(f64::INFINITY, f64::min);
     println!(
         "map 20 x 20 m at 0.05 m/cell ({} x {} cells), 45 seeded boxes, inflation {:.1} ms; 100 pairs > 3 m apart",
         w, h, inflation_ms
     );
     println!(
-        "{:<34} {:>8} {:>10} {:>10} {:>10} {:>12}",
-        "planner", "success", "length m", "p50 ms", "p99 ms", "clearance m"
+        "{:<34} {:>8} {:>10} {:>10} {:>10} {:>10} {:>12}",
+        "planner", "success", "length m", "p50 ms", "p99 ms", "mean ms", "clearance m"
     );
     println!(
-        "{:<34} {:>7}% {:>10.2} {:>10.2} {:>10.2} {:>12.3}",
+        "{:<34} {:>7}% {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>12.3}",
         "SE(2) lattice A*, 0.6x0.55 box",
         found,
         mean(&lengths),
         o50,
         o99,
+        o_mean,
         min_clear
     );
     println!(
-        "{:<34} {:>7}% {:>10.2} {:>10.2} {:>10.2} {:>12}",
+        "{:<34} {:>7}% {:>10.2} {:>10.2} {:>10.2} {:>10.2} {:>12}",
         "grid A* 8-conn (pathfinding)",
         grid_found,
         mean(&grid_lengths),
         g50,
         g99,
+        g_mean,
         "-"
+    );
+    println!(
+        "times are each pair's median of {REPEATS} plans per planner, alternating; ours faster on {ours_faster} of {pairs} pairs"
     );
     println!("result codes: {codes:?}; paths with a colliding pose: {collisions}");
     println!(
@@ -210,7 +244,7 @@ fn main() {
     println!(
         "{}",
         format_args!(
-            "{{\"planner_bench\":{{\"seed\":{seed},\"ours\":{{\"success\":{found},\"mean_length_m\":{:.3},\"p50_ms\":{o50:.3},\"p99_ms\":{o99:.3},\"min_clearance_m\":{min_clear:.3},\"colliding_paths\":{collisions}}},\"grid_astar\":{{\"success\":{grid_found},\"mean_length_m\":{:.3},\"p50_ms\":{g50:.3},\"p99_ms\":{g99:.3}}}}}}}",
+            "{{\"planner_bench\":{{\"seed\":{seed},\"ours\":{{\"success\":{found},\"mean_length_m\":{:.3},\"p50_ms\":{o50:.3},\"p99_ms\":{o99:.3},\"mean_ms\":{o_mean:.3},\"min_clearance_m\":{min_clear:.3},\"colliding_paths\":{collisions}}},\"grid_astar\":{{\"success\":{grid_found},\"mean_length_m\":{:.3},\"p50_ms\":{g50:.3},\"p99_ms\":{g99:.3},\"mean_ms\":{g_mean:.3}}},\"ours_faster_pairs\":{ours_faster}}}}}",
             mean(&lengths),
             mean(&grid_lengths)
         )

@@ -147,8 +147,8 @@ pub struct Planner {
     /// so that the whole lattice's stay in cache), and their cost and parent, read only where
     /// the flags say they are set.
     flags: Vec<u8>,
-    g: Vec<f32>,
-    parent: Vec<u32>,
+    /// Cost from the start and the state reached from, side by side (one cache line to write).
+    reached: Vec<(f32, u32)>,
     heuristic: Heuristic2d,
     /// The open states, keyed by their priority's bits above their index.
     heap: BinaryHeap<Reverse<u64>>,
@@ -261,8 +261,7 @@ impl Planner {
             half_length: hl,
             half_width: hw,
             flags: vec![0; n],
-            g: vec![f32::INFINITY; n],
-            parent: vec![u32::MAX; n],
+            reached: vec![(f32::INFINITY, u32::MAX); n],
             heuristic: Heuristic2d::new(cw, ch, s, s as f64 * res, cfg.cost_weight),
             heap: BinaryHeap::with_capacity(cfg.max_expansions * 4),
             touched: Vec::with_capacity(cfg.max_expansions * 8),
@@ -454,7 +453,7 @@ impl Planner {
         let index = move |cx: usize, cy: usize, b: usize| ((cy * cw + cx) * bins + b) as u32;
         let start_i = index(s_cell.0, s_cell.1, self.bin_of(start[2]));
         self.flags[start_i as usize] = SEEN;
-        self.g[start_i as usize] = 0.0;
+        self.reached[start_i as usize] = (0.0, start_i);
         self.touched.push(start_i);
         let eps = self.cfg.heuristic_weight.max(1.0) as f32;
         let h0 = h_start * eps;
@@ -468,7 +467,7 @@ impl Planner {
         });
         let turn_cost = self.cfg.rotation_cost * 2.0 * PI / bins as f64;
         while let Some(Reverse(key)) = self.heap.pop() {
-            let i = key as u32;
+            let (queued, i) = (f32::from_bits((key >> 32) as u32), key as u32);
             let iu = i as usize;
             if self.flags[iu] & CLOSED != 0 {
                 continue;
@@ -477,12 +476,12 @@ impl Planner {
             let cell = iu / bins;
             // A state queued on a lower bound of its heuristic gets the exact value now, and
             // goes back in the queue if that raised its priority.
-            let f = self.g[iu] + self.heuristic.exact((cell % self.cw, cell / self.cw)) * eps;
+            let f = self.reached[iu].0 + self.heuristic.exact((cell % self.cw, cell / self.cw)) * eps;
             if !f.is_finite() {
                 self.flags[iu] |= CLOSED;
                 continue;
             }
-            if f > f32::from_bits((key >> 32) as u32) {
+            if f > queued {
                 self.heap.push(Reverse(queue_key(f, i)));
                 continue;
             }
@@ -499,7 +498,7 @@ impl Planner {
             if expansions >= self.cfg.max_expansions {
                 return PlanResult::BudgetExhausted { expansions };
             }
-            let g0 = self.g[iu];
+            let g0 = self.reached[iu].0;
             for (k, &(dx, dy, dist)) in moves.iter().enumerate() {
                 let (nx, ny) = (cx as i64 + dx, cy as i64 + dy);
                 if nx < 0 || ny < 0 || nx >= self.cw as i64 || ny >= self.ch as i64 {
@@ -511,7 +510,7 @@ impl Planner {
                     continue;
                 }
                 let (mx, my) = self.lattice_map_cell(map, ux, uy);
-                let cell_cost = f64::from(map.cost(mx, my));
+                let inflation = 1.0 + self.cfg.cost_weight * f64::from(map.cost(mx, my)) / 252.0;
                 let base = index(ux, uy, 0) as usize;
                 // Turning one bin either way, or (not on the spot) keeping the heading.
                 for turn in [-1i64, 0, 1] {
@@ -543,12 +542,11 @@ impl Planner {
                         continue;
                     }
                     let rotation = if turn == 0 { 0.0 } else { turn_cost };
-                    let step_cost = dist * (1.0 + self.cfg.cost_weight * cell_cost / 252.0) + rotation;
+                    let step_cost = dist * inflation + rotation;
                     let ng = g0 + step_cost as f32;
-                    if flags & SEEN == 0 || ng < self.g[j] {
+                    if flags & SEEN == 0 || ng < self.reached[j].0 {
                         self.flags[j] |= SEEN;
-                        self.g[j] = ng;
-                        self.parent[j] = i;
+                        self.reached[j] = (ng, i);
                         self.heap.push(Reverse(queue_key(ng + h, j as u32)));
                     }
                 }
@@ -570,7 +568,7 @@ impl Planner {
                 break;
             }
             min_clearance = min_clearance.min(self.cell_clearance(map, ix, iy, b));
-            i = self.parent[i] as usize;
+            i = self.reached[i].1 as usize;
         }
         path.reverse();
         path[0] = start;

@@ -8,6 +8,8 @@ pub struct RadixHeap {
     /// Bucket 0 holds items keyed exactly `last`; bucket `i > 0` those whose key differs from
     /// `last` first at bit `i - 1` (counted from the least significant).
     buckets: [Vec<(u32, u32)>; 33],
+    /// Bit `i` set: bucket `i` is not empty.
+    occupied: u64,
     last: u32,
     len: usize,
 }
@@ -22,6 +24,7 @@ impl RadixHeap {
     pub fn with_capacity(capacity: usize) -> Self {
         Self {
             buckets: std::array::from_fn(|_| Vec::with_capacity(capacity)),
+            occupied: 0,
             last: 0,
             len: 0,
         }
@@ -32,6 +35,7 @@ impl RadixHeap {
         for b in &mut self.buckets {
             b.clear();
         }
+        self.occupied = 0;
         self.last = 0;
         self.len = 0;
     }
@@ -55,26 +59,38 @@ impl RadixHeap {
     #[inline]
     pub fn push(&mut self, key: u32, item: u32) {
         let key = key.max(self.last);
-        self.buckets[bucket(key, self.last)].push((key, item));
+        let b = bucket(key, self.last);
+        self.buckets[b].push((key, item));
+        self.occupied |= 1 << b;
         self.len += 1;
     }
 
     /// The item with the smallest key, and the key.
     pub fn pop(&mut self) -> Option<(u32, u32)> {
-        if self.buckets[0].is_empty() {
-            let i = self.buckets.iter().position(|b| !b.is_empty())?;
+        if self.occupied & 1 == 0 {
+            if self.occupied == 0 {
+                return None;
+            }
+            let i = self.occupied.trailing_zeros() as usize;
             let last = self.buckets[i].iter().map(|&(k, _)| k).min()?;
             self.last = last;
             let moved = std::mem::take(&mut self.buckets[i]);
             for &(k, v) in &moved {
-                self.buckets[bucket(k, last)].push((k, v));
+                let b = bucket(k, last);
+                self.buckets[b].push((k, v));
+                self.occupied |= 1 << b;
             }
             // Give the emptied bucket its storage back, so the heap does not allocate again.
             self.buckets[i] = moved;
             self.buckets[i].clear();
+            self.occupied &= !(1 << i);
         }
         self.len -= 1;
-        self.buckets[0].pop()
+        let popped = self.buckets[0].pop();
+        if self.buckets[0].is_empty() {
+            self.occupied &= !1;
+        }
+        popped
     }
 }
 
