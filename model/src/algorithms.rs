@@ -346,6 +346,7 @@ mod tests {
     ];
 
     /// REFERENCE.md's spot values (two independent implementations agreed to 1e-6).
+    #[allow(clippy::needless_range_loop)] // parallel arrays, indexed alike
     #[test]
     fn reference_spot_values() {
         let m = arm();

@@ -406,13 +406,12 @@ mod tests {
     fn apply_runs_every_step_and_reports() {
         // In a plain thread so the test harness's thread is not changed.
         let report = std::thread::spawn(|| {
-            let r = apply(&RtSettings {
+            apply(&RtSettings {
                 priority: None,
                 cpu: Some(0),
                 lock_memory: false,
                 prefault_stack_bytes: 64 * 1024,
-            });
-            r
+            })
         })
         .join()
         .unwrap();

@@ -14,6 +14,7 @@ use moca_tasks::control::safety::{SafetyConfig, TorqueSafety};
 use moca_tasks::control::weighted::{paper_weight_factor, task_space, weighted_torque};
 use moca_testkit::SplitMix64 as Rng;
 use nalgebra::{Cholesky, SMatrix, SVector};
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
 fn whole_body() -> Model {
     let arm = Model::from_urdf_str(PANDA_URDF).unwrap();
@@ -318,7 +319,7 @@ fn controller(cfg: ArmControlConfig) -> ArmController {
     ArmController::new(whole_body(), cfg, &wb, 1e-3).unwrap()
 }
 
-const READY: [f64; 7] = [0.0, -0.785398, 0.0, -2.356194, 0.0, 1.570796, 0.785398];
+const READY: [f64; 7] = [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4];
 
 fn input_at(plant: &ArmPlant, target: ArmTarget, stiffness: [f64; 6], scale: f64) -> ArmInput {
     ArmInput {
@@ -504,6 +505,7 @@ fn rate_and_torque_limits_hold_on_adversarial_input() {
     }
 }
 
+#[allow(clippy::needless_range_loop)] // parallel arrays, indexed alike
 #[test]
 fn the_arm_controller_sends_the_safe_command_on_nan_and_recovers() {
     let mut ctl = controller(ArmControlConfig::default());

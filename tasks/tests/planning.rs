@@ -21,6 +21,7 @@ fn random_waypoints(rng: &mut Rng, n: usize) -> (Vec<f64>, Vec<[f64; DIM]>) {
     (times, points)
 }
 
+#[allow(clippy::needless_range_loop)] // parallel arrays, indexed alike
 #[test]
 fn splines_are_c2_at_every_waypoint_and_meet_their_boundary_conditions() {
     let mut rng = Rng(1);

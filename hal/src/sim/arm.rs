@@ -471,6 +471,7 @@ mod tests {
         assert!((arm.joints().0[1] - q0[1]).abs() > 0.01);
     }
 
+    #[allow(clippy::needless_range_loop)] // parallel arrays, indexed alike
     #[test]
     fn the_reported_wrench_is_an_estimate_of_the_true_one() {
         let mut arm = plant(SimArmConfig::default());

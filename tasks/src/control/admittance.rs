@@ -211,6 +211,7 @@ pub fn world_to_body(velocity: &[f64; 3], yaw: f64) -> [f64; 3] {
 mod tests {
     use super::*;
 
+    #[allow(clippy::needless_range_loop)] // parallel arrays, indexed alike
     #[test]
     fn a_step_is_equation_seven() {
         let gains = AdmittanceGains {
