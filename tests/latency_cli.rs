@@ -114,7 +114,11 @@ fn ipc_measures_every_transport_with_the_same_count() {
             t["transport"].as_str().unwrap()
         })
         .collect();
-    assert_eq!(names, ["atomic", "seqlock", "latest", "queue", "udp", "udp-blocking"]);
+    assert_eq!(
+        names,
+        ["atomic", "seqlock", "ring", "latest", "queue", "udp", "udp-blocking"]
+    );
+    assert!(v["ring_over_floor_p50"].as_f64().unwrap() > 0.0);
     assert_eq!(v["payload_bytes"], 552);
     assert!(v["latest_over_floor_p50"].as_f64().unwrap() > 0.0);
 }

@@ -1,9 +1,10 @@
 //! `moca latency ipc`: the round trip of the arm-state message between two processes over our
 //! topics (the latest-value pattern the arm's state uses, and the queued pattern), beside the
 //! floor of the hardware, two threads passing one cache line through an atomic on the same two
-//! CPUs, the floor for this payload, two threads passing the message through a seqlock (the
-//! least a latest-value exchange of 552 bytes can do), and UDP over loopback with the same
-//! payload (busy-polled like ours, and blocking).
+//! CPUs, two threads passing the message through a seqlock (the least a one-buffer latest-value
+//! exchange of 552 bytes can do) and through a ring of four seqlocked slots (which spares the
+//! reader the lines the writer is writing), and UDP over loopback with the same payload
+//! (busy-polled like ours, and blocking).
 //!
 //! Every side polls without sleeping at SCHED_OTHER, pinned one to each CPU: a poller never
 //! runs at a real-time priority, so it can always be preempted. Transports take turns over
@@ -38,6 +39,8 @@ pub enum Transport {
     Atomic,
     /// Two threads, a seqlock holding one arm-state message (the floor for this payload).
     Seqlock,
+    /// Two threads, a ring of four seqlocked slots of the message and the newest slot's number.
+    Ring,
     /// Our latest-value topics (iceoryx2 blackboard), one per direction.
     Latest,
     /// Our queued topics (iceoryx2 publish-subscribe, history 16), one per direction.
@@ -53,6 +56,7 @@ impl Transport {
         match self {
             Transport::Atomic => "atomic cache line (floor)",
             Transport::Seqlock => "seqlock, same payload",
+            Transport::Ring => "4-slot ring, same payload",
             Transport::Latest => "moca latest-value topic",
             Transport::Queue => "moca queued topic",
             Transport::Udp => "UDP loopback (polled)",
@@ -141,6 +145,8 @@ pub struct IpcReport {
     pub latest_over_floor_p50: Option<f64>,
     /// p50 of our latest-value topic over the same-payload seqlock's.
     pub latest_over_seqlock_p50: Option<f64>,
+    /// p50 of the same-payload slot ring over the atomic floor's.
+    pub ring_over_floor_p50: Option<f64>,
     /// p50 of polled UDP over our latest-value topic's.
     pub udp_over_latest_p50: Option<f64>,
     /// p50 of blocking UDP over our latest-value topic's.
@@ -209,31 +215,44 @@ fn atomic_round_trips(total: u64, warmup: u64, cpus: [usize; 2], rec: &mut Recor
     Ok(())
 }
 
-/// A seqlock holding one message: odd sequence while the writer writes.
+/// The arm-state message in 8-byte words.
+const WORDS: usize = std::mem::size_of::<ArmState>() / 8;
+const _: () = assert!(std::mem::size_of::<ArmState>() % 8 == 0 && std::mem::align_of::<ArmState>() == 8);
+
+/// A seqlock holding one message, word by word in relaxed atomics (so that a copy the writer
+/// overlaps is a detected race, not undefined behaviour): odd sequence while the writer writes.
 #[repr(C, align(128))]
 struct Seqlock {
     seq: AtomicU64,
-    data: std::cell::UnsafeCell<ArmState>,
+    data: [AtomicU64; WORDS],
 }
 
-// SAFETY: the data is only read through `read`, which discards a copy the writer overlapped.
-unsafe impl Sync for Seqlock {}
+/// A latest-value exchange between two threads, one writer and one reader.
+trait Exchange: Send + Sync + 'static {
+    fn new() -> Self;
+    /// One writer only.
+    fn write(&self, msg: &ArmState);
+    /// The newest message if its sequence number differs from `last`, with that number.
+    fn read(&self, last: u64) -> Option<(u64, ArmState)>;
+}
 
-impl Seqlock {
+impl Exchange for Seqlock {
     fn new() -> Self {
         Self {
             seq: AtomicU64::new(0),
-            data: std::cell::UnsafeCell::new(ArmState::default()),
+            data: std::array::from_fn(|_| AtomicU64::new(0)),
         }
     }
 
-    /// One writer only.
     fn write(&self, msg: &ArmState) {
+        // SAFETY: ArmState is a Message (plain data, no padding), 8-aligned and WORDS words long.
+        let words = unsafe { &*(msg as *const ArmState as *const [u64; WORDS]) };
         let s = self.seq.load(Ordering::Relaxed);
         self.seq.store(s + 1, Ordering::Relaxed);
         std::sync::atomic::fence(Ordering::Release);
-        // SAFETY: the single writer; readers detect the overlap by the odd sequence.
-        unsafe { std::ptr::write_volatile(self.data.get(), *msg) };
+        for (d, w) in self.data.iter().zip(words) {
+            d.store(*w, Ordering::Relaxed);
+        }
         self.seq.store(s + 2, Ordering::Release);
     }
 
@@ -243,16 +262,61 @@ impl Seqlock {
         if s1 == last || s1 & 1 == 1 {
             return None;
         }
-        // SAFETY: a torn copy is discarded below; ArmState is plain data.
-        let msg = unsafe { std::ptr::read_volatile(self.data.get()) };
+        let words: [u64; WORDS] = std::array::from_fn(|i| self.data[i].load(Ordering::Relaxed));
         std::sync::atomic::fence(Ordering::Acquire);
-        (self.seq.load(Ordering::Relaxed) == s1).then_some((s1, msg))
+        if self.seq.load(Ordering::Relaxed) != s1 {
+            return None;
+        }
+        // SAFETY: every bit pattern is an ArmState (a Message: integers and floats only).
+        Some((s1, unsafe { std::mem::transmute::<[u64; WORDS], ArmState>(words) }))
     }
 }
 
-fn seqlock_round_trips(total: u64, warmup: u64, cpus: [usize; 2], rec: &mut Recorder) -> Result<()> {
-    let ping = Arc::new(Seqlock::new());
-    let pong = Arc::new(Seqlock::new());
+/// Slots of the ring: the writer writes the slot after the newest, so a reader copying the
+/// newest is not in its way.
+const RING_SLOTS: usize = 4;
+
+/// Four seqlocked slots of one message and the number of the newest: the writer fills slot
+/// `n % 4` (its sequence odd while it writes), then publishes `n`.
+#[repr(C, align(128))]
+struct SlotRing {
+    newest: AtomicU64,
+    slots: [Seqlock; RING_SLOTS],
+}
+
+impl Exchange for SlotRing {
+    fn new() -> Self {
+        Self {
+            newest: AtomicU64::new(0),
+            slots: std::array::from_fn(|_| Seqlock::new()),
+        }
+    }
+
+    fn write(&self, msg: &ArmState) {
+        let n = self.newest.load(Ordering::Relaxed) + 1;
+        self.slots[n as usize % RING_SLOTS].write(msg);
+        self.newest.store(n, Ordering::Release);
+    }
+
+    fn read(&self, last: u64) -> Option<(u64, ArmState)> {
+        let n = self.newest.load(Ordering::Acquire);
+        if n == last {
+            return None;
+        }
+        // A copy the writer overlapped (it came round the ring) is discarded by the slot.
+        self.slots[n as usize % RING_SLOTS].read(0).map(|(_, m)| (n, m))
+    }
+}
+
+fn exchange_round_trips<E: Exchange>(
+    name: &str,
+    total: u64,
+    warmup: u64,
+    cpus: [usize; 2],
+    rec: &mut Recorder,
+) -> Result<()> {
+    let ping = Arc::new(E::new());
+    let pong = Arc::new(E::new());
     let echo = {
         let (ping, pong) = (ping.clone(), pong.clone());
         std::thread::spawn(move || {
@@ -291,7 +355,7 @@ fn seqlock_round_trips(total: u64, warmup: u64, cpus: [usize; 2], rec: &mut Reco
                 }
                 None => false,
             },
-            "seqlock echo thread",
+            name,
             i,
         )?;
         let t1 = monotonic_now_ns();
@@ -299,8 +363,7 @@ fn seqlock_round_trips(total: u64, warmup: u64, cpus: [usize; 2], rec: &mut Reco
             rec.record(t1 - t0);
         }
     }
-    echo.join()
-        .map_err(|_| anyhow::anyhow!("the seqlock echo thread panicked"))?;
+    echo.join().map_err(|_| anyhow::anyhow!("the {name} panicked"))?;
     Ok(())
 }
 
@@ -558,7 +621,9 @@ pub fn echo(a: EchoArgs) -> Result<()> {
                 }
             }
         }
-        Transport::Atomic | Transport::Seqlock => bail!("the floors run in threads, not in an echo process"),
+        Transport::Atomic | Transport::Seqlock | Transport::Ring => {
+            bail!("the floors run in threads, not in an echo process")
+        }
     }
     Ok(())
 }
@@ -594,6 +659,7 @@ pub fn run(a: IpcArgs) -> Result<()> {
         vec![
             Transport::Atomic,
             Transport::Seqlock,
+            Transport::Ring,
             Transport::Latest,
             Transport::Queue,
             Transport::Udp,
@@ -628,7 +694,10 @@ pub fn run(a: IpcArgs) -> Result<()> {
             std::thread::scope(|s| {
                 s.spawn(move || match t {
                     Transport::Atomic => atomic_round_trips(total, warmup, cpus, rec),
-                    Transport::Seqlock => seqlock_round_trips(total, warmup, cpus, rec),
+                    Transport::Seqlock => {
+                        exchange_round_trips::<Seqlock>("seqlock echo thread", total, warmup, cpus, rec)
+                    }
+                    Transport::Ring => exchange_round_trips::<SlotRing>("ring echo thread", total, warmup, cpus, rec),
                     Transport::Latest | Transport::Queue => topic_round_trips(t, total, warmup, cpus, rec),
                     Transport::Udp => udp_round_trips(false, total, warmup, cpus, rec),
                     Transport::UdpBlocking => udp_round_trips(true, total, warmup, cpus, rec),
@@ -648,6 +717,7 @@ pub fn run(a: IpcArgs) -> Result<()> {
         cpus,
         latest_over_floor_p50: ratio(p50(Transport::Latest), p50(Transport::Atomic)),
         latest_over_seqlock_p50: ratio(p50(Transport::Latest), p50(Transport::Seqlock)),
+        ring_over_floor_p50: ratio(p50(Transport::Ring), p50(Transport::Atomic)),
         udp_over_latest_p50: ratio(p50(Transport::Udp), p50(Transport::Latest)),
         udp_blocking_over_latest_p50: ratio(p50(Transport::UdpBlocking), p50(Transport::Latest)),
         transports: results,
@@ -674,6 +744,9 @@ pub fn run(a: IpcArgs) -> Result<()> {
     }
     if let Some(x) = report.latest_over_seqlock_p50 {
         println!("p50 latest-value topic / seqlock with the same payload = {x:.2}");
+    }
+    if let Some(x) = report.ring_over_floor_p50 {
+        println!("p50 4-slot ring with the same payload / atomic floor = {x:.2}");
     }
     if let Some(x) = report.udp_over_latest_p50 {
         println!("p50 UDP polled / latest-value topic = {x:.2}");
@@ -704,4 +777,49 @@ pub fn run(a: IpcArgs) -> Result<()> {
         write_plot(path, &title, "round trip (us)", &series)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A writer publishes messages whose every word is their number while a reader copies
+    /// them: each copy must be whole (one number throughout) and no older than the last.
+    fn no_copy_is_torn<E: Exchange>() {
+        let x = Arc::new(E::new());
+        let writer = {
+            let x = x.clone();
+            std::thread::spawn(move || {
+                for n in 1..=200_000u64 {
+                    // SAFETY: every bit pattern is an ArmState (a Message).
+                    let msg: ArmState = unsafe { std::mem::transmute([n; WORDS]) };
+                    x.write(&msg);
+                }
+            })
+        };
+        let (mut last, mut reads, mut newest) = (0, 0, 0);
+        while newest < 200_000 {
+            if let Some((seq, msg)) = x.read(last) {
+                // SAFETY: ArmState is WORDS plain words.
+                let words: [u64; WORDS] = unsafe { std::mem::transmute(msg) };
+                assert!(words.iter().all(|w| *w == words[0]), "a torn copy: {words:?}");
+                assert!(words[0] >= newest, "went back from {newest} to {}", words[0]);
+                newest = words[0];
+                last = seq;
+                reads += 1;
+            }
+        }
+        writer.join().unwrap();
+        assert!(reads > 0);
+    }
+
+    #[test]
+    fn a_seqlock_copy_is_never_torn() {
+        no_copy_is_torn::<Seqlock>();
+    }
+
+    #[test]
+    fn a_slot_ring_copy_is_never_torn() {
+        no_copy_is_torn::<SlotRing>();
+    }
 }
