@@ -217,7 +217,7 @@ fn atomic_round_trips(total: u64, warmup: u64, cpus: [usize; 2], rec: &mut Recor
 
 /// The arm-state message in 8-byte words.
 const WORDS: usize = std::mem::size_of::<ArmState>() / 8;
-const _: () = assert!(std::mem::size_of::<ArmState>() % 8 == 0 && std::mem::align_of::<ArmState>() == 8);
+const _: () = assert!(std::mem::size_of::<ArmState>().is_multiple_of(8) && std::mem::align_of::<ArmState>() == 8);
 
 /// A seqlock holding one message, word by word in relaxed atomics (so that a copy the writer
 /// overlaps is a detected race, not undefined behaviour): odd sequence while the writer writes.
