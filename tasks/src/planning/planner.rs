@@ -39,7 +39,8 @@ pub struct PlannerConfig {
     pub yaw_bins: usize,
     /// Lattice step, in costmap cells.
     pub step_cells: usize,
-    /// Expansions before giving up.
+    /// Expansions before giving up. The default bounds a failing replan to about 20 ms here;
+    /// the hardest plan that succeeded in the benchmark and the follow-me runs took 22,491.
     pub max_expansions: usize,
     /// Weight of the inflation cost: a step costs `length (1 + w cost / 252)`.
     pub cost_weight: f64,
@@ -62,7 +63,7 @@ impl Default for PlannerConfig {
             padding: 0.0,
             yaw_bins: 16,
             step_cells: 2,
-            max_expansions: 150_000,
+            max_expansions: 40_000,
             cost_weight: 0.5,
             rotation_cost: 0.2,
             heuristic_weight: 1.3,
