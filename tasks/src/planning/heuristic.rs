@@ -199,3 +199,110 @@ impl Heuristic2d {
         self.value[cell]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planning::costmap::{Box2, CostmapConfig};
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+
+    /// Plain Dijkstra from the goal over the lattice cells the inscribed circle fits in, in
+    /// f64, the step into a cell costing by that cell's inflation: the values the lazy search
+    /// must reproduce.
+    fn dijkstra(map: &Costmap, s: usize, cw: usize, ch: usize, step: f64, w: f64, goal: (usize, usize)) -> Vec<f64> {
+        let width = map.size().0;
+        let cost = |x: usize, y: usize| map.costs()[y * s * width + x * s];
+        let mut value = vec![f64::INFINITY; cw * ch];
+        let mut heap = BinaryHeap::new();
+        value[goal.1 * cw + goal.0] = 0.0;
+        heap.push(Reverse((0u64, goal.1 * cw + goal.0)));
+        while let Some(Reverse((bits, i))) = heap.pop() {
+            let d = f64::from_bits(bits);
+            if d > value[i] {
+                continue;
+            }
+            let (x, y) = ((i % cw) as i64, (i / cw) as i64);
+            let weight = 1.0 + w * f64::from(cost(x as usize, y as usize)) / 252.0;
+            for (dx, dy, diag) in MOVES {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= cw as i64 || ny >= ch as i64 {
+                    continue;
+                }
+                let j = ny as usize * cw + nx as usize;
+                if cost(nx as usize, ny as usize) >= INSCRIBED {
+                    continue;
+                }
+                let nd = d + step * if diag { std::f64::consts::SQRT_2 } else { 1.0 } * weight;
+                if nd < value[j] {
+                    value[j] = nd;
+                    heap.push(Reverse((nd.to_bits(), j)));
+                }
+            }
+        }
+        value
+    }
+
+    #[test]
+    fn the_lazy_values_are_dijkstras_and_the_bounds_stay_below_them() {
+        let mut rng = moca_testkit::SplitMix64(7);
+        for round in 0..4 {
+            let mut map = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [8.0, 6.0]);
+            for _ in 0..12 {
+                map.add_static_box(&Box2 {
+                    center: [rng.uniform(0.0, 8.0), rng.uniform(0.0, 6.0)],
+                    size: [rng.uniform(0.2, 1.2), rng.uniform(0.2, 1.2)],
+                    yaw: rng.uniform(0.0, 3.0),
+                });
+            }
+            map.update(0);
+            let (s, cost_weight) = (2, 0.5);
+            let (w, h) = map.size();
+            let (cw, ch) = (w.div_ceil(s), h.div_ceil(s));
+            let step = s as f64 * map.resolution();
+            let mut heuristic = Heuristic2d::new(cw, ch, s, step, cost_weight);
+            let cell = |rng: &mut moca_testkit::SplitMix64| {
+                (
+                    (rng.unit() * cw as f64) as usize % cw,
+                    (rng.unit() * ch as f64) as usize % ch,
+                )
+            };
+            let (goal, start) = (cell(&mut rng), cell(&mut rng));
+            let want = dijkstra(&map, s, cw, ch, step, cost_weight, goal);
+            heuristic.start(&map, goal, start);
+            let cells: Vec<(usize, usize)> = (0..cw * ch).map(|i| (i % cw, i / cw)).collect();
+            let below = |heuristic: &Heuristic2d| {
+                for &c in &cells {
+                    let (b, v) = (f64::from(heuristic.bound(c)), want[c.1 * cw + c.0]);
+                    assert!(
+                        b <= v * (1.0 + 1e-5) + 1e-6,
+                        "round {round}: bound {b} above {v} at {c:?}"
+                    );
+                }
+            };
+            below(&heuristic);
+            // Asked in a random order, so that the search is resumed from many places.
+            let mut order = cells.clone();
+            for k in (1..order.len()).rev() {
+                order.swap(k, (rng.unit() * (k + 1) as f64) as usize % (k + 1));
+            }
+            for (n, &c) in order.iter().enumerate() {
+                let (got, v) = (f64::from(heuristic.exact(c)), want[c.1 * cw + c.0]);
+                if v.is_infinite() {
+                    assert!(
+                        got.is_infinite(),
+                        "round {round}: {got} where the goal is unreachable, {c:?}"
+                    );
+                } else {
+                    assert!(
+                        (got - v).abs() <= 1e-4 * (1.0 + v),
+                        "round {round}: {got} against {v} at {c:?}"
+                    );
+                }
+                if n % 500 == 0 {
+                    below(&heuristic);
+                }
+            }
+        }
+    }
+}
