@@ -242,6 +242,12 @@ mod se2 {
             PlanResult::NonFinite
         );
         assert!(path.is_empty());
+        // A map of another size than the planner's: named, not indexed out of bounds.
+        let small = Costmap::new(CostmapConfig::default(), [0.0, -5.0], [5.0, 5.0]);
+        assert_eq!(
+            p.plan(&small, [1.0, -2.0, 0.0], [4.0, -2.0, 0.0], &mut path),
+            PlanResult::WrongMap
+        );
         // A goal walled in: no path, found without searching.
         let mut walled = Costmap::new(CostmapConfig::default(), [0.0, -5.0], [15.0, 10.0]);
         for b in [

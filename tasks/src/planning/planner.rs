@@ -85,6 +85,8 @@ pub enum PlanResult {
         /// Expansions used.
         expansions: usize,
     },
+    /// The map is not of the size and resolution the planner was made for.
+    WrongMap,
     /// A start or goal coordinate is not finite.
     NonFinite,
     /// The start is off the map.
@@ -109,6 +111,7 @@ impl PlanResult {
     pub fn code(&self) -> &'static str {
         match self {
             PlanResult::Found { .. } => "found",
+            PlanResult::WrongMap => "wrong_map",
             PlanResult::NonFinite => "non_finite",
             PlanResult::StartOffMap => "start_off_map",
             PlanResult::GoalOffMap => "goal_off_map",
@@ -130,6 +133,9 @@ const BLOCKED: u8 = 8;
 /// The planner and its preallocated search state, for one map size.
 pub struct Planner {
     cfg: PlannerConfig,
+    /// The size and resolution of the maps it plans on.
+    map_size: (usize, usize),
+    resolution: f64,
     cw: usize,
     ch: usize,
     step: f64,
@@ -251,6 +257,8 @@ impl Planner {
             .collect();
         Self {
             cfg,
+            map_size: map.size(),
+            resolution: res,
             cw,
             ch,
             step: s as f64 * res,
@@ -420,6 +428,9 @@ impl Planner {
     /// to `path` (cleared first), the exact goal last.
     pub fn plan(&mut self, map: &Costmap, start: [f64; 3], goal: [f64; 3], path: &mut Vec<[f64; 3]>) -> PlanResult {
         path.clear();
+        if map.size() != self.map_size || map.resolution() != self.resolution {
+            return PlanResult::WrongMap;
+        }
         if !start.iter().chain(goal.iter()).all(|v| v.is_finite()) {
             return PlanResult::NonFinite;
         }
