@@ -11,7 +11,9 @@
 //! Footprint checks: a state is free when the obstacle distance at its centre exceeds the
 //! footprint's circumscribed radius, blocked when it is below the inscribed radius, and
 //! otherwise decided by the rotated rectangle's boundary, sampled every half cell (for a
-//! lattice state, by the cells those samples fall in, found once per yaw bin).
+//! lattice state, by the cells those samples fall in, found once per yaw bin). A lattice
+//! state is checked when it first comes out of the queue, not when queued: the search pops
+//! about one state in eight of those it queues.
 
 use crate::planning::costmap::{Costmap, LETHAL};
 use crate::planning::heuristic::Heuristic2d;
@@ -464,7 +466,8 @@ impl Planner {
         let cw = self.cw;
         let index = move |cx: usize, cy: usize, b: usize| ((cy * cw + cx) * bins + b) as u32;
         let start_i = index(s_cell.0, s_cell.1, self.bin_of(start[2]));
-        self.flags[start_i as usize] = SEEN;
+        // The start's exact pose was checked above; its lattice state is not checked again.
+        self.flags[start_i as usize] = SEEN | CHECKED;
         self.reached[start_i as usize] = (0.0, start_i);
         self.touched.push(start_i);
         let eps = self.cfg.heuristic_weight.max(1.0) as f32;
@@ -486,6 +489,16 @@ impl Planner {
             }
             let b = iu % bins;
             let cell = iu / bins;
+            // A state's footprint is checked when it first comes out of the queue: most queued
+            // states never do.
+            if self.flags[iu] & CHECKED == 0 {
+                let (mx, my) = self.lattice_map_cell(map, cell % self.cw, cell / self.cw);
+                let blocked = self.cell_footprint_collides(map, mx, my, b);
+                self.flags[iu] |= CHECKED | if blocked { BLOCKED } else { 0 };
+            }
+            if self.flags[iu] & BLOCKED != 0 {
+                continue;
+            }
             // A state queued on a lower bound of its heuristic gets the exact value now, and
             // goes back in the queue if that raised its priority.
             let f = self.reached[iu].0 + self.heuristic.exact((cell % self.cw, cell / self.cw)) * eps;
@@ -538,26 +551,17 @@ impl Planner {
                     };
                     let j = base + nb;
                     let flags = self.flags[j];
-                    if flags & CLOSED != 0 {
-                        continue;
-                    }
-                    if flags & CHECKED == 0 {
-                        let blocked = self.cell_footprint_collides(map, mx, my, nb);
-                        if flags == 0 {
-                            self.touched.push(j as u32);
-                        }
-                        self.flags[j] = flags | CHECKED | if blocked { BLOCKED } else { 0 };
-                        if blocked {
-                            continue;
-                        }
-                    } else if flags & BLOCKED != 0 {
+                    if flags & (CLOSED | BLOCKED) != 0 {
                         continue;
                     }
                     let rotation = if turn == 0 { 0.0 } else { turn_cost };
                     let step_cost = dist * inflation + rotation;
                     let ng = g0 + step_cost as f32;
                     if flags & SEEN == 0 || ng < self.reached[j].0 {
-                        self.flags[j] |= SEEN;
+                        if flags == 0 {
+                            self.touched.push(j as u32);
+                        }
+                        self.flags[j] = flags | SEEN;
                         self.reached[j] = (ng, i);
                         self.heap.push(Reverse(queue_key(ng + h, j as u32)));
                     }
