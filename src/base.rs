@@ -80,9 +80,9 @@ impl BaseCycle {
         self.braking = true;
     }
 
-    /// One cycle with the collision monitor of the torque's law on `map` for the base at `pose` (x, y, yaw in the
-    /// map's frame): the admittance's velocity, limited so the footprint keeps its margin, in
-    /// the base frame; the admittance goes on from what was sent. Returns the command and the
+    /// One cycle with the collision monitor of the torque's law on `map` for the base at `pose`
+    /// (x, y, yaw in the map's frame): the admittance's velocity, limited so the footprint keeps
+    /// its margin, in the base frame; the admittance goes on from what was sent. Returns the command and the
     /// share of the velocity the monitor kept. Allocates nothing.
     pub fn step_monitored(
         &mut self,

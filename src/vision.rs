@@ -4,7 +4,7 @@
 //! where it says.
 
 use crate::followme::REACQUIRE_RADIUS;
-use crate::node::{run_steps, NodeOptions};
+use crate::node::{run_loop, NodeOptions};
 use crate::topics::*;
 use moca_hal::devices::StereoCamera;
 use moca_hal::sim::camera::SimCamera;
@@ -12,8 +12,7 @@ use moca_runtime::msg::{BaseState, FollowMeMsg, HumanPose, StereoFrameMsg};
 use moca_runtime::periodic::Tick;
 use moca_runtime::topic::{Context, LatestReader, LatestWriter, QueueReceiver, TopicError};
 use moca_tasks::vision::{VisionInput, VisionTask};
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
+use std::ops::ControlFlow;
 
 struct VisionProcess {
     task: VisionTask,
@@ -21,11 +20,8 @@ struct VisionProcess {
     odometry: LatestReader<BaseState>,
     followme: LatestReader<FollowMeMsg>,
     human: LatestWriter<HumanPose>,
-    /// Frames dropped (a malformed message, or a receive error), shared with the process's
-    /// main thread, which reports them at the end.
-    bad_frames: Arc<AtomicU64>,
-    /// Frames the queue overwrote before they were read, shared the same way.
-    lost_frames: Arc<AtomicU64>,
+    /// Frames dropped: a malformed message, or a receive error.
+    bad_frames: u64,
 }
 
 impl VisionProcess {
@@ -42,12 +38,12 @@ impl VisionProcess {
                 Ok(Some(m)) => m,
                 Ok(None) => break,
                 Err(_) => {
-                    self.bad_frames.fetch_add(1, Ordering::Relaxed);
+                    self.bad_frames += 1;
                     break;
                 }
             };
             let Some(frame) = crate::wire::frame_from_msg(&m) else {
-                self.bad_frames.fetch_add(1, Ordering::Relaxed);
+                self.bad_frames += 1;
                 continue;
             };
             // The robot's belief of where it is, at the frame's time: the latest odometry.
@@ -62,7 +58,6 @@ impl VisionProcess {
                 self.human.publish(est.stamp_ns, &mut pose);
             }
         }
-        self.lost_frames.store(self.frames.lost(), Ordering::Relaxed);
     }
 }
 
@@ -71,8 +66,6 @@ pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
     // The sim camera's calibration; a real camera's comes from its calibration file.
     let calibration = SimCamera::new(opts.scenario.camera, opts.seed).calibration();
     let task = VisionTask::new(opts.config.vision, calibration.p_left, calibration.p_right)?;
-    let (bad_frames, lost_frames) = (Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
-    let (bad, lost) = (bad_frames.clone(), lost_frames.clone());
     let setup = move |ctx: &Context| -> Result<VisionProcess, TopicError> {
         let mut human = ctx.latest_writer(HUMAN.0, HUMAN.1)?;
         // No partner yet: says the vision is up.
@@ -83,13 +76,24 @@ pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
             odometry: ctx.latest_reader(ODOMETRY.0, ODOMETRY.1, NEVER_STALE)?,
             followme: ctx.latest_reader(FOLLOWME.0, FOLLOWME.1, NEVER_STALE)?,
             human,
-            bad_frames: bad,
-            lost_frames: lost,
+            bad_frames: 0,
         })
     };
-    run_steps(opts, 100.0, None, setup, VisionProcess::step)?;
-    let (bad, lost) = (bad_frames.load(Ordering::Relaxed), lost_frames.load(Ordering::Relaxed));
-    if bad + lost > 0 {
+    // The frame counts come back with the stop.
+    let dropped = run_loop(
+        opts,
+        100.0,
+        None,
+        move |ctx| setup(ctx).map_err(|e| format!("{e:#}")),
+        |s: &mut VisionProcess, tick| {
+            s.step(tick);
+            if moca_runtime::signals::stop_requested() {
+                return ControlFlow::Break((s.bad_frames, s.frames.lost()));
+            }
+            ControlFlow::Continue(())
+        },
+    )?;
+    if let Some((bad, lost)) = dropped.filter(|(bad, lost)| bad + lost > 0) {
         tracing::warn!(
             "stereo frames dropped: {bad} malformed or unreadable, {lost} overwritten before they were read"
         );

@@ -1,19 +1,23 @@
 //! Reading what users have: real OpenPose BODY_25 output, ROS camera_info and KITTI
 //! calibrations, replayed directories; and the errors for files that are wrong.
 
-use moca_hal::devices::StereoCamera;
+use moca_hal::devices::{StereoCamera, ViewDetections};
 use moca_hal::replay::{parse_kitti, parse_openpose, parse_ros_camera_info, read_calibration, OpenPoseReplay};
 use std::path::Path;
 
 const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/openpose");
 
+/// The fixture `name`, read and parsed.
+fn fixture(name: &str) -> ViewDetections {
+    let path = Path::new(FIXTURES).join(name);
+    parse_openpose(&std::fs::read_to_string(&path).unwrap(), &path).unwrap()
+}
+
 #[test]
 fn a_real_openpose_file_is_read_into_its_keypoints() {
     // Real OpenPose 1.2 output from trettenbrein/OpenPoseR (demo/data/du_wohn_wo, frame 0);
     // see tests/fixtures/openpose/README.md.
-    let path = Path::new(FIXTURES).join("du_wohn_wo_000000000000_keypoints.json");
-    let text = std::fs::read_to_string(&path).unwrap();
-    let view = parse_openpose(&text, &path).unwrap();
+    let view = fixture("du_wohn_wo_000000000000_keypoints.json");
     assert_eq!(view.count, 1);
     let p = &view.people()[0];
     assert_eq!(p[0], [442.879, 123.171, 0.903744], "nose");
@@ -31,9 +35,7 @@ fn a_real_two_person_openpose_file_is_read_person_by_person() {
     // (Pose2Sim/Demo/.../S00_P00_T01_BalancingTrial/pose/cam01_json/cam01.0028.json,
     // commit a4d38da980be); its model is BODY_25B (25 keypoints, another order), see
     // tests/fixtures/openpose/README.md. The reader keeps each person's 25 triplets as written.
-    let path = Path::new(FIXTURES).join("pose2sim_cam01.0028.json");
-    let text = std::fs::read_to_string(&path).unwrap();
-    let view = parse_openpose(&text, &path).unwrap();
+    let view = fixture("pose2sim_cam01.0028.json");
     assert_eq!(view.count, 2);
     let (first, second) = (&view.people()[0], &view.people()[1]);
     assert_eq!(first[0], [694.51, 526.373, 0.695784]);

@@ -814,6 +814,21 @@ mod tests {
     }
 
     #[test]
+    fn a_copy_while_the_writer_writes_is_refused() {
+        // The writer's odd sequence: it is between its two stores.
+        let lock = Seqlock::new();
+        lock.write(&ArmState::default());
+        assert!(lock.read(0).is_some());
+        lock.seq.store(3, Ordering::Relaxed);
+        assert!(lock.read(0).is_none());
+        let ring = SlotRing::new();
+        ring.write(&ArmState::default());
+        assert!(ring.read(0).is_some());
+        ring.slots[1].seq.store(3, Ordering::Relaxed);
+        assert!(ring.read(0).is_none(), "the newest slot is being rewritten");
+    }
+
+    #[test]
     fn a_seqlock_copy_is_never_torn() {
         no_copy_is_torn::<Seqlock>();
     }

@@ -11,19 +11,8 @@
 //! lower bound (a state it only queues), [`Heuristic2d::bound`] gives one without resuming.
 
 use crate::planning::costmap::{Costmap, INSCRIBED};
+use crate::planning::planner::NEIGHBOURS;
 use crate::planning::radix_heap::RadixHeap;
-
-/// The eight lattice moves, and whether each is diagonal.
-const MOVES: [(i64, i64, bool); 8] = [
-    (1, 0, false),
-    (-1, 0, false),
-    (0, 1, false),
-    (0, -1, false),
-    (1, 1, true),
-    (1, -1, true),
-    (-1, 1, true),
-    (-1, -1, true),
-];
 
 /// The lazily computed 2D cost-to-goal on a planner's lattice, and its preallocated state.
 pub struct Heuristic2d {
@@ -59,7 +48,7 @@ impl Heuristic2d {
     pub fn new(cw: usize, ch: usize, step_cells: usize, step: f64, cost_weight: f64) -> Self {
         let pw = cw + 2;
         let n = pw * (ch + 2);
-        let offsets = MOVES.map(|(dx, dy, _)| dy as isize * pw as isize + dx as isize);
+        let offsets = NEIGHBOURS.map(|(dx, dy)| dy as isize * pw as isize + dx as isize);
         Self {
             cw,
             ch,
@@ -178,7 +167,8 @@ impl Heuristic2d {
             // The step into cell i costs by i's inflation (as in the planner's search).
             let weight = 1.0 + self.cost_weight * f32::from(self.cost[i]);
             let (straight, diagonal) = (self.straight * weight, self.diagonal * weight);
-            for (k, &(dx, dy, diag)) in MOVES.iter().enumerate() {
+            for (k, &(dx, dy)) in NEIGHBOURS.iter().enumerate() {
+                let diag = dx != 0 && dy != 0;
                 // The border's cost keeps j on the lattice.
                 let j = (i as isize + self.offsets[k]) as usize;
                 if self.cost[j] >= INSCRIBED || self.settled[j] {
@@ -224,7 +214,8 @@ mod tests {
             }
             let (x, y) = ((i % cw) as i64, (i / cw) as i64);
             let weight = 1.0 + w * f64::from(cost(x as usize, y as usize)) / 252.0;
-            for (dx, dy, diag) in MOVES {
+            for (dx, dy) in NEIGHBOURS {
+                let diag = dx != 0 && dy != 0;
                 let (nx, ny) = (x + dx, y + dy);
                 if nx < 0 || ny < 0 || nx >= cw as i64 || ny >= ch as i64 {
                     continue;

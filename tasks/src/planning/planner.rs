@@ -25,8 +25,8 @@ use std::f64::consts::PI;
 /// The Summit-XL Steel's footprint as the sim models it: length, width (m).
 pub const SUMMIT_FOOTPRINT: [f64; 2] = [0.6, 0.55];
 
-/// The eight lattice neighbours of a cell.
-const NEIGHBOURS: [(i64, i64); 8] = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)];
+/// The eight lattice neighbours of a cell (the heuristic's moves too).
+pub(crate) const NEIGHBOURS: [(i64, i64); 8] = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)];
 
 /// The planner's parameters (`[planning.planner]`); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -309,13 +309,8 @@ impl Planner {
     /// Whether the footprint at `p` with yaw bin `b` collides.
     pub fn footprint_collides(&self, map: &Costmap, p: [f64; 2], b: usize) -> bool {
         let Some((ix, iy)) = map.cell(p) else { return true };
-        let d = map.obstacle_distance(ix, iy);
-        // The costmap's distance is a chamfer distance, up to 8 % over the Euclidean one.
-        if d > (self.circumscribed + map.resolution()) * 1.09 {
-            return false;
-        }
-        if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
-            return true;
+        if let Some(collides) = self.decided_at_centre(map, ix, iy) {
+            return collides;
         }
         self.boundary[b]
             .iter()
@@ -329,20 +324,13 @@ impl Planner {
     /// cell (`ix`, `iy`): the test of [`Planner::footprint_collides`], on the boundary's cells
     /// found once per yaw bin instead of each sample's cell.
     fn cell_footprint_collides(&self, map: &Costmap, ix: usize, iy: usize, b: usize) -> bool {
-        let d = map.obstacle_distance(ix, iy);
-        if d > (self.circumscribed + map.resolution()) * 1.09 {
-            return false;
+        if let Some(collides) = self.decided_at_centre(map, ix, iy) {
+            return collides;
         }
-        if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
-            return true;
-        }
-        let (w, h) = map.size();
-        let r = self.boundary_reach;
-        if ix < r || iy < r || ix + r >= w || iy + r >= h {
+        let Some(base) = self.interior_index(map, ix, iy) else {
             return self.footprint_collides(map, map.center(ix, iy), b);
-        }
+        };
         let costs = map.costs();
-        let base = (iy * w + ix) as isize;
         self.boundary_cells[b]
             .iter()
             .any(|&o| costs[(base + o) as usize] == LETHAL)
@@ -351,19 +339,39 @@ impl Planner {
     /// [`Planner::pose_clearance`] of the footprint with yaw bin `b` and its base frame at
     /// the centre of cell (`ix`, `iy`), on the boundary's cells.
     fn cell_clearance(&self, map: &Costmap, ix: usize, iy: usize, b: usize) -> f64 {
-        let (w, h) = map.size();
-        let r = self.boundary_reach;
-        if ix < r || iy < r || ix + r >= w || iy + r >= h {
+        let Some(base) = self.interior_index(map, ix, iy) else {
             let c = map.center(ix, iy);
             return self.pose_clearance(map, [c[0], c[1], self.yaw_of(b)]);
-        }
+        };
         let distances = map.obstacle_distances();
-        let base = (iy * w + ix) as isize;
         let min = self.boundary_cells[b]
             .iter()
             .map(|&o| distances[(base + o) as usize])
             .fold(f32::INFINITY, f32::min);
         f64::from(min) - map.resolution() / 2.0
+    }
+
+    /// What the obstacle distance at the centre of cell (`ix`, `iy`) decides for a footprint
+    /// there at any yaw: free beyond the circumscribed radius (the costmap's distance is a
+    /// chamfer distance, up to 8 % over the Euclidean one), colliding on an obstacle or within
+    /// the inscribed radius; `None` in between, where the boundary decides.
+    fn decided_at_centre(&self, map: &Costmap, ix: usize, iy: usize) -> Option<bool> {
+        let d = map.obstacle_distance(ix, iy);
+        if d > (self.circumscribed + map.resolution()) * 1.09 {
+            Some(false)
+        } else if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
+            Some(true)
+        } else {
+            None
+        }
+    }
+
+    /// The index of cell (`ix`, `iy`) in the map's arrays when every boundary cell of a
+    /// footprint there lies on the map.
+    fn interior_index(&self, map: &Costmap, ix: usize, iy: usize) -> Option<isize> {
+        let (w, h) = map.size();
+        let r = self.boundary_reach;
+        (ix >= r && iy >= r && ix + r < w && iy + r < h).then_some((iy * w + ix) as isize)
     }
 
     /// The footprint's boundary at the exact pose `p`, sampled every half cell, passed to `f`
@@ -378,12 +386,8 @@ impl Planner {
         let Some((ix, iy)) = map.cell([p[0], p[1]]) else {
             return true;
         };
-        let d = map.obstacle_distance(ix, iy);
-        if d > (self.circumscribed + map.resolution()) * 1.09 {
-            return false;
-        }
-        if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
-            return true;
+        if let Some(collides) = self.decided_at_centre(map, ix, iy) {
+            return collides;
         }
         self.any_boundary_point(map, p, |q| map.cell(q).is_none_or(|(x, y)| map.lethal(x, y)))
     }
