@@ -9,10 +9,18 @@
 //! toward the start, resumed whenever the planner asks for a cell it has not settled yet,
 //! so that only the cells the planner needs are computed. Where the planner can do with a
 //! lower bound (a state it only queues), [`Heuristic2d::bound`] gives one without resuming.
+//!
+//! Costs are whole units of 1/1024 of a lattice step, each step's cost rounded down, so
+//! that the values stay below the planner's costs, and the reverse search's keys tie exactly
+//! where its paths do (its queue pops those last in, first out: the search runs straight at
+//! the start along a tie instead of widening).
 
 use crate::planning::costmap::{Costmap, INSCRIBED};
 use crate::planning::planner::NEIGHBOURS;
 use crate::planning::radix_heap::RadixHeap;
+
+/// Cost units in a lattice step.
+const UNITS: f64 = 1024.0;
 
 /// The lazily computed 2D cost-to-goal on a planner's lattice, and its preallocated state.
 pub struct Heuristic2d {
@@ -21,17 +29,18 @@ pub struct Heuristic2d {
     ch: usize,
     /// Lattice step in costmap cells.
     step_cells: usize,
-    /// Costs of a straight and a diagonal step before inflation (m).
-    straight: f32,
-    diagonal: f32,
-    /// Extra cost per unit of inflation cost and metre.
-    cost_weight: f32,
+    /// Metres per cost unit.
+    metres: f32,
+    /// Costs of a straight and a diagonal step into a cell, by the cell's inflation cost
+    /// (units).
+    step_cost: [[u32; 2]; 256],
     /// The costmap's costs at the lattice cells, with a border of blocked cells one wide
     /// (rows of `cw + 2`), and the map revision they were read at.
     cost: Vec<u8>,
     revision: Option<u64>,
-    /// Cost-to-goal found so far, and whether it is final, per bordered lattice cell.
-    value: Vec<f32>,
+    /// Cost-to-goal found so far (units; `u32::MAX` for none), and whether it is final, per
+    /// bordered lattice cell.
+    value: Vec<u32>,
     settled: Vec<bool>,
     /// Cells given a value by the current search (to reset the next).
     touched: Vec<u32>,
@@ -49,16 +58,19 @@ impl Heuristic2d {
         let pw = cw + 2;
         let n = pw * (ch + 2);
         let offsets = NEIGHBOURS.map(|(dx, dy)| dy as isize * pw as isize + dx as isize);
+        let step_cost = std::array::from_fn(|c| {
+            let weight = 1.0 + cost_weight.max(0.0) * c as f64 / 252.0;
+            [UNITS * weight, UNITS * std::f64::consts::SQRT_2 * weight].map(|v| v.floor() as u32)
+        });
         Self {
             cw,
             ch,
             step_cells: step_cells.max(1),
-            straight: step as f32,
-            diagonal: (step * std::f64::consts::SQRT_2) as f32,
-            cost_weight: (cost_weight / 252.0) as f32,
+            metres: (step / UNITS) as f32,
+            step_cost,
             cost: vec![u8::MAX; n],
             revision: None,
-            value: vec![f32::INFINITY; n],
+            value: vec![u32::MAX; n],
             settled: vec![false; n],
             touched: Vec::with_capacity(n),
             queue: RadixHeap::with_capacity(1024),
@@ -96,7 +108,7 @@ impl Heuristic2d {
     pub fn start(&mut self, map: &Costmap, goal: (usize, usize), start: (usize, usize)) {
         self.read_costs(map);
         for &i in &self.touched {
-            self.value[i as usize] = f32::INFINITY;
+            self.value[i as usize] = u32::MAX;
             self.settled[i as usize] = false;
         }
         self.touched.clear();
@@ -104,18 +116,28 @@ impl Heuristic2d {
         self.goal = goal;
         self.target = start;
         let gi = self.index(goal);
-        self.value[gi] = 0.0;
+        self.value[gi] = 0;
         self.touched.push(gi as u32);
-        let f = self.octile(goal, start);
-        self.queue.push(f.to_bits(), gi as u32);
+        self.queue.push(self.octile(goal, start), gi as u32);
     }
 
-    /// The octile distance between two lattice cells (m).
+    /// The octile distance between two lattice cells (units): no more than the cost of any
+    /// path between them.
     #[inline]
-    fn octile(&self, a: (usize, usize), b: (usize, usize)) -> f32 {
-        let dx = a.0.abs_diff(b.0) as f32;
-        let dy = a.1.abs_diff(b.1) as f32;
-        self.straight * (dx.max(dy) + (std::f32::consts::SQRT_2 - 1.0) * dx.min(dy))
+    fn octile(&self, a: (usize, usize), b: (usize, usize)) -> u32 {
+        let dx = a.0.abs_diff(b.0) as u32;
+        let dy = a.1.abs_diff(b.1) as u32;
+        let [straight, diagonal] = self.step_cost[0];
+        straight * dx.max(dy) + (diagonal - straight) * dx.min(dy)
+    }
+
+    #[inline]
+    fn to_metres(&self, units: u32) -> f32 {
+        if units == u32::MAX {
+            f32::INFINITY
+        } else {
+            units as f32 * self.metres
+        }
     }
 
     /// A lower bound on the cost-to-goal of a lattice cell, without resuming the search: its
@@ -127,13 +149,13 @@ impl Heuristic2d {
     pub fn bound(&self, c: (usize, usize)) -> f32 {
         let i = self.index(c);
         if self.settled[i] {
-            return self.value[i];
+            return self.to_metres(self.value[i]);
         }
         if self.cost[i] >= INSCRIBED && c != self.goal {
             return f32::INFINITY;
         }
-        let frontier = f32::from_bits(self.queue.last_popped()) - self.octile(c, self.target);
-        self.octile(c, self.goal).max(frontier)
+        let frontier = self.queue.last_popped().saturating_sub(self.octile(c, self.target));
+        self.to_metres(self.octile(c, self.goal).max(frontier))
     }
 
     /// The cost-to-goal of a lattice cell (m): resumes the search until the cell is settled
@@ -142,20 +164,22 @@ impl Heuristic2d {
     pub fn exact(&mut self, c: (usize, usize)) -> f32 {
         let i = self.index(c);
         if self.settled[i] {
-            return self.value[i];
+            return self.to_metres(self.value[i]);
         }
-        self.resume(i)
+        let units = self.resume(i);
+        self.to_metres(units)
     }
 
-    fn resume(&mut self, cell: usize) -> f32 {
+    /// Resumes the search until `cell` is settled; its value (units).
+    fn resume(&mut self, cell: usize) -> u32 {
         // A blocked cell is never queued (the goal is, whatever its cost).
-        if self.value[cell].is_infinite() && self.cost[cell] >= INSCRIBED {
-            return f32::INFINITY;
+        if self.value[cell] == u32::MAX && self.cost[cell] >= INSCRIBED {
+            return u32::MAX;
         }
         let pw = self.cw + 2;
         while !self.settled[cell] {
             let Some((_, i)) = self.queue.pop() else {
-                return f32::INFINITY;
+                return u32::MAX;
             };
             let i = i as usize;
             if self.settled[i] {
@@ -165,8 +189,7 @@ impl Heuristic2d {
             let d = self.value[i];
             let (x, y) = (i % pw - 1, i / pw - 1);
             // The step into cell i costs by i's inflation (as in the planner's search).
-            let weight = 1.0 + self.cost_weight * f32::from(self.cost[i]);
-            let (straight, diagonal) = (self.straight * weight, self.diagonal * weight);
+            let [straight, diagonal] = self.step_cost[usize::from(self.cost[i])];
             for (k, &(dx, dy)) in NEIGHBOURS.iter().enumerate() {
                 let diag = dx != 0 && dy != 0;
                 // The border's cost keeps j on the lattice.
@@ -176,13 +199,12 @@ impl Heuristic2d {
                 }
                 let nd = d + if diag { diagonal } else { straight };
                 if nd < self.value[j] {
-                    if self.value[j].is_infinite() {
+                    if self.value[j] == u32::MAX {
                         self.touched.push(j as u32);
                     }
                     self.value[j] = nd;
                     let c = ((x as i64 + dx) as usize, (y as i64 + dy) as usize);
-                    let f = nd + self.octile(c, self.target);
-                    self.queue.push(f.to_bits(), j as u32);
+                    self.queue.push(nd + self.octile(c, self.target), j as u32);
                 }
             }
         }
@@ -285,8 +307,10 @@ mod tests {
                         "round {round}: {got} where the goal is unreachable, {c:?}"
                     );
                 } else {
+                    // Each step's cost is rounded down to a 1024th of a step, so at most one
+                    // part in 1024 under the planner's cost; never over it.
                     assert!(
-                        (got - v).abs() <= 1e-4 * (1.0 + v),
+                        got <= v * (1.0 + 1e-6) + 1e-6 && got >= v * (1.0 - 1.0 / 1024.0) - 1e-6,
                         "round {round}: {got} against {v} at {c:?}"
                     );
                 }
