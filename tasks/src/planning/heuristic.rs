@@ -22,6 +22,15 @@ use crate::planning::radix_heap::RadixHeap;
 /// Cost units in a lattice step.
 const UNITS: f64 = 1024.0;
 
+/// A cell's entry in [`Heuristic2d`]'s values: its cost-to-goal so far (units) in the low 31
+/// bits, and above them a bit that closes it to the search (its value is final, or the
+/// inscribed circle does not fit there), so that a neighbour is tested with one read.
+const CLOSED: u32 = 1 << 31;
+/// No value yet.
+const NONE: u32 = CLOSED - 1;
+/// Closed without a value: the inscribed circle does not fit.
+const BLOCKED: u32 = u32::MAX;
+
 /// The lazily computed 2D cost-to-goal on a planner's lattice, and its preallocated state.
 pub struct Heuristic2d {
     /// Lattice cells across and up.
@@ -38,10 +47,9 @@ pub struct Heuristic2d {
     /// (rows of `cw + 2`), and the map revision they were read at.
     cost: Vec<u8>,
     revision: Option<u64>,
-    /// Cost-to-goal found so far (units; `u32::MAX` for none), and whether it is final, per
-    /// bordered lattice cell.
+    /// Per bordered lattice cell: its cost-to-goal so far and whether it is closed
+    /// ([`CLOSED`]).
     value: Vec<u32>,
-    settled: Vec<bool>,
     /// Cells given a value by the current search (to reset the next).
     touched: Vec<u32>,
     queue: RadixHeap,
@@ -70,8 +78,7 @@ impl Heuristic2d {
             step_cost,
             cost: vec![u8::MAX; n],
             revision: None,
-            value: vec![u32::MAX; n],
-            settled: vec![false; n],
+            value: vec![BLOCKED; n],
             touched: Vec::with_capacity(n),
             queue: RadixHeap::with_capacity(1024),
             offsets,
@@ -85,7 +92,18 @@ impl Heuristic2d {
         (c.1 + 1) * (self.cw + 2) + c.0 + 1
     }
 
-    /// Reads the lattice's costs from `map` unless they were read at its current revision.
+    /// The entry of a cell that no search has reached, by its cost.
+    #[inline]
+    fn unreached(cost: u8) -> u32 {
+        if cost >= INSCRIBED {
+            BLOCKED
+        } else {
+            NONE
+        }
+    }
+
+    /// Reads the lattice's costs from `map` unless they were read at its current revision
+    /// (and sets every cell unreached).
     fn read_costs(&mut self, map: &Costmap) {
         if self.revision == Some(map.revision()) {
             return;
@@ -101,6 +119,10 @@ impl Heuristic2d {
                 *c = row[cx * s];
             }
         }
+        for (v, &c) in self.value.iter_mut().zip(&self.cost) {
+            *v = Self::unreached(c);
+        }
+        self.touched.clear();
         self.revision = Some(map.revision());
     }
 
@@ -108,8 +130,7 @@ impl Heuristic2d {
     pub fn start(&mut self, map: &Costmap, goal: (usize, usize), start: (usize, usize)) {
         self.read_costs(map);
         for &i in &self.touched {
-            self.value[i as usize] = u32::MAX;
-            self.settled[i as usize] = false;
+            self.value[i as usize] = Self::unreached(self.cost[i as usize]);
         }
         self.touched.clear();
         self.queue.clear();
@@ -131,13 +152,20 @@ impl Heuristic2d {
         straight * dx.max(dy) + (diagonal - straight) * dx.min(dy)
     }
 
+    /// A final value in metres (infinite for none).
     #[inline]
     fn to_metres(&self, units: u32) -> f32 {
-        if units == u32::MAX {
+        if units >= NONE {
             f32::INFINITY
         } else {
             units as f32 * self.metres
         }
+    }
+
+    /// The final value of a cell's entry, if it has one.
+    #[inline]
+    fn settled(entry: u32) -> Option<u32> {
+        (entry & CLOSED != 0 && entry != BLOCKED).then_some(entry & NONE)
     }
 
     /// A lower bound on the cost-to-goal of a lattice cell, without resuming the search: its
@@ -147,11 +175,23 @@ impl Heuristic2d {
     /// is no smaller); infinite where the inscribed circle does not fit.
     #[inline]
     pub fn bound(&self, c: (usize, usize)) -> f32 {
+        self.bound_and_cost(c).0
+    }
+
+    /// [`Heuristic2d::bound`], and the costmap's cost at the cell (read at the search's start).
+    #[inline]
+    pub fn bound_and_cost(&self, c: (usize, usize)) -> (f32, u8) {
         let i = self.index(c);
-        if self.settled[i] {
-            return self.to_metres(self.value[i]);
+        (self.bound_at(i, c), self.cost[i])
+    }
+
+    #[inline]
+    fn bound_at(&self, i: usize, c: (usize, usize)) -> f32 {
+        let entry = self.value[i];
+        if let Some(v) = Self::settled(entry) {
+            return self.to_metres(v);
         }
-        if self.cost[i] >= INSCRIBED && c != self.goal {
+        if entry == BLOCKED {
             return f32::INFINITY;
         }
         let frontier = self.queue.last_popped().saturating_sub(self.octile(c, self.target));
@@ -163,8 +203,8 @@ impl Heuristic2d {
     #[inline]
     pub fn exact(&mut self, c: (usize, usize)) -> f32 {
         let i = self.index(c);
-        if self.settled[i] {
-            return self.to_metres(self.value[i]);
+        if let Some(v) = Self::settled(self.value[i]) {
+            return self.to_metres(v);
         }
         let units = self.resume(i);
         self.to_metres(units)
@@ -173,33 +213,31 @@ impl Heuristic2d {
     /// Resumes the search until `cell` is settled; its value (units).
     fn resume(&mut self, cell: usize) -> u32 {
         // A blocked cell is never queued (the goal is, whatever its cost).
-        if self.value[cell] == u32::MAX && self.cost[cell] >= INSCRIBED {
-            return u32::MAX;
+        if self.value[cell] == BLOCKED {
+            return NONE;
         }
         let pw = self.cw + 2;
-        while !self.settled[cell] {
+        while self.value[cell] & CLOSED == 0 {
             let Some((_, i)) = self.queue.pop() else {
-                return u32::MAX;
+                return NONE;
             };
             let i = i as usize;
-            if self.settled[i] {
+            let d = self.value[i];
+            if d & CLOSED != 0 {
                 continue;
             }
-            self.settled[i] = true;
-            let d = self.value[i];
+            self.value[i] = d | CLOSED;
             let (x, y) = (i % pw - 1, i / pw - 1);
             // The step into cell i costs by i's inflation (as in the planner's search).
             let [straight, diagonal] = self.step_cost[usize::from(self.cost[i])];
             for (k, &(dx, dy)) in NEIGHBOURS.iter().enumerate() {
-                let diag = dx != 0 && dy != 0;
-                // The border's cost keeps j on the lattice.
+                // The border is blocked, which keeps j on the lattice.
                 let j = (i as isize + self.offsets[k]) as usize;
-                if self.cost[j] >= INSCRIBED || self.settled[j] {
-                    continue;
-                }
-                let nd = d + if diag { diagonal } else { straight };
-                if nd < self.value[j] {
-                    if self.value[j] == u32::MAX {
+                let entry = self.value[j];
+                let nd = d + if dx != 0 && dy != 0 { diagonal } else { straight };
+                // Read as signed, a closed entry is negative: below any value.
+                if (nd as i32) < (entry as i32) {
+                    if entry == NONE {
                         self.touched.push(j as u32);
                     }
                     self.value[j] = nd;
@@ -208,7 +246,7 @@ impl Heuristic2d {
                 }
             }
         }
-        self.value[cell]
+        self.value[cell] & NONE
     }
 }
 
