@@ -146,8 +146,10 @@ pub struct Planner {
     /// The cells those samples fall in when the base frame is at a cell's centre, as offsets
     /// in the cost array (`dy * width + dx`), each cell once.
     boundary_cells: Vec<Vec<isize>>,
-    /// The largest |dx| or |dy| of those cells.
+    /// The largest |dx| or |dy| of those cells, and their largest octile distance from the
+    /// centre (m).
     boundary_reach: usize,
+    boundary_reach_octile: f64,
     inscribed: f64,
     circumscribed: f64,
     half_length: f64,
@@ -162,6 +164,8 @@ pub struct Planner {
     /// The open states, keyed by their priority's bits above their index.
     heap: BinaryHeap<Reverse<u64>>,
     touched: Vec<u32>,
+    /// The lattice states of the last path found, but the start.
+    path_states: Vec<u32>,
 }
 
 /// Whether `f` holds at any of the points `spacing` apart along the boundary of a rectangle
@@ -240,6 +244,7 @@ impl Planner {
             })
             .collect();
         let mut boundary_reach = 0;
+        let mut boundary_reach_octile: f64 = 0.0;
         let boundary_cells = boundary
             .iter()
             .map(|pts| {
@@ -250,6 +255,9 @@ impl Planner {
                 cells.sort_unstable();
                 cells.dedup();
                 for &(dx, dy) in &cells {
+                    let (ax, ay) = (dx.unsigned_abs() as f64, dy.unsigned_abs() as f64);
+                    boundary_reach_octile =
+                        boundary_reach_octile.max(res * (ax.max(ay) + (std::f64::consts::SQRT_2 - 1.0) * ax.min(ay)));
                     boundary_reach = boundary_reach
                         .max(dx.unsigned_abs() as usize)
                         .max(dy.unsigned_abs() as usize);
@@ -267,6 +275,7 @@ impl Planner {
             boundary,
             boundary_cells,
             boundary_reach,
+            boundary_reach_octile,
             inscribed: hw.min(hl),
             circumscribed: hl.hypot(hw),
             half_length: hl,
@@ -276,6 +285,7 @@ impl Planner {
             heuristic: Heuristic2d::new(cw, ch, s, s as f64 * res, cfg.cost_weight),
             heap: BinaryHeap::with_capacity(cfg.max_expansions * 4),
             touched: Vec::with_capacity(cfg.max_expansions * 8),
+            path_states: Vec::with_capacity(1024),
         }
     }
 
@@ -349,6 +359,42 @@ impl Planner {
             .map(|&o| distances[(base + o) as usize])
             .fold(f32::INFINITY, f32::min);
         f64::from(min) - map.resolution() / 2.0
+    }
+
+    /// The smallest [`Planner::cell_clearance`] of the lattice states in `path_states`. A state
+    /// whose lower bound (the obstacle distance at its centre less the boundary's reach: the
+    /// distance is an octile path length, so it obeys the triangle inequality) is above the
+    /// smallest found so far is not evaluated; the one with the smallest bound is evaluated
+    /// first.
+    fn states_clearance(&self, map: &Costmap) -> f64 {
+        let bins = self.cfg.yaw_bins;
+        let cell_of = |i: u32| {
+            let cell = i as usize / bins;
+            let (ix, iy) = self.lattice_map_cell(map, cell % self.cw, cell / self.cw);
+            (ix, iy, i as usize % bins)
+        };
+        // Beyond the inflation radius (and half a cell) the map's distance is infinite.
+        let beyond = (map.config().inflation_radius + map.resolution()) as f32;
+        let bound = |i: u32| {
+            let (ix, iy, _) = cell_of(i);
+            let d = map.obstacle_distances()[iy * map.size().0 + ix].min(beyond);
+            f64::from(d) - self.boundary_reach_octile - map.resolution() / 2.0
+        };
+        let Some(&first) = self.path_states.iter().min_by(|a, b| bound(**a).total_cmp(&bound(**b))) else {
+            return f64::INFINITY;
+        };
+        let clearance = |i: u32| {
+            let (ix, iy, b) = cell_of(i);
+            self.cell_clearance(map, ix, iy, b)
+        };
+        let mut min = clearance(first);
+        for &i in &self.path_states {
+            // A margin for the f32 sums behind the map's distances.
+            if i != first && bound(i) <= min + 1e-4 {
+                min = min.min(clearance(i));
+            }
+        }
+        min
     }
 
     /// What the obstacle distance at the centre of cell (`ix`, `iy`) decides for a footprint
@@ -485,6 +531,7 @@ impl Planner {
             (dx, dy, self.step * ((dx * dx + dy * dy) as f64).sqrt())
         });
         let turn_cost = self.cfg.rotation_cost * 2.0 * PI / bins as f64;
+        let goal_tolerance_squared = self.cfg.goal_tolerance.powi(2);
         while let Some(Reverse(key)) = self.heap.pop() {
             let (queued, i) = (f32::from_bits((key >> 32) as u32), key as u32);
             let iu = i as usize;
@@ -518,7 +565,7 @@ impl Planner {
             expansions += 1;
             let (cx, cy) = (cell % self.cw, cell / self.cw);
             let p = self.lattice_center(map, cx, cy);
-            if (p[0] - goal[0]).hypot(p[1] - goal[1]) <= self.cfg.goal_tolerance
+            if (p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2) <= goal_tolerance_squared
                 && angle_diff(self.yaw_of(b), goal[2]) <= self.cfg.goal_yaw_tolerance
             {
                 reached = Some(iu);
@@ -534,12 +581,12 @@ impl Planner {
                     continue;
                 }
                 let (ux, uy) = (nx as usize, ny as usize);
-                let h = self.heuristic.bound((ux, uy)) * eps;
+                let (bound, cost) = self.heuristic.bound_and_cost((ux, uy));
+                let h = bound * eps;
                 if !h.is_finite() {
                     continue;
                 }
-                let (mx, my) = self.lattice_map_cell(map, ux, uy);
-                let inflation = 1.0 + self.cfg.cost_weight * f64::from(map.cost(mx, my)) / 252.0;
+                let inflation = 1.0 + self.cfg.cost_weight * f64::from(cost) / 252.0;
                 let base = index(ux, uy, 0) as usize;
                 // Turning one bin either way, or (not on the spot) keeping the heading.
                 for turn in [-1i64, 0, 1] {
@@ -575,8 +622,8 @@ impl Planner {
         let Some(end) = reached else {
             return PlanResult::NoPath;
         };
-        // Walk back, then reverse in place; the lattice states' clearance on the way.
-        let mut min_clearance = f64::INFINITY;
+        // Walk back, then reverse in place.
+        self.path_states.clear();
         let mut i = end;
         loop {
             let b = i % bins;
@@ -587,9 +634,10 @@ impl Planner {
             if i == start_i as usize {
                 break;
             }
-            min_clearance = min_clearance.min(self.cell_clearance(map, ix, iy, b));
+            self.path_states.push(i as u32);
             i = self.reached[i].1 as usize;
         }
+        let mut min_clearance = self.states_clearance(map);
         path.reverse();
         path[0] = start;
         min_clearance = min_clearance.min(self.pose_clearance(map, start));
