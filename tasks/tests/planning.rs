@@ -220,6 +220,41 @@ mod se2 {
         assert!(through, "did not take the gap: {path:?}");
     }
 
+    /// The clearance a plan reports is the smallest of the footprint's clearances at every
+    /// pose of its path, each evaluated in full (the planner skips the poses it can bound).
+    #[test]
+    fn the_reported_clearance_is_the_smallest_along_the_path() {
+        let mut rng = moca_testkit::SplitMix64(11);
+        let mut m = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [10.0, 10.0]);
+        for _ in 0..14 {
+            m.add_static_box(&Box2 {
+                center: [rng.uniform(0.5, 9.5), rng.uniform(0.5, 9.5)],
+                size: [rng.uniform(0.2, 1.2), rng.uniform(0.2, 1.2)],
+                yaw: rng.uniform(0.0, 3.1),
+            });
+        }
+        m.update(0);
+        let mut p = Planner::new(PlannerConfig::default(), &m);
+        let mut path = Vec::new();
+        let mut found = 0;
+        while found < 20 {
+            let s = [rng.uniform(0.3, 9.7), rng.uniform(0.3, 9.7), rng.uniform(-3.1, 3.1)];
+            let g = [rng.uniform(0.3, 9.7), rng.uniform(0.3, 9.7), rng.uniform(-3.1, 3.1)];
+            let PlanResult::Found { min_clearance, .. } = p.plan(&m, s, g, &mut path) else {
+                continue;
+            };
+            found += 1;
+            let every = path
+                .iter()
+                .map(|q| p.pose_clearance(&m, *q))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                (min_clearance - every).abs() < 1e-9 || (min_clearance.is_infinite() && every.is_infinite()),
+                "reported {min_clearance}, smallest along the path {every}, from {s:?} to {g:?}"
+            );
+        }
+    }
+
     #[test]
     fn bad_requests_get_a_result_code() {
         let m = gap_map(0.5);
