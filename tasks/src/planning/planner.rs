@@ -3,7 +3,10 @@
 //! one yaw bin or not while stepping, or turning in place), the robot's true rectangular
 //! footprint checked at every state, and a bounded number of expansions.
 //!
-//! The heuristic is the 2D relaxation's cost-to-goal ([`Heuristic2d`]). A state is queued on
+//! The heuristic is the 2D relaxation's cost-to-goal ([`Heuristic2d`]), plus the least cost of
+//! the turning still needed to bring the yaw within the goal's tolerance: a step's cost is its
+//! length's plus its turn's, so the sum stays admissible. Without it the search learnt of the
+//! goal's yaw only on arriving, and expanded three times as many states. A state is queued on
 //! a lower bound of it, and given the exact value when it comes out of the queue (and queued
 //! again if that raised its priority): the states the search only queues, behind the start
 //! or off to the side, cost the heuristic nothing.
@@ -12,8 +15,8 @@
 //! footprint's circumscribed radius, blocked when it is below the inscribed radius, and
 //! otherwise decided by the rotated rectangle's boundary, sampled every half cell (for a
 //! lattice state, by the cells those samples fall in, found once per yaw bin). A lattice
-//! state is checked when it first comes out of the queue, not when queued: the search pops
-//! about one state in eight of those it queues.
+//! state is checked when it first comes out of the queue, not when queued: most queued states
+//! never come out.
 
 use crate::planning::costmap::{Costmap, LETHAL};
 use crate::planning::heuristic::Heuristic2d;
@@ -161,11 +164,15 @@ pub struct Planner {
     /// Cost from the start and the state reached from, side by side (one cache line to write).
     reached: Vec<(f32, u32)>,
     heuristic: Heuristic2d,
+    /// A step's cost factor, `1 + cost_weight cost / 252`, by the cost of the cell it enters.
+    inflation: [f64; 256],
     /// The open states, keyed by their priority's bits above their index.
     heap: BinaryHeap<Reverse<u64>>,
     touched: Vec<u32>,
     /// The lattice states of the last path found, but the start.
     path_states: Vec<u32>,
+    /// Per yaw bin, the least cost of turning to the goal's yaw (m).
+    turn_left: Vec<f32>,
 }
 
 /// Whether `f` holds at any of the points `spacing` apart along the boundary of a rectangle
@@ -283,9 +290,11 @@ impl Planner {
             flags: vec![0; n],
             reached: vec![(f32::INFINITY, u32::MAX); n],
             heuristic: Heuristic2d::new(cw, ch, s, s as f64 * res, cfg.cost_weight),
+            inflation: std::array::from_fn(|c| 1.0 + cfg.cost_weight * c as f64 / 252.0),
             heap: BinaryHeap::with_capacity(cfg.max_expansions * 4),
             touched: Vec::with_capacity(cfg.max_expansions * 8),
             path_states: Vec::with_capacity(1024),
+            turn_left: vec![0.0; bins],
         }
     }
 
@@ -521,7 +530,13 @@ impl Planner {
         self.reached[start_i as usize] = (0.0, start_i);
         self.touched.push(start_i);
         let eps = self.cfg.heuristic_weight.max(1.0) as f32;
-        let h0 = h_start * eps;
+        // The heuristic's second term, by yaw bin: the cost of the turning still needed, at
+        // least (to within the goal's yaw tolerance).
+        for b in 0..bins {
+            let left = angle_diff(self.yaw_of(b), goal[2]) - self.cfg.goal_yaw_tolerance;
+            self.turn_left[b] = (self.cfg.rotation_cost * left.max(0.0)) as f32;
+        }
+        let h0 = (h_start + self.turn_left[self.bin_of(start[2])]) * eps;
         self.heap.push(Reverse(queue_key(h0, start_i)));
         let mut expansions = 0;
         let mut reached = None;
@@ -552,7 +567,8 @@ impl Planner {
             }
             // A state queued on a lower bound of its heuristic gets the exact value now, and
             // goes back in the queue if that raised its priority.
-            let f = self.reached[iu].0 + self.heuristic.exact((cell % self.cw, cell / self.cw)) * eps;
+            let f =
+                self.reached[iu].0 + (self.heuristic.exact((cell % self.cw, cell / self.cw)) + self.turn_left[b]) * eps;
             if !f.is_finite() {
                 self.flags[iu] |= CLOSED;
                 continue;
@@ -582,11 +598,11 @@ impl Planner {
                 }
                 let (ux, uy) = (nx as usize, ny as usize);
                 let (bound, cost) = self.heuristic.bound_and_cost((ux, uy));
-                let h = bound * eps;
+                let h = bound;
                 if !h.is_finite() {
                     continue;
                 }
-                let inflation = 1.0 + self.cfg.cost_weight * f64::from(cost) / 252.0;
+                let inflation = self.inflation[usize::from(cost)];
                 let base = index(ux, uy, 0) as usize;
                 // Turning one bin either way, or (not on the spot) keeping the heading.
                 for turn in [-1i64, 0, 1] {
@@ -614,7 +630,8 @@ impl Planner {
                         }
                         self.flags[j] = flags | SEEN;
                         self.reached[j] = (ng, i);
-                        self.heap.push(Reverse(queue_key(ng + h, j as u32)));
+                        self.heap
+                            .push(Reverse(queue_key(ng + (h + self.turn_left[nb]) * eps, j as u32)));
                     }
                 }
             }
