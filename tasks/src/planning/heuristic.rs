@@ -102,8 +102,9 @@ impl Heuristic2d {
         }
     }
 
-    /// Reads the lattice's costs from `map` unless they were read at its current revision
-    /// (and sets every cell unreached).
+    /// Reads the lattice's costs from `map` unless they were read at its current revision. A
+    /// cell that becomes blocked or free gets the matching unreached entry; the others keep
+    /// theirs (the cells the last search touched are reset by the next start).
     fn read_costs(&mut self, map: &Costmap) {
         if self.revision == Some(map.revision()) {
             return;
@@ -113,16 +114,18 @@ impl Heuristic2d {
         let pw = self.cw + 2;
         for cy in 0..self.ch {
             let row = &costs[cy * s * w..];
-            let out = &mut self.cost[(cy + 1) * pw + 1..(cy + 1) * pw + 1 + self.cw];
-            for (cx, c) in out.iter_mut().enumerate() {
+            let start = (cy + 1) * pw + 1;
+            let out = &mut self.cost[start..start + self.cw];
+            let entries = &mut self.value[start..start + self.cw];
+            for (cx, (c, entry)) in out.iter_mut().zip(entries).enumerate() {
                 // cx < cw = ceil(width / s) keeps cx s on the map.
-                *c = row[cx * s];
+                let new = row[cx * s];
+                if (*c >= INSCRIBED) != (new >= INSCRIBED) {
+                    *entry = Self::unreached(new);
+                }
+                *c = new;
             }
         }
-        for (v, &c) in self.value.iter_mut().zip(&self.cost) {
-            *v = Self::unreached(c);
-        }
-        self.touched.clear();
         self.revision = Some(map.revision());
     }
 
@@ -297,7 +300,10 @@ mod tests {
     #[test]
     fn the_lazy_values_are_dijkstras_and_the_bounds_stay_below_them() {
         let mut rng = moca_testkit::SplitMix64(7);
-        for round in 0..4 {
+        // One heuristic for every round's map: each round reads new costs over the last
+        // round's search state.
+        let mut reused: Option<Heuristic2d> = None;
+        for round in 0..6 {
             let mut map = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [8.0, 6.0]);
             for _ in 0..12 {
                 map.add_static_box(&Box2 {
@@ -311,7 +317,7 @@ mod tests {
             let (w, h) = map.size();
             let (cw, ch) = (w.div_ceil(s), h.div_ceil(s));
             let step = s as f64 * map.resolution();
-            let mut heuristic = Heuristic2d::new(cw, ch, s, step, cost_weight);
+            let heuristic = reused.get_or_insert_with(|| Heuristic2d::new(cw, ch, s, step, cost_weight));
             let cell = |rng: &mut moca_testkit::SplitMix64| {
                 (
                     (rng.unit() * cw as f64) as usize % cw,
