@@ -337,7 +337,7 @@ mod tests {
                     );
                 }
             };
-            below(&heuristic);
+            below(heuristic);
             // Asked in a random order, so that the search is resumed from many places.
             let mut order = cells.clone();
             for k in (1..order.len()).rev() {
@@ -359,7 +359,7 @@ mod tests {
                     );
                 }
                 if n % 500 == 0 {
-                    below(&heuristic);
+                    below(heuristic);
                 }
             }
         }
