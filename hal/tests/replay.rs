@@ -54,6 +54,45 @@ fn a_real_two_person_openpose_file_is_read_person_by_person() {
 }
 
 #[test]
+fn a_real_two_person_body_25_file_is_read_into_its_people_and_keypoints() {
+    // Real OpenPose 1.3 `--write_json` BODY_25 output with two people, from
+    // KameKingdom/ResionBasedLearning (kabeposter/kabeposter_000000000000_keypoints.json,
+    // commit 9fc8b7a077a3); see tests/fixtures/openpose/README.md.
+    let view = fixture("kabeposter_000000000000_keypoints.json");
+    assert_eq!(view.count, 2);
+    let (first, second) = (&view.people()[0], &view.people()[1]);
+    assert_eq!(first[0], [1042.44, 341.911, 0.920342], "nose");
+    assert_eq!(first[1], [1119.09, 477.305, 0.832621], "neck");
+    assert_eq!(first[8], [1142.45, 930.56, 0.437276], "mid hip");
+    assert_eq!(first[10], [0.0, 0.0, 0.0], "right knee, not detected");
+    assert_eq!(first[17], [0.0, 0.0, 0.0], "right ear, not detected");
+    assert_eq!(first[18], [1139.61, 315.262, 0.945184], "left ear");
+    assert_eq!(second[1], [692.148, 374.294, 0.851024], "neck");
+    assert_eq!(second[10], [644.951, 1074.85, 0.127179], "right knee, low confidence");
+    assert_eq!(second[11], [0.0, 0.0, 0.0], "right ankle, not detected");
+    assert_eq!(second[13][2], 0.128874, "left knee, low confidence");
+    // The BODY_25 layout: the neck between the shoulders, the mid hip between the hips.
+    for p in [first, second] {
+        assert!(
+            p[2][0] < p[1][0] && p[1][0] < p[5][0],
+            "neck between the shoulders: {p:?}"
+        );
+        assert!(
+            p[9][0] < p[8][0] && p[8][0] < p[12][0],
+            "mid hip between the hips: {p:?}"
+        );
+    }
+    for (k, p) in [first, second].iter().enumerate() {
+        assert!(p[19..].iter().all(|f| *f == [0.0; 3]), "person {k}: feet not detected");
+    }
+    let detected = |p: &[[f64; 3]; 25]| p.iter().filter(|k| k[2] > 0.0).count();
+    assert_eq!((detected(first), detected(second)), (14, 17));
+    // At the paper's p_th = 0.65, the hips and knees of both drop out.
+    let confident = |p: &[[f64; 3]; 25]| p.iter().filter(|k| k[2] >= 0.65).count();
+    assert_eq!((confident(first), confident(second)), (9, 12));
+}
+
+#[test]
 fn several_people_and_the_v13_format_are_read() {
     // OpenPose 1.3 adds person_id; two people, the second with most keypoints missing.
     let mut a = vec![0.0f64; 75];
