@@ -67,18 +67,6 @@ pub fn triangulate(p1: &Projection, p2: &Projection, a: (f64, f64), b: (f64, f64
             lower[0][j] = row[i];
         }
     }
-    // Start: the inhomogeneous solution (X, 1), from the 3x3 normal equations.
-    let n3 = [
-        [ata[0][0], ata[0][1], ata[0][2]],
-        [ata[1][0], ata[1][1], ata[1][2]],
-        [ata[2][0], ata[2][1], ata[2][2]],
-    ];
-    let start = cholesky::<3>(&n3).map(|l| solve::<3>(&l, &[-ata[0][3], -ata[1][3], -ata[2][3]]));
-    let mut v = match start {
-        Some(x) => [x[0], x[1], x[2], 1.0],
-        None => [0.0, 0.0, 0.0, 1.0],
-    };
-    normalize(&mut v)?;
     // Inverse iteration on A^T A + eps I (eps keeps it positive definite when the data are
     // exact and the smallest eigenvalue is 0).
     let trace = ata[0][0] + ata[1][1] + ata[2][2] + ata[3][3];
@@ -87,9 +75,25 @@ pub fn triangulate(p1: &Projection, p2: &Projection, a: (f64, f64), b: (f64, f64
         row[i] += eps;
     }
     let l = cholesky::<4>(&ata)?;
+    // Start: the inhomogeneous solution (X, 1), from the 3x3 normal equations, whose
+    // Cholesky factor is the 4x4 one's leading block.
+    let l3 = [
+        [l[0][0], 0.0, 0.0],
+        [l[1][0], l[1][1], 0.0],
+        [l[2][0], l[2][1], l[2][2]],
+    ];
+    let x = solve::<3>(&l3, &[-ata[0][3], -ata[1][3], -ata[2][3]]);
+    let mut v = [x[0], x[1], x[2], 1.0];
+    // Each solve scales the vector by up to 1 / eps; it is rescaled by its largest entry
+    // (the direction is what converges).
     for _ in 0..3 {
         v = solve::<4>(&l, &v);
-        normalize(&mut v)?;
+        let largest = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        if !(largest.is_finite() && largest > 0.0) {
+            return None;
+        }
+        let inv = 1.0 / largest;
+        v.iter_mut().for_each(|x| *x *= inv);
     }
     let v = Vector4::from(v);
     if v.w.abs() < 1e-12 {
@@ -137,17 +141,6 @@ fn solve<const N: usize>(l: &[[f64; N]; N], b: &[f64; N]) -> [f64; N] {
         y[i] *= l[i][i];
     }
     y
-}
-
-#[inline]
-fn normalize(v: &mut [f64; 4]) -> Option<()> {
-    let n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + v[3] * v[3];
-    if !(n2.is_finite() && n2 > 0.0) {
-        return None;
-    }
-    let inv = 1.0 / n2.sqrt();
-    v.iter_mut().for_each(|x| *x *= inv);
-    Some(())
 }
 
 /// The larger of the two reprojection errors (px) of `x` against `a` and `b`.
