@@ -171,7 +171,7 @@ pub struct Planner {
     touched: Vec<u32>,
     /// The lattice states of the last path found, but the start.
     path_states: Vec<u32>,
-    /// Per yaw bin, the least cost of turning to the goal's yaw (m).
+    /// Per yaw bin, for the current goal, [`Planner::least_turning_cost`].
     turn_left: Vec<f32>,
 }
 
@@ -406,6 +406,14 @@ impl Planner {
         min
     }
 
+    /// A lower bound on the cost of the turning that yaw bin `b` still needs to come within the
+    /// goal's yaw tolerance of `goal_yaw` (m): the rotation cost of the angle left beyond the
+    /// tolerance. Turning costs add to a step's length cost, so this adds to the 2D heuristic.
+    fn least_turning_cost(&self, b: usize, goal_yaw: f64) -> f32 {
+        let left = angle_diff(self.yaw_of(b), goal_yaw) - self.cfg.goal_yaw_tolerance;
+        (self.cfg.rotation_cost * left.max(0.0)) as f32
+    }
+
     /// What the obstacle distance at the centre of cell (`ix`, `iy`) decides for a footprint
     /// there at any yaw: free beyond the circumscribed radius (the costmap's distance is a
     /// chamfer distance, up to 8 % over the Euclidean one), colliding on an obstacle or within
@@ -530,11 +538,9 @@ impl Planner {
         self.reached[start_i as usize] = (0.0, start_i);
         self.touched.push(start_i);
         let eps = self.cfg.heuristic_weight.max(1.0) as f32;
-        // The heuristic's second term, by yaw bin: the cost of the turning still needed, at
-        // least (to within the goal's yaw tolerance).
+        // The heuristic's second term, by yaw bin.
         for b in 0..bins {
-            let left = angle_diff(self.yaw_of(b), goal[2]) - self.cfg.goal_yaw_tolerance;
-            self.turn_left[b] = (self.cfg.rotation_cost * left.max(0.0)) as f32;
+            self.turn_left[b] = self.least_turning_cost(b, goal[2]);
         }
         let h0 = (h_start + self.turn_left[self.bin_of(start[2])]) * eps;
         self.heap.push(Reverse(queue_key(h0, start_i)));
@@ -597,8 +603,7 @@ impl Planner {
                     continue;
                 }
                 let (ux, uy) = (nx as usize, ny as usize);
-                let (bound, cost) = self.heuristic.bound_and_cost((ux, uy));
-                let h = bound;
+                let (h, cost) = self.heuristic.bound_and_cost((ux, uy));
                 if !h.is_finite() {
                     continue;
                 }
@@ -680,6 +685,55 @@ impl Planner {
             length,
             min_clearance,
             expansions,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planning::costmap::CostmapConfig;
+
+    /// The turning term against the lattice's own cheapest turning, found by brute force:
+    /// from each bin, the fewest one-bin turns to any bin the goal test accepts, each at the
+    /// planner's turn cost. The term must never exceed it, and stay within one turn of it.
+    #[test]
+    fn the_turning_term_never_overestimates_the_lattices_cheapest_turning() {
+        let map = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [2.0, 2.0]);
+        let mut rng = moca_testkit::SplitMix64(5);
+        for bins in [8, 16, 36] {
+            let cfg = PlannerConfig {
+                yaw_bins: bins,
+                ..PlannerConfig::default()
+            };
+            let planner = Planner::new(cfg, &map);
+            let turn_cost = cfg.rotation_cost * 2.0 * PI / bins as f64;
+            for _ in 0..200 {
+                let goal_yaw = rng.uniform(-4.0 * PI, 4.0 * PI);
+                let accepted: Vec<usize> = (0..bins)
+                    .filter(|&g| angle_diff(planner.yaw_of(g), goal_yaw) <= cfg.goal_yaw_tolerance)
+                    .collect();
+                for b in 0..bins {
+                    let fewest = accepted
+                        .iter()
+                        .map(|&g| {
+                            let d = b.abs_diff(g);
+                            d.min(bins - d)
+                        })
+                        .min();
+                    let Some(fewest) = fewest else { continue };
+                    let cheapest = fewest as f64 * turn_cost;
+                    let term = f64::from(planner.least_turning_cost(b, goal_yaw));
+                    assert!(
+                        term <= cheapest + 1e-6,
+                        "{bins} bins, bin {b}, goal {goal_yaw}: {term} > {cheapest}"
+                    );
+                    assert!(
+                        term >= cheapest - turn_cost - 1e-6,
+                        "{bins} bins, bin {b}, goal {goal_yaw}: {term} far below {cheapest}"
+                    );
+                }
+            }
         }
     }
 }
