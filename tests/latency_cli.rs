@@ -114,10 +114,24 @@ fn ipc_measures_every_transport_with_the_same_count() {
             t["transport"].as_str().unwrap()
         })
         .collect();
-    assert_eq!(
-        names,
-        ["atomic", "seqlock", "ring", "latest", "queue", "udp", "udp-blocking"]
-    );
+    // The CLDEMOTE variant runs where the CPU has the instruction (the kernel's flags say).
+    let cldemote =
+        std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|c| c.split_whitespace().any(|w| w == "cldemote"));
+    let mut want = vec![
+        "atomic",
+        "seqlock",
+        "seqlock-demote",
+        "ring",
+        "latest",
+        "queue",
+        "udp",
+        "udp-blocking",
+    ];
+    if !cldemote {
+        want.retain(|t| *t != "seqlock-demote");
+    }
+    assert_eq!(names, want);
+    assert_eq!(v["seqlock_demote_over_floor_p50"].is_f64(), cldemote);
     assert!(v["ring_over_floor_p50"].as_f64().unwrap() > 0.0);
     assert_eq!(v["payload_bytes"], 552);
     assert!(v["latest_over_floor_p50"].as_f64().unwrap() > 0.0);

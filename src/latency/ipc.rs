@@ -2,9 +2,11 @@
 //! topics (the latest-value pattern the arm's state uses, and the queued pattern), beside the
 //! floor of the hardware, two threads passing one cache line through an atomic on the same two
 //! CPUs, two threads passing the message through a seqlock (the least a one-buffer latest-value
-//! exchange of 552 bytes can do) and through a ring of four seqlocked slots (which spares the
-//! reader the lines the writer is writing), and UDP over loopback with the same payload
-//! (busy-polled like ours, and blocking).
+//! exchange of 552 bytes can do), the same seqlock with its lines demoted to the shared cache
+//! after each write (x86 CLDEMOTE, where the CPU has it: the reader then reads them from the
+//! shared cache instead of from the writer's core), and through a ring of four seqlocked slots
+//! (which spares the reader the lines the writer is writing), and UDP over loopback with the
+//! same payload (busy-polled like ours, and blocking).
 //!
 //! Every side polls without sleeping at SCHED_OTHER, pinned one to each CPU: a poller never
 //! runs at a real-time priority, so it can always be preempted. Transports take turns over
@@ -39,6 +41,9 @@ pub enum Transport {
     Atomic,
     /// Two threads, a seqlock holding one arm-state message (the floor for this payload).
     Seqlock,
+    /// The seqlock, its cache lines demoted to the shared cache after each write (x86
+    /// CLDEMOTE; refused where the CPU lacks it).
+    SeqlockDemote,
     /// Two threads, a ring of four seqlocked slots of the message and the newest slot's number.
     Ring,
     /// Our latest-value topics (iceoryx2 blackboard), one per direction.
@@ -56,6 +61,7 @@ impl Transport {
         match self {
             Transport::Atomic => "atomic cache line (floor)",
             Transport::Seqlock => "seqlock, same payload",
+            Transport::SeqlockDemote => "seqlock + CLDEMOTE",
             Transport::Ring => "4-slot ring, same payload",
             Transport::Latest => "moca latest-value topic",
             Transport::Queue => "moca queued topic",
@@ -147,6 +153,8 @@ pub struct IpcReport {
     pub latest_over_seqlock_p50: Option<f64>,
     /// p50 of the same-payload slot ring over the atomic floor's.
     pub ring_over_floor_p50: Option<f64>,
+    /// p50 of the seqlock with CLDEMOTE over the atomic floor.
+    pub seqlock_demote_over_floor_p50: Option<f64>,
     /// p50 of polled UDP over our latest-value topic's.
     pub udp_over_latest_p50: Option<f64>,
     /// p50 of blocking UDP over our latest-value topic's.
@@ -269,6 +277,47 @@ impl Exchange for Seqlock {
         }
         // SAFETY: every bit pattern is an ArmState (a Message: integers and floats only).
         Some((s1, unsafe { std::mem::transmute::<[u64; WORDS], ArmState>(words) }))
+    }
+}
+
+/// Whether this CPU has CLDEMOTE (CPUID leaf 7, ECX bit 25).
+fn has_cldemote() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        (std::arch::x86_64::__cpuid_count(7, 0).ecx >> 25) & 1 == 1
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// A [`Seqlock`] whose writer demotes its cache lines to the shared cache after each write.
+#[repr(transparent)]
+struct DemotedSeqlock(Seqlock);
+
+impl Exchange for DemotedSeqlock {
+    fn new() -> Self {
+        Self(Seqlock::new())
+    }
+
+    fn write(&self, msg: &ArmState) {
+        self.0.write(msg);
+        #[cfg(target_arch = "x86_64")]
+        {
+            let base = &self.0 as *const Seqlock as *const u8;
+            for line in 0..std::mem::size_of::<Seqlock>().div_ceil(64) {
+                // SAFETY: CLDEMOTE only moves a line of our own object between caches (a NOP
+                // where unsupported); the address lies within the object.
+                unsafe {
+                    std::arch::asm!("cldemote [{0}]", in(reg) base.add(line * 64), options(nostack, preserves_flags))
+                };
+            }
+        }
+    }
+
+    fn read(&self, last: u64) -> Option<(u64, ArmState)> {
+        self.0.read(last)
     }
 }
 
@@ -621,7 +670,7 @@ pub fn echo(a: EchoArgs) -> Result<()> {
                 }
             }
         }
-        Transport::Atomic | Transport::Seqlock | Transport::Ring => {
+        Transport::Atomic | Transport::Seqlock | Transport::SeqlockDemote | Transport::Ring => {
             bail!("the floors run in threads, not in an echo process")
         }
     }
@@ -659,15 +708,22 @@ pub fn run(a: IpcArgs) -> Result<()> {
         vec![
             Transport::Atomic,
             Transport::Seqlock,
+            Transport::SeqlockDemote,
             Transport::Ring,
             Transport::Latest,
             Transport::Queue,
             Transport::Udp,
             Transport::UdpBlocking,
         ]
+        .into_iter()
+        .filter(|t| *t != Transport::SeqlockDemote || has_cldemote())
+        .collect()
     } else {
         a.transports.clone()
     };
+    if transports.contains(&Transport::SeqlockDemote) && !has_cldemote() {
+        bail!("this CPU has no CLDEMOTE (CPUID leaf 7, ECX bit 25): leave out seqlock-demote");
+    }
     let (cleaned, _) = topic::cleanup_dead_nodes();
     if cleaned > 0 {
         eprintln!("removed the iceoryx2 resources of {cleaned} dead node(s) from earlier runs");
@@ -697,6 +753,9 @@ pub fn run(a: IpcArgs) -> Result<()> {
                     Transport::Seqlock => {
                         exchange_round_trips::<Seqlock>("seqlock echo thread", total, warmup, cpus, rec)
                     }
+                    Transport::SeqlockDemote => {
+                        exchange_round_trips::<DemotedSeqlock>("demoted seqlock echo thread", total, warmup, cpus, rec)
+                    }
                     Transport::Ring => exchange_round_trips::<SlotRing>("ring echo thread", total, warmup, cpus, rec),
                     Transport::Latest | Transport::Queue => topic_round_trips(t, total, warmup, cpus, rec),
                     Transport::Udp => udp_round_trips(false, total, warmup, cpus, rec),
@@ -718,6 +777,7 @@ pub fn run(a: IpcArgs) -> Result<()> {
         latest_over_floor_p50: ratio(p50(Transport::Latest), p50(Transport::Atomic)),
         latest_over_seqlock_p50: ratio(p50(Transport::Latest), p50(Transport::Seqlock)),
         ring_over_floor_p50: ratio(p50(Transport::Ring), p50(Transport::Atomic)),
+        seqlock_demote_over_floor_p50: ratio(p50(Transport::SeqlockDemote), p50(Transport::Atomic)),
         udp_over_latest_p50: ratio(p50(Transport::Udp), p50(Transport::Latest)),
         udp_blocking_over_latest_p50: ratio(p50(Transport::UdpBlocking), p50(Transport::Latest)),
         transports: results,
@@ -747,6 +807,9 @@ pub fn run(a: IpcArgs) -> Result<()> {
     }
     if let Some(x) = report.ring_over_floor_p50 {
         println!("p50 4-slot ring with the same payload / atomic floor = {x:.2}");
+    }
+    if let Some(x) = report.seqlock_demote_over_floor_p50 {
+        println!("p50 seqlock + CLDEMOTE / atomic floor = {x:.2}");
     }
     if let Some(x) = report.udp_over_latest_p50 {
         println!("p50 UDP polled / latest-value topic = {x:.2}");
@@ -836,5 +899,10 @@ mod tests {
     #[test]
     fn a_slot_ring_copy_is_never_torn() {
         no_copy_is_torn::<SlotRing>();
+    }
+
+    #[test]
+    fn a_demoted_seqlock_copy_is_never_torn() {
+        no_copy_is_torn::<DemotedSeqlock>();
     }
 }
