@@ -284,7 +284,11 @@ impl Exchange for Seqlock {
 fn has_cldemote() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        (std::arch::x86_64::__cpuid_count(7, 0).ecx >> 25) & 1 == 1
+        // `__cpuid_count` is a safe function in newer toolchains, an unsafe one in older ones.
+        #[allow(unused_unsafe)]
+        // SAFETY: CPUID exists on every x86_64 CPU.
+        let leaf = unsafe { std::arch::x86_64::__cpuid_count(7, 0) };
+        (leaf.ecx >> 25) & 1 == 1
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
