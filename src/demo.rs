@@ -171,6 +171,7 @@ pub fn run_rt(args: DemoRtArgs) -> Result<()> {
             s.state.publish(tick.wake_ns, &mut out);
             ControlFlow::<()>::Continue(())
         },
+        |_| None,
     )?;
     report_until_done(&handle, "command", &monitor);
     let outcome = handle.join()?;
@@ -274,6 +275,8 @@ pub fn run_soft(args: DemoSoftArgs) -> Result<()> {
                 _ => ControlFlow::Continue(()),
             }
         },
+        // Stopped by a signal or the cycle count: the summary so far.
+        |s| Some(s.summary),
     )?;
     report_until_done(&handle, "state", &monitor);
     let outcome = handle.join()?;

@@ -47,13 +47,15 @@ pub mod phase {
 }
 
 /// Runs `step` at `rate_hz` (at `phase_ns` of each period, when given) until a stop is
-/// requested or the step breaks; returns what it broke with.
+/// requested or the step breaks; returns what it broke with, or what `on_stop` made of the
+/// state at a stop.
 pub fn run_loop<S: 'static, B: Send + 'static>(
     opts: &NodeOptions,
     rate_hz: f64,
     phase_ns: Option<u64>,
     setup: impl FnOnce(&Context) -> Result<S, String> + Send + 'static,
     step: impl FnMut(&mut S, &Tick) -> ControlFlow<B> + Send + 'static,
+    on_stop: impl FnOnce(&mut S) -> Option<B> + Send + 'static,
 ) -> anyhow::Result<Option<B>> {
     let spec = LoopSpec {
         instance: opts.instance.clone(),
@@ -64,7 +66,7 @@ pub fn run_loop<S: 'static, B: Send + 'static>(
         max_cycles: None,
         phase_ns,
     };
-    let outcome = spawn_loop(spec, setup, step)?.join()?;
+    let outcome = spawn_loop(spec, setup, step, on_stop)?.join()?;
     let s = &outcome.stats;
     tracing::info!(
         cycles = s.cycles,
@@ -94,6 +96,7 @@ pub fn run_steps<S: 'static, E: std::fmt::Display>(
             step(s, tick);
             ControlFlow::<()>::Continue(())
         },
+        |_| None,
     )?;
     Ok(())
 }

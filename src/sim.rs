@@ -135,7 +135,8 @@ const START_TIMEOUT_NS: u64 = 60_000_000_000;
 /// Why the sim process ended.
 #[derive(Debug, Clone, PartialEq)]
 enum SimEnd {
-    /// The scenario's duration was simulated.
+    /// The loop ended: the scenario's duration was simulated, or a stop came first (the steps
+    /// run say which).
     Done,
     /// Some process never answered.
     NeverStarted(&'static str),
@@ -314,11 +315,10 @@ pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
             ControlFlow::Break(end) => ControlFlow::Break((end, s.steps, s.node.hits())),
             ControlFlow::Continue(()) => ControlFlow::Continue(()),
         },
+        // A stop: how far the run got, for sim.json.
+        |s| Some((SimEnd::Done, s.steps, s.node.hits())),
     )?;
-    let (end, steps, hits) = match end {
-        Some(e) => e,
-        None => (SimEnd::Done, 0, Vec::new()),
-    };
+    let (end, steps, hits) = end.unwrap_or((SimEnd::Done, 0, Vec::new()));
     let completed = end == SimEnd::Done && steps >= ticks;
     if let Some(dir) = &opts.out {
         let summary = SimSummary { completed, steps, hits };

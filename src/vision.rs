@@ -87,11 +87,9 @@ pub fn run_process(opts: &NodeOptions) -> anyhow::Result<()> {
         move |ctx| setup(ctx).map_err(|e| format!("{e:#}")),
         |s: &mut VisionProcess, tick| {
             s.step(tick);
-            if moca_runtime::signals::stop_requested() {
-                return ControlFlow::Break((s.bad_frames, s.frames.lost()));
-            }
-            ControlFlow::Continue(())
+            ControlFlow::<(u64, u64)>::Continue(())
         },
+        |s| Some((s.bad_frames, s.frames.lost())),
     )?;
     if let Some((bad, lost)) = dropped.filter(|(bad, lost)| bad + lost > 0) {
         tracing::warn!(

@@ -75,7 +75,8 @@ pub struct LoopOutcome<B> {
     pub stats: LoopStatsMsg,
     /// What the real-time set-up did.
     pub rt: RtReport,
-    /// What the step returned when it broke the loop (None: stopped by signal or cycle count).
+    /// What the step returned when it broke the loop, or else what the loop's `on_stop` made of
+    /// its state when a stop signal or the cycle count ended it.
     pub result: Option<B>,
 }
 
@@ -101,17 +102,22 @@ impl<B> LoopHandle<B> {
 }
 
 /// Starts `step` at `spec.rate_hz` on its own thread. `setup` runs on that thread after the
-/// real-time set-up and before the first deadline: it opens topics and preallocates.
-pub fn spawn_loop<S, B, Setup, Step>(
+/// real-time set-up and before the first deadline: it opens topics and preallocates. When a
+/// stop signal or the cycle count ends the loop (not a break of the step), `on_stop` makes the
+/// outcome's result from the state, on the loop thread, after the last step: what the state
+/// counted is not lost with it.
+pub fn spawn_loop<S, B, Setup, Step, OnStop>(
     spec: LoopSpec,
     setup: Setup,
     mut step: Step,
+    on_stop: OnStop,
 ) -> Result<LoopHandle<B>, ProcessError>
 where
     S: 'static,
     B: Send + 'static,
     Setup: FnOnce(&Context) -> Result<S, String> + Send + 'static,
     Step: FnMut(&mut S, &Tick) -> ControlFlow<B> + Send + 'static,
+    OnStop: FnOnce(&mut S) -> Option<B> + Send + 'static,
 {
     let period_ns = period_from_rate(&spec.process, spec.rate_hz)?;
     spec.rt.validate(&format!("{}.rt", spec.process))?;
@@ -168,6 +174,9 @@ where
                 if spec.max_cycles.is_some_and(|n| lp.stats().cycles >= n) {
                     break;
                 }
+            }
+            if result.is_none() {
+                result = on_stop(&mut state);
             }
             let mut stats = lp.stats().to_msg();
             stats_writer.publish(lp.clock().now_ns(), &mut stats);
@@ -279,6 +288,60 @@ mod tests {
     use super::*;
     use crate::msg::DemoState;
     use crate::topic::{Input, Sample};
+
+    fn spec(tag: &str, max_cycles: u64) -> LoopSpec {
+        LoopSpec {
+            instance: format!("tloop{tag}{}", std::process::id()),
+            process: format!("loop-{tag}"),
+            rate_hz: 1000.0,
+            rt: RtSettings::default(),
+            overrun: Default::default(),
+            max_cycles: Some(max_cycles),
+            phase_ns: None,
+        }
+    }
+
+    /// A loop ended by its cycle count hands its state to `on_stop`: what the steps counted
+    /// comes back in the outcome.
+    #[test]
+    fn a_stopped_loop_returns_what_on_stop_makes_of_its_state() {
+        let outcome = spawn_loop(
+            spec("stop", 20),
+            |_| Ok(0u64),
+            |steps: &mut u64, _| {
+                *steps += 1;
+                ControlFlow::<u64>::Continue(())
+            },
+            |steps| Some(*steps),
+        )
+        .unwrap()
+        .join()
+        .unwrap();
+        assert_eq!(outcome.result, Some(20));
+        assert_eq!(outcome.stats.cycles, 20);
+    }
+
+    /// A step's break wins: `on_stop` is not asked.
+    #[test]
+    fn a_broken_loop_returns_the_break_not_on_stop() {
+        let outcome = spawn_loop(
+            spec("break", 20),
+            |_| Ok(0u64),
+            |steps: &mut u64, _| {
+                *steps += 1;
+                if *steps == 3 {
+                    ControlFlow::Break(100 + *steps)
+                } else {
+                    ControlFlow::Continue(())
+                }
+            },
+            |_| panic!("on_stop called after a break"),
+        )
+        .unwrap()
+        .join()
+        .unwrap();
+        assert_eq!(outcome.result, Some(103));
+    }
 
     #[test]
     fn monitor_reports_each_change_once() {
