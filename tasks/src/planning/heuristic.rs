@@ -61,15 +61,13 @@ pub struct Heuristic2d {
 
 impl Heuristic2d {
     /// For a lattice of `cw` x `ch` cells `step_cells` costmap cells apart, `step` metres; a
-    /// step costs `length (1 + cost_weight cost / 252)`.
-    pub fn new(cw: usize, ch: usize, step_cells: usize, step: f64, cost_weight: f64) -> Self {
+    /// step costs its length times `inflation[cost]`, the cost of the cell it enters (the
+    /// planner's factors, each at least 1).
+    pub fn new(cw: usize, ch: usize, step_cells: usize, step: f64, inflation: &[f64; 256]) -> Self {
         let pw = cw + 2;
         let n = pw * (ch + 2);
         let offsets = NEIGHBOURS.map(|(dx, dy)| dy as isize * pw as isize + dx as isize);
-        let step_cost = std::array::from_fn(|c| {
-            let weight = 1.0 + cost_weight.max(0.0) * c as f64 / 252.0;
-            [UNITS * weight, UNITS * std::f64::consts::SQRT_2 * weight].map(|v| v.floor() as u32)
-        });
+        let step_cost = inflation.map(|f| [UNITS * f, UNITS * std::f64::consts::SQRT_2 * f].map(|v| v.floor() as u32));
         Self {
             cw,
             ch,
@@ -317,7 +315,8 @@ mod tests {
             let (w, h) = map.size();
             let (cw, ch) = (w.div_ceil(s), h.div_ceil(s));
             let step = s as f64 * map.resolution();
-            let heuristic = reused.get_or_insert_with(|| Heuristic2d::new(cw, ch, s, step, cost_weight));
+            let inflation = std::array::from_fn(|c| 1.0 + cost_weight * c as f64 / 252.0);
+            let heuristic = reused.get_or_insert_with(|| Heuristic2d::new(cw, ch, s, step, &inflation));
             let cell = |rng: &mut moca_testkit::SplitMix64| {
                 (
                     (rng.unit() * cw as f64) as usize % cw,

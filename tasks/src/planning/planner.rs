@@ -47,7 +47,8 @@ pub struct PlannerConfig {
     /// Expansions before giving up. The default bounds a failing replan to about 20 ms here;
     /// the hardest plan that succeeded in the benchmark and the follow-me runs took 22,491.
     pub max_expansions: usize,
-    /// Weight of the inflation cost: a step costs `length (1 + w cost / 252)`.
+    /// Weight of the inflation cost: a step costs `length (1 + w cost / 252)`; a negative
+    /// weight counts as 0.
     pub cost_weight: f64,
     /// Cost of turning, in metres per radian.
     pub rotation_cost: f64,
@@ -250,6 +251,7 @@ impl Planner {
                 pts
             })
             .collect();
+        let inflation = std::array::from_fn(|c| 1.0 + cfg.cost_weight.max(0.0) * c as f64 / 252.0);
         let mut boundary_reach = 0;
         let mut boundary_reach_octile: f64 = 0.0;
         let boundary_cells = boundary
@@ -289,8 +291,8 @@ impl Planner {
             half_width: hw,
             flags: vec![0; n],
             reached: vec![(f32::INFINITY, u32::MAX); n],
-            heuristic: Heuristic2d::new(cw, ch, s, s as f64 * res, cfg.cost_weight),
-            inflation: std::array::from_fn(|c| 1.0 + cfg.cost_weight * c as f64 / 252.0),
+            heuristic: Heuristic2d::new(cw, ch, s, s as f64 * res, &inflation),
+            inflation,
             heap: BinaryHeap::with_capacity(cfg.max_expansions * 4),
             touched: Vec::with_capacity(cfg.max_expansions * 8),
             path_states: Vec::with_capacity(1024),
@@ -310,6 +312,14 @@ impl Planner {
     fn bin_of(&self, yaw: f64) -> usize {
         let bins = self.cfg.yaw_bins as f64;
         ((yaw.rem_euclid(2.0 * PI) / (2.0 * PI) * bins).round() as usize) % self.cfg.yaw_bins
+    }
+
+    /// A search state's lattice cell and yaw bin (states are indexed with the bin innermost).
+    #[inline]
+    fn state_of(&self, i: usize) -> ((usize, usize), usize) {
+        let bins = self.cfg.yaw_bins;
+        let cell = i / bins;
+        ((cell % self.cw, cell / self.cw), i % bins)
     }
 
     /// The costmap cell a lattice point sits on.
@@ -376,18 +386,16 @@ impl Planner {
     /// smallest found so far is not evaluated; the one with the smallest bound is evaluated
     /// first.
     fn states_clearance(&self, map: &Costmap) -> f64 {
-        let bins = self.cfg.yaw_bins;
         let cell_of = |i: u32| {
-            let cell = i as usize / bins;
-            let (ix, iy) = self.lattice_map_cell(map, cell % self.cw, cell / self.cw);
-            (ix, iy, i as usize % bins)
+            let ((cx, cy), b) = self.state_of(i as usize);
+            let (ix, iy) = self.lattice_map_cell(map, cx, cy);
+            (ix, iy, b)
         };
         // Beyond the inflation radius (and half a cell) the map's distance is infinite.
-        let beyond = (map.config().inflation_radius + map.resolution()) as f32;
+        let beyond = map.config().inflation_radius + map.resolution();
         let bound = |i: u32| {
             let (ix, iy, _) = cell_of(i);
-            let d = map.obstacle_distances()[iy * map.size().0 + ix].min(beyond);
-            f64::from(d) - self.boundary_reach_octile - map.resolution() / 2.0
+            map.obstacle_distance(ix, iy).min(beyond) - self.boundary_reach_octile - map.resolution() / 2.0
         };
         let Some(&first) = self.path_states.iter().min_by(|a, b| bound(**a).total_cmp(&bound(**b))) else {
             return f64::INFINITY;
@@ -559,12 +567,11 @@ impl Planner {
             if self.flags[iu] & CLOSED != 0 {
                 continue;
             }
-            let b = iu % bins;
-            let cell = iu / bins;
+            let ((cx, cy), b) = self.state_of(iu);
             // A state's footprint is checked when it first comes out of the queue: most queued
             // states never do.
             if self.flags[iu] & CHECKED == 0 {
-                let (mx, my) = self.lattice_map_cell(map, cell % self.cw, cell / self.cw);
+                let (mx, my) = self.lattice_map_cell(map, cx, cy);
                 let blocked = self.cell_footprint_collides(map, mx, my, b);
                 self.flags[iu] |= CHECKED | if blocked { BLOCKED } else { 0 };
             }
@@ -573,8 +580,7 @@ impl Planner {
             }
             // A state queued on a lower bound of its heuristic gets the exact value now, and
             // goes back in the queue if that raised its priority.
-            let f =
-                self.reached[iu].0 + (self.heuristic.exact((cell % self.cw, cell / self.cw)) + self.turn_left[b]) * eps;
+            let f = self.reached[iu].0 + (self.heuristic.exact((cx, cy)) + self.turn_left[b]) * eps;
             if !f.is_finite() {
                 self.flags[iu] |= CLOSED;
                 continue;
@@ -585,7 +591,6 @@ impl Planner {
             }
             self.flags[iu] |= CLOSED;
             expansions += 1;
-            let (cx, cy) = (cell % self.cw, cell / self.cw);
             let p = self.lattice_center(map, cx, cy);
             if (p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2) <= goal_tolerance_squared
                 && angle_diff(self.yaw_of(b), goal[2]) <= self.cfg.goal_yaw_tolerance
@@ -648,10 +653,8 @@ impl Planner {
         self.path_states.clear();
         let mut i = end;
         loop {
-            let b = i % bins;
-            let cell = i / bins;
-            let (ix, iy) = self.lattice_map_cell(map, cell % self.cw, cell / self.cw);
-            let p = map.center(ix, iy);
+            let ((cx, cy), b) = self.state_of(i);
+            let p = self.lattice_center(map, cx, cy);
             path.push([p[0], p[1], self.yaw_of(b)]);
             if i == start_i as usize {
                 break;
