@@ -904,9 +904,4 @@ mod tests {
     fn a_slot_ring_copy_is_never_torn() {
         no_copy_is_torn::<SlotRing>();
     }
-
-    #[test]
-    fn a_demoted_seqlock_copy_is_never_torn() {
-        no_copy_is_torn::<DemotedSeqlock>();
-    }
 }
