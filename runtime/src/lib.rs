@@ -1,11 +1,14 @@
-//! moca-runtime: what moves data and keeps time between moca's processes.
+//! moca-runtime: what moves data and keeps time between moca's nodes.
 //!
-//! - [`msg`]: the fixed-size messages and their header;
-//! - [`topic`]: typed iceoryx2 ports (latest value, queued, events) and dead-node clean-up;
+//! - [`msg`]: the message mechanism (header, the `Message` contract) and the runtime's own
+//!   messages;
+//! - [`port`]: typed topic descriptors and the port traits, whatever the transport;
+//! - [`topic`]: the ports over iceoryx2 shared memory, between processes;
+//! - [`memory`]: the ports in memory, for the lockstep executor;
 //! - [`clock`]: CLOCK_MONOTONIC and a virtual clock for lockstep runs;
-//! - [`periodic`]: the absolute-deadline loop with its overrun policy;
+//! - [`periodic`]: the absolute-deadline loop with its overrun policy, and device pacing;
 //! - [`stats`]: per-loop hdrhistogram statistics and the exit table;
-//! - [`process`]: one periodic task on its own real-time thread, statistics published;
+//! - [`process`]: one loop on its own real-time thread, statistics published;
 //! - [`rt`]: SCHED_FIFO, pinning, memory locking, stack pre-faulting;
 //! - [`signals`]: SIGINT/SIGTERM as a stop flag;
 //! - [`supervisor`]: starts, watches, stops and restarts processes;
@@ -14,8 +17,10 @@
 
 pub mod check;
 pub mod clock;
+pub mod memory;
 pub mod msg;
 pub mod periodic;
+pub mod port;
 pub mod process;
 pub mod rt;
 pub mod signals;

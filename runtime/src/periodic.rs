@@ -36,7 +36,7 @@ pub struct Tick {
     pub stats_due: bool,
 }
 
-/// A loop with a fixed period on absolute deadlines.
+/// A loop with a fixed period on absolute deadlines, or woken by its device once a period.
 #[derive(Debug)]
 pub struct PeriodicLoop<C: Clock> {
     clock: C,
@@ -45,6 +45,7 @@ pub struct PeriodicLoop<C: Clock> {
     next_index: u64,
     start_ns: u64,
     last_wake_ns: Option<u64>,
+    last_release_ns: Option<u64>,
     stats_every: u64,
     stats: LoopStats,
 }
@@ -90,6 +91,7 @@ impl<C: Clock> PeriodicLoop<C> {
             next_index: 1,
             start_ns,
             last_wake_ns: None,
+            last_release_ns: None,
             stats_every: (1_000_000_000 / period_ns).max(1),
             stats: LoopStats::new(name, period_ns),
         })
@@ -150,6 +152,43 @@ impl<C: Clock> PeriodicLoop<C> {
             deadline_ns,
             wake_ns,
             stats_due: self.stats.cycles.is_multiple_of(self.stats_every),
+        }
+    }
+
+    /// Starts a cycle woken by the loop's device instead of the clock (the Panda sends a state
+    /// every 1 ms and the controller answers it, as libfranka's loop does): the device's data
+    /// for it was released at `release_ns` (its stamp) and the loop woke at `wake_ns`. The
+    /// release is the cycle's deadline: the wake-up latency is `wake - release`, the cycle
+    /// overruns when it ends after `release + period`, and releases the loop never saw (it
+    /// was late, or the device skipped) count as missed periods.
+    pub fn woken(&mut self, release_ns: u64, wake_ns: u64) -> Tick {
+        self.stats.wakeup.record(wake_ns.saturating_sub(release_ns));
+        if let Some(last) = self.last_wake_ns {
+            self.stats.period.record(wake_ns.saturating_sub(last));
+        }
+        if let Some(last) = self.last_release_ns {
+            let periods = (release_ns.saturating_sub(last) + self.period_ns / 2) / self.period_ns;
+            self.stats.missed_periods += periods.saturating_sub(1);
+        }
+        self.last_wake_ns = Some(wake_ns);
+        self.last_release_ns = Some(release_ns);
+        self.stats.cycles += 1;
+        self.next_index += 1;
+        Tick {
+            index: self.next_index - 1,
+            deadline_ns: release_ns,
+            wake_ns,
+            stats_due: self.stats.cycles.is_multiple_of(self.stats_every),
+        }
+    }
+
+    /// Ends a cycle started by [`Self::woken`]: records compute time and counts an overrun
+    /// when it ended after the next release was due. The device paces the next cycle.
+    pub fn finish_woken(&mut self, tick: &Tick) {
+        let end_ns = self.clock.now_ns();
+        self.stats.compute.record(end_ns.saturating_sub(tick.wake_ns));
+        if end_ns > tick.deadline_ns + self.period_ns {
+            self.stats.overruns += 1;
         }
     }
 
@@ -301,6 +340,32 @@ mod tests {
             .unwrap()
             .aligned(250_000);
         assert_eq!(l.wait_next().deadline_ns, 10 * MS + 250_000);
+    }
+
+    #[test]
+    fn a_device_paced_cycle_is_late_from_its_release_and_counts_what_it_missed() {
+        let clock = VirtualClock::new(0);
+        let mut l = PeriodicLoop::new("arm", clock.clone(), MS, OverrunPolicy::SkipMissed).unwrap();
+        // Released at 1 ms, woken 30 us later, computed 200 us.
+        clock.advance_to_ns(MS + 30_000);
+        let t = l.woken(MS, MS + 30_000);
+        assert_eq!((t.deadline_ns, t.wake_ns), (MS, MS + 30_000));
+        clock.advance_ns(200_000);
+        l.finish_woken(&t);
+        assert_eq!(l.stats().overruns, 0);
+        // The next release at 2 ms, but this cycle ends at 3.5 ms: an overrun ...
+        clock.advance_to_ns(2 * MS);
+        let t = l.woken(2 * MS, 2 * MS);
+        clock.advance_to_ns(3 * MS + MS / 2);
+        l.finish_woken(&t);
+        assert_eq!(l.stats().overruns, 1);
+        // ... and the device's next state it sees is the one of 4 ms: 3 ms was missed.
+        let t = l.woken(4 * MS, 4 * MS);
+        l.finish_woken(&t);
+        assert_eq!(l.stats().missed_periods, 1);
+        assert_eq!(l.stats().cycles, 3);
+        assert_eq!(l.stats().wakeup.distribution().max, 30_000);
+        assert_eq!(l.stats().period.distribution().max, 2 * MS);
     }
 
     #[test]

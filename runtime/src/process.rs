@@ -10,12 +10,18 @@ use crate::msg::LoopStatsMsg;
 use crate::periodic::{period_from_rate, LoopError, OverrunPolicy, PeriodicLoop, Tick};
 use crate::rt::{self, RtError, RtReport, RtSettings};
 use crate::signals;
+use crate::port::{Bus, Input, LatestTopic, LatestWrite};
 use crate::topic::{Context, TopicError};
 use std::ops::ControlFlow;
 use std::thread::JoinHandle;
 
 /// Name of the statistics topic every loop publishes, in its process's domain.
 pub const LOOP_STATS_TOPIC: &str = "loop_stats";
+
+/// The statistics topic of the loop of `process`: `<process>/loop_stats`.
+pub fn loop_stats_topic(process: &str) -> LatestTopic<LoopStatsMsg> {
+    LatestTopic::named(process, LOOP_STATS_TOPIC)
+}
 
 /// How a loop runs.
 #[derive(Debug, Clone)]
@@ -34,7 +40,7 @@ pub struct LoopSpec {
     pub max_cycles: Option<u64>,
     /// Deadlines on the monotonic clock's grid of the period at this offset (ns), so loops
     /// of one rate in different processes keep their order within a period; `None`: the
-    /// first deadline is one period after the start.
+    /// first deadline is one period after the start. A device-paced loop has none.
     pub phase_ns: Option<u64>,
 }
 
@@ -101,6 +107,16 @@ impl<B> LoopHandle<B> {
     }
 }
 
+/// What paces a loop's cycles.
+enum Pace<W> {
+    /// The clock: absolute deadlines at the spec's rate and phase.
+    Clock,
+    /// The device: `W` blocks until the device's next data and returns its release time
+    /// (its stamp), or `None` when it timed out (the loop then checks for a stop and waits
+    /// again).
+    Device(W),
+}
+
 /// Starts `step` at `spec.rate_hz` on its own thread. `setup` runs on that thread after the
 /// real-time set-up and before the first deadline: it opens topics and preallocates. When a
 /// stop signal or the cycle count ends the loop (not a break of the step), `on_stop` makes the
@@ -109,6 +125,46 @@ impl<B> LoopHandle<B> {
 pub fn spawn_loop<S, B, Setup, Step, OnStop>(
     spec: LoopSpec,
     setup: Setup,
+    step: Step,
+    on_stop: OnStop,
+) -> Result<LoopHandle<B>, ProcessError>
+where
+    S: 'static,
+    B: Send + 'static,
+    Setup: FnOnce(&Context) -> Result<S, String> + Send + 'static,
+    Step: FnMut(&mut S, &Tick) -> ControlFlow<B> + Send + 'static,
+    OnStop: FnOnce(&mut S) -> Option<B> + Send + 'static,
+{
+    spawn(spec, setup, Pace::<fn(&mut S) -> Option<u64>>::Clock, step, on_stop)
+}
+
+/// [`spawn_loop`] for a loop paced by its device: each cycle starts when `wait` returns the
+/// release time of the device's next data (it blocks for it, with a timeout of its own so that
+/// a stop is seen; `None` when it timed out). The cycle's deadline is the release: the loop
+/// records the wake-up latency from it, and an overrun when a cycle ends after the next
+/// release was due (`spec.phase_ns` does not apply).
+pub fn spawn_device_loop<S, B, Setup, DeviceWait, Step, OnStop>(
+    spec: LoopSpec,
+    setup: Setup,
+    wait: DeviceWait,
+    step: Step,
+    on_stop: OnStop,
+) -> Result<LoopHandle<B>, ProcessError>
+where
+    S: 'static,
+    B: Send + 'static,
+    Setup: FnOnce(&Context) -> Result<S, String> + Send + 'static,
+    DeviceWait: FnMut(&mut S) -> Option<u64> + Send + 'static,
+    Step: FnMut(&mut S, &Tick) -> ControlFlow<B> + Send + 'static,
+    OnStop: FnOnce(&mut S) -> Option<B> + Send + 'static,
+{
+    spawn(spec, setup, Pace::Device(wait), step, on_stop)
+}
+
+fn spawn<S, B, Setup, DeviceWait, Step, OnStop>(
+    spec: LoopSpec,
+    setup: Setup,
+    mut pace: Pace<DeviceWait>,
     mut step: Step,
     on_stop: OnStop,
 ) -> Result<LoopHandle<B>, ProcessError>
@@ -116,6 +172,7 @@ where
     S: 'static,
     B: Send + 'static,
     Setup: FnOnce(&Context) -> Result<S, String> + Send + 'static,
+    DeviceWait: FnMut(&mut S) -> Option<u64> + Send + 'static,
     Step: FnMut(&mut S, &Tick) -> ControlFlow<B> + Send + 'static,
     OnStop: FnOnce(&mut S) -> Option<B> + Send + 'static,
 {
@@ -144,25 +201,35 @@ where
                     }
                 });
             let ctx = Context::new(&spec.instance, &spec.process)?;
-            let mut stats_writer = ctx.latest_writer::<LoopStatsMsg>(&spec.process, LOOP_STATS_TOPIC)?;
+            let mut stats_writer = ctx.writer(&loop_stats_topic(&spec.process))?;
             let mut state = setup(&ctx).map_err(|reason| ProcessError::Setup {
                 process: spec.process.clone(),
                 reason,
             })?;
             let mut lp = PeriodicLoop::new(&spec.process, MonotonicClock, period_ns, spec.overrun)?;
-            if let Some(phase) = spec.phase_ns {
+            if let (Pace::Clock, Some(phase)) = (&pace, spec.phase_ns) {
                 lp = lp.aligned(phase);
             }
             lp.stats_mut()
                 .set_placement(report.effective_priority, report.effective_cpu);
             let mut result = None;
             loop {
-                let tick = lp.wait_next();
+                let tick = match &mut pace {
+                    Pace::Clock => lp.wait_next(),
+                    Pace::Device(wait) => match wait(&mut state) {
+                        Some(release_ns) => lp.woken(release_ns, lp.clock().now_ns()),
+                        None if signals::stop_requested() => break,
+                        None => continue,
+                    },
+                };
                 if signals::stop_requested() {
                     break;
                 }
                 let flow = step(&mut state, &tick);
-                lp.finish(&tick);
+                match pace {
+                    Pace::Clock => lp.finish(&tick),
+                    Pace::Device(_) => lp.finish_woken(&tick),
+                }
                 if tick.stats_due {
                     let mut msg = lp.stats().to_msg();
                     stats_writer.publish(tick.wake_ns, &mut msg);
@@ -232,12 +299,12 @@ pub struct InputMonitor {
 
 impl InputMonitor {
     /// Records the freshness seen at `now_ns` (loop side); stores only on a change.
-    pub fn observe<T: crate::msg::Message>(&self, input: &crate::topic::Input<T>, now_ns: u64) {
+    pub fn observe<T: crate::msg::Message>(&self, input: &Input<T>, now_ns: u64) {
         use std::sync::atomic::Ordering::{Acquire, Relaxed, Release};
         let (to, stamp, seq) = match input {
-            crate::topic::Input::NeverWritten => (Freshness::NeverWritten, 0, 0),
-            crate::topic::Input::Fresh(s) => (Freshness::Fresh, s.msg.header().stamp_ns, s.msg.header().seq),
-            crate::topic::Input::Stale(s) => (Freshness::Stale, s.msg.header().stamp_ns, s.msg.header().seq),
+            Input::NeverWritten => (Freshness::NeverWritten, 0, 0),
+            Input::Fresh(s) => (Freshness::Fresh, s.msg.header().stamp_ns, s.msg.header().seq),
+            Input::Stale(s) => (Freshness::Stale, s.msg.header().stamp_ns, s.msg.header().seq),
         };
         if self.to.load(Relaxed) == to as u32 {
             return;
@@ -287,7 +354,7 @@ impl InputMonitor {
 mod tests {
     use super::*;
     use crate::msg::DemoState;
-    use crate::topic::{Input, Sample};
+    use crate::port::Sample;
 
     fn spec(tag: &str, max_cycles: u64) -> LoopSpec {
         LoopSpec {
@@ -341,6 +408,36 @@ mod tests {
         .join()
         .unwrap();
         assert_eq!(outcome.result, Some(103));
+    }
+
+    /// A device-paced loop runs a cycle per release its device reports, not per period of
+    /// the clock, and sleeps through the device's timeouts.
+    #[test]
+    fn a_device_paced_loop_runs_once_per_release() {
+        let outcome = spawn_device_loop(
+            spec("device", 10),
+            |_| Ok((0u64, 0u64)),
+            |(waits, _): &mut (u64, u64)| {
+                // Every other wait times out; a release is 2 ms apart and 100 us old.
+                *waits += 1;
+                std::thread::sleep(std::time::Duration::from_millis(1));
+                let now = crate::clock::monotonic_now_ns();
+                waits.is_multiple_of(2).then_some(now - 100_000)
+            },
+            |(_, steps): &mut (u64, u64), _| {
+                *steps += 1;
+                ControlFlow::<(u64, u64)>::Continue(())
+            },
+            |s| Some(*s),
+        )
+        .unwrap()
+        .join()
+        .unwrap();
+        let (waits, steps) = outcome.result.unwrap();
+        assert_eq!((waits, steps), (20, 10));
+        assert_eq!(outcome.stats.cycles, 10);
+        assert!(outcome.stats.wakeup.min >= 100_000, "{:?}", outcome.stats.wakeup);
+        assert!(outcome.stats.period.min >= 2_000_000, "{:?}", outcome.stats.period);
     }
 
     #[test]
