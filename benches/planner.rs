@@ -105,7 +105,7 @@ fn main() {
     let build = Instant::now();
     map.update(0);
     let inflation_ms = build.elapsed().as_secs_f64() * 1e3;
-    let mut planner = Planner::new(PlannerConfig::default(), &map);
+    let mut planner = Planner::new(PlannerConfig::unpadded(), &map);
     let mut path = Vec::with_capacity(4096);
     let (w, h) = map.size();
     let free = |p: [f64; 3], planner: &Planner| !planner.pose_collides(&map, p);

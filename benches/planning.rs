@@ -53,7 +53,7 @@ fn benches(c: &mut Criterion) {
     let rel = relative(&start, &ee);
     let mut replanner = Replanner::new(
         ReplanConfig::default(),
-        PlannerConfig::default(),
+        PlannerConfig::unpadded(),
         TimingConfig::default(),
         &map,
     );

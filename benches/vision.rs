@@ -5,20 +5,20 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use moca_hal::devices::StereoCamera;
-use moca_hal::sim::camera::{SimCamera, SimCameraConfig};
+use moca_hal::sim::camera::{CameraModel, CameraModelConfig};
 use moca_hal::sim::world::skeleton;
 use moca_tasks::vision::triangulate::triangulate_averaged;
 use moca_tasks::vision::{VisionConfig, VisionInput, VisionTask};
 use std::hint::black_box;
 
 fn benches(c: &mut Criterion) {
-    let mut cam = SimCamera::new(
-        SimCameraConfig {
+    let mut cam = CameraModel::new(
+        CameraModelConfig {
             dropout: 0.0,
             false_positive_rate: 0.0,
             // Every keypoint above the 0.65 threshold: all 25 are triangulated.
             confidence: [0.7, 0.95],
-            ..SimCameraConfig::default()
+            ..CameraModelConfig::default()
         },
         1,
     );

@@ -1,14 +1,18 @@
-//! The configs of the `moca` package: `moca up`'s process list, and `config/moca.toml`
-//! (the controllers' parameters, read into the tasks' own config structs).
+//! The configs of the `moca` binary: `config/moca.toml` (every node's parameters, read into
+//! the tasks' own config structs; the robot's sensors' calibration and mounts; which backend
+//! each device runs on; where the loops run) and `moca up`'s process list.
 
-use anyhow::{Context as _, Result};
+use anyhow::{bail, Context as _, Result};
+use moca_hal::calibration::{mounted, CameraMount};
+use moca_hal::devices::StereoCalibration;
 use moca_runtime::supervisor::{self, ProcessSpec};
 use moca_tasks::control::admittance::BaseControlConfig;
 use moca_tasks::control::arm::ArmControlConfig;
 use moca_tasks::followme::FollowMeConfig;
+use moca_tasks::planning::task::PlanningConfig;
 use moca_tasks::vision::VisionConfig;
 use serde::Deserialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// `moca up`'s config file.
 #[derive(Debug, Clone, Deserialize)]
@@ -45,13 +49,257 @@ impl UpConfig {
         let cfg: UpConfig = toml::from_str(text)?;
         supervisor::validate(&cfg.process)?;
         if cfg.grace_ms == 0 {
-            anyhow::bail!("grace_ms = 0: processes need time to stop cleanly (e.g. 3000)");
+            bail!("grace_ms = 0: processes need time to stop cleanly (e.g. 3000)");
         }
         Ok(cfg)
     }
 }
 
-/// `config/moca.toml`: every task's parameters.
+/// The stereo camera on the robot (`[camera]`): each view's ROS `camera_info` file (relative
+/// to the config file's directory) and where the left camera is mounted on the base.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraConfig {
+    /// The left view's `camera_info` YAML.
+    pub left: PathBuf,
+    /// The right view's `camera_info` YAML.
+    pub right: PathBuf,
+    /// The left camera's optical centre in the base frame (m).
+    pub mount_xyz: [f64; 3],
+    /// Roll, pitch, yaw of its viewing direction from the base's x axis (rad).
+    pub mount_rpy: [f64; 3],
+}
+
+/// The laser on the robot (`[laser]`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaserConfig {
+    /// Position (x, y) and yaw of the laser in the base frame.
+    pub mount: [f64; 3],
+}
+
+/// A device's backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// A client of the world node, which simulates the robot and the people.
+    Sim,
+    /// A recording played back (`[devices.replay]` names it).
+    Replay,
+}
+
+impl Backend {
+    /// The backend of a name (`sim`, `replay`).
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "sim" => Some(Backend::Sim),
+            "replay" => Some(Backend::Replay),
+            _ => None,
+        }
+    }
+
+    /// Its name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Sim => "sim",
+            Backend::Replay => "replay",
+        }
+    }
+}
+
+/// Which backend each device runs on (`[devices]`), and what the replays play.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DevicesConfig {
+    /// The Panda (the arm node's): `sim` or `replay`.
+    pub arm: Backend,
+    /// The hand (the arm node's): `sim`.
+    pub gripper: Backend,
+    /// The Summit (the base node's): `sim`.
+    pub base: Backend,
+    /// The laser (the base node's): `sim`.
+    pub laser: Backend,
+    /// The stereo camera and its detector (the vision node's): `sim` or `replay`.
+    pub camera: Backend,
+    /// The button on the hand (the follow-me node's): `sim`.
+    pub button: Backend,
+    /// The arm waits this long for a state before its read times out (ms).
+    pub arm_timeout_ms: u64,
+    /// What the replay backends play.
+    pub replay: ReplayConfig,
+}
+
+/// What the replay backends play (`[devices.replay]`; paths relative to the config file's
+/// directory, or as given on the command line).
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReplayConfig {
+    /// The arm's joint-state stream (CSV: `t`, `q1`..`q7`, `dq1`..`dq7`, optionally
+    /// `tau_ext1`..`tau_ext7`).
+    pub arm: Option<PathBuf>,
+    /// The camera's OpenPose `--write_json` directories, left and right.
+    pub camera: Option<[PathBuf; 2]>,
+    /// The camera replay's frame rate (Hz).
+    pub camera_rate_hz: Option<f64>,
+}
+
+impl Default for DevicesConfig {
+    fn default() -> Self {
+        Self {
+            arm: Backend::Sim,
+            gripper: Backend::Sim,
+            base: Backend::Sim,
+            laser: Backend::Sim,
+            camera: Backend::Sim,
+            button: Backend::Sim,
+            arm_timeout_ms: 100,
+            replay: ReplayConfig::default(),
+        }
+    }
+}
+
+/// The devices, by their name in `[devices]`.
+pub const DEVICES: [&str; 6] = ["arm", "gripper", "base", "laser", "camera", "button"];
+
+impl DevicesConfig {
+    /// The backend of device `name`.
+    pub fn backend(&self, name: &str) -> Option<Backend> {
+        Some(match name {
+            "arm" => self.arm,
+            "gripper" => self.gripper,
+            "base" => self.base,
+            "laser" => self.laser,
+            "camera" => self.camera,
+            "button" => self.button,
+            _ => return None,
+        })
+    }
+
+    /// Sets device `name`'s backend.
+    pub fn set(&mut self, name: &str, backend: Backend) -> Result<()> {
+        let slot = match name {
+            "arm" => &mut self.arm,
+            "gripper" => &mut self.gripper,
+            "base" => &mut self.base,
+            "laser" => &mut self.laser,
+            "camera" => &mut self.camera,
+            "button" => &mut self.button,
+            _ => bail!("no device `{name}`: the devices are {}", DEVICES.join(", ")),
+        };
+        *slot = backend;
+        Ok(())
+    }
+
+    /// Applies `arm=replay,base=sim`-style settings.
+    pub fn apply(&mut self, settings: &str) -> Result<()> {
+        for item in settings.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            let (device, backend) = item
+                .split_once('=')
+                .with_context(|| format!("--devices `{item}`: give device=backend, e.g. arm=replay"))?;
+            let b = Backend::parse(backend.trim())
+                .with_context(|| format!("--devices `{item}`: no backend `{backend}` (sim, replay)"))?;
+            self.set(device.trim(), b)?;
+        }
+        self.validate()
+    }
+
+    /// Every device is on a backend it has, and every replay has its recording.
+    pub fn validate(&self) -> Result<()> {
+        for name in DEVICES {
+            let backend = self.backend(name).expect("a listed device");
+            let has = match name {
+                "arm" | "camera" => &[Backend::Sim, Backend::Replay][..],
+                _ => &[Backend::Sim][..],
+            };
+            if !has.contains(&backend) {
+                bail!(
+                    "devices.{name} = \"{}\": the {name} has no such backend (it has: {})",
+                    backend.name(),
+                    has.iter().map(|b| b.name()).collect::<Vec<_>>().join(", ")
+                );
+            }
+        }
+        if self.arm == Backend::Replay && self.replay.arm.is_none() {
+            bail!("devices.arm = \"replay\" needs the recording to play: devices.replay.arm (or --arm-replay FILE)");
+        }
+        if self.camera == Backend::Replay && self.replay.camera.is_none() {
+            bail!("devices.camera = \"replay\" needs the OpenPose directories: devices.replay.camera = [LEFT, RIGHT]");
+        }
+        if self.replay.camera_rate_hz.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
+            bail!("devices.replay.camera_rate_hz: must be a finite number of Hz > 0");
+        }
+        if !(1..=10_000).contains(&self.arm_timeout_ms) {
+            bail!("devices.arm_timeout_ms = {}: must be in 1..=10000", self.arm_timeout_ms);
+        }
+        Ok(())
+    }
+
+    /// Whether any device runs on the sim world (then the world node runs too).
+    pub fn any_sim(&self) -> bool {
+        DEVICES.iter().any(|d| self.backend(d) == Some(Backend::Sim))
+    }
+}
+
+/// Where one node's loop runs in `moca sim`'s processes (where permitted).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Placement {
+    /// SCHED_FIFO priority 1..=99.
+    pub priority: u8,
+    /// The CPU it is pinned to.
+    pub cpu: usize,
+}
+
+/// The real-time placement of the loops in `moca sim`'s processes (`[realtime]`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeConfig {
+    /// The arm's loop.
+    pub arm: Placement,
+    /// The base's loop.
+    pub base: Placement,
+    /// The world's loop (the plants).
+    pub world: Placement,
+    /// The CPU of everything else: the soft loops, the recorder, every process's other threads.
+    pub soft_cpu: usize,
+}
+
+impl Default for RealtimeConfig {
+    /// On a 2-core machine: the arm and the base at SCHED_FIFO 80 and 79 on CPU 1 (as
+    /// `isolcpus` would keep it theirs), the world at 70 and the rest on CPU 0.
+    fn default() -> Self {
+        Self {
+            arm: Placement { priority: 80, cpu: 1 },
+            base: Placement { priority: 79, cpu: 1 },
+            world: Placement { priority: 70, cpu: 0 },
+            soft_cpu: 0,
+        }
+    }
+}
+
+impl RealtimeConfig {
+    /// The placement of node `name`, if it is a real-time one.
+    pub fn of(&self, name: &str) -> Option<Placement> {
+        match name {
+            "arm" => Some(self.arm),
+            "base" => Some(self.base),
+            "world" => Some(self.world),
+            _ => None,
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        for (name, p) in [("arm", self.arm), ("base", self.base), ("world", self.world)] {
+            if !(1..=99).contains(&p.priority) {
+                bail!("realtime.{name}.priority = {}: a SCHED_FIFO priority is 1..=99", p.priority);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `config/moca.toml`: every node's parameters, the robot's sensors, its devices' backends and
+/// its loops' placement.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MocaConfig {
@@ -62,27 +310,111 @@ pub struct MocaConfig {
     /// The vision task (defaults when the table is absent).
     #[serde(default)]
     pub vision: VisionConfig,
-    /// The follow-me state machine (Table I defaults when the table is absent).
+    /// The follow-me task (Table I defaults when the table is absent).
     #[serde(default)]
     pub followme: FollowMeConfig,
+    /// The costmap, the planner and the replanning.
+    #[serde(default)]
+    pub planning: PlanningConfig,
+    /// The stereo camera.
+    pub camera: CameraConfig,
+    /// The laser.
+    pub laser: LaserConfig,
+    /// The devices' backends.
+    #[serde(default)]
+    pub devices: DevicesConfig,
+    /// Where the loops run.
+    #[serde(default)]
+    pub realtime: RealtimeConfig,
+    /// The camera's calibration in the base frame, from `camera`'s files and mount.
+    #[serde(skip)]
+    pub calibration: StereoCalibration,
 }
 
 /// The project's `config/moca.toml`, built in.
 pub const DEFAULT_MOCA_CONFIG: &str = include_str!("../config/moca.toml");
 
-impl MocaConfig {
-    /// Reads `path`; errors name the file and the key.
-    pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
-        Self::parse(&text).with_context(|| format!("config {}", path.display()))
+/// The files the built-in config names, built in with it.
+const BUILTIN_FILES: [(&str, &str); 2] = [
+    (
+        "cameras/rc_visard_160_left.yaml",
+        include_str!("../config/cameras/rc_visard_160_left.yaml"),
+    ),
+    (
+        "cameras/rc_visard_160_right.yaml",
+        include_str!("../config/cameras/rc_visard_160_right.yaml"),
+    ),
+];
+
+/// Where a config's relative paths are found.
+enum Dir<'a> {
+    /// The built-in config: its files are built in too.
+    Builtin,
+    /// A config file's directory.
+    Of(&'a Path),
+}
+
+impl Dir<'_> {
+    /// The path a config names, resolved.
+    fn path(&self, p: &Path) -> PathBuf {
+        match self {
+            Dir::Of(dir) if p.is_relative() => dir.join(p),
+            _ => p.to_path_buf(),
+        }
     }
 
-    /// Parses a config text.
+    /// The text of a file the config names.
+    fn read(&self, p: &Path) -> Result<String> {
+        if let Dir::Builtin = self {
+            if let Some((_, text)) = BUILTIN_FILES.iter().find(|(name, _)| Path::new(name) == p) {
+                return Ok((*text).to_owned());
+            }
+        }
+        let path = self.path(p);
+        std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))
+    }
+}
+
+impl MocaConfig {
+    /// Reads `path`; its relative paths are relative to its directory; errors name the file
+    /// and the key.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Self::parse_in(&text, &Dir::Of(dir)).with_context(|| format!("config {}", path.display()))
+    }
+
+    /// The built-in config (`config/moca.toml`, with its camera files).
+    pub fn builtin() -> Result<Self> {
+        Self::parse(DEFAULT_MOCA_CONFIG).context("config/moca.toml (built in)")
+    }
+
+    /// Parses a config text whose relative paths are the built-in config's.
     pub fn parse(text: &str) -> Result<Self> {
-        let cfg: MocaConfig = toml::from_str(text)?;
+        Self::parse_in(text, &Dir::Builtin)
+    }
+
+    fn parse_in(text: &str, dir: &Dir) -> Result<Self> {
+        let mut cfg: MocaConfig = toml::from_str(text)?;
         cfg.base.haptic.validate().context("base.haptic")?;
         cfg.base.whole_body.validate().context("base.whole_body")?;
         cfg.followme.validate()?;
+        cfg.planning.validate()?;
+        cfg.realtime.validate()?;
+        if !cfg.laser.mount.iter().all(|v| v.is_finite()) {
+            bail!("laser.mount: must be finite");
+        }
+        let c = &cfg.camera;
+        let mount = CameraMount {
+            xyz: c.mount_xyz,
+            rpy: c.mount_rpy,
+        };
+        let (left, right) = (dir.read(&c.left)?, dir.read(&c.right)?);
+        cfg.calibration = mounted((&left, &dir.path(&c.left)), (&right, &dir.path(&c.right)), &mount).context("camera")?;
+        let r = &mut cfg.devices.replay;
+        r.arm = r.arm.as_deref().map(|p| dir.path(p));
+        r.camera = r.camera.as_ref().map(|[l, rr]| [dir.path(l), dir.path(rr)]);
+        cfg.devices.validate()?;
         Ok(cfg)
     }
 }
@@ -101,14 +433,50 @@ mod tests {
     }
 
     #[test]
-    fn a_follow_me_threshold_out_of_range_is_named() {
-        let bad = DEFAULT_MOCA_CONFIG.replace("delta_safety = 0.7", "delta_safety = 0.4");
-        let e = MocaConfig::parse(&bad).unwrap_err();
-        assert!(format!("{e:#}").contains("followme.delta_safety"), "{e:#}");
-        let bad = DEFAULT_MOCA_CONFIG.replace("delta_goal = 1.5", "delta_goal = nan");
-        let e = MocaConfig::parse(&bad).unwrap_err();
-        assert!(format!("{e:#}").contains("followme.delta_goal"), "{e:#}");
-        assert!(MocaConfig::parse(DEFAULT_MOCA_CONFIG).is_ok());
+    fn a_parameter_out_of_range_is_named() {
+        for (from, to, key) in [
+            ("delta_safety = 0.7", "delta_safety = 0.4", "followme.delta_safety"),
+            ("delta_goal = 1.5", "delta_goal = nan", "followme.delta_goal"),
+            ("reface_angle = 0.15", "reface_angle = -1.0", "followme.reface_angle"),
+            ("replan_period = 0.1", "replan_period = 0.0", "planning.replan_period"),
+            ("priority = 80", "priority = 0", "realtime.arm.priority"),
+            ("arm = \"sim\"", "arm = \"fci\"", "fci"),
+            ("base = \"sim\"", "base = \"replay\"", "devices.base"),
+        ] {
+            assert!(DEFAULT_MOCA_CONFIG.contains(from), "{from}");
+            let e = MocaConfig::parse(&DEFAULT_MOCA_CONFIG.replace(from, to)).unwrap_err();
+            assert!(format!("{e:#}").contains(key), "{key}: {e:#}");
+        }
+        assert!(MocaConfig::builtin().is_ok());
+    }
+
+    #[test]
+    fn the_camera_files_are_read_and_checked() {
+        let cfg = MocaConfig::builtin().unwrap();
+        assert_eq!(cfg.calibration.size, [1280, 960]);
+        let swapped = DEFAULT_MOCA_CONFIG
+            .replace("rc_visard_160_left.yaml", "LEFT")
+            .replace("rc_visard_160_right.yaml", "rc_visard_160_left.yaml")
+            .replace("LEFT", "rc_visard_160_right.yaml");
+        let e = format!("{:#}", MocaConfig::parse(&swapped).unwrap_err());
+        assert!(e.contains("swapped"), "{e}");
+        let missing = DEFAULT_MOCA_CONFIG.replace("rc_visard_160_left.yaml", "nowhere.yaml");
+        let e = format!("{:#}", MocaConfig::parse(&missing).unwrap_err());
+        assert!(e.contains("nowhere.yaml"), "{e}");
+    }
+
+    #[test]
+    fn devices_are_set_by_name_and_a_replay_needs_its_recording() {
+        let mut d = DevicesConfig::default();
+        let e = d.apply("arm=replay").unwrap_err().to_string();
+        assert!(e.contains("devices.replay.arm"), "{e}");
+        d.replay.arm = Some("states.csv".into());
+        d.apply("arm=replay, base=sim").unwrap();
+        assert_eq!((d.arm, d.base), (Backend::Replay, Backend::Sim));
+        assert!(d.apply("wheel=sim").unwrap_err().to_string().contains("no device `wheel`"));
+        assert!(d.apply("arm=fci").unwrap_err().to_string().contains("no backend `fci`"));
+        assert!(d.apply("laser=replay").unwrap_err().to_string().contains("devices.laser"));
+        assert!(d.apply("arm").unwrap_err().to_string().contains("device=backend"));
     }
 
     #[test]

@@ -1,19 +1,14 @@
-//! The `moca` package's library: what the binary's subcommands, the end-to-end tests and the
-//! benches share: the configs, the arm and base cycles, the lockstep runner and the run's report.
+//! The `moca` package's library: the graph of nodes the binary runs and what the binary's
+//! subcommands, the end-to-end tests and the benches share:
+//!
+//! - [`config`]: `config/moca.toml` and `moca up`'s process list;
+//! - [`graph`]: the one description of the nodes (rates, phases, pacing) and their topics;
+//! - [`nodes`]: each node (its task, typed input and output, step) and its edge (ports and
+//!   devices);
+//! - [`exec`]: the two executors, lockstep and processes, and the run's recorder.
 #![warn(missing_docs)]
 
-pub mod arm;
-pub mod base;
 pub mod config;
-pub mod followme;
-pub mod lockstep;
-pub mod mcap_log;
-pub mod node;
-pub mod planner;
-pub mod run_record;
-pub mod run_report;
-pub mod sim;
-pub mod svg;
-pub mod topics;
-pub mod vision;
-pub mod wire;
+pub mod exec;
+pub mod graph;
+pub mod nodes;

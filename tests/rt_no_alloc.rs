@@ -8,7 +8,7 @@ use moca::arm::{ArmCommandSource, ArmCycle};
 use moca::base::BaseCycle;
 use moca::config::{MocaConfig, DEFAULT_MOCA_CONFIG};
 use moca_hal::devices::Arm as _;
-use moca_hal::sim::arm::{SimArm, SimArmConfig};
+use moca_hal::sim::arm::{ArmPlant, ArmPlantConfig};
 use moca_model::config::PANDA_URDF;
 use moca_model::Model;
 use moca_runtime::msg::{base_status, BaseState, BaseVirtualTorque, EeWrench};
@@ -21,12 +21,12 @@ use moca_testkit::{allocations_in, CountingAllocator};
 static GLOBAL: CountingAllocator = CountingAllocator;
 
 /// The simulated Panda the steps control.
-fn plant(cfg: &MocaConfig) -> SimArm {
-    SimArm::new(
+fn plant(cfg: &MocaConfig) -> ArmPlant {
+    ArmPlant::new(
         Model::from_urdf_str(PANDA_URDF).unwrap(),
         &cfg.arm.frame,
         0.0,
-        SimArmConfig::default(),
+        ArmPlantConfig::default(),
         3,
     )
     .unwrap()

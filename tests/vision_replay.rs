@@ -3,7 +3,7 @@
 //! CSV track's neck follows the person.
 
 use moca_hal::devices::StereoCamera;
-use moca_hal::sim::camera::{SimCamera, SimCameraConfig};
+use moca_hal::sim::camera::{CameraModel, CameraModelConfig};
 use moca_hal::sim::world::skeleton;
 use std::process::Command;
 
@@ -27,11 +27,11 @@ fn replay_writes_the_partners_track() {
     let (l, r) = (root.join("left"), root.join("right"));
     std::fs::create_dir_all(&l).unwrap();
     std::fs::create_dir_all(&r).unwrap();
-    let mut cam = SimCamera::new(
-        SimCameraConfig {
+    let mut cam = CameraModel::new(
+        CameraModelConfig {
             pixel_noise: 0.3,
             false_positive_rate: 0.0,
-            ..SimCameraConfig::default()
+            ..CameraModelConfig::default()
         },
         9,
     );

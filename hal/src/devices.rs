@@ -1,15 +1,13 @@
-//! The device traits and the data they exchange (plain arrays: no linear-algebra type
-//! crosses the HAL).
+//! The device traits, and what they exchange: the catalogue's messages (`moca_msgs`) where a
+//! device's data is also what its node publishes (the arm's state, the odometry, a scan, a
+//! stereo frame), plain arrays otherwise. No linear-algebra type crosses the HAL.
 
-/// Arm joints.
-pub const ARM_DOF: usize = 7;
-/// OpenPose BODY_25 keypoints.
-pub const KEYPOINTS: usize = 25;
+use moca_msgs::{ArmState, LaserScan, Odometry, StereoFrame, ARM_DOF};
 
 /// A device error, naming the device and what happened.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum HalError {
-    /// The device stopped answering within its deadline.
+    /// The device gave no data within its deadline.
     #[error("{device}: no answer for {waited_ms} ms")]
     Timeout {
         /// Device.
@@ -25,58 +23,33 @@ pub enum HalError {
         /// What it said.
         reason: String,
     },
+    /// The device's data ran out (a replay at its end).
+    #[error("{device}: {reason}")]
+    Ended {
+        /// Device.
+        device: &'static str,
+        /// What ended.
+        reason: String,
+    },
 }
 
-/// What the Panda reports every 1 ms (the FCI's `RobotState` fields moca uses).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ArmState {
-    /// Joint positions (rad).
-    pub q: [f64; ARM_DOF],
-    /// Joint velocities (rad/s).
-    pub dq: [f64; ARM_DOF],
-    /// Measured link-side torques (Nm).
-    pub tau_j: [f64; ARM_DOF],
-    /// Their derivative (Nm/s).
-    pub dtau_j: [f64; ARM_DOF],
-    /// End-effector pose in the arm's base frame, column-major 4x4 (`O_T_EE`).
-    pub o_t_ee: [f64; 16],
-    /// Estimated external wrench on the end effector, arm base frame (`O_F_ext_hat_K`).
-    pub o_f_ext_hat_k: [f64; 6],
-    /// Filtered external torque estimate (`tau_ext_hat_filtered`).
-    pub tau_ext_hat_filtered: [f64; ARM_DOF],
-    /// Share of recent commands that arrived in time.
-    pub control_command_success_rate: f64,
-    /// The robot's clock (ns).
-    pub time_ns: u64,
-}
-
-/// The torque-controlled arm.
+/// The torque-controlled arm (the Panda through its FCI).
 pub trait Arm {
-    /// The next state: blocks until the robot sends it (real), or is the state after the
-    /// last step (sim).
+    /// The next state: blocks until the robot sends it, up to the device's own timeout
+    /// ([`HalError::Timeout`]). A real arm sends one every 1 ms; the loop is paced by it.
     fn read_state(&mut self) -> Result<ArmState, HalError>;
     /// The torque command (Nm, gravity excluded: the robot adds it) answering the last state.
     fn write_torque(&mut self, tau: &[f64; ARM_DOF]) -> Result<(), HalError>;
 }
 
-/// The base's odometry.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Odometry {
-    /// Pose (x, y, yaw) in the odometry frame.
-    pub pose: [f64; 3],
-    /// Twist in the base frame (vx, vy, yaw rate).
-    pub twist: [f64; 3],
-    /// Time of the reading (ns, the device's or the sim's clock).
-    pub stamp_ns: u64,
-}
-
-/// The velocity-controlled omnidirectional base.
+/// The velocity-controlled omnidirectional base (the Summit-XL's driver).
 pub trait Base {
     /// Commands a body twist (vx, vy in m/s, yaw rate in rad/s); the drive applies its own
     /// limits and stops when commands stop coming (its watchdog).
     fn write_twist(&mut self, twist: &[f64; 3]) -> Result<(), HalError>;
-    /// The latest odometry.
-    fn read_odometry(&mut self) -> Result<Odometry, HalError>;
+    /// The latest odometry (its header's sequence number says whether it is new), or `None`
+    /// before the first.
+    fn read_odometry(&mut self) -> Result<Option<Odometry>, HalError>;
 }
 
 /// What the gripper is doing.
@@ -95,7 +68,39 @@ pub enum GripState {
     Opening,
 }
 
-/// The hand (the paper's SoftHand; the sim's is a generic gripper).
+impl GripState {
+    /// The state as it travels in a message: 0 open, 1 closing, 2 closed empty, 3 holding,
+    /// 4 opening.
+    pub fn code(self) -> u32 {
+        match self {
+            GripState::Open => 0,
+            GripState::Closing => 1,
+            GripState::ClosedEmpty => 2,
+            GripState::Holding => 3,
+            GripState::Opening => 4,
+        }
+    }
+
+    /// The state of a code read from a message; `None` for a code no state has.
+    pub fn from_code(code: u32) -> Option<Self> {
+        Some(match code {
+            0 => GripState::Open,
+            1 => GripState::Closing,
+            2 => GripState::ClosedEmpty,
+            3 => GripState::Holding,
+            4 => GripState::Opening,
+            _ => return None,
+        })
+    }
+
+    /// Finished closing, on an object or on nothing.
+    pub fn closed(self) -> bool {
+        matches!(self, GripState::Holding | GripState::ClosedEmpty)
+    }
+}
+
+/// The hand (the paper's SoftHand; the sim's is a generic gripper). Commands return at once:
+/// the hand moves on its own and [`Gripper::state`] says how far it got.
 pub trait Gripper {
     /// Starts closing.
     fn close(&mut self) -> Result<(), HalError>;
@@ -105,62 +110,9 @@ pub trait Gripper {
     fn state(&mut self) -> Result<GripState, HalError>;
 }
 
-/// People a view reports at most.
-pub const MAX_PEOPLE: usize = 8;
-
-/// One detected skeleton: per keypoint `(u, v, confidence)`, `(0, 0, 0)` when not detected,
-/// in OpenPose's BODY_25 order.
-pub type Skeleton2d = [[f64; 3]; KEYPOINTS];
-
-/// One view's detections, fixed-size: the first `count` entries of `people` are valid.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ViewDetections {
-    /// Skeletons.
-    pub people: [Skeleton2d; MAX_PEOPLE],
-    /// How many are valid.
-    pub count: usize,
-}
-
-impl Default for ViewDetections {
-    fn default() -> Self {
-        Self {
-            people: [[[0.0; 3]; KEYPOINTS]; MAX_PEOPLE],
-            count: 0,
-        }
-    }
-}
-
-impl ViewDetections {
-    /// The valid skeletons.
-    pub fn people(&self) -> &[Skeleton2d] {
-        &self.people[..self.count]
-    }
-
-    /// Adds one; `false` (and nothing added) when full.
-    pub fn push(&mut self, s: Skeleton2d) -> bool {
-        if self.count == MAX_PEOPLE {
-            return false;
-        }
-        self.people[self.count] = s;
-        self.count += 1;
-        true
-    }
-}
-
-/// A stereo frame of detections.
+/// A calibrated stereo pair: 3x4 projection matrices (row-major) of both views mapping points
+/// in the robot's base frame to pixels.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct StereoFrame {
-    /// Left camera.
-    pub left: ViewDetections,
-    /// Right camera.
-    pub right: ViewDetections,
-    /// Capture time (ns).
-    pub stamp_ns: u64,
-}
-
-/// A calibrated stereo pair: 3x4 projection matrices (row-major) of both views, in the
-/// frame the camera is calibrated to (for moca, the robot's base frame).
-#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StereoCalibration {
     /// Left projection matrix.
     pub p_left: [[f64; 4]; 3],
@@ -174,34 +126,32 @@ pub struct StereoCalibration {
 pub trait StereoCamera {
     /// Its calibration.
     fn calibration(&self) -> StereoCalibration;
-    /// The next frame, `None` when none is ready yet.
-    fn read_frame(&mut self) -> Result<Option<StereoFrame>, HalError>;
-}
-
-/// One 2D laser scan: ranges at evenly spaced angles in the laser's frame.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct LaserScan {
-    /// Angle of the first beam (rad).
-    pub angle_min: f64,
-    /// Angle between beams (rad).
-    pub angle_increment: f64,
-    /// Ranges (m); `f64::INFINITY` when nothing is within `range_max`.
-    pub ranges: Vec<f64>,
-    /// Maximum range (m).
-    pub range_max: f64,
-    /// Time (ns).
-    pub stamp_ns: u64,
+    /// The next frame into `out`; `false` when none is ready yet.
+    fn read_frame(&mut self, out: &mut StereoFrame) -> Result<bool, HalError>;
 }
 
 /// A 2D laser scanner.
 pub trait Laser {
-    /// The latest scan, into `out` (its ranges keep their capacity: a reading allocates
-    /// nothing once `out` holds a scan's worth).
-    fn read_scan(&mut self, out: &mut LaserScan) -> Result<(), HalError>;
+    /// The newest scan into `out` if there is one not read before; `false` otherwise.
+    fn read_scan(&mut self, out: &mut LaserScan) -> Result<bool, HalError>;
 }
 
 /// The button on the end effector.
 pub trait Button {
     /// Whether it is pressed now.
     fn pressed(&mut self) -> Result<bool, HalError>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grip_codes_round_trip_and_reject_unknown() {
+        for c in 0..5 {
+            assert_eq!(GripState::from_code(c).map(GripState::code), Some(c));
+        }
+        assert_eq!(GripState::from_code(5), None);
+        assert!(GripState::Holding.closed() && GripState::ClosedEmpty.closed() && !GripState::Closing.closed());
+    }
 }

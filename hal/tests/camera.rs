@@ -3,9 +3,14 @@
 //! independently of the vision task), and with pixel noise the depth error grows with the
 //! square of the distance, sigma_Z = Z^2 sqrt(2) sigma_px / (f B).
 
-use moca_hal::devices::{StereoCamera, KEYPOINTS};
-use moca_hal::sim::camera::{SimCamera, SimCameraConfig, Skeleton3d};
+use moca_hal::calibration::{in_base_frame, CameraMount};
+use moca_hal::sim::camera::{CameraModel, CameraModelConfig, Skeleton3d};
+use moca_msgs::{View, KEYPOINTS};
 use nalgebra::{Matrix4, Vector3};
+
+/// The focal length (px) and the baseline (m) of the camera the tests image with.
+const F: f64 = 1085.0;
+const B: f64 = 0.16;
 
 fn dlt(p1: &[[f64; 4]; 3], p2: &[[f64; 4]; 3], a: (f64, f64), b: (f64, f64)) -> Vector3<f64> {
     let row = |p: &[[f64; 4]; 3], x: f64, r: usize| [0, 1, 2, 3].map(|c| x * p[2][c] - p[r][c]);
@@ -31,18 +36,24 @@ fn person(distance: f64) -> Skeleton3d {
     s
 }
 
-fn camera(noise: f64, seed: u64) -> SimCamera {
-    SimCamera::new(
-        SimCameraConfig {
-            mount_xyz: [0.0, 0.0, 1.0],
-            mount_rpy: [0.0, 0.0, 0.0],
+/// A level camera 1 m above the base's origin: 1280 x 960 px, focal length `F`, baseline `B`.
+fn camera(noise: f64, seed: u64) -> CameraModel {
+    let k = |tx: f64| [[F, 0.0, 640.0, tx], [0.0, F, 480.0, 0.0], [0.0, 0.0, 1.0, 0.0]];
+    let mount = CameraMount {
+        xyz: [0.0, 0.0, 1.0],
+        rpy: [0.0; 3],
+    };
+    CameraModel::new(
+        CameraModelConfig {
             pixel_noise: noise,
             dropout: 0.0,
             false_positive_rate: 0.0,
-            ..SimCameraConfig::default()
+            ..CameraModelConfig::default()
         },
+        in_base_frame(&k(0.0), &k(-F * B), [1280, 960], &mount),
         seed,
     )
+    .unwrap()
 }
 
 #[test]
@@ -53,8 +64,8 @@ fn noiseless_projections_triangulate_to_the_keypoints() {
     for (k, distance) in [1.5, 3.0, 6.0, 9.0].into_iter().enumerate() {
         let truth = person(distance);
         cam.capture(k as u64 * 40_000_000, &[truth], &[0.0, 0.0, 0.0]);
-        let frame = cam.read_frame().unwrap().expect("a frame every 40 ms");
-        let (l, r) = (&frame.left.people()[0], &frame.right.people()[0]);
+        let frame = *cam.take_frame().expect("a frame every 40 ms");
+        let (l, r) = (&frame.people(View::Left).unwrap()[0], &frame.people(View::Right).unwrap()[0]);
         for i in 0..KEYPOINTS {
             if l[i][2] == 0.0 || r[i][2] == 0.0 {
                 continue; // out of the field of view
@@ -71,7 +82,6 @@ fn noiseless_projections_triangulate_to_the_keypoints() {
 #[test]
 fn depth_error_grows_as_stereo_geometry_predicts() {
     let sigma = 1.0;
-    let cfg = SimCameraConfig::default();
     let mut last = 0.0;
     for distance in [2.0, 4.0, 6.0, 8.0] {
         let mut cam = camera(sigma, 7);
@@ -81,8 +91,8 @@ fn depth_error_grows_as_stereo_geometry_predicts() {
         let mut n = 0;
         for frame_index in 0..400u64 {
             cam.capture(frame_index * 40_000_000, &[truth], &[0.0, 0.0, 0.0]);
-            let f = cam.read_frame().unwrap().unwrap();
-            let (l, r) = (&f.left.people()[0], &f.right.people()[0]);
+            let f = *cam.take_frame().unwrap();
+            let (l, r) = (&f.people(View::Left).unwrap()[0], &f.people(View::Right).unwrap()[0]);
             for i in 0..KEYPOINTS {
                 if l[i][2] > 0.0 && r[i][2] > 0.0 {
                     let x = dlt(&cal.p_left, &cal.p_right, (l[i][0], l[i][1]), (r[i][0], r[i][1]));
@@ -92,7 +102,7 @@ fn depth_error_grows_as_stereo_geometry_predicts() {
             }
         }
         let rms = (sum_sq / n as f64).sqrt();
-        let predicted = distance * distance * 2f64.sqrt() * sigma / (cfg.focal[0] * cfg.baseline);
+        let predicted = distance * distance * 2f64.sqrt() * sigma / (F * B);
         let ratio = rms / predicted;
         eprintln!("Z = {distance} m: depth RMS {rms:.4} m, predicted {predicted:.4} m, ratio {ratio:.3}");
         assert!(ratio > 0.85 && ratio < 1.2, "at {distance} m: {rms} vs {predicted}");
@@ -105,18 +115,18 @@ fn depth_error_grows_as_stereo_geometry_predicts() {
 fn nobody_is_seen_inside_the_minimum_distance_or_outside_the_view() {
     let mut cam = camera(0.0, 1);
     cam.capture(0, &[person(0.5)], &[0.0, 0.0, 0.0]);
-    assert_eq!(cam.read_frame().unwrap().unwrap().left.count, 0);
+    assert_eq!(cam.take_frame().unwrap().left_count, 0);
     // Behind the robot.
     cam.capture(40_000_000, &[person(-3.0)], &[0.0, 0.0, 0.0]);
-    assert_eq!(cam.read_frame().unwrap().unwrap().left.count, 0);
+    assert_eq!(cam.take_frame().unwrap().left_count, 0);
     // Turning the base toward the person brings them in view: world (0, 3) seen at yaw 90 deg.
     let mut p = person(0.0);
     for k in p.iter_mut() {
         *k = [k[1], k[0] + 3.0, k[2]];
     }
     cam.capture(80_000_000, &[p], &[0.0, 0.0, std::f64::consts::FRAC_PI_2]);
-    assert_eq!(cam.read_frame().unwrap().unwrap().left.count, 1);
+    assert_eq!(cam.take_frame().unwrap().left_count, 1);
     // Between two capture times, no new frame.
     cam.capture(90_000_000, &[p], &[0.0, 0.0, 0.0]);
-    assert!(cam.read_frame().unwrap().is_none());
+    assert!(cam.take_frame().is_none());
 }

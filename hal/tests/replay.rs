@@ -1,14 +1,16 @@
 //! Reading what users have: real OpenPose BODY_25 output, ROS camera_info and KITTI
 //! calibrations, replayed directories; and the errors for files that are wrong.
 
-use moca_hal::devices::{StereoCamera, ViewDetections};
-use moca_hal::replay::{parse_kitti, parse_openpose, parse_ros_camera_info, read_calibration, OpenPoseReplay};
+use moca_hal::calibration::{parse_kitti, parse_ros_camera_info, read_calibration};
+use moca_hal::devices::StereoCamera;
+use moca_hal::replay::{parse_openpose, OpenPoseReplay};
+use moca_msgs::{Skeleton2d, StereoFrame, View};
 use std::path::Path;
 
 const FIXTURES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/openpose");
 
 /// The fixture `name`, read and parsed.
-fn fixture(name: &str) -> ViewDetections {
+fn fixture(name: &str) -> Vec<Skeleton2d> {
     let path = Path::new(FIXTURES).join(name);
     parse_openpose(&std::fs::read_to_string(&path).unwrap(), &path).unwrap()
 }
@@ -18,8 +20,8 @@ fn a_real_openpose_file_is_read_into_its_keypoints() {
     // Real OpenPose 1.2 output from trettenbrein/OpenPoseR (demo/data/du_wohn_wo, frame 0);
     // see tests/fixtures/openpose/README.md.
     let view = fixture("du_wohn_wo_000000000000_keypoints.json");
-    assert_eq!(view.count, 1);
-    let p = &view.people()[0];
+    assert_eq!(view.len(), 1);
+    let p = &view[0];
     assert_eq!(p[0], [442.879, 123.171, 0.903744], "nose");
     assert_eq!(p[1], [441.652, 240.612, 0.728131], "neck");
     assert_eq!(p[4][2], 0.164075, "right wrist, low confidence");
@@ -36,8 +38,8 @@ fn a_real_two_person_openpose_file_is_read_person_by_person() {
     // commit a4d38da980be); its model is BODY_25B (25 keypoints, another order), see
     // tests/fixtures/openpose/README.md. The reader keeps each person's 25 triplets as written.
     let view = fixture("pose2sim_cam01.0028.json");
-    assert_eq!(view.count, 2);
-    let (first, second) = (&view.people()[0], &view.people()[1]);
+    assert_eq!(view.len(), 2);
+    let (first, second) = (&view[0], &view[1]);
     assert_eq!(first[0], [694.51, 526.373, 0.695784]);
     assert_eq!(first[3], [0.0, 0.0, 0.0], "not detected");
     assert_eq!(first[24], [210.797, 1073.01, 0.546467]);
@@ -59,8 +61,8 @@ fn a_real_two_person_body_25_file_is_read_into_its_people_and_keypoints() {
     // KameKingdom/ResionBasedLearning (kabeposter/kabeposter_000000000000_keypoints.json,
     // commit 9fc8b7a077a3); see tests/fixtures/openpose/README.md.
     let view = fixture("kabeposter_000000000000_keypoints.json");
-    assert_eq!(view.count, 2);
-    let (first, second) = (&view.people()[0], &view.people()[1]);
+    assert_eq!(view.len(), 2);
+    let (first, second) = (&view[0], &view[1]);
     assert_eq!(first[0], [1042.44, 341.911, 0.920342], "nose");
     assert_eq!(first[1], [1119.09, 477.305, 0.832621], "neck");
     assert_eq!(first[8], [1142.45, 930.56, 0.437276], "mid hip");
@@ -109,12 +111,12 @@ fn several_people_and_the_v13_format_are_read() {
         "{{\"version\":1.3,\"people\":[{{\"person_id\":[-1],\"pose_keypoints_2d\":{a:?}}},{{\"person_id\":[-1],\"pose_keypoints_2d\":{b:?}}}]}}"
     );
     let view = parse_openpose(&text, Path::new("two.json")).unwrap();
-    assert_eq!(view.count, 2);
-    assert_eq!(view.people()[0][24], [124.0, 224.0, 0.8]);
-    assert_eq!(view.people()[1][1], [500.0, 300.0, 0.7]);
-    assert_eq!(view.people()[1][0], [0.0, 0.0, 0.0]);
+    assert_eq!(view.len(), 2);
+    assert_eq!(view[0][24], [124.0, 224.0, 0.8]);
+    assert_eq!(view[1][1], [500.0, 300.0, 0.7]);
+    assert_eq!(view[1][0], [0.0, 0.0, 0.0]);
     let empty = parse_openpose("{\"version\":1.3,\"people\":[]}", Path::new("e.json")).unwrap();
-    assert_eq!(empty.count, 0);
+    assert_eq!(empty.len(), 0);
 }
 
 #[test]
@@ -224,16 +226,17 @@ fn a_directory_pair_is_replayed_in_order() {
     let cal = read_calibration(&kitti, None, [640, 480]).unwrap();
     let mut replay = OpenPoseReplay::new(cal, &l, &r, 25.0).unwrap();
     assert_eq!(replay.len(), 3);
-    let f0 = replay.read_frame().unwrap().unwrap();
-    assert_eq!((f0.stamp_ns, f0.left.count), (0, 1));
-    let e = replay.read_frame().unwrap_err().to_string();
+    let mut f = StereoFrame::default();
+    assert!(replay.read_frame(&mut f).unwrap());
+    assert_eq!((f.header.stamp_ns, f.people(View::Left).unwrap().len()), (0, 1));
+    let e = replay.read_frame(&mut f).unwrap_err().to_string();
     assert!(
         e.contains("f_000000000001_keypoints.json") && e.contains("not JSON"),
         "{e}"
     );
-    let f2 = replay.read_frame().unwrap().unwrap();
-    assert_eq!(f2.stamp_ns, 80_000_000);
-    assert!(replay.read_frame().unwrap().is_none());
+    assert!(replay.read_frame(&mut f).unwrap());
+    assert_eq!(f.header.stamp_ns, 80_000_000);
+    assert!(!replay.read_frame(&mut f).unwrap());
     std::fs::remove_file(r.join("f_000000000002_keypoints.json")).unwrap();
     let e = OpenPoseReplay::new(cal, &l, &r, 25.0).err().unwrap().to_string();
     assert!(e.contains("2 JSON files here, 3 in"), "{e}");

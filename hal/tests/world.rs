@@ -1,9 +1,11 @@
 //! The project's scenario parses, a wrong one is refused by name, and the world's partner
 //! guides the hand with a bounded push.
 
-use moca_hal::sim::world::{PartnerStep, Scenario, ScenarioError, World};
+use moca_hal::calibration::{read_mounted, CameraMount};
+use moca_hal::sim::world::{PartnerStep, Scenario, ScenarioError, World, WorldRobot};
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::Model;
+use std::path::Path;
 
 fn follow_me() -> String {
     std::fs::read_to_string(concat!(
@@ -11,6 +13,27 @@ fn follow_me() -> String {
         "/../config/scenarios/follow_me.toml"
     ))
     .unwrap()
+}
+
+/// The project's robot: its Panda on its base, its shipped stereo calibration, a front laser.
+fn robot() -> WorldRobot {
+    let cameras = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/cameras");
+    let mount = CameraMount {
+        xyz: [0.25, 0.08, 1.1],
+        rpy: [0.0; 3],
+    };
+    WorldRobot {
+        arm: Model::from_urdf_str(PANDA_URDF).unwrap(),
+        tcp: "panda_hand_tcp".into(),
+        arm_mount: MobileBaseConfig::parse(DEFAULT_MOBILE_BASE).unwrap().mobile_base().mount,
+        camera: read_mounted(
+            &cameras.join("rc_visard_160_left.yaml"),
+            &cameras.join("rc_visard_160_right.yaml"),
+            &mount,
+        )
+        .unwrap(),
+        laser_mount: [0.3, 0.0, 0.0],
+    }
 }
 
 #[test]
@@ -58,15 +81,7 @@ fn a_wrong_scenario_names_the_key() {
 #[test]
 fn the_partner_pushes_the_hand_within_the_bound() {
     let s = Scenario::parse(&follow_me()).unwrap();
-    let base = MobileBaseConfig::parse(DEFAULT_MOBILE_BASE).unwrap().mobile_base();
-    let mut world = World::new(
-        s,
-        Model::from_urdf_str(PANDA_URDF).unwrap(),
-        "panda_hand_tcp",
-        base.mount,
-        3,
-    )
-    .unwrap();
+    let mut world = World::new(s, robot(), 3).unwrap();
     // Skip the pause, the step up to the robot and the short wait: until the partner guides.
     let guide = world
         .scenario()

@@ -116,6 +116,11 @@ impl<T: Message> LatestTopic<T> {
         }
     }
 
+    /// The same topic, its samples stale once older than `ns` (a limit given at run time).
+    pub fn with_stale_ns(self, ns: u64) -> Self {
+        Self { stale_ns: ns, ..self }
+    }
+
     /// The topic's domain.
     pub fn domain(&self) -> &str {
         &self.domain
@@ -280,17 +285,17 @@ pub trait Wait {
 /// Ports are used on the thread that opened them.
 pub trait Bus {
     /// A latest-value writer.
-    type Writer<T: Message>: LatestWrite<T>;
+    type Writer<T: Message>: LatestWrite<T> + 'static;
     /// A latest-value reader.
-    type Reader<T: Message>: LatestRead<T>;
+    type Reader<T: Message>: LatestRead<T> + 'static;
     /// A queued sender.
-    type Sender<T: Message>: QueueSend<T>;
+    type Sender<T: Message>: QueueSend<T> + 'static;
     /// A queued receiver.
-    type Receiver<T: Message>: QueueReceive<T>;
+    type Receiver<T: Message>: QueueReceive<T> + 'static;
     /// An event notifier.
-    type Notifier: Notify;
+    type Notifier: Notify + 'static;
     /// An event listener.
-    type Listener: Wait;
+    type Listener: Wait + 'static;
 
     /// The writer of `topic` (a latest-value topic admits one live writer).
     fn writer<T: Message>(&self, topic: &LatestTopic<T>) -> Result<Self::Writer<T>, crate::topic::TopicError>;

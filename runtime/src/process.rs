@@ -107,13 +107,22 @@ impl<B> LoopHandle<B> {
     }
 }
 
+/// What a device-paced loop's wait found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum DeviceWait<B> {
+    /// The device's next data, released at this time (its stamp, ns): a cycle starts.
+    Released(u64),
+    /// Nothing within the device's timeout: the loop checks for a stop and waits again.
+    TimedOut,
+    /// The device failed: the loop ends with this.
+    Break(B),
+}
+
 /// What paces a loop's cycles.
 enum Pace<W> {
     /// The clock: absolute deadlines at the spec's rate and phase.
     Clock,
-    /// The device: `W` blocks until the device's next data and returns its release time
-    /// (its stamp), or `None` when it timed out (the loop then checks for a stop and waits
-    /// again).
+    /// The device: `W` blocks until the device's next data.
     Device(W),
 }
 
@@ -135,18 +144,18 @@ where
     Step: FnMut(&mut S, &Tick) -> ControlFlow<B> + Send + 'static,
     OnStop: FnOnce(&mut S) -> Option<B> + Send + 'static,
 {
-    spawn(spec, setup, Pace::<fn(&mut S) -> Option<u64>>::Clock, step, on_stop)
+    spawn(spec, setup, Pace::<fn(&mut S) -> DeviceWait<B>>::Clock, step, on_stop)
 }
 
 /// [`spawn_loop`] for a loop paced by its device: each cycle starts when `wait` returns the
 /// release time of the device's next data (it blocks for it, with a timeout of its own so that
-/// a stop is seen; `None` when it timed out). The cycle's deadline is the release: the loop
-/// records the wake-up latency from it, and an overrun when a cycle ends after the next
-/// release was due (`spec.phase_ns` does not apply).
-pub fn spawn_device_loop<S, B, Setup, DeviceWait, Step, OnStop>(
+/// a stop is seen). The cycle's deadline is the release: the loop records the wake-up latency
+/// from it, and an overrun when a cycle ends after the next release was due (`spec.phase_ns`
+/// does not apply).
+pub fn spawn_device_loop<S, B, Setup, DeviceWaitFn, Step, OnStop>(
     spec: LoopSpec,
     setup: Setup,
-    wait: DeviceWait,
+    wait: DeviceWaitFn,
     step: Step,
     on_stop: OnStop,
 ) -> Result<LoopHandle<B>, ProcessError>
@@ -154,17 +163,17 @@ where
     S: 'static,
     B: Send + 'static,
     Setup: FnOnce(&Context) -> Result<S, String> + Send + 'static,
-    DeviceWait: FnMut(&mut S) -> Option<u64> + Send + 'static,
+    DeviceWaitFn: FnMut(&mut S) -> DeviceWait<B> + Send + 'static,
     Step: FnMut(&mut S, &Tick) -> ControlFlow<B> + Send + 'static,
     OnStop: FnOnce(&mut S) -> Option<B> + Send + 'static,
 {
     spawn(spec, setup, Pace::Device(wait), step, on_stop)
 }
 
-fn spawn<S, B, Setup, DeviceWait, Step, OnStop>(
+fn spawn<S, B, Setup, DeviceWaitFn, Step, OnStop>(
     spec: LoopSpec,
     setup: Setup,
-    mut pace: Pace<DeviceWait>,
+    mut pace: Pace<DeviceWaitFn>,
     mut step: Step,
     on_stop: OnStop,
 ) -> Result<LoopHandle<B>, ProcessError>
@@ -172,7 +181,7 @@ where
     S: 'static,
     B: Send + 'static,
     Setup: FnOnce(&Context) -> Result<S, String> + Send + 'static,
-    DeviceWait: FnMut(&mut S) -> Option<u64> + Send + 'static,
+    DeviceWaitFn: FnMut(&mut S) -> DeviceWait<B> + Send + 'static,
     Step: FnMut(&mut S, &Tick) -> ControlFlow<B> + Send + 'static,
     OnStop: FnOnce(&mut S) -> Option<B> + Send + 'static,
 {
@@ -217,9 +226,13 @@ where
                 let tick = match &mut pace {
                     Pace::Clock => lp.wait_next(),
                     Pace::Device(wait) => match wait(&mut state) {
-                        Some(release_ns) => lp.woken(release_ns, lp.clock().now_ns()),
-                        None if signals::stop_requested() => break,
-                        None => continue,
+                        DeviceWait::Released(release_ns) => lp.woken(release_ns, lp.clock().now_ns()),
+                        DeviceWait::TimedOut if signals::stop_requested() => break,
+                        DeviceWait::TimedOut => continue,
+                        DeviceWait::Break(b) => {
+                            result = Some(b);
+                            break;
+                        }
                     },
                 };
                 if signals::stop_requested() {
@@ -422,7 +435,11 @@ mod tests {
                 *waits += 1;
                 std::thread::sleep(std::time::Duration::from_millis(1));
                 let now = crate::clock::monotonic_now_ns();
-                waits.is_multiple_of(2).then_some(now - 100_000)
+                if waits.is_multiple_of(2) {
+                    DeviceWait::Released(now - 100_000)
+                } else {
+                    DeviceWait::TimedOut
+                }
             },
             |(_, steps): &mut (u64, u64), _| {
                 *steps += 1;

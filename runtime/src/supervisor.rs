@@ -44,6 +44,10 @@ pub struct ProcessSpec {
     /// When this process ends with success, stop the others too (the end of a scenario).
     #[serde(default)]
     pub stops_all: bool,
+    /// When this process fails and is not restarted, stop the others too (a run that cannot go
+    /// on without it).
+    #[serde(default)]
+    pub stops_all_on_failure: bool,
 }
 
 fn default_max_restarts() -> u32 {
@@ -238,13 +242,16 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
                     p.restart_at = Some(Instant::now() + Duration::from_millis(p.spec.restart_delay_ms));
                 } else {
                     tracing::error!(process = %p.spec.name, "gave up after {} restarts", p.restarts);
+                    stop_all |= p.spec.stops_all_on_failure;
                 }
-            } else if p.spec.stops_all && status.success() {
-                stop_all = true;
+            } else if status.success() {
+                stop_all |= p.spec.stops_all;
+            } else {
+                stop_all |= p.spec.stops_all_on_failure;
             }
         }
         if stop_all && stop_sent_at.is_none() {
-            tracing::info!("a process that ends the run finished: stopping the others");
+            tracing::info!("a process that ends the run ended: stopping the others");
             signal_all(&procs, libc::SIGTERM);
             stop_sent_at = Some(Instant::now());
         }
@@ -325,6 +332,7 @@ mod tests {
             max_restarts: 3,
             restart_delay_ms: 500,
             stops_all: false,
+            stops_all_on_failure: false,
         }
     }
 

@@ -180,7 +180,7 @@ mod se2 {
     }
 
     fn plan(m: &Costmap) -> (PlanResult, Vec<[f64; 3]>) {
-        let mut p = Planner::new(PlannerConfig::default(), m);
+        let mut p = Planner::new(PlannerConfig::unpadded(), m);
         let mut path = Vec::new();
         let r = p.plan(m, [5.5, 0.0, 0.0], [9.5, 0.0, 0.0], &mut path);
         (r, path)
@@ -234,7 +234,7 @@ mod se2 {
             });
         }
         m.update(0);
-        let mut p = Planner::new(PlannerConfig::default(), &m);
+        let mut p = Planner::new(PlannerConfig::unpadded(), &m);
         let mut path = Vec::new();
         let mut found = 0;
         while found < 20 {
@@ -258,7 +258,7 @@ mod se2 {
     #[test]
     fn bad_requests_get_a_result_code() {
         let m = gap_map(0.5);
-        let mut p = Planner::new(PlannerConfig::default(), &m);
+        let mut p = Planner::new(PlannerConfig::unpadded(), &m);
         let mut path = Vec::new();
         assert_eq!(
             p.plan(&m, [5.5, 0.0, 0.0], [7.5, 1.0, 0.0], &mut path),
@@ -298,7 +298,7 @@ mod se2 {
             });
         }
         walled.update(0);
-        let mut p = Planner::new(PlannerConfig::default(), &walled);
+        let mut p = Planner::new(PlannerConfig::unpadded(), &walled);
         assert_eq!(
             p.plan(&walled, [5.5, 0.0, 0.0], [13.0, 0.0, 0.0], &mut path),
             PlanResult::NoPath
@@ -371,7 +371,7 @@ mod replanning {
     fn replanner(m: &Costmap) -> Replanner {
         Replanner::new(
             ReplanConfig::default(),
-            PlannerConfig::default(),
+            PlannerConfig::unpadded(),
             TimingConfig::default(),
             m,
         )
@@ -545,7 +545,7 @@ mod replanning {
             size: [0.8, 1.6],
             yaw: 0.0,
         }]);
-        let planner = Planner::new(PlannerConfig::default(), &cart);
+        let planner = Planner::new(PlannerConfig::unpadded(), &cart);
         let goal_base = [3.5, 0.0, 0.0];
         assert!(
             planner.pose_collides(&cart, goal_base),
@@ -575,14 +575,14 @@ mod replanning {
             size: [0.12, 0.12],
             yaw: 0.0,
         }]);
-        let planner = Planner::new(PlannerConfig::default(), &post);
+        let planner = Planner::new(PlannerConfig::unpadded(), &post);
         assert!(planner.pose_collides(&post, [0.0; 3]), "the start collides");
         let mut r = Replanner::new(
             ReplanConfig {
                 start_escape: 0.0,
                 ..ReplanConfig::default()
             },
-            PlannerConfig::default(),
+            PlannerConfig::unpadded(),
             TimingConfig::default(),
             &post,
         );

@@ -1,4 +1,4 @@
-//! The simulated Panda: the arm's rigid-body dynamics from `moca-model` with Gaz et al.'s
+//! The Panda's plant in the sim world: the arm's rigid-body dynamics from `moca-model` with Gaz et al.'s
 //! joint friction and stiff joint-limit stops, integrated by RK4 in sub-steps with the torque
 //! command held over the cycle. Like the real robot it compensates gravity itself (with its
 //! nominal model: a payload it was not told about sags the arm and shows in its estimate),
@@ -6,7 +6,8 @@
 //! torques, with the estimator's own errors (a share of the friction it does not model,
 //! noise) and a first-order filter, not the true force.
 
-use crate::devices::{Arm, ArmState, HalError, ARM_DOF};
+use crate::devices::HalError;
+use moca_msgs::{ArmState, ARM_DOF};
 use crate::sim::rng::Rng;
 use moca_model::algorithms::{frame_jacobian, frame_placement, ReferenceFrame};
 use moca_model::friction::{friction_torques, PANDA_FRICTION};
@@ -20,7 +21,7 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 /// The plant's parameters (`[arm]` of a scenario); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct SimArmConfig {
+pub struct ArmPlantConfig {
     /// Joint positions at start (rad).
     pub initial_q: [f64; ARM_DOF],
     /// Apply Gaz et al.'s joint friction.
@@ -46,7 +47,7 @@ pub struct SimArmConfig {
     pub compensates_gravity: bool,
 }
 
-impl Default for SimArmConfig {
+impl Default for ArmPlantConfig {
     fn default() -> Self {
         Self {
             initial_q: [0.0, -FRAC_PI_4, 0.0, -3.0 * FRAC_PI_4, 0.0, FRAC_PI_2, FRAC_PI_4],
@@ -64,8 +65,8 @@ impl Default for SimArmConfig {
 }
 
 /// The arm plant. `step` advances it by one cycle with the last command.
-pub struct SimArm {
-    cfg: SimArmConfig,
+pub struct ArmPlant {
+    cfg: ArmPlantConfig,
     nominal: Model,
     loaded: Option<Model>,
     holding: bool,
@@ -87,7 +88,7 @@ pub struct SimArm {
 
 /// A plant that cannot be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum SimArmError {
+pub enum ArmPlantError {
     /// The model is not a 7-joint arm with the frame.
     #[error("the sim arm needs a 7-joint arm model with frame `{0}`")]
     Model(String),
@@ -96,16 +97,16 @@ pub enum SimArmError {
     Range(&'static str),
 }
 
-impl SimArm {
+impl ArmPlant {
     /// The plant of `model` (the arm alone, with its hand), TCP frame `tcp`, payload
-    /// `payload` (mass in kg at the TCP) carried when [`SimArm::set_holding`] says so.
-    pub fn new(model: Model, tcp: &str, payload: f64, cfg: SimArmConfig, seed: u64) -> Result<Self, SimArmError> {
-        let tcp_id = model.frame_id(tcp).map_err(|_| SimArmError::Model(tcp.into()))?;
+    /// `payload` (mass in kg at the TCP) carried when [`ArmPlant::set_holding`] says so.
+    pub fn new(model: Model, tcp: &str, payload: f64, cfg: ArmPlantConfig, seed: u64) -> Result<Self, ArmPlantError> {
+        let tcp_id = model.frame_id(tcp).map_err(|_| ArmPlantError::Model(tcp.into()))?;
         if model.nv() != ARM_DOF {
-            return Err(SimArmError::Model(tcp.into()));
+            return Err(ArmPlantError::Model(tcp.into()));
         }
         if cfg.substeps == 0 || cfg.substeps > 100 {
-            return Err(SimArmError::Range("substeps"));
+            return Err(ArmPlantError::Range("substeps"));
         }
         for (key, v) in [
             ("stop_stiffness", cfg.stop_stiffness),
@@ -114,14 +115,14 @@ impl SimArm {
             ("estimate_friction_residual", cfg.estimate_friction_residual),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(SimArmError::Range(key));
+                return Err(ArmPlantError::Range(key));
             }
         }
         if !(cfg.estimate_cutoff_hz.is_finite() && cfg.estimate_cutoff_hz > 0.0) {
-            return Err(SimArmError::Range("estimate_cutoff_hz"));
+            return Err(ArmPlantError::Range("estimate_cutoff_hz"));
         }
         if !(payload.is_finite() && payload >= 0.0) {
-            return Err(SimArmError::Range("payload"));
+            return Err(ArmPlantError::Range("payload"));
         }
         let loaded = (payload > 0.0).then(|| {
             let mut m = model.clone();
@@ -299,11 +300,12 @@ impl SimArm {
     }
 }
 
-impl Arm for SimArm {
-    fn read_state(&mut self) -> Result<ArmState, HalError> {
+impl ArmPlant {
+    /// What the robot reports now, as the FCI does (header left for its writer).
+    pub fn state(&mut self) -> ArmState {
         let pose = self.tcp_placement();
         let mut s = ArmState {
-            time_ns: self.time_ns,
+            robot_time_ns: self.time_ns,
             ..ArmState::default()
         };
         s.q.copy_from_slice(self.q.as_slice());
@@ -336,10 +338,11 @@ impl Arm for SimArm {
         }
         let window = self.on_time & ((1u128 << 100) - 1);
         s.control_command_success_rate = f64::from(window.count_ones()) / 100.0;
-        Ok(s)
+        s
     }
 
-    fn write_torque(&mut self, tau: &[f64; ARM_DOF]) -> Result<(), HalError> {
+    /// A torque command (Nm, gravity excluded) for the next step: it counts as on time.
+    pub fn command(&mut self, tau: &[f64; ARM_DOF]) -> Result<(), HalError> {
         if !tau.iter().all(|t| t.is_finite()) {
             // The real robot rejects such a command and stops; the sim keeps the last one
             // and says so.
@@ -352,6 +355,12 @@ impl Arm for SimArm {
         self.commanded_since_step = true;
         Ok(())
     }
+
+    /// No command for too long: the torque goes to zero (the robot's reflex stops the arm; it
+    /// holds itself against gravity and its friction brakes it).
+    pub fn stop(&mut self) {
+        self.tau_cmd = [0.0; ARM_DOF];
+    }
 }
 
 #[cfg(test)]
@@ -359,23 +368,23 @@ mod tests {
     use super::*;
     use moca_model::config::PANDA_URDF;
 
-    fn plant(cfg: SimArmConfig) -> SimArm {
-        SimArm::new(Model::from_urdf_str(PANDA_URDF).unwrap(), "panda_hand_tcp", 1.8, cfg, 1).unwrap()
+    fn plant(cfg: ArmPlantConfig) -> ArmPlant {
+        ArmPlant::new(Model::from_urdf_str(PANDA_URDF).unwrap(), "panda_hand_tcp", 1.8, cfg, 1).unwrap()
     }
 
     #[test]
     fn with_no_torque_and_no_friction_energy_is_conserved() {
         for compensates_gravity in [true, false] {
-            let mut arm = plant(SimArmConfig {
+            let mut arm = plant(ArmPlantConfig {
                 friction: false,
                 compensates_gravity,
-                ..SimArmConfig::default()
+                ..ArmPlantConfig::default()
             });
             let (q, _) = arm.joints();
             arm.set_joints(&q, &[0.4, -0.3, 0.5, 0.2, -0.6, 0.4, 0.8]);
             // With the robot's compensation the arm moves as in zero gravity: only the
             // kinetic energy counts; without it, the arm falls and trades potential energy.
-            let energy = |arm: &mut SimArm| {
+            let energy = |arm: &mut ArmPlant| {
                 if compensates_gravity {
                     let (q, dq) = arm.joints();
                     moca_model::algorithms::kinetic_energy(&arm.nominal, &mut arm.data, &q, &dq)
@@ -406,10 +415,10 @@ mod tests {
 
     #[test]
     fn the_robots_own_compensation_holds_the_arm_with_no_command() {
-        let mut arm = plant(SimArmConfig::default());
+        let mut arm = plant(ArmPlantConfig::default());
         let (q0, _) = arm.joints();
         for _ in 0..2000 {
-            arm.write_torque(&[0.0; ARM_DOF]).unwrap();
+            arm.command(&[0.0; ARM_DOF]).unwrap();
             arm.step(1e-3);
         }
         let (q, dq) = arm.joints();
@@ -419,22 +428,22 @@ mod tests {
         // Told the payload (setLoad), the robot holds it too.
         arm.set_holding(true);
         for _ in 0..500 {
-            arm.write_torque(&[0.0; ARM_DOF]).unwrap();
+            arm.command(&[0.0; ARM_DOF]).unwrap();
             arm.step(1e-3);
         }
         assert!((arm.joints().0[1] - q0[1]).abs() < 1e-9);
         // Not told, the 1.8 kg pull the arm down and show in the estimate as about 17.7 N down.
-        let mut arm = plant(SimArmConfig {
+        let mut arm = plant(ArmPlantConfig {
             knows_payload: false,
-            ..SimArmConfig::default()
+            ..ArmPlantConfig::default()
         });
         arm.set_holding(true);
         for _ in 0..300 {
-            arm.write_torque(&[0.0; ARM_DOF]).unwrap();
+            arm.command(&[0.0; ARM_DOF]).unwrap();
             arm.step(1e-3);
             arm.set_joints(&q0, &[0.0; ARM_DOF]);
         }
-        let fz = arm.read_state().unwrap().o_f_ext_hat_k[2];
+        let fz = arm.state().o_f_ext_hat_k[2];
         assert!((fz + 1.8 * 9.80665).abs() < 1.0, "{fz}");
         arm.step(1e-3);
         arm.step(1e-3);
@@ -446,9 +455,9 @@ mod tests {
 
     #[test]
     fn commanding_gravity_holds_an_arm_that_does_not_compensate_it() {
-        let mut arm = plant(SimArmConfig {
+        let mut arm = plant(ArmPlantConfig {
             compensates_gravity: false,
-            ..SimArmConfig::default()
+            ..ArmPlantConfig::default()
         });
         let (q0, _) = arm.joints();
         let mut g = [0.0; ARM_DOF];
@@ -456,7 +465,7 @@ mod tests {
             let (q, _) = arm.joints();
             moca_model::algorithms::gravity(&arm.nominal, &mut arm.nominal_data, &q, &[0.0; ARM_DOF]);
             g.copy_from_slice(arm.nominal_data.tau.as_slice());
-            arm.write_torque(&g).unwrap();
+            arm.command(&g).unwrap();
             arm.step(1e-3);
         }
         let (q, dq) = arm.joints();
@@ -464,7 +473,7 @@ mod tests {
             assert!((q[i] - q0[i]).abs() < 1e-6 && dq[i].abs() < 1e-6, "joint {i} moved");
         }
         // The same arm with no command falls.
-        arm.write_torque(&[0.0; ARM_DOF]).unwrap();
+        arm.command(&[0.0; ARM_DOF]).unwrap();
         for _ in 0..200 {
             arm.step(1e-3);
         }
@@ -474,22 +483,22 @@ mod tests {
     #[allow(clippy::needless_range_loop)] // parallel arrays, indexed alike
     #[test]
     fn the_reported_wrench_is_an_estimate_of_the_true_one() {
-        let mut arm = plant(SimArmConfig::default());
+        let mut arm = plant(ArmPlantConfig::default());
         let push = [8.0, -3.0, 0.0, 0.0, 0.0, 0.0];
         let (q0, _) = arm.joints();
         for _ in 0..300 {
             arm.set_external_wrench(push);
-            arm.write_torque(&[0.0; ARM_DOF]).unwrap();
+            arm.command(&[0.0; ARM_DOF]).unwrap();
             arm.step(1e-3);
             // Held in place (as by a stiff controller), so that only the estimate is tested.
             arm.set_joints(&q0, &[0.0; ARM_DOF]);
         }
-        let s = arm.read_state().unwrap();
+        let s = arm.state();
         for i in 0..3 {
             assert!((s.o_f_ext_hat_k[i] - push[i]).abs() < 1.0, "{:?}", s.o_f_ext_hat_k);
         }
         assert!(s.o_f_ext_hat_k != push, "an estimate, not the true force");
         assert_eq!(s.control_command_success_rate, 1.0);
-        assert!(arm.write_torque(&[f64::NAN; ARM_DOF]).is_err());
+        assert!(arm.command(&[f64::NAN; ARM_DOF]).is_err());
     }
 }

@@ -1,10 +1,11 @@
-//! The simulated Summit-XL Steel: a velocity-controlled omnidirectional base whose drives
+//! The Summit-XL Steel's plant in the sim world: a velocity-controlled omnidirectional base whose drives
 //! follow the command with a first-order lag inside the base's acceleration and speed
 //! limits and the mecanum wheels' speed limit (all four scale down together, REFERENCE.md),
 //! a command watchdog, odometry that drifts (scale error, yaw drift, noise), and the
 //! footprint's collisions with the world's obstacles, detected and counted.
 
-use crate::devices::{Base, HalError, Odometry};
+use crate::devices::HalError;
+use moca_msgs::Odometry;
 use crate::sim::geometry::{Circle, Rect};
 use crate::sim::rng::Rng;
 use serde::Deserialize;
@@ -12,7 +13,7 @@ use serde::Deserialize;
 /// The base's parameters (`[base]` of a scenario); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct SimBaseConfig {
+pub struct BasePlantConfig {
     /// Start pose (x, y, yaw) in the world.
     pub initial_pose: [f64; 3],
     /// Time constant of the drives' velocity response (s).
@@ -43,9 +44,11 @@ pub struct SimBaseConfig {
     pub odometry_yaw_drift: f64,
     /// Standard deviation of the noise on the odometry's measured twist (m/s, rad/s).
     pub odometry_noise: f64,
+    /// How often the driver publishes its odometry (Hz).
+    pub odometry_rate_hz: f64,
 }
 
-impl Default for SimBaseConfig {
+impl Default for BasePlantConfig {
     /// Robotnik's figures (REFERENCE.md); the lag, the footprint width and the odometry's
     /// errors are assumptions (the paper gives the length, about 0.6 m).
     fn default() -> Self {
@@ -65,6 +68,7 @@ impl Default for SimBaseConfig {
             odometry_scale_error: 0.0,
             odometry_yaw_drift: 0.0,
             odometry_noise: 0.0,
+            odometry_rate_hz: 100.0,
         }
     }
 }
@@ -87,8 +91,8 @@ pub struct Hit {
 
 /// The base plant.
 #[derive(Debug, Clone)]
-pub struct SimBase {
-    cfg: SimBaseConfig,
+pub struct BasePlant {
+    cfg: BasePlantConfig,
     pose: [f64; 3],
     twist: [f64; 3],
     command: [f64; 3],
@@ -105,7 +109,7 @@ pub struct SimBase {
 
 /// The four mecanum wheel speeds (rad/s) of a body twist: front-right, front-left,
 /// back-left, back-right (REFERENCE.md).
-pub fn wheel_speeds(cfg: &SimBaseConfig, twist: &[f64; 3]) -> [f64; 4] {
+pub fn wheel_speeds(cfg: &BasePlantConfig, twist: &[f64; 3]) -> [f64; 4] {
     let l = (cfg.wheel_base + cfg.track_width) / 2.0;
     let r = cfg.wheel_diameter / 2.0;
     let [vx, vy, w] = *twist;
@@ -117,9 +121,9 @@ pub fn wheel_speeds(cfg: &SimBaseConfig, twist: &[f64; 3]) -> [f64; 4] {
     ]
 }
 
-impl SimBase {
+impl BasePlant {
     /// At `cfg.initial_pose`, at rest, odometry starting there.
-    pub fn new(cfg: SimBaseConfig, seed: u64) -> Self {
+    pub fn new(cfg: BasePlantConfig, seed: u64) -> Self {
         Self {
             pose: cfg.initial_pose,
             twist: [0.0; 3],
@@ -244,8 +248,10 @@ impl SimBase {
     }
 }
 
-impl Base for SimBase {
-    fn write_twist(&mut self, twist: &[f64; 3]) -> Result<(), HalError> {
+impl BasePlant {
+    /// A body twist from the base's driver (vx, vy in m/s, yaw rate in rad/s); the drive
+    /// stops when none came for `watchdog` seconds.
+    pub fn command(&mut self, twist: &[f64; 3]) -> Result<(), HalError> {
         if !twist.iter().all(|v| v.is_finite()) {
             return Err(HalError::Fault {
                 device: "sim base",
@@ -257,12 +263,13 @@ impl Base for SimBase {
         Ok(())
     }
 
-    fn read_odometry(&mut self) -> Result<Odometry, HalError> {
-        Ok(Odometry {
+    /// The odometry now: the wheels' view, with its errors (header left for its writer).
+    pub fn odometry(&self) -> Odometry {
+        Odometry {
             pose: self.odom_pose,
             twist: self.odom_twist,
-            stamp_ns: self.time_ns,
-        })
+            ..Odometry::default()
+        }
     }
 }
 
@@ -272,15 +279,15 @@ mod tests {
 
     #[test]
     fn a_velocity_step_is_followed_with_the_lag() {
-        let cfg = SimBaseConfig {
+        let cfg = BasePlantConfig {
             linear_acceleration: 100.0, // out of the way: the lag alone
-            ..SimBaseConfig::default()
+            ..BasePlantConfig::default()
         };
-        let mut b = SimBase::new(cfg, 1);
+        let mut b = BasePlant::new(cfg, 1);
         let dt = 1e-3;
         let mut t63 = None;
         for k in 1..=500 {
-            b.write_twist(&[0.5, 0.0, 0.0]).unwrap();
+            b.command(&[0.5, 0.0, 0.0]).unwrap();
             b.step(dt, &[], &[]);
             if t63.is_none() && b.twist()[0] >= 0.5 * (1.0 - (-1.0f64).exp()) {
                 t63 = Some(k as f64 * dt);
@@ -293,12 +300,12 @@ mod tests {
 
     #[test]
     fn limits_bound_the_response() {
-        let cfg = SimBaseConfig::default();
-        let mut b = SimBase::new(cfg, 1);
+        let cfg = BasePlantConfig::default();
+        let mut b = BasePlant::new(cfg, 1);
         let dt = 1e-3;
         let mut last = [0.0; 3];
         for _ in 0..3000 {
-            b.write_twist(&[5.0, 5.0, 10.0]).unwrap();
+            b.command(&[5.0, 5.0, 10.0]).unwrap();
             b.step(dt, &[], &[]);
             let t = b.twist();
             assert!(t[0].hypot(t[1]) <= cfg.linear_speed + 1e-9);
@@ -316,13 +323,13 @@ mod tests {
 
     #[test]
     fn the_wheels_saturate_together() {
-        let cfg = SimBaseConfig {
+        let cfg = BasePlantConfig {
             wheel_speed_max: 10.0,
-            ..SimBaseConfig::default()
+            ..BasePlantConfig::default()
         };
-        let mut b = SimBase::new(cfg, 1);
+        let mut b = BasePlant::new(cfg, 1);
         for _ in 0..2000 {
-            b.write_twist(&[1.0, 0.5, 0.5]).unwrap();
+            b.command(&[1.0, 0.5, 0.5]).unwrap();
             b.step(1e-3, &[], &[]);
         }
         let t = b.twist();
@@ -338,7 +345,7 @@ mod tests {
 
     #[test]
     fn touching_a_box_is_a_collision_counted_once() {
-        let mut b = SimBase::new(SimBaseConfig::default(), 1);
+        let mut b = BasePlant::new(BasePlantConfig::default(), 1);
         let wall = Rect {
             center: [1.0, 0.0],
             size: [0.2, 2.0],
@@ -347,7 +354,7 @@ mod tests {
         let dt = 1e-3;
         let mut first_contact = None;
         for k in 0..3000 {
-            b.write_twist(&[0.3, 0.0, 0.0]).unwrap();
+            b.command(&[0.3, 0.0, 0.0]).unwrap();
             b.step(dt, &[wall], &[]);
             if first_contact.is_none() && b.collisions().0 > 0 {
                 first_contact = Some((k, b.pose()[0]));
@@ -362,16 +369,16 @@ mod tests {
 
     #[test]
     fn odometry_drifts_as_configured() {
-        let cfg = SimBaseConfig {
+        let cfg = BasePlantConfig {
             odometry_scale_error: 0.02,
-            ..SimBaseConfig::default()
+            ..BasePlantConfig::default()
         };
-        let mut b = SimBase::new(cfg, 1);
+        let mut b = BasePlant::new(cfg, 1);
         for _ in 0..5000 {
-            b.write_twist(&[0.5, 0.0, 0.0]).unwrap();
+            b.command(&[0.5, 0.0, 0.0]).unwrap();
             b.step(1e-3, &[], &[]);
         }
-        let odo = b.read_odometry().unwrap();
+        let odo = b.odometry();
         assert!((odo.pose[0] / b.pose()[0] - 1.02).abs() < 1e-9);
     }
 }

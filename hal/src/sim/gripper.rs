@@ -1,14 +1,13 @@
-//! The simulated hand and the end-effector button. The hand closes and opens in configured
-//! times; whether it closed on something is the world's call (the toolbox within reach of
+//! The hand's plant in the sim world. It closes and opens in configured times; whether it closed on something is the world's call (the toolbox within reach of
 //! the fingers when they shut).
 
-use crate::devices::{Button, GripState, Gripper, HalError};
+use crate::devices::GripState;
 use serde::Deserialize;
 
 /// The hand's parameters (`[gripper]` of a scenario).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct SimGripperConfig {
+pub struct GripperPlantConfig {
     /// Time to close (s).
     pub close_time: f64,
     /// Time to open (s).
@@ -17,7 +16,7 @@ pub struct SimGripperConfig {
     pub grasp_tolerance: f64,
 }
 
-impl Default for SimGripperConfig {
+impl Default for GripperPlantConfig {
     /// About the SoftHand's closing time; the tolerance is generous as an adaptive hand's is.
     /// Assumptions.
     fn default() -> Self {
@@ -31,15 +30,15 @@ impl Default for SimGripperConfig {
 
 /// The simulated hand.
 #[derive(Debug, Clone)]
-pub struct SimGripper {
-    cfg: SimGripperConfig,
+pub struct GripperPlant {
+    cfg: GripperPlantConfig,
     state: GripState,
     remaining: f64,
 }
 
-impl SimGripper {
+impl GripperPlant {
     /// Open.
-    pub fn new(cfg: SimGripperConfig) -> Self {
+    pub fn new(cfg: GripperPlantConfig) -> Self {
         Self {
             cfg,
             state: GripState::Open,
@@ -48,7 +47,7 @@ impl SimGripper {
     }
 
     /// The parameters.
-    pub fn config(&self) -> &SimGripperConfig {
+    pub fn config(&self) -> &GripperPlantConfig {
         &self.cfg
     }
 
@@ -72,38 +71,26 @@ impl SimGripper {
     }
 }
 
-impl Gripper for SimGripper {
-    fn close(&mut self) -> Result<(), HalError> {
+impl GripperPlant {
+    /// Starts closing (an open or opening hand).
+    pub fn close(&mut self) {
         if matches!(self.state, GripState::Open | GripState::Opening) {
             self.state = GripState::Closing;
             self.remaining = self.cfg.close_time;
         }
-        Ok(())
     }
 
-    fn open(&mut self) -> Result<(), HalError> {
+    /// Starts opening (a closed or closing hand).
+    pub fn open(&mut self) {
         if !matches!(self.state, GripState::Open | GripState::Opening) {
             self.state = GripState::Opening;
             self.remaining = self.cfg.open_time;
         }
-        Ok(())
     }
 
-    fn state(&mut self) -> Result<GripState, HalError> {
-        Ok(self.state)
-    }
-}
-
-/// The simulated button: the world's partner presses it.
-#[derive(Debug, Clone, Default)]
-pub struct SimButton {
-    /// Pressed now.
-    pub pressed: bool,
-}
-
-impl Button for SimButton {
-    fn pressed(&mut self) -> Result<bool, HalError> {
-        Ok(self.pressed)
+    /// Its state now.
+    pub fn state(&self) -> GripState {
+        self.state
     }
 }
 
@@ -113,23 +100,23 @@ mod tests {
 
     #[test]
     fn closes_in_its_time_and_holds_what_is_in_reach() {
-        let mut g = SimGripper::new(SimGripperConfig::default());
-        g.close().unwrap();
+        let mut g = GripperPlant::new(GripperPlantConfig::default());
+        g.close();
         let mut t = 0.0f64;
         while g.step(1e-3, true) == GripState::Closing {
             t += 1e-3;
         }
         assert!((t - 1.0).abs() < 2e-3, "{t}");
-        assert_eq!(g.state().unwrap(), GripState::Holding);
-        g.open().unwrap();
+        assert_eq!(g.state(), GripState::Holding);
+        g.open();
         for _ in 0..1001 {
             g.step(1e-3, false);
         }
-        assert_eq!(g.state().unwrap(), GripState::Open);
-        g.close().unwrap();
+        assert_eq!(g.state(), GripState::Open);
+        g.close();
         for _ in 0..1001 {
             g.step(1e-3, false);
         }
-        assert_eq!(g.state().unwrap(), GripState::ClosedEmpty);
+        assert_eq!(g.state(), GripState::ClosedEmpty);
     }
 }

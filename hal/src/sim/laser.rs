@@ -1,7 +1,7 @@
-//! The simulated 2D laser scanner: evenly spaced beams from its mount on the base, ranges
-//! to the nearest box or person, with Gaussian range noise.
+//! The 2D laser scanner's model in the sim world: evenly spaced beams from its mount on the
+//! base, ranges to the nearest box or person, with Gaussian range noise.
 
-use crate::devices::{HalError, Laser, LaserScan};
+use moca_msgs::LaserScan;
 use crate::sim::geometry::{Circle, Rect};
 use crate::sim::rng::Rng;
 use serde::Deserialize;
@@ -9,11 +9,9 @@ use serde::Deserialize;
 /// The laser's parameters (`[laser]` of a scenario); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct SimLaserConfig {
+pub struct LaserModelConfig {
     /// Scans per second.
     pub rate_hz: f64,
-    /// Position (x, y) and yaw of the laser in the base frame.
-    pub mount: [f64; 3],
     /// Field of view (rad), centred on the laser's x axis.
     pub fov: f64,
     /// Number of beams.
@@ -24,12 +22,11 @@ pub struct SimLaserConfig {
     pub noise: f64,
 }
 
-impl Default for SimLaserConfig {
+impl Default for LaserModelConfig {
     /// A front scanner like the Summit's (270 degrees, 0.5 degree steps, 10 m); an assumption.
     fn default() -> Self {
         Self {
             rate_hz: 25.0,
-            mount: [0.3, 0.0, 0.0],
             fov: 270f64.to_radians(),
             beams: 541,
             range_max: 10.0,
@@ -38,32 +35,37 @@ impl Default for SimLaserConfig {
     }
 }
 
-/// The simulated laser.
+/// The laser's model.
 #[derive(Debug, Clone)]
-pub struct SimLaser {
-    cfg: SimLaserConfig,
-    scan: LaserScan,
+pub struct LaserModel {
+    cfg: LaserModelConfig,
+    mount: [f64; 3],
+    scan: Box<LaserScan>,
+    fresh: bool,
     next_ns: u64,
     rng: Rng,
 }
 
-impl SimLaser {
-    /// The laser; it scans first at time 0.
-    pub fn new(cfg: SimLaserConfig, seed: u64) -> Self {
-        let scan = LaserScan {
+impl LaserModel {
+    /// The laser at `mount` (x, y, yaw on the base); it scans first at time 0. At most
+    /// [`moca_msgs::MAX_BEAMS`] beams (the scenario's validation says so).
+    pub fn new(cfg: LaserModelConfig, mount: [f64; 3], seed: u64) -> Self {
+        let mut scan = Box::new(LaserScan {
             angle_min: -cfg.fov / 2.0,
             angle_increment: if cfg.beams > 1 {
                 cfg.fov / (cfg.beams - 1) as f64
             } else {
                 0.0
             },
-            ranges: vec![f64::INFINITY; cfg.beams],
             range_max: cfg.range_max,
-            stamp_ns: 0,
-        };
+            ..LaserScan::default()
+        });
+        scan.set_ranges(std::iter::repeat_n(f64::INFINITY, cfg.beams));
         Self {
             cfg,
+            mount,
             scan,
+            fresh: false,
             next_ns: 0,
             rng: Rng::new(seed, 0x1A5),
         }
@@ -76,11 +78,13 @@ impl SimLaser {
         }
         self.next_ns += (1e9 / self.cfg.rate_hz).round() as u64;
         let (s, c) = base_pose[2].sin_cos();
-        let m = self.cfg.mount;
+        let m = self.mount;
         let origin = [base_pose[0] + c * m[0] - s * m[1], base_pose[1] + s * m[0] + c * m[1]];
         let heading = base_pose[2] + m[2];
-        for (k, range) in self.scan.ranges.iter_mut().enumerate() {
-            let angle = heading + self.scan.angle_min + k as f64 * self.scan.angle_increment;
+        let (angle_min, increment) = (self.scan.angle_min, self.scan.angle_increment);
+        let n = self.scan.count as usize;
+        for (k, range) in self.scan.ranges[..n].iter_mut().enumerate() {
+            let angle = heading + angle_min + k as f64 * increment;
             let hit = boxes
                 .iter()
                 .filter_map(|b| b.ray(origin, angle))
@@ -92,14 +96,12 @@ impl SimLaser {
                 f64::INFINITY
             };
         }
-        self.scan.stamp_ns = now_ns;
+        self.fresh = true;
     }
-}
 
-impl Laser for SimLaser {
-    fn read_scan(&mut self, out: &mut LaserScan) -> Result<(), HalError> {
-        out.clone_from(&self.scan);
-        Ok(())
+    /// The scan captured since the last call, if any (its header left for its writer).
+    pub fn take_scan(&mut self) -> Option<&mut LaserScan> {
+        std::mem::take(&mut self.fresh).then_some(&mut *self.scan)
     }
 }
 
@@ -109,20 +111,21 @@ mod tests {
 
     #[test]
     fn a_wall_ahead_is_at_its_distance() {
-        let cfg = SimLaserConfig {
+        let cfg = LaserModelConfig {
             noise: 0.0,
-            ..SimLaserConfig::default()
+            ..LaserModelConfig::default()
         };
-        let mut l = SimLaser::new(cfg, 1);
+        let mut l = LaserModel::new(cfg, [0.3, 0.0, 0.0], 1);
         let wall = Rect {
             center: [3.3, 0.0],
             size: [0.2, 10.0],
             yaw: 0.0,
         };
+        assert!(l.take_scan().is_none(), "nothing captured yet");
         l.capture(0, &[0.0, 0.0, 0.0], &[wall], &[]);
-        let mut scan = LaserScan::default();
-        l.read_scan(&mut scan).unwrap();
-        let mid = scan.ranges.len() / 2;
+        let scan = *l.take_scan().unwrap();
+        assert!(l.take_scan().is_none(), "taken");
+        let mid = scan.count as usize / 2;
         // Laser at x = 0.3, wall face at 3.2.
         assert!((scan.ranges[mid] - 2.9).abs() < 1e-9, "{}", scan.ranges[mid]);
         // At 45 degrees the same wall is 2.9 / cos(45) away.

@@ -58,6 +58,18 @@ pub struct BaseControlConfig {
     /// The base's limits.
     #[serde(default)]
     pub limits: BaseLimits,
+    /// The collision monitor in whole-body locomotion, where the robot drives itself.
+    #[serde(default)]
+    pub monitor: crate::planning::monitor::MonitorConfig,
+    /// The collision monitor's margin in haptic guidance (m): the worker guides the base with
+    /// their hand beside it, and must be able to bring it nearer a table or a stand than the
+    /// margin the monitor keeps in whole-body locomotion.
+    #[serde(default = "default_haptic_margin")]
+    pub haptic_margin: f64,
+}
+
+fn default_haptic_margin() -> f64 {
+    0.03
 }
 
 /// What one admittance step did.

@@ -28,6 +28,7 @@ use crate::control::impedance::{impedance_force, pose_error, ImpedanceGains, Pos
 use crate::control::safety::{SafetyConfig, SafetyConfigError, SafetyStatus, TorqueSafety};
 use crate::control::weighted::weighted_torque;
 use crate::control::wrench::WrenchEstimator;
+use crate::planning::goal::Pose6;
 use moca_model::algorithms::{frame_jacobian, frame_placement, ReferenceFrame};
 use moca_model::terms::compute_all_terms;
 use moca_model::{Data, Model};
@@ -153,6 +154,21 @@ pub struct ArmTarget {
     pub frame: TargetFrame,
 }
 
+impl ArmTarget {
+    /// A target at `pose` (x, y, z, roll, pitch, yaw) in `frame`, moving with the linear
+    /// velocity and the yaw rate of `velocity` (its roll and pitch rates are left out).
+    pub fn at(pose: &Pose6, velocity: &[f64; 6], frame: TargetFrame) -> Self {
+        let q = UnitQuaternion::from_euler_angles(pose[3], pose[4], pose[5]);
+        let q = q.quaternion();
+        Self {
+            position: [pose[0], pose[1], pose[2]],
+            orientation: [q.i, q.j, q.k, q.w],
+            twist: [velocity[0], velocity[1], velocity[2], 0.0, 0.0, velocity[5]],
+            frame,
+        }
+    }
+}
+
 /// Parameters the follow-me task changes online; the controller approaches them smoothly.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GainTargets {
@@ -223,6 +239,17 @@ pub struct ArmOutput {
     pub law_failed: bool,
     /// What the safety stage did.
     pub safety: SafetyStatus,
+}
+
+impl ArmOutput {
+    /// The end effector's pose (x, y, z, roll, pitch, yaw).
+    pub fn ee_pose(&self) -> Pose6 {
+        let [x, y, z, w] = self.ee_orientation;
+        let q = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
+        let (r, p, yaw) = q.euler_angles();
+        let e = self.ee_position;
+        [e[0], e[1], e[2], r, p, yaw]
+    }
 }
 
 /// A controller that cannot be built, with the reason.

@@ -5,6 +5,7 @@
 
 pub mod admittance;
 pub mod arm;
+pub mod base;
 pub mod dense;
 pub mod filter;
 pub mod impedance;

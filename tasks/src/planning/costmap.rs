@@ -6,7 +6,6 @@
 //! leave a trail of ghosts); the partner is kept out by the planner instead.
 
 use serde::Deserialize;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Cost of an obstacle cell.
 pub const LETHAL: u8 = 254;
@@ -77,15 +76,33 @@ pub struct Costmap {
     static_lethal: Vec<bool>,
     /// Time (ns) a cell was last marked by the laser; 0 never.
     marked_ns: Vec<u64>,
+    /// The cells whose `marked_ns` is not 0.
+    marked: Vec<u32>,
     cost: Vec<u8>,
     distance: Vec<f32>,
     queue: Vec<u32>,
     keep_out: Option<([f64; 2], f64)>,
-    revision: u64,
+    fingerprint: u64,
 }
 
-/// The source of [`Costmap::revision`]: unique across every map of the process.
-static REVISIONS: AtomicU64 = AtomicU64::new(1);
+/// A 64-bit hash of a map's size and costs: what [`Costmap::fingerprint`] returns.
+fn fingerprint(width: usize, height: usize, cost: &[u8]) -> u64 {
+    // A multiply-xorshift mix over 8 bytes at a time (SplitMix64's finaliser per word).
+    let mix = |h: u64, w: u64| {
+        let mut z = (h ^ w).wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    };
+    let mut h = mix(width as u64, height as u64);
+    let mut chunks = cost.chunks_exact(8);
+    for c in &mut chunks {
+        h = mix(h, u64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]));
+    }
+    let mut tail = [0u8; 8];
+    tail[..chunks.remainder().len()].copy_from_slice(chunks.remainder());
+    mix(h, u64::from_le_bytes(tail))
+}
 
 impl Costmap {
     /// A map of `size` metres with its lower-left corner at `origin`, all free.
@@ -93,6 +110,7 @@ impl Costmap {
         let width = (size[0] / cfg.resolution).ceil().max(1.0) as usize;
         let height = (size[1] / cfg.resolution).ceil().max(1.0) as usize;
         let n = width * height;
+        let cost = vec![0; n];
         Self {
             cfg,
             origin,
@@ -100,18 +118,20 @@ impl Costmap {
             height,
             static_lethal: vec![false; n],
             marked_ns: vec![0; n],
-            cost: vec![0; n],
+            marked: Vec::with_capacity(n.min(1 << 16)),
+            fingerprint: fingerprint(width, height, &cost),
+            cost,
             distance: vec![f32::INFINITY; n],
             queue: Vec::with_capacity(n),
             keep_out: None,
-            revision: REVISIONS.fetch_add(1, Ordering::Relaxed),
         }
     }
 
-    /// Changes whenever the costs change (at [`Costmap::new`] and each
-    /// [`Costmap::update`]), and differs between maps: what a cache of the costs is keyed by.
-    pub fn revision(&self) -> u64 {
-        self.revision
+    /// A hash of the map's size and costs, recomputed at each [`Costmap::update`]: two maps
+    /// (or one map at two times) with the same fingerprint have the same costs, but for a
+    /// 64-bit hash's collisions. What a cache of the costs is keyed by.
+    pub fn fingerprint(&self) -> u64 {
+        self.fingerprint
     }
 
     /// Parameters.
@@ -190,8 +210,10 @@ impl Costmap {
     }
 
     /// Marks the returns of a laser scan from `origin` (world x, y) with beam headings
-    /// `heading + angle_min + k * increment`, clears the cells the beams crossed, and skips
-    /// returns within `partner_radius` of the partner.
+    /// `heading + angle_min + k * increment`, skipping returns within `partner_radius` of the
+    /// partner; and clears the marks the scan sees through: a marked cell whose nearest beam
+    /// (in angle) reaches past it by more than a cell. Costs `O(marked cells + beams)`, not the
+    /// beams' length: only a marked cell has anything to clear.
     #[allow(clippy::too_many_arguments)]
     pub fn add_scan(
         &mut self,
@@ -204,26 +226,39 @@ impl Costmap {
         range_max: f64,
         partner: Option<[f64; 2]>,
     ) {
-        let step = self.cfg.resolution;
-        for (k, &r) in ranges.iter().enumerate() {
-            let angle = heading + angle_min + k as f64 * increment;
-            let (s, c) = angle.sin_cos();
-            let hit = r.is_finite() && r <= range_max;
-            let reach = if hit { r } else { range_max };
-            // Clear along the beam, short of the return.
-            let mut d = 0.0;
-            while d < reach - step {
-                if let Some((ix, iy)) = self.cell([origin[0] + c * d, origin[1] + s * d]) {
-                    self.marked_ns[iy * self.width + ix] = 0;
-                }
-                d += step;
+        let res = self.cfg.resolution;
+        if !(origin.iter().chain([&heading, &angle_min, &increment, &range_max]).all(|v| v.is_finite())) {
+            return;
+        }
+        let reach = |r: f64| if r.is_finite() && r <= range_max { r } else { range_max };
+        let mut k = 0;
+        while k < self.marked.len() {
+            let i = self.marked[k] as usize;
+            let p = self.center(i % self.width, i / self.width);
+            let (dx, dy) = (p[0] - origin[0], p[1] - origin[1]);
+            let bearing = (dy.atan2(dx) - heading - angle_min).rem_euclid(std::f64::consts::TAU);
+            let beam = if increment > 0.0 { (bearing / increment).round() } else { 0.0 };
+            let seen_through = (beam as usize) < ranges.len() && dx.hypot(dy) < reach(ranges[beam as usize]) - res;
+            if seen_through {
+                self.marked_ns[i] = 0;
+                self.marked.swap_remove(k);
+            } else {
+                k += 1;
             }
-            if hit {
-                let p = [origin[0] + c * r, origin[1] + s * r];
-                let is_partner = partner.is_some_and(|q| (p[0] - q[0]).hypot(p[1] - q[1]) < self.cfg.partner_radius);
-                if let (false, Some((ix, iy))) = (is_partner, self.cell(p)) {
-                    self.marked_ns[iy * self.width + ix] = now_ns.max(1);
+        }
+        for (k, &r) in ranges.iter().enumerate() {
+            if !(r.is_finite() && r <= range_max) {
+                continue;
+            }
+            let (s, c) = (heading + angle_min + k as f64 * increment).sin_cos();
+            let p = [origin[0] + c * r, origin[1] + s * r];
+            let is_partner = partner.is_some_and(|q| (p[0] - q[0]).hypot(p[1] - q[1]) < self.cfg.partner_radius);
+            if let (false, Some((ix, iy))) = (is_partner, self.cell(p)) {
+                let i = iy * self.width + ix;
+                if self.marked_ns[i] == 0 {
+                    self.marked.push(i as u32);
                 }
+                self.marked_ns[i] = now_ns.max(1);
             }
         }
     }
@@ -238,23 +273,42 @@ impl Costmap {
     /// Fades old laser marks and recomputes the inflated costs (a brushfire from the
     /// obstacles, out to the inflation radius).
     pub fn update(&mut self, now_ns: u64) {
-        self.revision = REVISIONS.fetch_add(1, Ordering::Relaxed);
         let fade = (self.cfg.fade_time * 1e9) as u64;
         let res = self.cfg.resolution as f32;
         self.queue.clear();
-        let keep_out = self.keep_out;
-        for i in 0..self.cost.len() {
-            if self.marked_ns[i] != 0 && now_ns.saturating_sub(self.marked_ns[i]) > fade {
+        let mut k = 0;
+        while k < self.marked.len() {
+            let i = self.marked[k] as usize;
+            if now_ns.saturating_sub(self.marked_ns[i]) > fade {
                 self.marked_ns[i] = 0;
+                self.marked.swap_remove(k);
+            } else {
+                k += 1;
             }
-            let inside_keep_out = keep_out.is_some_and(|(c, r)| {
-                let p = self.center(i % self.width, i / self.width);
-                (p[0] - c[0]).hypot(p[1] - c[1]) < r
-            });
-            let obstacle = self.static_lethal[i] || self.marked_ns[i] != 0 || inside_keep_out;
+        }
+        for i in 0..self.cost.len() {
+            let obstacle = self.static_lethal[i] || self.marked_ns[i] != 0;
             self.distance[i] = if obstacle { 0.0 } else { f32::INFINITY };
             if obstacle {
                 self.queue.push(i as u32);
+            }
+        }
+        // The keep-out disk: the cells whose centre is inside it, within its bounding box.
+        if let Some((c, r)) = self.keep_out {
+            let res = self.cfg.resolution;
+            let cells = |lo: f64, origin: f64, n: usize| ((lo - origin) / res - 0.5).ceil().clamp(0.0, n as f64) as usize;
+            let (x0, x1) = (cells(c[0] - r, self.origin[0], self.width), cells(c[0] + r, self.origin[0], self.width));
+            let (y0, y1) = (cells(c[1] - r, self.origin[1], self.height), cells(c[1] + r, self.origin[1], self.height));
+            for iy in y0..y1 {
+                for ix in x0..x1 {
+                    let p = self.center(ix, iy);
+                    let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+                    let i = iy * self.width + ix;
+                    if dx * dx + dy * dy < r * r && self.distance[i] != 0.0 {
+                        self.distance[i] = 0.0;
+                        self.queue.push(i as u32);
+                    }
+                }
             }
         }
         // Brushfire with 8-neighbour steps (a chamfer distance, within 8 % of Euclidean).
@@ -301,6 +355,7 @@ impl Costmap {
                 0
             };
         }
+        self.fingerprint = fingerprint(self.width, self.height, &self.cost);
     }
 
     /// Every cell's obstacle distance (see [`Costmap::obstacle_distance`]), row by row.

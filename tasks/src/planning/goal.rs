@@ -30,6 +30,17 @@ fn yaw_of(r: &UnitQuaternion<f64>) -> f64 {
     x.y.atan2(x.x)
 }
 
+/// `pose` (world) in the frame of the base at `base` (x, y, yaw): the same point and
+/// orientation seen from the base.
+pub fn in_base_frame(pose: &Pose6, base: &[f64; 3]) -> Pose6 {
+    let (s, c) = base[2].sin_cos();
+    let (dx, dy) = (pose[0] - base[0], pose[1] - base[1]);
+    let q = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -base[2])
+        * UnitQuaternion::from_euler_angles(pose[3], pose[4], pose[5]);
+    let (r, p, y) = q.euler_angles();
+    [c * dx + s * dy, -s * dx + c * dy, pose[2], r, p, y]
+}
+
 /// The end effector's pose relative to the base, from both in the world.
 pub fn relative(base: &[f64; 3], ee: &Pose6) -> Isometry3<f64> {
     planar(base[0], base[1], base[2]).inverse() * iso(ee)

@@ -44,9 +44,9 @@ pub struct Heuristic2d {
     /// (units).
     step_cost: [[u32; 2]; 256],
     /// The costmap's costs at the lattice cells, with a border of blocked cells one wide
-    /// (rows of `cw + 2`), and the map revision they were read at.
+    /// (rows of `cw + 2`), and the map fingerprint they were read at.
     cost: Vec<u8>,
-    revision: Option<u64>,
+    fingerprint: Option<u64>,
     /// Per bordered lattice cell: its cost-to-goal so far and whether it is closed
     /// ([`CLOSED`]).
     value: Vec<u32>,
@@ -75,7 +75,7 @@ impl Heuristic2d {
             metres: (step / UNITS) as f32,
             step_cost,
             cost: vec![u8::MAX; n],
-            revision: None,
+            fingerprint: None,
             value: vec![BLOCKED; n],
             touched: Vec::with_capacity(n),
             queue: RadixHeap::with_capacity(1024),
@@ -100,11 +100,12 @@ impl Heuristic2d {
         }
     }
 
-    /// Reads the lattice's costs from `map` unless they were read at its current revision. A
+    /// Reads the lattice's costs from `map` unless they were read from costs of the same
+    /// fingerprint. A
     /// cell that becomes blocked or free gets the matching unreached entry; the others keep
     /// theirs (the cells the last search touched are reset by the next start).
     fn read_costs(&mut self, map: &Costmap) {
-        if self.revision == Some(map.revision()) {
+        if self.fingerprint == Some(map.fingerprint()) {
             return;
         }
         let (w, s) = (map.size().0, self.step_cells);
@@ -124,7 +125,7 @@ impl Heuristic2d {
                 *c = new;
             }
         }
-        self.revision = Some(map.revision());
+        self.fingerprint = Some(map.fingerprint());
     }
 
     /// Starts a search for the lattice cell `goal`, guided toward `start`.

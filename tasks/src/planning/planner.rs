@@ -62,8 +62,23 @@ pub struct PlannerConfig {
 }
 
 impl Default for PlannerConfig {
-    /// The Summit-XL Steel's footprint as the sim models it (0.6 x 0.55 m).
+    /// What the robot plans with: the Summit-XL Steel's footprint as the sim models it (0.6 x
+    /// 0.55 m) with a 0.1 m padding (the whole-body controller tracks the end effector, and the
+    /// base follows the plan within a few centimetres), and a turning cost of 1 m per rad (the
+    /// base keeps its heading unless the way needs a turn, so the spline does not wobble).
     fn default() -> Self {
+        Self {
+            padding: 0.1,
+            rotation_cost: 1.0,
+            ..Self::unpadded()
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// The footprint unpadded and a light turning cost (0.2 m per rad): the planner benchmark's
+    /// parameters, and its tests'.
+    pub fn unpadded() -> Self {
         Self {
             footprint: SUMMIT_FOOTPRINT,
             padding: 0.0,
@@ -707,7 +722,7 @@ mod tests {
         for bins in [8, 16, 36] {
             let cfg = PlannerConfig {
                 yaw_bins: bins,
-                ..PlannerConfig::default()
+                ..PlannerConfig::unpadded()
             };
             let planner = Planner::new(cfg, &map);
             let turn_cost = cfg.rotation_cost * 2.0 * PI / bins as f64;

@@ -1,0 +1,288 @@
+//! The scenario file (`config/scenarios/*.toml`; the format is in `config/README.md`): the
+//! world's plants and sensors, its obstacles and people, the partner's script, the toolbox and
+//! the carriage; validated on reading, naming the offending key.
+
+use crate::sim::arm::{ArmPlantConfig, ArmPlantError};
+use crate::sim::base::BasePlantConfig;
+use crate::sim::camera::CameraModelConfig;
+use crate::sim::geometry::Rect;
+use crate::sim::gripper::GripperPlantConfig;
+use crate::sim::laser::LaserModelConfig;
+use serde::Deserialize;
+
+/// A scenario file (`config/scenarios/*.toml`; the format is in `config/README.md`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name, for reports.
+    pub name: String,
+    /// Simulated duration (s).
+    pub duration: f64,
+    /// Default seed of the randomness.
+    #[serde(default)]
+    pub seed: u64,
+    /// The arm plant.
+    #[serde(default)]
+    pub arm: ArmPlantConfig,
+    /// The base plant.
+    #[serde(default)]
+    pub base: BasePlantConfig,
+    /// The camera.
+    #[serde(default)]
+    pub camera: CameraModelConfig,
+    /// The laser.
+    #[serde(default)]
+    pub laser: LaserModelConfig,
+    /// The hand.
+    #[serde(default)]
+    pub gripper: GripperPlantConfig,
+    /// Static boxes.
+    #[serde(default)]
+    pub obstacle: Vec<Rect>,
+    /// Other people walking.
+    #[serde(default)]
+    pub walker: Vec<WalkerConfig>,
+    /// The partner.
+    pub partner: PartnerConfig,
+    /// The object to carry.
+    pub toolbox: ToolboxConfig,
+    /// Where the robot carries it, in the base frame (m).
+    pub carriage: [f64; 3],
+}
+
+/// A person walking a path (a moving obstacle).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WalkerConfig {
+    /// Waypoints (m).
+    pub path: Vec<[f64; 2]>,
+    /// Walking speed (m/s).
+    pub speed: f64,
+    /// Back to the first waypoint after the last.
+    #[serde(default)]
+    pub looped: bool,
+}
+
+/// The partner and their script.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PartnerConfig {
+    /// Start position (m).
+    pub start: [f64; 2],
+    /// Start heading (rad).
+    #[serde(default)]
+    pub heading: f64,
+    /// Body height (m); the skeleton scales with it.
+    #[serde(default = "default_height")]
+    pub height: f64,
+    /// The script, in order.
+    pub step: Vec<PartnerStep>,
+}
+
+fn default_height() -> f64 {
+    1.75
+}
+
+/// One step of the partner's script.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum PartnerStep {
+    /// Walk straight to a point.
+    Walk {
+        /// Where (m).
+        to: [f64; 2],
+        /// How fast (m/s).
+        speed: f64,
+    },
+    /// Stand still.
+    Pause {
+        /// How long (s).
+        seconds: f64,
+    },
+    /// Push the end effector toward `target` (world, m) with at most `max_force` (N); when it
+    /// has been within `tolerance` for half a second, press the button. The partner walks
+    /// along beside the hand: at `GUIDE_REACH` from it, on the side (in the robot's frame)
+    /// where they stood when the step began, and clear of the robot's footprint.
+    Guide {
+        /// Where the hand should go.
+        target: [f64; 3],
+        /// How close is there (m).
+        #[serde(default = "default_tolerance")]
+        tolerance: f64,
+        /// Bound of the push (N).
+        #[serde(default = "default_max_force")]
+        max_force: f64,
+    },
+    /// Wait, facing the robot, until its end effector is within `within` (x-y, m): a worker
+    /// leading the robot looks back for it; after `patience` seconds they walk back toward it
+    /// at `speed` until it is within reach.
+    WaitRobot {
+        /// How close (m).
+        within: f64,
+        /// How long before walking back (s).
+        #[serde(default = "default_patience")]
+        patience: f64,
+        /// Walking back (m/s).
+        #[serde(default = "default_return_speed")]
+        speed: f64,
+    },
+    /// Turn on the spot to face `heading` (rad, world) at `speed` (rad/s).
+    Turn {
+        /// The heading to face.
+        heading: f64,
+        /// How fast (rad/s).
+        speed: f64,
+    },
+    /// Stand still for `seconds` where the camera does not detect them (behind a shelf, in
+    /// glare); the laser still sees them.
+    Unseen {
+        /// How long (s).
+        seconds: f64,
+    },
+    /// Wait for a world event.
+    WaitFor {
+        /// The event.
+        event: WorldEvent,
+    },
+}
+
+fn default_tolerance() -> f64 {
+    0.04
+}
+
+fn default_max_force() -> f64 {
+    10.0
+}
+
+fn default_patience() -> f64 {
+    8.0
+}
+
+fn default_return_speed() -> f64 {
+    0.4
+}
+
+/// Events a partner can wait for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WorldEvent {
+    /// The hand holds the toolbox.
+    ToolboxHeld,
+    /// The toolbox is on the carriage.
+    ToolboxOnCarriage,
+}
+
+/// The toolbox.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ToolboxConfig {
+    /// Its grasp point at start (world, m).
+    pub position: [f64; 3],
+    /// Mass (kg).
+    pub mass: f64,
+}
+
+/// A scenario file that cannot be used, naming what is wrong.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// Not TOML, an unknown or missing key (toml's message names it).
+    #[error("{0}")]
+    Parse(#[from] toml::de::Error),
+    /// A value out of range.
+    #[error("scenario `{key}`: {reason}")]
+    Range {
+        /// Dotted key.
+        key: String,
+        /// What it must be.
+        reason: &'static str,
+    },
+    /// The arm plant refused its parameters.
+    #[error(transparent)]
+    Arm(#[from] ArmPlantError),
+    /// The camera's model cannot image with the robot's calibration.
+    #[error(transparent)]
+    Camera(#[from] crate::sim::camera::SingularCalibration),
+}
+
+impl Scenario {
+    /// Parses and validates a scenario.
+    pub fn parse(text: &str) -> Result<Scenario, ScenarioError> {
+        let s: Scenario = toml::from_str(text)?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    fn validate(&self) -> Result<(), ScenarioError> {
+        let range = |key: String, reason| Err(ScenarioError::Range { key, reason });
+        if !(self.duration.is_finite() && self.duration > 0.0) {
+            return range("duration".into(), "must be finite and > 0");
+        }
+        for (i, o) in self.obstacle.iter().enumerate() {
+            if !(o.size[0] > 0.0 && o.size[1] > 0.0 && o.center.iter().chain([&o.yaw]).all(|v| v.is_finite())) {
+                return range(
+                    format!("obstacle[{i}]"),
+                    "needs a finite centre and yaw and a positive size",
+                );
+            }
+        }
+        for (i, w) in self.walker.iter().enumerate() {
+            if w.path.len() < 2 || !(w.speed.is_finite() && w.speed > 0.0) {
+                return range(format!("walker[{i}]"), "needs at least 2 waypoints and a speed > 0");
+            }
+        }
+        if !(self.partner.height > 1.0 && self.partner.height < 2.5) {
+            return range("partner.height".into(), "must be between 1 and 2.5 m");
+        }
+        for (i, step) in self.partner.step.iter().enumerate() {
+            let ok = match step {
+                PartnerStep::Walk { speed, to } => {
+                    *speed > 0.0 && speed.is_finite() && to.iter().all(|v| v.is_finite())
+                }
+                PartnerStep::Pause { seconds } => *seconds >= 0.0 && seconds.is_finite(),
+                PartnerStep::Guide {
+                    target,
+                    tolerance,
+                    max_force,
+                } => target.iter().all(|v| v.is_finite()) && *tolerance > 0.0 && *max_force > 0.0 && *max_force <= 50.0,
+                PartnerStep::WaitRobot {
+                    within,
+                    patience,
+                    speed,
+                } => {
+                    *within > 0.0
+                        && within.is_finite()
+                        && *patience >= 0.0
+                        && patience.is_finite()
+                        && *speed > 0.0
+                        && speed.is_finite()
+                }
+                PartnerStep::Turn { heading, speed } => heading.is_finite() && *speed > 0.0 && speed.is_finite(),
+                PartnerStep::Unseen { seconds } => *seconds >= 0.0 && seconds.is_finite(),
+                PartnerStep::WaitFor { .. } => true,
+            };
+            if !ok {
+                return range(
+                    format!("partner.step[{i}]"),
+                    "speeds and tolerances > 0, durations >= 0, forces in (0, 50] N, finite targets",
+                );
+            }
+        }
+        if !(self.toolbox.mass > 0.0 && self.toolbox.mass < 10.0) {
+            return range("toolbox.mass".into(), "must be in (0, 10) kg (the Panda carries 3 kg)");
+        }
+        for (key, rate) in [
+            ("camera.rate_hz", self.camera.rate_hz),
+            ("laser.rate_hz", self.laser.rate_hz),
+            ("base.odometry_rate_hz", self.base.odometry_rate_hz),
+        ] {
+            if !(rate.is_finite() && rate > 0.0 && rate <= 1000.0) {
+                return range(key.into(), "must be in (0, 1000] Hz (the world steps at 1 kHz)");
+            }
+        }
+        if self.laser.beams == 0 || self.laser.beams > moca_msgs::MAX_BEAMS {
+            return range("laser.beams".into(), "must be between 1 and 1081 (what a scan message holds)");
+        }
+        Ok(())
+    }
+}
+

@@ -1,0 +1,588 @@
+//! What a run records, whichever runner ran it (the lockstep or the processes on the
+//! runtime): the observer that turns what the robot and the world did in one tick into the
+//! recording's rows, the plots' trace and the report's figures.
+
+use moca_hal::devices::GripState;
+use moca_hal::sim::world::Scenario;
+use moca_msgs::SimTruth;
+use moca_runtime::msg::{Distribution, LoopStatsMsg};
+use moca_tasks::followme::{FollowMeConfig, FollowMode};
+use moca_tasks::planning::goal::Pose6;
+use moca_tasks::vision::tracker::PartnerState;
+use moca_tasks::vision::HumanEstimate;
+use serde::Serialize;
+
+/// The robot has arrived when its end effector is within `delta_safety` + this of the
+/// partner at their final place (m), as the end-to-end test asks.
+pub const ARRIVAL_SLACK: f64 = 0.3;
+/// Standard gravity (m/s^2).
+const GRAVITY: f64 = 9.80665;
+
+/// Magic of a recording file, then the number of f64 per record (u32 LE), then records.
+pub const RECORDING_MAGIC: &[u8; 8] = b"MOCASIM1";
+
+/// The recorded columns, in order (one f64 each, little-endian).
+pub const RECORD_COLUMNS: [&str; 55] = [
+    "t",
+    "base_x",
+    "base_y",
+    "base_yaw",
+    "odom_x",
+    "odom_y",
+    "odom_yaw",
+    "q1",
+    "q2",
+    "q3",
+    "q4",
+    "q5",
+    "q6",
+    "q7",
+    "dq1",
+    "dq2",
+    "dq3",
+    "dq4",
+    "dq5",
+    "dq6",
+    "dq7",
+    "tcp_x",
+    "tcp_y",
+    "tcp_z",
+    "tau1",
+    "tau2",
+    "tau3",
+    "tau4",
+    "tau5",
+    "tau6",
+    "tau7",
+    "base_torque_x",
+    "base_torque_y",
+    "base_torque_yaw",
+    "push_x",
+    "push_y",
+    "push_z",
+    "collisions",
+    "partner_step",
+    "toolbox",
+    "gripper",
+    "mode",
+    "partner_x",
+    "partner_y",
+    "tracked",
+    "tracked_x",
+    "tracked_y",
+    "goal_x",
+    "goal_y",
+    "ee_force",
+    "ee_des_x",
+    "ee_des_y",
+    "base_ref_x",
+    "base_ref_y",
+    "base_ref_yaw",
+];
+
+/// A run's summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunReport {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed.
+    pub seed: u64,
+    /// Simulated time (s).
+    pub simulated_s: f64,
+    /// Ticks run.
+    pub ticks: u64,
+    /// Collisions of the base's footprint.
+    pub collisions: u32,
+    /// Time in collision (s).
+    pub collision_s: f64,
+    /// Distance the base travelled (m).
+    pub base_travel_m: f64,
+    /// The partner's script step at the end.
+    pub partner_step: usize,
+    /// Arm cycles whose law failed (safe command sent).
+    pub law_failures: u64,
+    /// Arm cycles where the safety stage flagged a fault.
+    pub safety_faults: u64,
+    /// Largest push of the partner on the hand (N).
+    pub max_push_n: f64,
+    /// Records written.
+    pub records: u64,
+    /// Vision estimates published (10 Hz).
+    pub vision_estimates: u64,
+    /// Of those, with the partner tracked (seen in that frame).
+    pub partner_tracked: u64,
+    /// Times the published partner identity changed.
+    pub partner_switches: u64,
+    /// Median and 95th percentile of the tracked neck's error against the truth (m).
+    pub neck_error_m: [f64; 2],
+    /// Times a goal was turned to face the partner again.
+    pub refaces: u64,
+    /// The goals sent: when (s), x, y (the end effector's, m).
+    pub goals_sent: Vec<[f64; 3]>,
+    /// Replans that failed.
+    pub plan_failures: u64,
+    /// Base cycles the collision monitor slowed.
+    pub monitor_stops: u64,
+    /// Where the toolbox ended (resting, in_hand, on_carriage).
+    pub toolbox: String,
+    /// Every mode the follow-me machine entered, with when (s).
+    pub timeline: Vec<ModeChange>,
+    /// Smallest clearance of the base's footprint to an obstacle (m, 0: touching).
+    pub min_obstacle_clearance_m: f64,
+    /// Smallest clearance of the footprint to the partner's body (m).
+    pub min_partner_clearance_m: f64,
+    /// Smallest x-y distance from the end effector to the partner in visual guidance (m;
+    /// the interaction zone is `delta_human`). Infinite if never in visual guidance.
+    pub min_visual_partner_distance_m: f64,
+    /// The end effector's x-y distance to the partner at the end (m).
+    pub final_partner_distance_m: f64,
+    /// The partner's impulse in haptic guidance from the estimated end-effector force, as the
+    /// paper computes it (N s).
+    pub haptic_impulse_ns: f64,
+    /// The same from the push the sim's partner applied (N s).
+    pub haptic_push_impulse_ns: f64,
+    /// When the hand took the toolbox (s), if it did.
+    pub grasp_s: Option<f64>,
+    /// When the robot first came within `delta_safety + 0.3` m of the partner at their final
+    /// place (s), if it did.
+    pub arrival_s: Option<f64>,
+    /// Carrying the toolbox by hand over the same time, from the grasp to the arrival (or to the
+    /// end): m g T (N s).
+    pub by_hand_impulse_ns: f64,
+    /// Wall-clock compute time of each task's step in the lockstep process (it has no
+    /// periodic loops to wake: wake-up latency does not apply); empty on the runtime.
+    pub compute: Vec<TaskTiming>,
+    /// Every process's loop statistics, on the multi-process runtime; empty in the lockstep.
+    pub loops: Vec<LoopReport>,
+    /// Collisions of the footprint: when, where, what.
+    pub hits: Vec<HitReport>,
+    /// Sampled signals for the plots (every `trace_every` ticks; not serialised).
+    #[serde(skip)]
+    pub trace: Vec<TracePoint>,
+}
+
+/// A mode the follow-me machine entered.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModeChange {
+    /// When (s).
+    pub t: f64,
+    /// visual, haptic, grasp, place, stopped, release, return.
+    pub mode: &'static str,
+}
+
+/// One task's compute time per step (ns).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TaskTiming {
+    /// The task.
+    pub task: &'static str,
+    /// Its rate (Hz).
+    pub rate_hz: f64,
+    /// Steps timed, min, p50, p99, p99.9, max (ns).
+    pub count: u64,
+    /// See `count`.
+    pub min_ns: u64,
+    /// See `count`.
+    pub p50_ns: u64,
+    /// See `count`.
+    pub p99_ns: u64,
+    /// See `count`.
+    pub p999_ns: u64,
+    /// See `count`.
+    pub max_ns: u64,
+}
+
+/// A collision of the footprint.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct HitReport {
+    /// When (s).
+    pub t: f64,
+    /// The base's true pose (x, y, yaw).
+    pub pose: [f64; 3],
+    /// What it touched: `obstacle[i]`, `partner` or `walker[i]`.
+    pub with: String,
+}
+
+/// Signals sampled for the plots.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TracePoint {
+    /// Sim time (s).
+    pub t: f64,
+    /// The base's true pose.
+    pub base: [f64; 3],
+    /// The end effector (x, y).
+    pub ee: [f64; 2],
+    /// The planned end effector in visual guidance (NaN otherwise).
+    pub ee_planned: [f64; 2],
+    /// The planned base in visual guidance (NaN otherwise).
+    pub base_planned: [f64; 2],
+    /// The partner's true position.
+    pub partner: [f64; 2],
+    /// The partner as tracked (NaN when not seen in the latest estimate).
+    pub tracked: [f64; 2],
+    /// x-y distance from the end effector to the partner (truth, m).
+    pub distance: f64,
+    /// Norm of the joint velocities (rad/s).
+    pub joint_speed: f64,
+    /// Norm of the estimated end-effector force (N).
+    pub ee_force: f64,
+    /// The partner tracked in the latest estimate.
+    pub partner_tracked: bool,
+    /// The follow-me mode (its code, see `FollowMode::code`).
+    pub mode: f64,
+    /// The partner's script step.
+    pub partner_step: usize,
+}
+
+/// One loop's statistics on the runtime.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoopReport {
+    /// The loop (its process).
+    pub name: String,
+    /// Its rate (Hz).
+    pub rate_hz: f64,
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles that ended after the next deadline.
+    pub overruns: u64,
+    /// Periods skipped after an overrun.
+    pub missed_periods: u64,
+    /// Wake-up latency: wake-up minus deadline (ns).
+    pub wakeup: Distribution,
+    /// Compute time of the step (ns).
+    pub compute: Distribution,
+    /// SCHED_FIFO priority, 0 when not real-time.
+    pub priority: u32,
+}
+
+impl LoopReport {
+    /// The report of a loop's statistics message.
+    pub fn of(m: &LoopStatsMsg) -> Self {
+        Self {
+            name: m.name_str().to_owned(),
+            rate_hz: if m.period_ns > 0 { 1e9 / m.period_ns as f64 } else { 0.0 },
+            cycles: m.cycles,
+            overruns: m.overruns,
+            missed_periods: m.missed_periods,
+            wakeup: m.wakeup,
+            compute: m.compute,
+            priority: m.priority,
+        }
+    }
+
+    /// Overruns per cycle.
+    pub fn overrun_share(&self) -> f64 {
+        self.overruns as f64 / self.cycles.max(1) as f64
+    }
+}
+
+/// What the follow-me process last decided, as the observer sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FollowMeView {
+    /// The mode.
+    pub mode: FollowMode,
+    /// The end-effector goal of visual guidance.
+    pub goal: Option<Pose6>,
+    /// Goals sent so far.
+    pub goals: u32,
+    /// Goals turned to face the partner again so far.
+    pub refaces: u32,
+}
+
+/// Everything one tick shows: the world's truth and what each process last published.
+#[derive(Debug, Clone, Copy)]
+pub struct Observation {
+    /// The world (after the tick's step).
+    pub truth: SimTruth,
+    /// The odometry the robot believes.
+    pub odometry: [f64; 3],
+    /// The mode the arm tracks (before the follow-me process's first step: its initial one).
+    pub mode: FollowMode,
+    /// The follow-me process's output, once it has stepped.
+    pub followme: Option<FollowMeView>,
+    /// The vision's latest estimate.
+    pub estimate: Option<HumanEstimate>,
+    /// The arm's torque command (Nm).
+    pub tau: [f64; 7],
+    /// The arm's torque on the base's virtual joints.
+    pub base_torque: [f64; 3],
+    /// The estimated end-effector wrench.
+    pub ee_wrench: [f64; 6],
+    /// The arm's target position when it is in the world (a planned trajectory or a hold).
+    pub target_world: Option<[f64; 3]>,
+    /// The planner's base reference (x, y, yaw), when there is one.
+    pub base_reference: Option<[f64; 3]>,
+    /// The hand.
+    pub gripper: GripState,
+}
+
+/// The observer of a run: fed every tick (or every sample of a recorder), it keeps the
+/// report's figures and builds the recording's rows and the plots' trace.
+#[derive(Debug, Clone)]
+pub struct RunObserver {
+    report: RunReport,
+    delta_safety: f64,
+    toolbox_mass: f64,
+    partner_height: f64,
+    final_step: usize,
+    partner_id: u32,
+    goals_seen: u32,
+    neck_errors: Vec<f64>,
+}
+
+impl RunObserver {
+    /// For a run of `scenario` with `seed` and the follow-me parameters `followme`.
+    pub fn new(scenario: &Scenario, seed: u64, followme: &FollowMeConfig) -> Self {
+        Self {
+            report: RunReport {
+                scenario: scenario.name.clone(),
+                seed,
+                simulated_s: 0.0,
+                ticks: 0,
+                collisions: 0,
+                collision_s: 0.0,
+                base_travel_m: 0.0,
+                partner_step: 0,
+                law_failures: 0,
+                safety_faults: 0,
+                max_push_n: 0.0,
+                records: 0,
+                vision_estimates: 0,
+                partner_tracked: 0,
+                partner_switches: 0,
+                neck_error_m: [f64::NAN; 2],
+                refaces: 0,
+                goals_sent: Vec::new(),
+                plan_failures: 0,
+                monitor_stops: 0,
+                toolbox: String::new(),
+                timeline: Vec::new(),
+                min_obstacle_clearance_m: f64::INFINITY,
+                min_partner_clearance_m: f64::INFINITY,
+                min_visual_partner_distance_m: f64::INFINITY,
+                final_partner_distance_m: f64::NAN,
+                haptic_impulse_ns: 0.0,
+                haptic_push_impulse_ns: 0.0,
+                grasp_s: None,
+                arrival_s: None,
+                by_hand_impulse_ns: 0.0,
+                compute: Vec::new(),
+                loops: Vec::new(),
+                hits: Vec::new(),
+                trace: Vec::new(),
+            },
+            delta_safety: followme.delta_safety,
+            toolbox_mass: scenario.toolbox.mass,
+            partner_height: scenario.partner.height,
+            // The partner's last script step: they have arrived at the final place.
+            final_step: scenario.partner.step.len().saturating_sub(1),
+            partner_id: 0,
+            goals_seen: 0,
+            neck_errors: Vec::new(),
+        }
+    }
+
+    /// Whether a partner was ever chosen (a lost one is then searched for again).
+    pub fn partner_known(&self) -> bool {
+        self.partner_id != 0
+    }
+
+    /// One tick of `dt` seconds: the impulses, the distances, the grasp and the arrival, the
+    /// modes entered and the goals sent.
+    pub fn observe(&mut self, o: &Observation, dt: f64) {
+        let r = &mut self.report;
+        let t = &o.truth;
+        let now = t.sim_time_ns as f64 * 1e-9;
+        let push_n = norm3(&t.push);
+        r.max_push_n = r.max_push_n.max(push_n);
+        let distance = partner_distance(t);
+        if let Some(fm) = o.followme {
+            if r.timeline.last().is_none_or(|m| m.mode != fm.mode.name()) {
+                r.timeline.push(ModeChange {
+                    t: now,
+                    mode: fm.mode.name(),
+                });
+            }
+            if fm.goals != self.goals_seen {
+                self.goals_seen = fm.goals;
+                if let Some(g) = fm.goal {
+                    r.goals_sent.push([now, g[0], g[1]]);
+                }
+            }
+            r.refaces = u64::from(fm.refaces);
+            match fm.mode {
+                FollowMode::Visual => r.min_visual_partner_distance_m = r.min_visual_partner_distance_m.min(distance),
+                FollowMode::Haptic => {
+                    r.haptic_impulse_ns += norm3(&o.ee_wrench) * dt;
+                    r.haptic_push_impulse_ns += push_n * dt;
+                }
+                FollowMode::Manipulation(_) => {}
+            }
+        }
+        if r.grasp_s.is_none() && t.toolbox == 1 {
+            r.grasp_s = Some(now);
+        }
+        if r.arrival_s.is_none()
+            && t.partner_step as usize >= self.final_step
+            && distance <= self.delta_safety + ARRIVAL_SLACK
+        {
+            r.arrival_s = Some(now);
+        }
+        r.min_obstacle_clearance_m = t.min_clearance[0];
+        r.min_partner_clearance_m = t.min_clearance[1];
+        r.ticks += 1;
+    }
+
+    /// A new vision estimate, seen with the world at `truth`.
+    pub fn estimate(&mut self, est: &HumanEstimate, truth: &SimTruth) {
+        let r = &mut self.report;
+        r.vision_estimates += 1;
+        if est.partner_id != 0 && self.partner_id != 0 && est.partner_id != self.partner_id {
+            r.partner_switches += 1;
+        }
+        if est.partner_id != 0 {
+            self.partner_id = est.partner_id;
+        }
+        if est.state == PartnerState::Tracked {
+            r.partner_tracked += 1;
+            if let Some(p) = est.position {
+                let neck = moca_hal::sim::world::skeleton(
+                    [truth.partner[0], truth.partner[1]],
+                    truth.partner[2],
+                    self.partner_height,
+                )[1];
+                self.neck_errors
+                    .push(((p[0] - neck[0]).powi(2) + (p[1] - neck[1]).powi(2) + (p[2] - neck[2]).powi(2)).sqrt());
+            }
+        }
+    }
+
+    /// The plots' signals at this tick.
+    pub fn trace(&mut self, o: &Observation) {
+        let t = &o.truth;
+        let visual = o.followme.is_some_and(|f| f.mode == FollowMode::Visual);
+        let seen = tracked(o.estimate);
+        self.report.trace.push(TracePoint {
+            t: t.sim_time_ns as f64 * 1e-9,
+            base: t.base_pose,
+            ee: [t.tcp[0], t.tcp[1]],
+            ee_planned: o
+                .target_world
+                .filter(|_| visual)
+                .map_or([f64::NAN; 2], |p| [p[0], p[1]]),
+            base_planned: o.base_reference.map_or([f64::NAN; 2], |p| [p[0], p[1]]),
+            partner: [t.partner[0], t.partner[1]],
+            tracked: seen.map_or([f64::NAN; 2], |p| [p[0], p[1]]),
+            distance: partner_distance(t),
+            joint_speed: norm(&t.dq),
+            ee_force: norm3(&o.ee_wrench),
+            partner_tracked: seen.is_some(),
+            mode: f64::from(o.mode.code()),
+            partner_step: t.partner_step as usize,
+        });
+    }
+
+    /// The recording's row at this tick ([`RECORD_COLUMNS`]).
+    pub fn row(&mut self, o: &Observation) -> [f64; RECORD_COLUMNS.len()] {
+        let t = &o.truth;
+        let mut row = [0.0; RECORD_COLUMNS.len()];
+        let mut k = 0;
+        let mut put = |v: f64| {
+            row[k] = v;
+            k += 1;
+        };
+        put(t.sim_time_ns as f64 * 1e-9);
+        t.base_pose.iter().for_each(|v| put(*v));
+        o.odometry.iter().for_each(|v| put(*v));
+        t.q.iter().chain(t.dq.iter()).for_each(|v| put(*v));
+        t.tcp.iter().for_each(|v| put(*v));
+        o.tau.iter().for_each(|v| put(*v));
+        o.base_torque.iter().for_each(|v| put(*v));
+        t.push.iter().for_each(|v| put(*v));
+        put(f64::from(t.collisions));
+        put(f64::from(t.partner_step));
+        put(f64::from(t.toolbox));
+        put(f64::from(o.gripper.code()));
+        put(f64::from(o.mode.code()));
+        put(t.partner[0]);
+        put(t.partner[1]);
+        put(f64::from(u8::from(tracked(o.estimate).is_some())));
+        let shown = o.estimate.and_then(|e| e.position).unwrap_or([f64::NAN; 3]);
+        put(shown[0]);
+        put(shown[1]);
+        let goal = o.followme.and_then(|f| f.goal);
+        put(goal.map_or(f64::NAN, |g| g[0]));
+        put(goal.map_or(f64::NAN, |g| g[1]));
+        put(norm3(&o.ee_wrench));
+        put(o.target_world.map_or(f64::NAN, |p| p[0]));
+        put(o.target_world.map_or(f64::NAN, |p| p[1]));
+        o.base_reference.unwrap_or([f64::NAN; 3]).iter().for_each(|v| put(*v));
+        debug_assert_eq!(k, RECORD_COLUMNS.len());
+        self.report.records += 1;
+        row
+    }
+
+    /// The report at the end, with the world's last truth and the counters the processes
+    /// kept.
+    pub fn finish(mut self, truth: &SimTruth, counters: &RunCounters, hits: Vec<HitReport>) -> RunReport {
+        let r = &mut self.report;
+        r.final_partner_distance_m = partner_distance(truth);
+        if let Some(grasp) = r.grasp_s {
+            let end = r.arrival_s.unwrap_or(truth.sim_time_ns as f64 * 1e-9);
+            r.by_hand_impulse_ns = self.toolbox_mass * GRAVITY * (end - grasp).max(0.0);
+        }
+        r.collisions = truth.collisions;
+        r.collision_s = truth.collision_s;
+        r.base_travel_m = truth.base_travel;
+        r.partner_step = truth.partner_step as usize;
+        r.simulated_s = truth.sim_time_ns as f64 * 1e-9;
+        r.law_failures = counters.law_failures;
+        r.safety_faults = counters.safety_faults;
+        r.plan_failures = counters.plan_failures;
+        r.monitor_stops = counters.monitor_stops;
+        r.toolbox = match truth.toolbox {
+            1 => "in_hand",
+            2 => "on_carriage",
+            _ => "resting",
+        }
+        .into();
+        r.hits = hits;
+        if !self.neck_errors.is_empty() {
+            self.neck_errors.sort_by(f64::total_cmp);
+            let e = &self.neck_errors;
+            let at = |q: f64| e[((e.len() - 1) as f64 * q).round() as usize];
+            r.neck_error_m = [at(0.5), at(0.95)];
+        }
+        self.report
+    }
+}
+
+/// What the processes counted over the run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RunCounters {
+    /// Arm cycles whose law failed.
+    pub law_failures: u64,
+    /// Arm cycles the safety stage flagged.
+    pub safety_faults: u64,
+    /// Replans that failed.
+    pub plan_failures: u64,
+    /// Base cycles the collision monitor slowed.
+    pub monitor_stops: u64,
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+fn norm3(v: &[f64]) -> f64 {
+    norm(&v[..3])
+}
+
+/// The end effector's x-y distance to the partner.
+fn partner_distance(t: &SimTruth) -> f64 {
+    (t.tcp[0] - t.partner[0]).hypot(t.tcp[1] - t.partner[1])
+}
+
+/// The partner's position when seen in the estimate.
+fn tracked(e: Option<HumanEstimate>) -> Option<[f64; 3]> {
+    e.filter(|e| e.state == PartnerState::Tracked).and_then(|e| e.position)
+}

@@ -1,0 +1,238 @@
+//! `moca sim`: the paper's experiment in simulation, into a run directory (report, plots,
+//! recording). Without `--lockstep` every node of the graph runs in its own process under the
+//! supervisor (`moca::exec::processes`); `--lockstep` runs them in this process on a virtual
+//! clock (`moca::exec::lockstep`: deterministic, faster than real time).
+
+use anyhow::{bail, Context as _, Result};
+use moca::config::MocaConfig;
+use moca::exec::lockstep::{self, LockstepOptions};
+use moca::exec::{processes, Run};
+use moca_hal::sim::world::Scenario;
+use moca_report::document as run_report;
+use std::path::{Path, PathBuf};
+
+/// The project's scenario of the paper's experiment, built in.
+const FOLLOW_ME: &str = include_str!("../../config/scenarios/follow_me.toml");
+
+/// The world, the robot and the parameters of a run, as `moca sim` and `moca process` take
+/// them.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    /// The world (default: config/scenarios/follow_me.toml).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// The robot's config (default: config/moca.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Seed of the world's randomness (default: the scenario's).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Simulated seconds (default: the scenario's duration).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Devices on other backends than the config's, e.g. `arm=replay,base=sim`.
+    #[arg(long)]
+    pub devices: Option<String>,
+    /// The arm's recording for `arm=replay` (CSV: t, q1..q7, dq1..dq7[, tau_ext1..7]).
+    #[arg(long)]
+    pub arm_replay: Option<PathBuf>,
+}
+
+impl RunArgs {
+    /// Loads the scenario and the config (the built-in ones when not given), applies the
+    /// devices, and checks the duration.
+    pub fn load(&self) -> Result<Run> {
+        let scenario = load_scenario(self.scenario.as_deref())?;
+        let mut config = match &self.config {
+            Some(p) => MocaConfig::load(p)?,
+            None => MocaConfig::builtin()?,
+        };
+        if let Some(p) = &self.arm_replay {
+            config.devices.replay.arm = Some(p.clone());
+        }
+        if let Some(d) = &self.devices {
+            config.devices.apply(d)?;
+        } else {
+            config.devices.validate()?;
+        }
+        let duration_s = self.duration.unwrap_or(scenario.duration);
+        if !(duration_s.is_finite() && duration_s > 0.0) {
+            bail!("--duration {duration_s}: must be a positive number of seconds");
+        }
+        Ok(Run {
+            seed: self.seed.unwrap_or(scenario.seed),
+            scenario,
+            config,
+            duration_s,
+        })
+    }
+
+    /// The arguments that give a node's process this run.
+    pub fn node_args(&self, run: &Run) -> Vec<String> {
+        processes::node_args(
+            self.scenario.as_deref(),
+            self.config.as_deref(),
+            self.devices.as_deref(),
+            self.arm_replay.as_deref(),
+            run.seed,
+            run.duration_s,
+        )
+    }
+}
+
+/// Arguments of `moca sim`.
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    /// All tasks in one process on a virtual clock, in a fixed order per 1 ms tick.
+    #[arg(long)]
+    lockstep: bool,
+    #[command(flatten)]
+    run: RunArgs,
+    /// The run's directory: report.md, report.json, paths.svg, signals.svg, recording.bin,
+    /// recording.mcap (default: runs/<UTC date-time>/).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Record every this many ms (recording.bin; columns in moca::run_record::RECORD_COLUMNS).
+    #[arg(long, default_value_t = 10)]
+    record_every_ms: u64,
+    /// The instance name of the processes' topics (default: sim<pid>).
+    #[arg(long)]
+    instance: Option<String>,
+    /// Run every process at SCHED_OTHER (default: the placement of the config's `[realtime]`,
+    /// where permitted).
+    #[arg(long)]
+    no_rt: bool,
+}
+
+/// `runs/<UTC date-time>`, e.g. `runs/20261215-013000`.
+fn default_run_dir() -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rest) = ((secs / 86_400) as i64, secs % 86_400);
+    // Howard Hinnant's civil-from-days.
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    PathBuf::from(format!(
+        "runs/{year:04}{month:02}{day:02}-{:02}{:02}{:02}",
+        rest / 3600,
+        rest / 60 % 60,
+        rest % 60
+    ))
+}
+
+/// The scenario in `path`, or the built-in follow-me scenario.
+pub fn load_scenario(path: Option<&Path>) -> Result<Scenario> {
+    match path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read scenario {}", p.display()))?;
+            Scenario::parse(&text).with_context(|| format!("scenario {}", p.display()))
+        }
+        None => Scenario::parse(FOLLOW_ME).context("config/scenarios/follow_me.toml"),
+    }
+}
+
+/// Runs `moca sim`.
+pub fn run(args: SimArgs) -> Result<()> {
+    let run = args.run.load()?;
+    if args.record_every_ms == 0 {
+        bail!("--record-every-ms 0: must be at least 1");
+    }
+    let dir = args.out.clone().unwrap_or_else(default_run_dir);
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
+    let followme = run.config.followme;
+    let scenario = run.scenario.clone();
+    let duration_s = run.duration_s;
+    let started = std::time::Instant::now();
+    let mut bytes = Vec::new();
+    let (report, completed) = if args.lockstep {
+        let opts = LockstepOptions {
+            run,
+            record_every: args.record_every_ms,
+            trace_every: TRACE_EVERY,
+        };
+        (lockstep::run(&opts, Some(&mut bytes))?, true)
+    } else {
+        processes::run(
+            &processes::Options {
+                node_args: args.run.node_args(&run),
+                run: &run,
+                instance: args.instance.clone(),
+                realtime: !args.no_rt,
+                record_every_ms: args.record_every_ms,
+                trace_every_ms: TRACE_EVERY,
+            },
+            &mut bytes,
+        )?
+    };
+    let wall = started.elapsed().as_secs_f64();
+    let recording = dir.join("recording.bin");
+    std::fs::write(&recording, &bytes).with_context(|| format!("cannot write {}", recording.display()))?;
+    let mcap_path = dir.join("recording.mcap");
+    let file = std::fs::File::create(&mcap_path).with_context(|| format!("cannot create {}", mcap_path.display()))?;
+    moca_report::mcap::write(std::io::BufWriter::new(file), &moca_report::mcap::rows_of(&bytes)?)
+        .with_context(|| format!("writing {}", mcap_path.display()))?;
+    let kernel = moca_runtime::rt::kernel_release();
+    let rt = moca_runtime::rt::kernel_is_preempt_rt();
+    let write = |name: &str, text: String| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))
+    };
+    write(
+        "report.md",
+        run_report::markdown(&report, &scenario, &followme, wall, &kernel, rt),
+    )?;
+    write("paths.svg", run_report::paths_svg(&report, &scenario))?;
+    write("signals.svg", run_report::signals_svg(&report, &followme))?;
+    let json = serde_json::json!({ "run_report": report, "wall_s": wall, "kernel": kernel, "preempt_rt": rt });
+    write("report.json", format!("{json:#}\n"))?;
+    println!(
+        "{}: {:.1} s simulated in {:.2} s ({:.1}x real time), seed {}, {}",
+        report.scenario,
+        report.simulated_s,
+        wall,
+        report.simulated_s / wall,
+        report.seed,
+        if args.lockstep { "lockstep" } else { "multi-process" }
+    );
+    let checks = run_report::checks(&report, &followme, run_report::has_manipulation(&scenario));
+    for c in &checks {
+        println!(
+            "  {:<52} {:>28}  {}",
+            c.what,
+            c.value,
+            if c.ok { "ok" } else { "FAILED" }
+        );
+    }
+    for l in &report.loops {
+        println!(
+            "  loop {:<10} {:>5} Hz  wake-up p99 {:>8.1} us  max {:>8.1} us  overruns {} of {}",
+            l.name,
+            l.rate_hz,
+            l.wakeup.p99 as f64 / 1e3,
+            l.wakeup.max as f64 / 1e3,
+            l.overruns,
+            l.cycles
+        );
+    }
+    println!("run directory: {}", dir.display());
+    if !completed {
+        bail!(
+            "the run stopped after {:.1} of {:.1} simulated seconds (Ctrl-C, or a process failed: see \
+             above); the run directory has what was recorded",
+            report.simulated_s,
+            duration_s
+        );
+    }
+    Ok(())
+}
+
+/// The plots sample the run every this many ticks (20 ms).
+const TRACE_EVERY: u64 = 20;

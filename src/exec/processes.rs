@@ -1,0 +1,248 @@
+//! `moca sim` on the processes: one process per node of the graph under the supervisor (the
+//! real-time ones at their configured SCHED_FIFO priority and CPU where permitted), and this
+//! process as the recorder: it samples the topics off every node's path into the run's
+//! observer, shows progress, and collects each loop's statistics at the end.
+
+use super::recorder::Recorder;
+use super::Run;
+use crate::graph;
+use anyhow::{Context as _, Result};
+use moca_report::record::{LoopReport, RunCounters, RunObserver, RunReport, RECORDING_MAGIC, RECORD_COLUMNS};
+use moca_runtime::msg::LoopStatsMsg;
+use moca_runtime::port::{Bus, LatestRead};
+use moca_runtime::process::loop_stats_topic;
+use moca_runtime::supervisor::{self, ProcessSpec, RestartPolicy, SupervisorOptions};
+use moca_runtime::topic::{self, Context};
+use moca_tasks::vision::tracker::PartnerState;
+use std::io::IsTerminal;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// What a multi-process run is given beyond the run itself: how its processes find it.
+pub struct Options<'a> {
+    /// The run.
+    pub run: &'a Run,
+    /// Arguments every node's process gets: the scenario, the config, the devices, the seed,
+    /// the duration, as `moca sim` was given them.
+    pub node_args: Vec<String>,
+    /// Instance name (default: `sim<pid>`).
+    pub instance: Option<String>,
+    /// Real-time placement of the loops (where permitted).
+    pub realtime: bool,
+    /// The recorder's period (ms).
+    pub record_every_ms: u64,
+    /// The plots' period (ms).
+    pub trace_every_ms: u64,
+}
+
+/// The processes, in start order: the consumers first, the world last (it starts the scenario
+/// once every other node answers).
+fn specs(o: &Options) -> Vec<ProcessSpec> {
+    let cfg = &o.run.config;
+    graph::NODES
+        .iter()
+        .rev()
+        .filter(|n| n.name != graph::WORLD.name || cfg.devices.any_sim())
+        .map(|n| {
+            let mut args: Vec<String> = vec!["process".into(), n.name.into()];
+            args.extend(o.node_args.iter().cloned());
+            if let (true, Some(p)) = (o.realtime, cfg.realtime.of(n.name)) {
+                args.extend(["--priority".into(), p.priority.to_string(), "--cpu".into(), p.cpu.to_string()]);
+            }
+            ProcessSpec {
+                name: n.name.into(),
+                args,
+                restart: RestartPolicy::Never,
+                max_restarts: 0,
+                restart_delay_ms: 0,
+                // The world ends the run; any node that fails ends it too.
+                stops_all: n.name == graph::WORLD.name,
+                stops_all_on_failure: true,
+            }
+        })
+        .collect()
+}
+
+/// The latest statistics of node `name`'s loop.
+fn stats_of<R: LatestRead<LoopStatsMsg>>(loops: &mut [(&str, R)], name: &str) -> Option<LoopStatsMsg> {
+    loops
+        .iter_mut()
+        .find(|(n, _)| *n == name)
+        .and_then(|(_, r)| r.latest(0))
+        .map(|s| s.msg)
+}
+
+/// The progress line of a loop's statistics.
+fn health(stats: Option<LoopStatsMsg>) -> String {
+    stats.map_or("-".to_string(), |m| {
+        format!(
+            "{} wake-up p99 {:.0} max {:.0} us, {} overruns",
+            m.name_str(),
+            m.wakeup.p99 as f64 / 1e3,
+            m.wakeup.max as f64 / 1e3,
+            m.overruns
+        )
+    })
+}
+
+/// Runs the processes and records them into `bytes` (the recording's format); returns the
+/// report, and whether the scenario ran to its end (not stopped by Ctrl-C or a failure).
+pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, bool)> {
+    let run = o.run;
+    let instance = o
+        .instance
+        .clone()
+        .unwrap_or_else(|| format!("sim{}", std::process::id()));
+    let (cleaned, _) = topic::cleanup_dead_nodes();
+    if cleaned > 0 {
+        tracing::info!("removed the iceoryx2 resources of {cleaned} dead node(s) from earlier runs");
+    }
+    let ctx = Context::new(&instance, "recorder")?;
+    let mut rec = Recorder::open(&ctx, &run.scenario)?;
+    let specs = specs(o);
+    supervisor::validate(&specs)?;
+    // Each node's loop statistics, in the graph's order.
+    let mut loops = graph::NODES
+        .iter()
+        .filter(|n| specs.iter().any(|s| s.name == n.name))
+        .map(|n| Ok((n.name, ctx.reader(&loop_stats_topic(n.name))?)))
+        .collect::<Result<Vec<_>, topic::TopicError>>()?;
+    let sup = SupervisorOptions {
+        exe: std::env::current_exe().context("cannot find the moca executable to re-execute")?,
+        instance: instance.clone(),
+        grace: Duration::from_secs(3),
+    };
+    if o.realtime {
+        // The children inherit this thread's CPU set; their hard loops move to their own CPUs.
+        let soft = run.config.realtime.soft_cpu;
+        let placed = core_affinity::get_core_ids()
+            .unwrap_or_default()
+            .into_iter()
+            .find(|c| c.id == soft)
+            .is_some_and(core_affinity::set_for_current);
+        if !placed {
+            tracing::warn!("could not keep the soft processes on CPU {soft}");
+        }
+    }
+    let supervisor = std::thread::spawn(move || supervisor::run(&specs, &sup));
+
+    bytes.extend_from_slice(RECORDING_MAGIC);
+    bytes.extend_from_slice(&(RECORD_COLUMNS.len() as u32).to_le_bytes());
+    let mut observer = RunObserver::new(&run.scenario, run.seed, &run.config.followme);
+    let mut counters = RunCounters::default();
+    let period = Duration::from_millis(o.record_every_ms);
+    let trace_every = (o.trace_every_ms / o.record_every_ms).max(1);
+    let mut last_time = 0;
+    let mut samples = 0u64;
+    let mut last_truth = None;
+    let interactive = std::io::stderr().is_terminal();
+    let mut next_progress = Instant::now();
+    let mut next = Instant::now();
+    loop {
+        let done = supervisor.is_finished();
+        if let Some(t) = rec.truth_after(last_time) {
+            let dt = (t.sim_time_ns - last_time) as f64 * 1e-9;
+            last_time = t.sim_time_ns;
+            last_truth = Some(t);
+            let s = rec.sample(t);
+            counters = s.counters;
+            if let Some(e) = s.new_estimate {
+                observer.estimate(&e, &t);
+            }
+            let obs = s.observation;
+            observer.observe(&obs, dt);
+            if samples.is_multiple_of(trace_every) {
+                observer.trace(&obs);
+            }
+            for v in &observer.row(&obs) {
+                bytes.extend_from_slice(&v.to_le_bytes());
+            }
+            samples += 1;
+            if Instant::now() >= next_progress {
+                next_progress += Duration::from_secs(if interactive { 1 } else { 10 });
+                let tracked = obs.estimate.is_some_and(|e| e.state == PartnerState::Tracked);
+                let line = format!(
+                    "t {:6.1}/{:.0} s  {:<8} partner {:4.2} m {:<9} collisions {}  {}; {}",
+                    t.sim_time_ns as f64 * 1e-9,
+                    run.duration_s,
+                    obs.followme.map_or("-", |f| f.mode.name()),
+                    (t.tcp[0] - t.partner[0]).hypot(t.tcp[1] - t.partner[1]),
+                    if tracked { "tracked" } else { "not seen" },
+                    t.collisions,
+                    health(stats_of(&mut loops, graph::ARM.name)),
+                    health(stats_of(&mut loops, graph::BASE.name)),
+                );
+                if interactive {
+                    eprint!("\r{line}");
+                } else {
+                    eprintln!("{line}");
+                }
+            }
+        }
+        if done {
+            break;
+        }
+        next += period;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            next = now;
+        }
+    }
+    if interactive {
+        eprintln!();
+    }
+    let reports = supervisor
+        .join()
+        .map_err(|_| anyhow::anyhow!("the supervisor thread panicked"))??;
+    // What is left on the topics after the last sample: the hits, the counters.
+    if let Some(t) = rec.truth_after(0) {
+        counters = rec.sample(t).counters;
+    }
+    let loop_reports: Vec<LoopReport> = loops
+        .iter_mut()
+        .filter_map(|(_, r)| r.latest(0).map(|s| LoopReport::of(&s.msg)))
+        .collect();
+    let failed: Vec<String> = reports
+        .iter()
+        .filter(|r| !r.success())
+        .map(|r| format!("{} ({:?}, signal {:?})", r.name, r.code, r.signal))
+        .collect();
+    if !failed.is_empty() {
+        tracing::warn!("process(es) failed: {}", failed.join(", "));
+    }
+    let truth = last_truth.unwrap_or_default();
+    let mut report = observer.finish(&truth, &counters, rec.hits().to_vec());
+    report.loops = loop_reports;
+    let completed = truth.finished != 0 && failed.is_empty();
+    Ok((report, completed))
+}
+
+/// The arguments that give a node's process the same run as `moca sim`'s.
+pub fn node_args(
+    scenario: Option<&Path>,
+    config: Option<&Path>,
+    devices: Option<&str>,
+    arm_replay: Option<&Path>,
+    seed: u64,
+    duration_s: f64,
+) -> Vec<String> {
+    let mut args = vec![
+        "--seed".into(),
+        seed.to_string(),
+        "--duration".into(),
+        duration_s.to_string(),
+    ];
+    for (flag, value) in [
+        ("--scenario", scenario.map(|p| p.display().to_string())),
+        ("--config", config.map(|p| p.display().to_string())),
+        ("--devices", devices.map(str::to_owned)),
+        ("--arm-replay", arm_replay.map(|p| p.display().to_string())),
+    ] {
+        if let Some(v) = value {
+            args.extend([flag.into(), v]);
+        }
+    }
+    args
+}

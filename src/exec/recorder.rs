@@ -1,0 +1,148 @@
+//! The run's recorder: it reads the graph's and the world's topics, off every node's path, and
+//! feeds what they show to the run's observer (`moca_report::record`). Both executors record
+//! through it: the lockstep after every tick, the processes at the recording's period.
+
+use crate::graph;
+use crate::nodes::wire;
+use moca_hal::devices::GripState;
+use moca_hal::sim::link;
+use moca_hal::sim::world::Scenario;
+use moca_msgs::{
+    followme_event, ArmStatus, BaseCommand, BaseVirtualTorque, FollowMeEvent, FollowMeMsg, Hit, HumanPose, Odometry,
+    PlannerStatus, SimHand, SimTruth,
+};
+use moca_report::record::{FollowMeView, HitReport, Observation, RunCounters};
+use moca_runtime::port::{Bus, LatestRead, QueueReceive};
+use moca_runtime::topic::TopicError;
+use moca_tasks::followme::FollowMode;
+use moca_tasks::vision::HumanEstimate;
+
+/// What one sample shows.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    /// The world, the robot's belief and every node's last output.
+    pub observation: Observation,
+    /// The nodes' counters.
+    pub counters: RunCounters,
+    /// The vision's estimate, when it is one the recorder had not seen.
+    pub new_estimate: Option<HumanEstimate>,
+}
+
+/// The recorder's ports.
+pub struct Recorder<B: Bus> {
+    truth: B::Reader<SimTruth>,
+    odometry: B::Reader<Odometry>,
+    followme: B::Reader<FollowMeMsg>,
+    events: B::Receiver<FollowMeEvent>,
+    human: B::Reader<HumanPose>,
+    arm: B::Reader<ArmStatus>,
+    base_torque: B::Reader<BaseVirtualTorque>,
+    base: B::Reader<BaseCommand>,
+    planner: B::Reader<PlannerStatus>,
+    hand: B::Reader<SimHand>,
+    hits_in: B::Receiver<Hit>,
+    walkers: usize,
+    goals: u32,
+    refaces: u32,
+    hits: Vec<HitReport>,
+}
+
+impl<B: Bus> Recorder<B> {
+    /// The recorder of a run of `scenario` on `bus`.
+    pub fn open(bus: &B, scenario: &Scenario) -> Result<Self, TopicError> {
+        Ok(Self {
+            truth: bus.reader(&link::TRUTH)?,
+            odometry: bus.reader(&graph::ODOMETRY)?,
+            followme: bus.reader(&graph::FOLLOWME_STATE)?,
+            events: bus.receiver(&graph::FOLLOWME_EVENTS)?,
+            human: bus.reader(&graph::HUMAN)?,
+            arm: bus.reader(&graph::ARM_STATUS)?,
+            base_torque: bus.reader(&graph::BASE_TORQUE)?,
+            base: bus.reader(&graph::BASE_COMMAND)?,
+            planner: bus.reader(&graph::PLANNER_STATUS)?,
+            hand: bus.reader(&link::HAND)?,
+            hits_in: bus.receiver(&link::HITS)?,
+            walkers: scenario.walker.len(),
+            goals: 0,
+            refaces: 0,
+            hits: Vec::new(),
+        })
+    }
+
+    /// The world's newest truth, if it is newer than `after_ns` of simulated time.
+    pub fn truth_after(&mut self, after_ns: u64) -> Option<SimTruth> {
+        self.truth.latest(0).map(|s| s.msg).filter(|t| t.sim_time_ns > after_ns)
+    }
+
+    /// What every topic shows with the world at `truth`.
+    pub fn sample(&mut self, truth: SimTruth) -> Sample {
+        let now = truth.header.stamp_ns;
+        while let Ok(Some(e)) = self.events.receive() {
+            match e.kind {
+                followme_event::NEW_GOAL => self.goals += 1,
+                followme_event::REFACED => self.refaces += 1,
+                _ => {}
+            }
+        }
+        while let Ok(Some(h)) = self.hits_in.receive() {
+            self.hits.push(HitReport {
+                t: h.time_s,
+                pose: h.pose,
+                with: match (h.obstacle, h.person) {
+                    (i, _) if i >= 0 => format!("obstacle[{i}]"),
+                    (_, 0) => "partner".into(),
+                    (_, i) if i >= 1 && i as usize <= self.walkers => format!("walker[{}]", i - 1),
+                    _ => "unknown".into(),
+                },
+            });
+        }
+        let human = self.human.latest(now);
+        let fm = self.followme.latest(now).map(|s| s.msg);
+        let fm_mode = fm.and_then(|m| FollowMode::from_code(m.mode));
+        let arm = self.arm.latest(now).map(|s| s.msg).unwrap_or_default();
+        let planner = self.planner.latest(now).map(|s| s.msg).unwrap_or_default();
+        let base = self.base.latest(now).map(|s| s.msg).unwrap_or_default();
+        let estimate = human.and_then(|s| wire::estimate_of(&s.msg));
+        let observation = Observation {
+            truth,
+            odometry: self.odometry.latest(now).map_or([0.0; 3], |s| s.msg.pose),
+            mode: fm_mode.unwrap_or(FollowMode::Haptic),
+            followme: fm_mode.zip(fm).map(|(mode, m)| FollowMeView {
+                mode,
+                goal: (m.has_goal != 0).then_some(m.goal),
+                goals: self.goals,
+                refaces: self.refaces,
+            }),
+            estimate,
+            tau: arm.tau,
+            base_torque: self.base_torque.latest(now).map_or([0.0; 3], |s| s.msg.tau),
+            ee_wrench: arm.ee_wrench,
+            target_world: (arm.header.seq > 0 && arm.target_frame == 0).then_some(arm.target_position),
+            base_reference: (planner.reference_valid != 0).then_some(planner.base_pose),
+            gripper: self
+                .hand
+                .latest(now)
+                .and_then(|s| GripState::from_code(s.msg.gripper))
+                .unwrap_or_default(),
+        };
+        let counters = RunCounters {
+            law_failures: u64::from(arm.law_failures),
+            safety_faults: u64::from(arm.safety_faults),
+            plan_failures: u64::from(planner.plan_failures),
+            monitor_stops: u64::from(base.slowed_cycles),
+        };
+        // The vision's first message says it is up (its edge publishes it when it opens), not
+        // what it saw.
+        let new_estimate = human.filter(|s| s.is_new && s.msg.header.seq > 1).and(estimate);
+        Sample {
+            observation,
+            counters,
+            new_estimate,
+        }
+    }
+
+    /// The footprint's collisions the world reported.
+    pub fn hits(&self) -> &[HitReport] {
+        &self.hits
+    }
+}

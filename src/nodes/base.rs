@@ -1,0 +1,201 @@
+//! The base node, 1 kHz: the arm's torque on the base's virtual joints in, the admittance of
+//! eq. (7) within the base's limits and its collision monitor on the planner's obstacle
+//! window, the velocity to the base's drive. It owns the base and the laser, and publishes
+//! what they report (the odometry, the scans). No fresh torque brings the base to rest within
+//! its limits, as no fresh odometry does (the monitor cannot tell where the base is); a brake
+//! from the follow-me machine brings it to rest at its deceleration limit first.
+
+use super::{devices::Devices, wire, Edge, Node, Read};
+use crate::config::MocaConfig;
+use crate::graph;
+use anyhow::Result;
+use moca_hal::devices::{Base, Laser};
+use moca_msgs::{
+    base_status, followme_event, BaseCommand, BaseVirtualTorque, FollowMeEvent, LaserScan, ObstacleWindowMsg, Odometry,
+    OBSTACLE_WINDOW_CELLS,
+};
+use moca_runtime::port::{Bus, LatestRead, LatestWrite, QueueReceive};
+use moca_tasks::control::base::{BaseController, BaseTorque};
+use moca_tasks::planning::costmap::ObstacleWindow;
+
+/// What the base node reads each cycle.
+#[derive(Debug, Clone, Default)]
+pub struct BaseIn {
+    /// The arm's torque on the base, when fresh.
+    pub torque: Option<BaseVirtualTorque>,
+    /// The base's pose (odometry), when fresh.
+    pub pose: Option<[f64; 3]>,
+    /// The planner's newest obstacle window ...
+    pub obstacles: Box<ObstacleWindowMsg>,
+    /// ... which arrived this cycle.
+    pub new_obstacles: bool,
+    /// The follow-me machine asked for a brake.
+    pub brake: bool,
+}
+
+/// What the base node decides each cycle.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BaseOut {
+    /// The velocity command and why.
+    pub command: BaseCommand,
+}
+
+/// The base node.
+pub struct BaseNode {
+    controller: BaseController,
+    window: ObstacleWindow,
+    slowed: u32,
+    bad_windows: u32,
+}
+
+impl BaseNode {
+    /// With `config`'s gains, limits and monitors, at 1 kHz.
+    pub fn new(config: &MocaConfig) -> Result<Self> {
+        Ok(Self {
+            controller: BaseController::new(&config.base, 1.0 / graph::BASE.rate_hz)?,
+            window: ObstacleWindow::new(OBSTACLE_WINDOW_CELLS),
+            slowed: 0,
+            bad_windows: 0,
+        })
+    }
+}
+
+impl Node for BaseNode {
+    type Input = BaseIn;
+    type Output = BaseOut;
+
+    fn step(&mut self, _now_ns: u64, input: &BaseIn, out: &mut BaseOut) {
+        if input.new_obstacles && wire::window_from_msg(&input.obstacles, &mut self.window).is_err() {
+            // A window that does not fit keeps the last one.
+            self.bad_windows += 1;
+        }
+        if input.brake {
+            self.controller.brake();
+        }
+        let torque = input.torque.map(|t| BaseTorque {
+            tau: t.tau,
+            whole_body: t.active != 0,
+        });
+        let mut status = 0;
+        let c = match input.pose {
+            Some(pose) => {
+                let c = self.controller.step(torque.as_ref(), &pose, &self.window);
+                if c.kept < 1.0 {
+                    self.slowed += 1;
+                    status |= base_status::SLOWED;
+                }
+                c
+            }
+            // Without odometry the monitor cannot tell where the base is: stop.
+            None => {
+                status |= base_status::STALE_INPUT;
+                self.controller.step_unmonitored(None, 0.0)
+            }
+        };
+        for (on, bit) in [
+            (c.stale_input, base_status::STALE_INPUT),
+            (c.limited, base_status::LIMITED),
+            (c.braking, base_status::BRAKING),
+        ] {
+            if on {
+                status |= bit;
+            }
+        }
+        out.command = BaseCommand {
+            twist: c.twist,
+            status,
+            slowed_cycles: self.slowed,
+            ..BaseCommand::default()
+        };
+    }
+}
+
+/// The base node's edge: the base and the laser, and its topics.
+pub struct BaseEdge<B: Bus> {
+    base: Box<dyn Base>,
+    laser: Box<dyn Laser>,
+    torque: B::Reader<BaseVirtualTorque>,
+    obstacles: B::Reader<ObstacleWindowMsg>,
+    events: B::Receiver<FollowMeEvent>,
+    odometry_out: B::Writer<Odometry>,
+    scan_out: B::Writer<LaserScan>,
+    command_out: B::Writer<BaseCommand>,
+    odometry_seq: u64,
+    scan: Box<LaserScan>,
+    /// Device errors since start.
+    pub device_errors: u64,
+}
+
+impl<B: Bus + 'static> BaseEdge<B> {
+    /// On `devices.bus`, with the base and the laser the config names.
+    pub fn open(devices: &Devices<B>) -> Result<Self> {
+        let bus = devices.bus;
+        Ok(Self {
+            base: devices.base()?,
+            laser: devices.laser()?,
+            torque: bus.reader(&graph::BASE_TORQUE)?,
+            obstacles: bus.reader(&graph::OBSTACLES)?,
+            events: bus.receiver(&graph::FOLLOWME_EVENTS)?,
+            odometry_out: bus.writer(&graph::ODOMETRY)?,
+            scan_out: bus.writer(&graph::SCAN)?,
+            command_out: bus.writer(&graph::BASE_COMMAND)?,
+            odometry_seq: 0,
+            scan: Box::default(),
+            device_errors: 0,
+        })
+    }
+}
+
+impl<B: Bus> Edge for BaseEdge<B> {
+    type Input = BaseIn;
+    type Output = BaseOut;
+
+    fn read(&mut self, now_ns: u64, input: &mut BaseIn) -> Read {
+        input.torque = self.torque.read(now_ns).fresh().map(|s| s.msg);
+        // The devices' data goes out as the device stamped it.
+        input.pose = match self.base.read_odometry() {
+            Ok(Some(mut o)) => {
+                let stamp = o.header.stamp_ns;
+                if o.header.seq != self.odometry_seq {
+                    self.odometry_seq = o.header.seq;
+                    self.odometry_out.publish(stamp, &mut o);
+                }
+                (now_ns.saturating_sub(stamp) <= graph::ODOMETRY.stale_ns()).then_some(o.pose)
+            }
+            Ok(None) => None,
+            Err(_) => {
+                self.device_errors += 1;
+                None
+            }
+        };
+        match self.laser.read_scan(&mut self.scan) {
+            Ok(true) => {
+                let stamp = self.scan.header.stamp_ns;
+                self.scan_out.publish(stamp, &mut self.scan);
+            }
+            Ok(false) => {}
+            Err(_) => self.device_errors += 1,
+        }
+        input.new_obstacles = match self.obstacles.read_new() {
+            Some(m) => {
+                *input.obstacles = *m;
+                true
+            }
+            None => false,
+        };
+        input.brake = false;
+        while let Ok(Some(e)) = self.events.receive() {
+            input.brake |= e.kind == followme_event::BRAKE;
+        }
+        Read::Ready
+    }
+
+    fn write(&mut self, now_ns: u64, out: &BaseOut) {
+        let mut command = out.command;
+        if self.base.write_twist(&command.twist).is_err() {
+            self.device_errors += 1;
+            command.status |= base_status::DEVICE_FAULT;
+        }
+        self.command_out.publish(now_ns, &mut command);
+    }
+}

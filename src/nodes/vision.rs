@@ -1,0 +1,142 @@
+//! The vision node, 100 Hz: the stereo camera's frames of 2D skeletons (25 Hz; one a step, in
+//! order: each frame counts), triangulation, filters and partner tracking
+//! (`moca_tasks::vision`), the partner's pose out at its publishing rate. A partner the
+//! follow-me machine releases is searched for again where it says. It owns the camera; its
+//! calibration is the camera's (`[camera]` of the config).
+
+use super::{devices::Devices, wire, Edge, Node, Read};
+use crate::config::MocaConfig;
+use crate::graph;
+use anyhow::Result;
+use moca_hal::devices::StereoCamera;
+use moca_msgs::{FollowMeMsg, HumanPose, Odometry, StereoFrame, View};
+use moca_runtime::port::{Bus, LatestRead, LatestWrite};
+use moca_tasks::vision::{VisionInput, VisionTask};
+
+/// What the vision node reads each step.
+#[derive(Debug, Clone, Default)]
+pub struct VisionIn {
+    /// A frame ...
+    pub frame: Box<StereoFrame>,
+    /// ... when one came.
+    pub new_frame: bool,
+    /// The base's pose at the frame (the latest odometry).
+    pub base_pose: [f64; 3],
+    /// Where the follow-me machine searches for a lost partner, if it does.
+    pub release_near: Option<[f64; 2]>,
+}
+
+/// What the vision node decides each step.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct VisionOut {
+    /// The partner's pose, when the task published one.
+    pub pose: Option<HumanPose>,
+    /// The frame was malformed (a view's count over its capacity) and was skipped.
+    pub malformed: bool,
+}
+
+/// The vision node.
+pub struct VisionNode {
+    task: VisionTask,
+    reacquire_radius: f64,
+    /// Frames skipped as malformed, since start.
+    pub malformed: u64,
+}
+
+impl VisionNode {
+    /// With `config`'s parameters and its camera's calibration.
+    pub fn new(config: &MocaConfig) -> Result<Self> {
+        let c = &config.calibration;
+        Ok(Self {
+            task: VisionTask::new(config.vision, c.p_left, c.p_right)?,
+            reacquire_radius: config.followme.reacquire_radius,
+            malformed: 0,
+        })
+    }
+}
+
+impl Node for VisionNode {
+    type Input = VisionIn;
+    type Output = VisionOut;
+
+    fn step(&mut self, _now_ns: u64, input: &VisionIn, out: &mut VisionOut) {
+        *out = VisionOut::default();
+        if let Some(p) = input.release_near.filter(|p| p.iter().all(|v| v.is_finite())) {
+            self.task.release_partner_near(p, self.reacquire_radius);
+        }
+        if !input.new_frame {
+            return;
+        }
+        let f = &input.frame;
+        let (Some(left), Some(right)) = (f.people(View::Left), f.people(View::Right)) else {
+            self.malformed += 1;
+            out.malformed = true;
+            return;
+        };
+        // The robot's belief of where it is, at the frame's time: the latest odometry.
+        let estimate = self.task.step(&VisionInput {
+            left,
+            right,
+            stamp_ns: f.header.stamp_ns,
+            base_pose: input.base_pose,
+        });
+        out.pose = estimate.map(|e| {
+            let mut pose = wire::human_pose_of(&e);
+            pose.header.stamp_ns = e.stamp_ns;
+            pose
+        });
+    }
+}
+
+/// The vision node's edge: the camera, and its topics.
+pub struct VisionEdge<B: Bus> {
+    camera: Box<dyn StereoCamera>,
+    odometry: B::Reader<Odometry>,
+    followme: B::Reader<FollowMeMsg>,
+    human_out: B::Writer<HumanPose>,
+    /// Frames the camera could not deliver, since start.
+    pub device_errors: u64,
+}
+
+impl<B: Bus + 'static> VisionEdge<B> {
+    /// On `devices.bus`, with the camera the config names. Publishes an empty pose at once:
+    /// the vision is up (the world waits for it before it starts).
+    pub fn open(devices: &Devices<B>, now_ns: u64) -> Result<Self> {
+        let bus = devices.bus;
+        let mut human_out = bus.writer(&graph::HUMAN)?;
+        human_out.publish(now_ns, &mut HumanPose::default());
+        Ok(Self {
+            camera: devices.camera()?,
+            odometry: bus.reader(&graph::ODOMETRY)?,
+            followme: bus.reader(&graph::FOLLOWME_STATE)?,
+            human_out,
+            device_errors: 0,
+        })
+    }
+}
+
+impl<B: Bus> Edge for VisionEdge<B> {
+    type Input = VisionIn;
+    type Output = VisionOut;
+
+    fn read(&mut self, now_ns: u64, input: &mut VisionIn) -> Read {
+        input.release_near = self
+            .followme
+            .latest(now_ns)
+            .filter(|s| s.msg.release != 0)
+            .map(|s| s.msg.release_near);
+        input.base_pose = self.odometry.latest(now_ns).map_or([0.0; 3], |s| s.msg.pose);
+        input.new_frame = self.camera.read_frame(&mut input.frame).unwrap_or_else(|_| {
+            self.device_errors += 1;
+            false
+        });
+        Read::Ready
+    }
+
+    fn write(&mut self, _now_ns: u64, out: &VisionOut) {
+        if let Some(mut pose) = out.pose {
+            let stamp = pose.header.stamp_ns;
+            self.human_out.publish(stamp, &mut pose);
+        }
+    }
+}

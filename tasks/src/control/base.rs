@@ -1,0 +1,193 @@
+//! The base's 1 kHz task: the admittance of eq. (7) on the torque of the law that drives the
+//! base (the whole-body law's virtual torque, or the hand's force in haptic guidance), within
+//! the base's limits; a brake that brings it to rest at its deceleration limit (visual guidance
+//! ended); the collision monitor of that law, so the base never drives into what the robot
+//! sees. No torque (stale, never written) brings the base to rest within its limits.
+
+use crate::control::admittance::{world_to_body, AdmittanceError, AdmittanceGains, BaseAdmittance, BaseControlConfig};
+use crate::planning::costmap::ObstacleField;
+use crate::planning::monitor::{CollisionMonitor, MonitorConfig};
+
+/// The torque on the base's virtual joints, and which law it comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BaseTorque {
+    /// On x (N), y (N), yaw (Nm).
+    pub tau: [f64; 3],
+    /// From the whole-body law (its gains and monitor), else haptic guidance.
+    pub whole_body: bool,
+}
+
+/// One cycle's output.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BaseControlOutput {
+    /// The velocity command in the base frame (vx, vy, yaw rate).
+    pub twist: [f64; 3],
+    /// There was no torque: the base comes to rest.
+    pub stale_input: bool,
+    /// A velocity or acceleration limit clipped the command.
+    pub limited: bool,
+    /// The base is braking to rest before it follows its torque again.
+    pub braking: bool,
+    /// The share of the admittance's velocity the collision monitor kept (1: all).
+    pub kept: f64,
+}
+
+/// The base controller.
+#[derive(Debug, Clone)]
+pub struct BaseController {
+    admittance: BaseAdmittance,
+    haptic: AdmittanceGains,
+    whole_body: AdmittanceGains,
+    whole_body_monitor: CollisionMonitor,
+    haptic_monitor: CollisionMonitor,
+    braking: bool,
+}
+
+impl BaseController {
+    /// With `config`'s gains, limits and monitors, at sampling time `ts` (s).
+    pub fn new(config: &BaseControlConfig, ts: f64) -> Result<Self, AdmittanceError> {
+        config.haptic.validate()?;
+        config.whole_body.validate()?;
+        Ok(Self {
+            admittance: BaseAdmittance::new(ts, config.limits)?,
+            haptic: config.haptic,
+            whole_body: config.whole_body,
+            whole_body_monitor: CollisionMonitor::new(config.monitor),
+            haptic_monitor: CollisionMonitor::new(MonitorConfig {
+                margin: config.haptic_margin,
+                ..config.monitor
+            }),
+            braking: false,
+        })
+    }
+
+    /// Brings the base to rest at its deceleration limit before it follows the torque again.
+    pub fn brake(&mut self) {
+        self.braking = true;
+    }
+
+    /// One cycle for the base at `pose` (x, y, yaw in the map's frame) with the obstacles of
+    /// `map`: the admittance's velocity on `torque`, limited by the monitor of its law so the
+    /// footprint keeps its margin, in the base frame; the admittance goes on from what was
+    /// sent. Allocates nothing.
+    pub fn step(&mut self, torque: Option<&BaseTorque>, pose: &[f64; 3], map: &impl ObstacleField) -> BaseControlOutput {
+        let mut out = self.law(torque);
+        let monitor = match torque {
+            Some(t) if t.whole_body => &self.whole_body_monitor,
+            _ => &self.haptic_monitor,
+        };
+        let velocity = self.admittance.velocity();
+        let limited = monitor.limit(map, *pose, velocity);
+        self.admittance.set_velocity(limited.velocity);
+        out.twist = world_to_body(&limited.velocity, pose[2]);
+        out.kept = limited.scale;
+        out
+    }
+
+    /// One cycle without a map (nothing to avoid): the command in the base frame for a base at
+    /// heading `yaw`. Allocates nothing.
+    pub fn step_unmonitored(&mut self, torque: Option<&BaseTorque>, yaw: f64) -> BaseControlOutput {
+        let mut out = self.law(torque);
+        out.twist = world_to_body(&self.admittance.velocity(), yaw);
+        out
+    }
+
+    /// The admittance's step; its velocity (world frame) stays in the admittance.
+    fn law(&mut self, torque: Option<&BaseTorque>) -> BaseControlOutput {
+        let gains = match torque {
+            Some(t) if t.whole_body => &self.whole_body,
+            _ => &self.haptic,
+        };
+        let mut out = BaseControlOutput {
+            stale_input: torque.is_none(),
+            kept: 1.0,
+            ..BaseControlOutput::default()
+        };
+        let step = if self.braking {
+            let step = self.admittance.step(None, gains);
+            let v = step.velocity;
+            self.braking = v[0].hypot(v[1]) > 1e-3 || v[2].abs() > 1e-3;
+            out.braking = true;
+            step
+        } else {
+            let step = self.admittance.step(torque.map(|t| &t.tau), gains);
+            out.stale_input |= step.safe_stop;
+            step
+        };
+        out.limited = step.limited;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn config() -> BaseControlConfig {
+        let gains = |m: f64, d: f64| AdmittanceGains {
+            mass: [m, m, m / 5.0],
+            damping: [d, d, d / 5.0],
+        };
+        BaseControlConfig {
+            haptic: gains(20.0, 40.0),
+            whole_body: gains(32.5, 65.0),
+            limits: Default::default(),
+            monitor: Default::default(),
+            haptic_margin: 0.03,
+        }
+    }
+
+    fn push(tau: f64) -> BaseTorque {
+        BaseTorque {
+            tau: [tau, 0.0, 0.0],
+            whole_body: false,
+        }
+    }
+
+    #[test]
+    fn a_brake_stops_the_base_at_its_deceleration_limit_then_it_follows_again() {
+        let cfg = config();
+        let mut base = BaseController::new(&cfg, 1e-3).unwrap();
+        // A 10 N push for 2 s: the haptic admittance (D = 40 N s/m) nears 0.25 m/s.
+        let mut v = 0.0;
+        for _ in 0..2000 {
+            v = base.step_unmonitored(Some(&push(10.0)), 0.0).twist[0];
+        }
+        assert!(v > 0.2, "{v}");
+        base.brake();
+        let decel = cfg.limits.linear_acceleration;
+        let mut cycles = 0;
+        loop {
+            let c = base.step_unmonitored(Some(&push(10.0)), 0.0);
+            cycles += 1;
+            if !c.braking {
+                break;
+            }
+            assert!(cycles < 1000, "never stopped");
+            let dv = v - c.twist[0];
+            assert!(dv <= decel * 1e-3 + 1e-12, "decelerated {dv} in a cycle");
+            v = c.twist[0];
+        }
+        // Braking took v / decel, to the cycle; then the push moves it again.
+        assert!(v.abs() < 1e-3);
+        assert!((cycles as f64 * 1e-3 - 0.25 / decel).abs() < 0.05, "{cycles} cycles");
+        for _ in 0..500 {
+            v = base.step_unmonitored(Some(&push(10.0)), 0.0).twist[0];
+        }
+        assert!(v > 0.1, "following again: {v}");
+    }
+
+    #[test]
+    fn without_a_torque_the_base_comes_to_rest_and_says_so() {
+        let mut base = BaseController::new(&config(), 1e-3).unwrap();
+        for _ in 0..1000 {
+            base.step_unmonitored(Some(&push(10.0)), 0.0);
+        }
+        let mut out = base.step_unmonitored(None, 0.0);
+        assert!(out.stale_input);
+        for _ in 0..1000 {
+            out = base.step_unmonitored(None, 0.0);
+        }
+        assert!(out.twist.iter().all(|v| v.abs() < 1e-9), "{:?}", out.twist);
+    }
+}

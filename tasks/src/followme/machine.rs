@@ -1,0 +1,418 @@
+//! The visuo-haptic Follow-Me state machine of the paper's section III-C, at 100 Hz.
+//!
+//! - **Visual guidance** while the partner is tracked and the x-y distance from the end
+//!   effector to the partner's neck exceeds `delta_human`: the goal is the partner's position
+//!   pulled back to the circle of radius `delta_safety` along the robot-partner axis, with
+//!   the end effector's current orientation (it does not turn with the partner), and it is
+//!   updated only when the partner has moved more than `delta_goal` since the last one.
+//!   Whole-body control with the locomotion weight `eta_B^loc`.
+//! - **Haptic guidance** otherwise: the arm holds its pose (in the base frame) with the z
+//!   stiffness at 0 and the base follows the hand's force through its admittance. The
+//!   machine stays here while the robot moves (the paper's joint-velocity rule) or while the
+//!   partner is not tracked; it goes back to visual guidance only when the partner is tracked
+//!   farther than `delta_human` and the robot is still.
+//! - **Manipulation** on the button, from haptic guidance: close the hand; follow a
+//!   trajectory to the carriage with the whole-body weight favouring the arm
+//!   (`eta_B^manip`) and K0 = 0, stopping the arm if the end-effector force exceeds `f_th`;
+//!   open the hand; return; back to haptic guidance.
+//!
+//! The machine only decides: the trajectories come from the planner and the primitive's
+//! spline, the motion from the controllers. Every threshold is in the config (Table I).
+
+use super::FollowMeConfig;
+
+/// The interface's mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FollowMode {
+    /// Following the partner with whole-body control.
+    Visual,
+    /// The partner guides the hand.
+    Haptic,
+    /// The manipulation primitive runs.
+    Manipulation(PrimitiveStep),
+}
+
+impl FollowMode {
+    /// Every mode, in the order of their codes.
+    pub const ALL: [FollowMode; 7] = [
+        FollowMode::Visual,
+        FollowMode::Haptic,
+        FollowMode::Manipulation(PrimitiveStep::Grasp),
+        FollowMode::Manipulation(PrimitiveStep::Place),
+        FollowMode::Manipulation(PrimitiveStep::Stopped),
+        FollowMode::Manipulation(PrimitiveStep::Release),
+        FollowMode::Manipulation(PrimitiveStep::Return),
+    ];
+
+    /// The mode as a number (in messages and recordings): 0 visual, 1 haptic, 2-6 the
+    /// primitive's steps (grasp, place, stopped, release, return).
+    pub fn code(self) -> u32 {
+        Self::ALL.iter().position(|m| *m == self).unwrap_or(0) as u32
+    }
+
+    /// The mode of a code; `None` for a code no mode has.
+    pub fn from_code(code: u32) -> Option<Self> {
+        Self::ALL.get(code as usize).copied()
+    }
+
+    /// The mode's name in reports: visual, haptic, grasp, place, stopped, release, return.
+    pub fn name(self) -> &'static str {
+        match self {
+            FollowMode::Visual => "visual",
+            FollowMode::Haptic => "haptic",
+            FollowMode::Manipulation(s) => match s {
+                PrimitiveStep::Grasp => "grasp",
+                PrimitiveStep::Place => "place",
+                PrimitiveStep::Stopped => "stopped",
+                PrimitiveStep::Release => "release",
+                PrimitiveStep::Return => "return",
+            },
+        }
+    }
+}
+
+/// The manipulation primitive's steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PrimitiveStep {
+    /// Closing the hand.
+    Grasp,
+    /// Following the trajectory to the carriage.
+    Place,
+    /// Stopped: the end-effector force exceeded `f_th`.
+    Stopped,
+    /// Opening the hand.
+    Release,
+    /// Back to the start posture.
+    Return,
+}
+
+/// One step's input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FollowMeInput {
+    /// The partner's neck in the world, when tracked in the latest estimate.
+    pub partner: Option<[f64; 3]>,
+    /// The end effector's position in the world.
+    pub ee_position: [f64; 3],
+    /// Arm joint speeds (rad/s).
+    pub joint_speeds: [f64; 7],
+    /// Base speed: planar (m/s) and yaw rate (rad/s).
+    pub base_speed: [f64; 2],
+    /// The end-effector button.
+    pub button: bool,
+    /// The hand has finished closing (holding or closed empty).
+    pub hand_closed: bool,
+    /// The hand has finished opening.
+    pub hand_open: bool,
+    /// The estimated external force's magnitude at the end effector (N).
+    pub ee_force: f64,
+    /// The primitive's current trajectory has finished.
+    pub trajectory_done: bool,
+}
+
+impl Default for FollowMeInput {
+    /// Nothing sensed: no partner, the robot still at the origin, the hand open.
+    fn default() -> Self {
+        Self {
+            partner: None,
+            ee_position: [0.0; 3],
+            joint_speeds: [0.0; 7],
+            base_speed: [0.0; 2],
+            button: false,
+            hand_closed: false,
+            hand_open: true,
+            ee_force: 0.0,
+            trajectory_done: false,
+        }
+    }
+}
+
+/// What the machine asks for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FollowMeOutput {
+    /// The mode.
+    pub mode: FollowMode,
+    /// A new goal for the planner (the end effector's position in the world), when it changed.
+    pub new_goal: Option<[f64; 3]>,
+    /// Whole-body control (false: the decoupled haptic law).
+    pub whole_body: bool,
+    /// eta_B and eta_A.
+    pub eta: [f64; 2],
+    /// Null-space stiffness scale (0 in the placement).
+    pub nullspace_scale: f64,
+    /// Hold the current pose (haptic guidance, a stop).
+    pub hold_pose: bool,
+    /// Close (true) or open (false) the hand, when it should change.
+    pub hand: Option<bool>,
+    /// Start the placement trajectory (to the carriage) now.
+    pub start_place: bool,
+    /// Start the return trajectory now.
+    pub start_return: bool,
+}
+
+/// The machine.
+#[derive(Debug, Clone)]
+pub struct FollowMe {
+    cfg: FollowMeConfig,
+    mode: FollowMode,
+    goal: Option<[f64; 3]>,
+    goal_partner: Option<[f64; 3]>,
+    button_was: bool,
+    missing: u32,
+    /// Where the partner has stood since `still_steps` steps ago.
+    still_anchor: Option<[f64; 3]>,
+    still_steps: u32,
+}
+
+fn xy_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+impl FollowMe {
+    /// Starts in haptic guidance (the robot waits for the partner).
+    pub fn new(cfg: FollowMeConfig) -> Self {
+        Self {
+            cfg,
+            mode: FollowMode::Haptic,
+            goal: None,
+            goal_partner: None,
+            button_was: false,
+            missing: 0,
+            still_anchor: None,
+            still_steps: 0,
+        }
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> FollowMode {
+        self.mode
+    }
+
+    fn still(&self, input: &FollowMeInput) -> bool {
+        input.joint_speeds.iter().all(|v| v.abs() < self.cfg.still_joint_speed)
+            && input.base_speed.iter().all(|v| v.abs() < self.cfg.still_base_speed)
+    }
+
+    /// The visual goal for the partner at `p`, seen from the end effector at `ee`: on the
+    /// circle of radius delta_safety around the partner, on the side of the robot.
+    pub fn goal_for(&self, p: &[f64; 3], ee: &[f64; 3]) -> [f64; 3] {
+        let (dx, dy) = (ee[0] - p[0], ee[1] - p[1]);
+        let d = dx.hypot(dy).max(1e-9);
+        [
+            p[0] + dx / d * self.cfg.delta_safety,
+            p[1] + dy / d * self.cfg.delta_safety,
+            ee[2],
+        ]
+    }
+
+    /// One step (100 Hz).
+    pub fn step(&mut self, input: &FollowMeInput) -> FollowMeOutput {
+        let pressed = input.button && !self.button_was;
+        self.button_was = input.button;
+        let c = self.cfg;
+        let mut out = FollowMeOutput {
+            mode: self.mode,
+            new_goal: None,
+            whole_body: false,
+            eta: [c.eta_base_locomotion, c.eta_arm],
+            nullspace_scale: 1.0,
+            hold_pose: false,
+            hand: None,
+            start_place: false,
+            start_return: false,
+        };
+        // A non-finite input is no partner and no force.
+        let partner = input.partner.filter(|p| p.iter().all(|v| v.is_finite()));
+        let far = partner.is_some_and(|p| xy_distance(&p, &input.ee_position) > c.delta_human);
+        let near = partner.is_some_and(|p| xy_distance(&p, &input.ee_position) <= c.delta_human);
+        self.missing = if partner.is_some() {
+            0
+        } else {
+            self.missing.saturating_add(1)
+        };
+        match (partner, self.still_anchor) {
+            (Some(p), Some(a)) if xy_distance(&p, &a) <= c.settle_radius => {
+                self.still_steps = self.still_steps.saturating_add(1);
+            }
+            (Some(p), _) => {
+                self.still_anchor = Some(p);
+                self.still_steps = 0;
+            }
+            (None, _) => {}
+        }
+        self.mode = match self.mode {
+            FollowMode::Visual if near || self.missing > c.loss_debounce_steps => FollowMode::Haptic,
+            FollowMode::Visual => FollowMode::Visual,
+            FollowMode::Haptic if pressed => {
+                out.hand = Some(true);
+                FollowMode::Manipulation(PrimitiveStep::Grasp)
+            }
+            FollowMode::Haptic if far && self.still(input) => FollowMode::Visual,
+            FollowMode::Haptic => FollowMode::Haptic,
+            FollowMode::Manipulation(step) => match step {
+                PrimitiveStep::Grasp if input.hand_closed => {
+                    out.start_place = true;
+                    FollowMode::Manipulation(PrimitiveStep::Place)
+                }
+                PrimitiveStep::Place if input.ee_force.is_finite() && input.ee_force > c.f_th => {
+                    FollowMode::Manipulation(PrimitiveStep::Stopped)
+                }
+                PrimitiveStep::Place if input.trajectory_done => {
+                    out.hand = Some(false);
+                    FollowMode::Manipulation(PrimitiveStep::Release)
+                }
+                PrimitiveStep::Stopped => {
+                    // Stopped on contact: release where it is.
+                    out.hand = Some(false);
+                    FollowMode::Manipulation(PrimitiveStep::Release)
+                }
+                PrimitiveStep::Release if input.hand_open => {
+                    out.start_return = true;
+                    FollowMode::Manipulation(PrimitiveStep::Return)
+                }
+                PrimitiveStep::Return if input.trajectory_done => FollowMode::Haptic,
+                other => FollowMode::Manipulation(other),
+            },
+        };
+        match self.mode {
+            FollowMode::Visual => {
+                out.whole_body = true;
+                if let Some(p) = partner {
+                    let from_goal = self.goal_partner.map_or(f64::INFINITY, |g| xy_distance(&g, &p));
+                    let settled = self.still_steps >= c.settle_steps && from_goal > c.settle_goal_change;
+                    if from_goal > c.delta_goal || settled {
+                        let goal = self.goal_for(&p, &input.ee_position);
+                        self.goal = Some(goal);
+                        self.goal_partner = Some(p);
+                        out.new_goal = Some(goal);
+                    }
+                }
+            }
+            FollowMode::Haptic => {
+                out.hold_pose = true;
+                // A new visual phase starts from a fresh goal.
+                self.goal_partner = None;
+            }
+            FollowMode::Manipulation(step) => {
+                out.whole_body = true;
+                out.eta = [c.eta_base_manipulation, c.eta_arm];
+                out.nullspace_scale = 0.0;
+                out.hold_pose = matches!(
+                    step,
+                    PrimitiveStep::Grasp | PrimitiveStep::Stopped | PrimitiveStep::Release
+                );
+            }
+        }
+        out.mode = self.mode;
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mode_codes_round_trip_and_reject_unknown() {
+        for (c, m) in FollowMode::ALL.iter().enumerate() {
+            assert_eq!(m.code(), c as u32);
+            assert_eq!(FollowMode::from_code(c as u32), Some(*m));
+        }
+        assert_eq!(FollowMode::from_code(7), None);
+        assert_eq!(FollowMode::Manipulation(PrimitiveStep::Release).name(), "release");
+    }
+
+    fn input() -> FollowMeInput {
+        FollowMeInput {
+            ee_position: [0.5, 0.0, 0.9],
+            ..FollowMeInput::default()
+        }
+    }
+
+    #[test]
+    fn far_partner_visual_near_partner_haptic_and_goals_on_the_safety_circle() {
+        let mut m = FollowMe::new(FollowMeConfig::default());
+        let mut i = input();
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic, "nobody tracked: wait");
+        i.partner = Some([4.5, 0.0, 1.5]);
+        let out = m.step(&i);
+        assert_eq!(out.mode, FollowMode::Visual);
+        let g = out.new_goal.unwrap();
+        assert!(
+            (g[0] - 3.8).abs() < 1e-12 && g[1].abs() < 1e-12,
+            "0.7 m short of the partner: {g:?}"
+        );
+        // The partner moves 1 m: no new goal; 1.6 m: a new one.
+        i.partner = Some([5.5, 0.0, 1.5]);
+        assert!(m.step(&i).new_goal.is_none());
+        i.partner = Some([6.1, 0.0, 1.5]);
+        assert!(m.step(&i).new_goal.is_some());
+        // Within delta_human: haptic.
+        i.partner = Some([0.8, 0.2, 1.5]);
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic);
+    }
+
+    #[test]
+    fn haptic_guidance_lasts_while_the_robot_moves_or_nobody_is_tracked() {
+        let mut m = FollowMe::new(FollowMeConfig::default());
+        let mut i = input();
+        i.partner = Some([3.0, 0.0, 1.5]);
+        i.joint_speeds[2] = 0.3;
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic, "moving: stay in haptic guidance");
+        i.joint_speeds[2] = 0.0;
+        i.base_speed = [0.2, 0.0];
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic);
+        i.base_speed = [0.0; 2];
+        i.partner = Some([f64::NAN, 0.0, 1.5]);
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic, "a NaN partner is no partner");
+        i.partner = Some([3.0, 0.0, 1.5]);
+        assert_eq!(m.step(&i).mode, FollowMode::Visual, "still and far: follow");
+    }
+
+    #[test]
+    fn a_dropped_frame_is_not_a_loss_but_a_loss_stops_the_robot() {
+        let mut m = FollowMe::new(FollowMeConfig::default());
+        let mut i = input();
+        i.partner = Some([3.0, 0.0, 1.5]);
+        assert_eq!(m.step(&i).mode, FollowMode::Visual);
+        i.partner = None;
+        for _ in 0..50 {
+            assert_eq!(m.step(&i).mode, FollowMode::Visual, "within the debounce");
+        }
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic, "lost: stop");
+        i.partner = Some([3.0, 0.0, 1.5]);
+        assert_eq!(m.step(&i).mode, FollowMode::Visual, "found again, robot still: resume");
+    }
+
+    #[test]
+    fn the_button_runs_the_primitive_and_a_contact_stops_it() {
+        let mut m = FollowMe::new(FollowMeConfig::default());
+        let mut i = input();
+        i.button = true;
+        let out = m.step(&i);
+        assert_eq!(out.mode, FollowMode::Manipulation(PrimitiveStep::Grasp));
+        assert_eq!(out.hand, Some(true));
+        i.hand_closed = true;
+        i.hand_open = false;
+        let out = m.step(&i);
+        assert!(out.start_place && out.whole_body && out.nullspace_scale == 0.0);
+        assert!((out.eta[0] - 8f64.sqrt()).abs() < 1e-12);
+        i.ee_force = 7.5;
+        assert_eq!(m.step(&i).mode, FollowMode::Manipulation(PrimitiveStep::Stopped));
+        let out = m.step(&i);
+        assert_eq!(
+            (out.mode, out.hand),
+            (FollowMode::Manipulation(PrimitiveStep::Release), Some(false))
+        );
+        i.hand_open = true;
+        i.hand_closed = false;
+        assert!(m.step(&i).start_return);
+        i.trajectory_done = true;
+        // The button is still held: it must be released and pressed again to act.
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic);
+        assert_eq!(
+            m.step(&i).mode,
+            FollowMode::Haptic,
+            "a held button does not restart the primitive"
+        );
+    }
+}

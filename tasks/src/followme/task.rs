@@ -1,0 +1,234 @@
+//! The follow-me task: the state machine of [`super::machine`] and what drives it and is
+//! driven by it, at 100 Hz. The partner comes from the vision's estimate; the goal is turned
+//! to face the partner (and re-faced as they move); the holds are taken on entering a mode;
+//! the manipulation primitive's splines run in the base frame; visual guidance that ends
+//! brakes the base; a lost partner is searched for again near the hand or where they were
+//! last seen.
+
+use super::primitive::{place_trajectory, return_trajectory};
+use super::{FollowMe, FollowMeConfig, FollowMeInput, FollowMeOutput, FollowMode};
+use crate::control::arm::{ArmTarget, TargetFrame};
+use crate::planning::goal::{in_base_frame, Pose6};
+use crate::planning::trajectory::Trajectory;
+use crate::vision::tracker::PartnerState;
+use crate::vision::HumanEstimate;
+use std::f64::consts::{PI, TAU};
+
+/// What the task reads each step.
+#[derive(Debug, Clone, Copy)]
+pub struct FollowMeTaskInput {
+    /// Now (s, the trajectories' clock).
+    pub now: f64,
+    /// The vision's latest estimate.
+    pub estimate: Option<HumanEstimate>,
+    /// The end effector's pose in the world (x, y, z, roll, pitch, yaw).
+    pub ee: Pose6,
+    /// The norm of the estimated end-effector force (N).
+    pub ee_force: f64,
+    /// The arm's joint speeds (rad/s).
+    pub joint_speeds: [f64; 7],
+    /// The base's pose (odometry: x, y, yaw).
+    pub base_pose: [f64; 3],
+    /// The base's planar speed and yaw rate (m/s, rad/s).
+    pub base_speed: [f64; 2],
+    /// The button on the hand.
+    pub button: bool,
+    /// The hand has finished closing (holding or closed empty).
+    pub hand_closed: bool,
+    /// The hand has finished opening.
+    pub hand_open: bool,
+}
+
+/// What a step decided, beyond the mode, the goal and the targets (see the accessors).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FollowMeTaskOutput {
+    /// The mode changed.
+    pub mode_changed: bool,
+    /// Visual guidance began: the planner drops the last phase's trajectory.
+    pub entered_visual: bool,
+    /// Close (true) or open (false) the hand.
+    pub hand: Option<bool>,
+    /// A new goal was set (see [`FollowMeTask::goal`]).
+    pub new_goal: bool,
+    /// The goal was turned to face the partner again.
+    pub refaced: bool,
+    /// A new primitive trajectory starts (see [`FollowMeTask::primitive`]).
+    pub new_primitive: bool,
+    /// Visual guidance ended: the base stops at its deceleration limit.
+    pub brake: bool,
+    /// Release the partner; the next one must appear near this point (x, y) within the
+    /// config's `reacquire_radius`.
+    pub release_near: Option<[f64; 2]>,
+}
+
+/// The follow-me task.
+#[derive(Debug, Clone)]
+pub struct FollowMeTask {
+    machine: FollowMe,
+    cfg: FollowMeConfig,
+    carriage: [f64; 3],
+    out: FollowMeOutput,
+    goal: Option<Pose6>,
+    primitive: Option<Trajectory>,
+    start_posture: Pose6,
+    hold: ArmTarget,
+    visual_hold: ArmTarget,
+    last_seen: Option<[f64; 2]>,
+    partner_known: bool,
+    search_at_hand: bool,
+}
+
+impl FollowMeTask {
+    /// With the parameters `cfg` and the carriage's place on the base (x, y, z).
+    pub fn new(cfg: FollowMeConfig, carriage: [f64; 3]) -> Self {
+        let mut machine = FollowMe::new(cfg);
+        // The output before the first real step: what the machine makes of nothing sensed.
+        let out = machine.step(&FollowMeInput::default());
+        let hold = ArmTarget::at(&[0.0; 6], &[0.0; 6], TargetFrame::Base);
+        Self {
+            machine,
+            cfg,
+            carriage,
+            out,
+            goal: None,
+            primitive: None,
+            start_posture: [0.0; 6],
+            hold,
+            visual_hold: hold,
+            last_seen: None,
+            partner_known: false,
+            search_at_hand: true,
+        }
+    }
+
+    /// The arm's start posture: the end effector at `ee` (world) on a base at `base_pose`;
+    /// the first hold, and where the primitive returns.
+    pub fn set_start(&mut self, ee: &Pose6, base_pose: &[f64; 3]) {
+        self.start_posture = in_base_frame(ee, base_pose);
+        self.hold = ArmTarget::at(&self.start_posture, &[0.0; 6], TargetFrame::Base);
+        self.visual_hold = ArmTarget::at(ee, &[0.0; 6], TargetFrame::World);
+    }
+
+    /// A vision estimate arrived: whether a partner was ever chosen, and where they were last
+    /// seen.
+    pub fn observe(&mut self, estimate: &HumanEstimate) {
+        self.partner_known |= estimate.partner_id != 0;
+        if estimate.state == PartnerState::Tracked {
+            self.last_seen = estimate.position.map(|p| [p[0], p[1]]).or(self.last_seen);
+        }
+    }
+
+    /// The machine's latest output (mode, weights, hold flag).
+    pub fn output(&self) -> &FollowMeOutput {
+        &self.out
+    }
+
+    /// The end-effector goal of visual guidance (x, y, z, roll, pitch, yaw), if any.
+    pub fn goal(&self) -> Option<Pose6> {
+        self.goal
+    }
+
+    /// The primitive's trajectory (base frame), if one runs.
+    pub fn primitive(&self) -> Option<&Trajectory> {
+        self.primitive.as_ref()
+    }
+
+    /// The held pose in the base frame (haptic guidance, the primitive's holds).
+    pub fn hold(&self) -> ArmTarget {
+        self.hold
+    }
+
+    /// The held pose in the world (visual guidance with no trajectory yet).
+    pub fn visual_hold(&self) -> ArmTarget {
+        self.visual_hold
+    }
+
+    /// One step (100 Hz).
+    pub fn step(&mut self, input: &FollowMeTaskInput) -> FollowMeTaskOutput {
+        let mut step = FollowMeTaskOutput::default();
+        let now = input.now;
+        let ee = input.ee;
+        // Coasting (a frame or two without the partner) still counts; lost does not.
+        let tracked = input
+            .estimate
+            .filter(|e| matches!(e.state, PartnerState::Tracked | PartnerState::Coasting))
+            .and_then(|e| e.position);
+        let primitive_done = self
+            .primitive
+            .as_ref()
+            .and_then(|t| t.sample(now))
+            .is_some_and(|s| s.finished);
+        let fm = self.machine.step(&FollowMeInput {
+            partner: tracked,
+            ee_position: [ee[0], ee[1], ee[2]],
+            joint_speeds: input.joint_speeds,
+            base_speed: input.base_speed,
+            button: input.button,
+            hand_closed: input.hand_closed,
+            hand_open: input.hand_open,
+            ee_force: input.ee_force,
+            trajectory_done: primitive_done,
+        });
+        let ee_in_base = in_base_frame(&ee, &input.base_pose);
+        if fm.mode != self.out.mode {
+            step.mode_changed = true;
+            step.entered_visual = fm.mode == FollowMode::Visual;
+            // Entering a holding mode: hold where the hand is, in the base frame.
+            self.hold = ArmTarget::at(&ee_in_base, &[0.0; 6], TargetFrame::Base);
+            self.visual_hold = ArmTarget::at(&ee, &[0.0; 6], TargetFrame::World);
+        }
+        step.hand = fm.hand;
+        let p = &self.cfg.primitive;
+        if fm.start_place {
+            self.primitive = place_trajectory(p, &ee_in_base, &self.carriage, now);
+            step.new_primitive = true;
+        }
+        if fm.start_return {
+            self.primitive = return_trajectory(p, &ee_in_base, &self.start_posture, now);
+            step.new_primitive = true;
+        }
+        // Face the partner at the goal (the camera must keep them in view): the base's yaw
+        // toward them, the end effector keeping its yaw relative to the base. The position
+        // changes only past delta_goal (the machine's rule); the yaw also when the partner has
+        // moved out of the middle of the camera's view.
+        let facing = |g: &[f64; 3], p: &[f64; 3]| (p[1] - g[1]).atan2(p[0] - g[0]) + (ee[5] - input.base_pose[2]);
+        if let Some(g) = fm.new_goal {
+            let yaw = facing(&g, &tracked.unwrap_or(g));
+            self.goal = Some([g[0], g[1], g[2], ee[3], ee[4], yaw]);
+            step.new_goal = true;
+        } else if let (FollowMode::Visual, Some(p), Some(g)) = (fm.mode, tracked, self.goal.as_mut()) {
+            let yaw = facing(&[g[0], g[1], g[2]], &p);
+            let off = (yaw - g[5] + PI).rem_euclid(TAU) - PI;
+            if off.abs() > self.cfg.reface_angle {
+                g[5] = yaw;
+                step.refaced = true;
+            }
+        }
+        // Where a lost partner will be looked for: at the hand if they went there (the
+        // interaction zone, the primitive), else where they were last seen (the camera lost
+        // them while following).
+        if self.out.mode == FollowMode::Visual && fm.mode == FollowMode::Haptic {
+            // Visual guidance ended: the robot stops where it is before the partner guides it.
+            step.brake = true;
+            self.search_at_hand = self
+                .last_seen
+                .is_none_or(|p| (p[0] - ee[0]).hypot(p[1] - ee[1]) <= self.cfg.delta_human + 0.3);
+        } else if matches!(fm.mode, FollowMode::Manipulation(_)) {
+            self.search_at_hand = true;
+        }
+        // In haptic guidance a lost partner is searched for again: the next person to appear
+        // near there (the worker stepping back from the hand or out from where they were
+        // hidden, not a bystander walking up from farther off) is them.
+        let searching = input
+            .estimate
+            .is_some_and(|e| matches!(e.state, PartnerState::Lost | PartnerState::Searching));
+        if fm.mode == FollowMode::Haptic && self.partner_known && searching {
+            step.release_near = Some(match (self.search_at_hand, self.last_seen) {
+                (false, Some(p)) => p,
+                _ => [ee[0], ee[1]],
+            });
+        }
+        self.out = fm;
+        step
+    }
+}

@@ -1,0 +1,236 @@
+//! The planner task: the costmap from the known map and the laser (the partner's returns
+//! left out, their zone kept out while following them), the replanner toward the follow-me
+//! goal, and the base's reference on its trajectory, turned to face the partner.
+
+use crate::followme::FollowMode;
+use crate::planning::costmap::{Box2, Costmap, CostmapConfig};
+use crate::planning::goal::{relative, Pose6};
+use crate::planning::planner::PlannerConfig;
+use crate::planning::replan::{ReplanConfig, ReplanInput, ReplanStatus, Replanner};
+use crate::planning::timing::TimingConfig;
+use crate::planning::trajectory::Trajectory;
+use serde::Deserialize;
+
+/// The planning's parameters (`[planning]`); a key left out takes its default.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlanningConfig {
+    /// The costmap.
+    pub costmap: CostmapConfig,
+    /// The SE(2) lattice planner.
+    pub planner: PlannerConfig,
+    /// The replanning policy.
+    pub replan: ReplanConfig,
+    /// The trajectory's time allocation (Algorithm 1).
+    pub timing: TimingConfig,
+    /// Time between two replans in visual guidance (s).
+    pub replan_period: f64,
+    /// Time between two updates of the costmap's inflation from the scans that came (s; Nav2's
+    /// `update_frequency`): a laser faster than this marks every scan, the brushfire runs at
+    /// this rate.
+    pub costmap_period: f64,
+    /// In visual guidance the base turns to face the partner by at most this much off its
+    /// planned heading (rad); the arm's first joint takes up the difference.
+    pub max_facing_turn: f64,
+    /// The known map covers its obstacles and the places the robot and the partner go with
+    /// this margin (m).
+    pub map_margin: f64,
+}
+
+impl Default for PlanningConfig {
+    /// Each part's defaults; 10 Hz replans.
+    fn default() -> Self {
+        Self {
+            costmap: CostmapConfig::default(),
+            planner: PlannerConfig::default(),
+            replan: ReplanConfig::default(),
+            timing: TimingConfig::default(),
+            replan_period: 0.1,
+            costmap_period: 0.1,
+            max_facing_turn: 1.2,
+            map_margin: 3.0,
+        }
+    }
+}
+
+/// A planning parameter out of its range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("planning.{key}: {reason}")]
+pub struct PlanningConfigError {
+    /// The key.
+    pub key: &'static str,
+    /// What it must be.
+    pub reason: &'static str,
+}
+
+impl PlanningConfig {
+    /// Checks the ranges of the task's own keys; the error names the key.
+    pub fn validate(&self) -> Result<(), PlanningConfigError> {
+        let positive = |key, v: f64| {
+            (v.is_finite() && v > 0.0).then_some(()).ok_or(PlanningConfigError {
+                key,
+                reason: "must be a finite number > 0",
+            })
+        };
+        positive("replan_period", self.replan_period)?;
+        positive("costmap_period", self.costmap_period)?;
+        positive("max_facing_turn", self.max_facing_turn)?;
+        positive("costmap.resolution", self.costmap.resolution)?;
+        if !(self.map_margin.is_finite() && self.map_margin >= 0.0) {
+            return Err(PlanningConfigError {
+                key: "map_margin",
+                reason: "must be a finite number >= 0",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A map too large for one costmap.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("the map would be {0:.0} x {1:.0} m: too large for one costmap")]
+pub struct MapTooLarge(pub f64, pub f64);
+
+/// Cells one costmap holds at the most (a 250 x 250 m hall at 0.05 m).
+pub const MAX_CELLS: f64 = 25e6;
+
+/// The costmap of known obstacles `boxes`, covering them and `points` with a `margin` (m);
+/// a 10 x 10 m map around the origin when there is nothing to cover.
+pub fn known_map(cfg: CostmapConfig, boxes: &[Box2], points: &[[f64; 2]], margin: f64) -> Result<Costmap, MapTooLarge> {
+    let mut lo = [f64::INFINITY; 2];
+    let mut hi = [f64::NEG_INFINITY; 2];
+    let mut grow = |p: [f64; 2], r: f64| {
+        lo = [lo[0].min(p[0] - r), lo[1].min(p[1] - r)];
+        hi = [hi[0].max(p[0] + r), hi[1].max(p[1] + r)];
+    };
+    for b in boxes {
+        grow(b.center, 0.5 * b.size[0].hypot(b.size[1]));
+    }
+    for p in points {
+        grow(*p, 0.0);
+    }
+    if !lo[0].is_finite() {
+        lo = [-5.0, -5.0];
+        hi = [5.0, 5.0];
+    }
+    let size = [hi[0] - lo[0] + 2.0 * margin, hi[1] - lo[1] + 2.0 * margin];
+    if !(size[0] * size[1] / (cfg.resolution * cfg.resolution) <= MAX_CELLS) {
+        return Err(MapTooLarge(size[0], size[1]));
+    }
+    let mut map = Costmap::new(cfg, [lo[0] - margin, lo[1] - margin], size);
+    for b in boxes {
+        map.add_static_box(b);
+    }
+    map.update(0);
+    Ok(map)
+}
+
+/// A laser scan as the task takes it: ranges at evenly spaced angles in the laser's frame.
+#[derive(Debug, Clone, Copy)]
+pub struct ScanInput<'a> {
+    /// Time of the scan (ns).
+    pub stamp_ns: u64,
+    /// Angle of the first beam (rad).
+    pub angle_min: f64,
+    /// Angle between beams (rad).
+    pub angle_increment: f64,
+    /// Ranges (m; infinite when nothing is within `range_max`).
+    pub ranges: &'a [f64],
+    /// Maximum range (m).
+    pub range_max: f64,
+}
+
+/// The costmap and the replanner.
+pub struct PlannerTask {
+    cfg: PlanningConfig,
+    map: Costmap,
+    replanner: Replanner,
+    laser_mount: [f64; 3],
+    delta_human: f64,
+}
+
+impl PlannerTask {
+    /// On `map`, with the laser at `laser_mount` (x, y, yaw on the base) and the partner's
+    /// zone `delta_human` (m).
+    pub fn new(cfg: PlanningConfig, map: Costmap, laser_mount: [f64; 3], delta_human: f64) -> Self {
+        let replanner = Replanner::new(cfg.replan, cfg.planner, cfg.timing, &map);
+        Self {
+            cfg,
+            map,
+            replanner,
+            laser_mount,
+            delta_human,
+        }
+    }
+
+    /// The costmap.
+    pub fn map(&self) -> &Costmap {
+        &self.map
+    }
+
+    /// The trajectory being followed, if any.
+    pub fn active(&self) -> Option<&Trajectory> {
+        self.replanner.active()
+    }
+
+    /// Drops the trajectory (a new visual phase starts from where the robot is).
+    pub fn clear(&mut self) {
+        self.replanner.clear();
+    }
+
+    /// Marks a laser scan from the base at `base_pose` in the costmap, in follow-me `mode` with
+    /// the end effector at `ee` and the partner at `partner` (x, y) if tracked; the costs change
+    /// at the next [`Self::update_map`].
+    pub fn add_scan(&mut self, scan: &ScanInput, base_pose: &[f64; 3], mode: FollowMode, ee: &Pose6, partner: Option<[f64; 2]>) {
+        let m = self.laser_mount;
+        let (s, c) = base_pose[2].sin_cos();
+        let origin = [base_pose[0] + c * m[0] - s * m[1], base_pose[1] + s * m[0] + c * m[1]];
+        // In haptic guidance the partner is at the hand, guiding it (and out of the camera's
+        // view): the laser's returns around the hand are theirs.
+        let partner = match mode {
+            FollowMode::Haptic => Some([ee[0], ee[1]]),
+            _ => partner,
+        };
+        self.map.add_scan(
+            scan.stamp_ns,
+            origin,
+            base_pose[2] + m[2],
+            scan.angle_min,
+            scan.angle_increment,
+            scan.ranges,
+            scan.range_max,
+            partner,
+        );
+    }
+
+    /// Recomputes the costs from the marks so far at `now_ns` (the last scan's time), in
+    /// follow-me `mode` with the partner at `partner`: their zone is no place to drive into while
+    /// following them (in haptic guidance they stand at the hand, guiding it).
+    pub fn update_map(&mut self, now_ns: u64, mode: FollowMode, partner: Option<[f64; 2]>) {
+        let following = mode == FollowMode::Visual;
+        self.map
+            .set_keep_out(partner.filter(|_| following).map(|p| (p, self.delta_human)));
+        self.map.update(now_ns);
+    }
+
+    /// One replanning step at `now` (s) toward the end-effector `goal`, facing `partner`.
+    pub fn replan(&mut self, now: f64, base_pose: &[f64; 3], ee: &Pose6, goal: &Pose6, partner: Option<[f64; 2]>) -> ReplanStatus {
+        let rel = relative(base_pose, ee);
+        self.replanner.step(&ReplanInput {
+            now,
+            base_pose: *base_pose,
+            base_t_ee: &rel,
+            ee_pose: *ee,
+            ee_goal: *goal,
+            map: &self.map,
+            look_at: partner,
+        })
+    }
+
+    /// Where the base should be at `now` (x, y, yaw) and its rates, facing `partner` where the
+    /// footprint allows.
+    pub fn base_reference(&self, now: f64, partner: Option<[f64; 2]>) -> Option<([f64; 3], [f64; 3])> {
+        self.replanner
+            .base_reference(now, partner, self.cfg.max_facing_turn, &self.map)
+    }
+}
