@@ -3,12 +3,14 @@
 //! Algorithm 1) on the follow_me scenario's map, from the robot's start around o3/o4.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use moca::planner::scenario_costmap;
+use moca::nodes::planner::scenario_boxes;
 use moca_hal::sim::world::Scenario;
+use moca_tasks::planning::costmap::CostmapConfig;
 use moca_tasks::planning::goal::{relative, Pose6};
 use moca_tasks::planning::planner::PlannerConfig;
 use moca_tasks::planning::replan::{ReplanConfig, ReplanInput, ReplanStatus, Replanner};
 use moca_tasks::planning::spline::{spline, Boundary};
+use moca_tasks::planning::task::known_map;
 use moca_tasks::planning::timing::TimingConfig;
 use moca_tasks::planning::trajectory::Trajectory;
 use std::hint::black_box;
@@ -48,7 +50,8 @@ fn benches(c: &mut Criterion) {
     let scenario = Scenario::parse(include_str!("../config/scenarios/follow_me.toml")).expect("follow_me.toml");
     let start = [0.0, 0.0, 0.0];
     let goals = [ee_at([9.5, 0.0, 0.0]), ee_at([9.0, 2.2, 0.5])];
-    let map = scenario_costmap(&scenario, &[[0.0, 0.0], [9.5, 0.0], [9.0, 2.2]]).expect("map");
+    let points = [[0.0, 0.0], [9.5, 0.0], [9.0, 2.2]];
+    let map = known_map(CostmapConfig::default(), &scenario_boxes(&scenario), &points, 3.0).expect("map");
     let ee = ee_at(start);
     let rel = relative(&start, &ee);
     let mut replanner = Replanner::new(

@@ -3,17 +3,20 @@
 //! guiding the hand. The real-time factor is 1 s divided by the time per iteration.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use moca::config::{MocaConfig, DEFAULT_MOCA_CONFIG};
-use moca::lockstep::{run, LockstepOptions};
+use moca::config::MocaConfig;
+use moca::exec::lockstep::{run, LockstepOptions};
+use moca::exec::Run;
 use moca_hal::sim::world::Scenario;
 
 fn benches(c: &mut Criterion) {
     let text = include_str!("../config/scenarios/follow_me.toml");
     let opts = LockstepOptions {
-        scenario: Scenario::parse(text).expect("scenario"),
-        config: MocaConfig::parse(DEFAULT_MOCA_CONFIG).expect("config"),
-        seed: 1,
-        duration_s: 1.0,
+        run: Run {
+            scenario: Scenario::parse(text).expect("scenario"),
+            config: MocaConfig::builtin().expect("config"),
+            seed: 1,
+            duration_s: 1.0,
+        },
         record_every: 10,
         trace_every: 0,
     };

@@ -4,9 +4,10 @@
 //! `benches/opencv/triangulate.py` times cv2.triangulatePoints on the same points.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use moca_hal::devices::StereoCamera;
+use moca::config::MocaConfig;
 use moca_hal::sim::camera::{CameraModel, CameraModelConfig};
 use moca_hal::sim::world::skeleton;
+use moca_msgs::View;
 use moca_tasks::vision::triangulate::triangulate_averaged;
 use moca_tasks::vision::{VisionConfig, VisionInput, VisionTask};
 use std::hint::black_box;
@@ -20,12 +21,17 @@ fn benches(c: &mut Criterion) {
             confidence: [0.7, 0.95],
             ..CameraModelConfig::default()
         },
+        MocaConfig::builtin().expect("config").calibration,
         1,
-    );
+    )
+    .expect("the shipped calibration");
     let cal = cam.calibration();
     cam.capture(0, &[skeleton([3.5, 0.3], 3.0, 1.75)], &[0.0; 3]);
-    let frame = cam.read_frame().expect("frame").expect("a frame at 0");
-    let (l, r) = (frame.left.people()[0], frame.right.people()[0]);
+    let frame = *cam.take_frame().expect("a frame at 0");
+    let (l, r) = (
+        frame.people(View::Left).unwrap()[0],
+        frame.people(View::Right).unwrap()[0],
+    );
     // The points, for the OpenCV script.
     if std::env::var("MOCA_DUMP_POINTS").is_ok() {
         let pts: Vec<String> = (0..25)

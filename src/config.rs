@@ -291,7 +291,10 @@ impl RealtimeConfig {
     fn validate(&self) -> Result<()> {
         for (name, p) in [("arm", self.arm), ("base", self.base), ("world", self.world)] {
             if !(1..=99).contains(&p.priority) {
-                bail!("realtime.{name}.priority = {}: a SCHED_FIFO priority is 1..=99", p.priority);
+                bail!(
+                    "realtime.{name}.priority = {}: a SCHED_FIFO priority is 1..=99",
+                    p.priority
+                );
             }
         }
         Ok(())
@@ -410,7 +413,8 @@ impl MocaConfig {
             rpy: c.mount_rpy,
         };
         let (left, right) = (dir.read(&c.left)?, dir.read(&c.right)?);
-        cfg.calibration = mounted((&left, &dir.path(&c.left)), (&right, &dir.path(&c.right)), &mount).context("camera")?;
+        cfg.calibration =
+            mounted((&left, &dir.path(&c.left)), (&right, &dir.path(&c.right)), &mount).context("camera")?;
         let r = &mut cfg.devices.replay;
         r.arm = r.arm.as_deref().map(|p| dir.path(p));
         r.camera = r.camera.as_ref().map(|[l, rr]| [dir.path(l), dir.path(rr)]);
@@ -473,9 +477,17 @@ mod tests {
         d.replay.arm = Some("states.csv".into());
         d.apply("arm=replay, base=sim").unwrap();
         assert_eq!((d.arm, d.base), (Backend::Replay, Backend::Sim));
-        assert!(d.apply("wheel=sim").unwrap_err().to_string().contains("no device `wheel`"));
+        assert!(d
+            .apply("wheel=sim")
+            .unwrap_err()
+            .to_string()
+            .contains("no device `wheel`"));
         assert!(d.apply("arm=fci").unwrap_err().to_string().contains("no backend `fci`"));
-        assert!(d.apply("laser=replay").unwrap_err().to_string().contains("devices.laser"));
+        assert!(d
+            .apply("laser=replay")
+            .unwrap_err()
+            .to_string()
+            .contains("devices.laser"));
         assert!(d.apply("arm").unwrap_err().to_string().contains("device=backend"));
     }
 

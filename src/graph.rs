@@ -8,8 +8,8 @@
 //! machine on the vision's estimate, then the planner on the machine's goal.
 
 use moca_msgs::{
-    ArmState, ArmStatus, BaseCommand, BaseVirtualTorque, FollowMeEvent, FollowMeMsg, HandCommand, HumanPose,
-    LaserScan, ObstacleWindowMsg, Odometry, PlannerStatus, Trajectory,
+    ArmState, ArmStatus, BaseCommand, BaseVirtualTorque, FollowMeEvent, FollowMeMsg, HandCommand, HumanPose, LaserScan,
+    ObstacleWindowMsg, Odometry, PlannerStatus, Trajectory,
 };
 use moca_runtime::port::{LatestTopic, QueueTopic};
 

@@ -133,7 +133,7 @@ fn ipc_measures_every_transport_with_the_same_count() {
     assert_eq!(names, want);
     assert_eq!(v["seqlock_demote_over_floor_p50"].is_f64(), cldemote);
     assert!(v["ring_over_floor_p50"].as_f64().unwrap() > 0.0);
-    assert_eq!(v["payload_bytes"], 552);
+    assert_eq!(v["payload_bytes"], std::mem::size_of::<moca_msgs::ArmState>());
     assert!(v["latest_over_floor_p50"].as_f64().unwrap() > 0.0);
 }
 

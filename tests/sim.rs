@@ -1,11 +1,12 @@
 //! The lockstep simulation: deterministic (the same seed gives byte-identical recordings,
 //! another seed does not), and `moca sim` on the command line.
 
-use moca::config::{MocaConfig, DEFAULT_MOCA_CONFIG};
-use moca::lockstep::{run, LockstepOptions};
-use moca::run_record::{TracePoint, RECORDING_MAGIC, RECORD_COLUMNS};
-use moca::run_report::{checks, phase_starts};
+use moca::config::MocaConfig;
+use moca::exec::lockstep::{run, LockstepOptions};
+use moca::exec::Run;
 use moca_hal::sim::world::Scenario;
+use moca_report::document::{checks, phase_starts};
+use moca_report::record::{RunReport, TracePoint, RECORDING_MAGIC, RECORD_COLUMNS};
 use std::process::Command;
 
 const MOCA: &str = env!("CARGO_BIN_EXE_moca");
@@ -14,10 +15,12 @@ fn options(seed: u64, duration_s: f64) -> LockstepOptions {
     let text =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/scenarios/follow_me.toml")).unwrap();
     LockstepOptions {
-        scenario: Scenario::parse(&text).unwrap(),
-        config: MocaConfig::parse(DEFAULT_MOCA_CONFIG).unwrap(),
-        seed,
-        duration_s,
+        run: Run {
+            scenario: Scenario::parse(&text).unwrap(),
+            config: MocaConfig::builtin().unwrap(),
+            seed,
+            duration_s,
+        },
         record_every: 10,
         trace_every: 0,
     }
@@ -102,7 +105,7 @@ fn the_papers_experiment_runs_end_to_end_in_lockstep() {
     // for the partner than carrying the toolbox by hand.
     let opts = options(1, 180.0);
     let report = run(&opts, None).unwrap();
-    let followme = opts.config.followme;
+    let followme = opts.run.config.followme;
     for c in checks(&report, &followme, true) {
         assert!(c.ok, "{}: {} (target {}); {report:#?}", c.what, c.value, c.target);
     }
@@ -118,14 +121,24 @@ fn the_papers_experiment_runs_end_to_end_in_lockstep() {
     assert!(report.hits.is_empty());
 }
 
-fn scenario_run(file: &str) -> (LockstepOptions, moca::run_record::RunReport) {
+/// The shipped config with the camera pitched up 0.2 rad (the scenarios below were made for it:
+/// the partner stays tracked at the goal).
+fn camera_pitched_up() -> MocaConfig {
+    let level = "mount_rpy = [0.0, 0.0, 0.0]";
+    assert!(moca::config::DEFAULT_MOCA_CONFIG.contains(level));
+    MocaConfig::parse(&moca::config::DEFAULT_MOCA_CONFIG.replace(level, "mount_rpy = [0.0, -0.2, 0.0]")).unwrap()
+}
+
+fn scenario_run(file: &str) -> (LockstepOptions, RunReport) {
     let text = std::fs::read_to_string(format!("{}/config/scenarios/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let scenario = Scenario::parse(&text).unwrap();
     let opts = LockstepOptions {
-        seed: scenario.seed,
-        duration_s: scenario.duration,
-        scenario,
-        config: MocaConfig::parse(DEFAULT_MOCA_CONFIG).unwrap(),
+        run: Run {
+            seed: scenario.seed,
+            duration_s: scenario.duration,
+            scenario,
+            config: camera_pitched_up(),
+        },
         record_every: 10,
         trace_every: 10,
     };
@@ -134,7 +147,7 @@ fn scenario_run(file: &str) -> (LockstepOptions, moca::run_record::RunReport) {
 }
 
 /// The trace's points while the partner runs script steps `steps`.
-fn during(report: &moca::run_record::RunReport, steps: std::ops::RangeInclusive<usize>) -> Vec<TracePoint> {
+fn during(report: &RunReport, steps: std::ops::RangeInclusive<usize>) -> Vec<TracePoint> {
     report
         .trace
         .iter()
@@ -187,7 +200,7 @@ fn the_robot_stops_when_tracking_is_lost_and_resumes_when_the_partner_is_seen_ag
     // haptic guidance.
     let before = report.trace.iter().rev().find(|t| t.t < start).unwrap();
     assert_eq!(before.mode, 0.0, "following when the camera loses them");
-    let debounce = f64::from(opts.config.followme.loss_debounce_steps) / 100.0;
+    let debounce = f64::from(opts.run.config.followme.loss_debounce_steps) / 100.0;
     let stopped_at = unseen.iter().find(|t| t.mode == 1.0).map(|t| t.t).unwrap();
     assert!(
         stopped_at - start <= debounce + 0.25,
@@ -205,7 +218,7 @@ fn the_robot_stops_when_tracking_is_lost_and_resumes_when_the_partner_is_seen_ag
         report.timeline
     );
     assert!(
-        report.final_partner_distance_m <= opts.config.followme.delta_safety + 0.3,
+        report.final_partner_distance_m <= opts.run.config.followme.delta_safety + 0.3,
         "{:.2} m",
         report.final_partner_distance_m
     );

@@ -2,9 +2,10 @@
 //! a person walking, written as `--write_json` files, with a KITTI-style calibration; the
 //! CSV track's neck follows the person.
 
-use moca_hal::devices::StereoCamera;
+use moca::config::MocaConfig;
 use moca_hal::sim::camera::{CameraModel, CameraModelConfig};
 use moca_hal::sim::world::skeleton;
+use moca_msgs::View;
 use std::process::Command;
 
 const MOCA: &str = env!("CARGO_BIN_EXE_moca");
@@ -33,8 +34,10 @@ fn replay_writes_the_partners_track() {
             false_positive_rate: 0.0,
             ..CameraModelConfig::default()
         },
+        MocaConfig::builtin().expect("config").calibration,
         9,
-    );
+    )
+    .expect("the shipped calibration");
     let cal = cam.calibration();
     let row = |p: &[[f64; 4]; 3]| {
         p.iter()
@@ -57,9 +60,9 @@ fn replay_writes_the_partners_track() {
         let person = skeleton(at, 0.0, 1.75);
         truth.push((t, person[1]));
         cam.capture(k as u64 * 40_000_000, &[person], &[0.0, 0.0, 0.0]);
-        let f = cam.read_frame().unwrap().unwrap();
-        write_view(&l, k, f.left.people());
-        write_view(&r, k, f.right.people());
+        let f = cam.take_frame().unwrap();
+        write_view(&l, k, f.people(View::Left).unwrap());
+        write_view(&r, k, f.people(View::Right).unwrap());
     }
     let csv = root.join("track.csv");
     let out = Command::new(MOCA)

@@ -46,12 +46,7 @@ pub fn parse_ros_camera_info(text: &str, path: &Path) -> Result<[[f64; 4]; 3], F
 
 /// The two 3x4 matrices `left_key` and `right_key` (e.g. `P_rect_00`, `P_rect_01`) of a
 /// KITTI calibration text (`key: 12 numbers` per line).
-pub fn parse_kitti(
-    text: &str,
-    path: &Path,
-    left_key: &str,
-    right_key: &str,
-) -> Result<[[[f64; 4]; 3]; 2], FileError> {
+pub fn parse_kitti(text: &str, path: &Path, left_key: &str, right_key: &str) -> Result<[[[f64; 4]; 3]; 2], FileError> {
     let find = |key: &str| -> Result<[[f64; 4]; 3], FileError> {
         let line = text
             .lines()
@@ -101,7 +96,6 @@ pub fn read_calibration(left: &Path, right: Option<&Path>, size: [u32; 2]) -> Re
     };
     Ok(StereoCalibration { p_left, p_right, size })
 }
-
 
 /// A ROS `camera_info` YAML's image size (`image_width`, `image_height`).
 pub fn parse_ros_image_size(text: &str, path: &Path) -> Result<[u32; 2], FileError> {
@@ -229,7 +223,15 @@ mod tests {
 
     fn rig(rpy: [f64; 3]) -> StereoCalibration {
         let k = |tx: f64| [[F, 0.0, 640.0, tx], [0.0, F, 480.0, 0.0], [0.0, 0.0, 1.0, 0.0]];
-        in_base_frame(&k(0.0), &k(-F * B), [1280, 960], &CameraMount { xyz: [0.3, 0.1, 1.2], rpy })
+        in_base_frame(
+            &k(0.0),
+            &k(-F * B),
+            [1280, 960],
+            &CameraMount {
+                xyz: [0.3, 0.1, 1.2],
+                rpy,
+            },
+        )
     }
 
     fn project(p: &[[f64; 4]; 3], x: [f64; 3]) -> [f64; 2] {

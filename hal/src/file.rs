@@ -39,4 +39,3 @@ pub fn read(path: &Path) -> Result<String, FileError> {
         reason: e.to_string(),
     })
 }
-

@@ -65,7 +65,10 @@ fn noiseless_projections_triangulate_to_the_keypoints() {
         let truth = person(distance);
         cam.capture(k as u64 * 40_000_000, &[truth], &[0.0, 0.0, 0.0]);
         let frame = *cam.take_frame().expect("a frame every 40 ms");
-        let (l, r) = (&frame.people(View::Left).unwrap()[0], &frame.people(View::Right).unwrap()[0]);
+        let (l, r) = (
+            &frame.people(View::Left).unwrap()[0],
+            &frame.people(View::Right).unwrap()[0],
+        );
         for i in 0..KEYPOINTS {
             if l[i][2] == 0.0 || r[i][2] == 0.0 {
                 continue; // out of the field of view

@@ -25,7 +25,10 @@ fn robot() -> WorldRobot {
     WorldRobot {
         arm: Model::from_urdf_str(PANDA_URDF).unwrap(),
         tcp: "panda_hand_tcp".into(),
-        arm_mount: MobileBaseConfig::parse(DEFAULT_MOBILE_BASE).unwrap().mobile_base().mount,
+        arm_mount: MobileBaseConfig::parse(DEFAULT_MOBILE_BASE)
+            .unwrap()
+            .mobile_base()
+            .mount,
         camera: read_mounted(
             &cameras.join("rc_visard_160_left.yaml"),
             &cameras.join("rc_visard_160_right.yaml"),

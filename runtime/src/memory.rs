@@ -13,8 +13,8 @@
 
 use crate::msg::Message;
 use crate::port::{
-    Bus, EventTopic, LatestRead, LatestTopic, LatestWrite, Notify, QueueReceive, QueueSend, QueueTopic, Sample,
-    Wait, QUEUE_DEPTH,
+    Bus, EventTopic, LatestRead, LatestTopic, LatestWrite, Notify, QueueReceive, QueueSend, QueueTopic, Sample, Wait,
+    QUEUE_DEPTH,
 };
 use crate::topic::{name, TopicError};
 use std::any::Any;
@@ -341,10 +341,12 @@ impl Bus for MemoryContext {
     }
 
     fn sender<T: Message>(&self, topic: &QueueTopic<T>) -> Result<MemorySender<T>, TopicError> {
-        let (_, state) = self.bus.state(topic.domain(), topic.name(), "sender", || QueueState::<T> {
-            history: RefCell::new(VecDeque::with_capacity(QUEUE_DEPTH)),
-            receivers: RefCell::new(Vec::new()),
-        })?;
+        let (_, state) = self
+            .bus
+            .state(topic.domain(), topic.name(), "sender", || QueueState::<T> {
+                history: RefCell::new(VecDeque::with_capacity(QUEUE_DEPTH)),
+                receivers: RefCell::new(Vec::new()),
+            })?;
         Ok(MemorySender {
             state,
             seq: 0,
@@ -353,10 +355,12 @@ impl Bus for MemoryContext {
     }
 
     fn receiver<T: Message>(&self, topic: &QueueTopic<T>) -> Result<MemoryReceiver<T>, TopicError> {
-        let (_, state) = self.bus.state(topic.domain(), topic.name(), "receiver", || QueueState::<T> {
-            history: RefCell::new(VecDeque::with_capacity(QUEUE_DEPTH)),
-            receivers: RefCell::new(Vec::new()),
-        })?;
+        let (_, state) = self
+            .bus
+            .state(topic.domain(), topic.name(), "receiver", || QueueState::<T> {
+                history: RefCell::new(VecDeque::with_capacity(QUEUE_DEPTH)),
+                receivers: RefCell::new(Vec::new()),
+            })?;
         let mut buffer = VecDeque::with_capacity(QUEUE_DEPTH);
         buffer.extend(state.history.borrow().iter().copied());
         let buffer = Rc::new(RefCell::new(buffer));

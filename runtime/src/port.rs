@@ -75,7 +75,11 @@ impl<T> Clone for QueueTopic<T> {
 
 impl<T> std::fmt::Debug for LatestTopic<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "LatestTopic({}/{}, stale after {} ns)", self.domain, self.name, self.stale_ns)
+        write!(
+            f,
+            "LatestTopic({}/{}, stale after {} ns)",
+            self.domain, self.name, self.stale_ns
+        )
     }
 }
 

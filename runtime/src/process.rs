@@ -8,9 +8,9 @@
 use crate::clock::{Clock, MonotonicClock};
 use crate::msg::LoopStatsMsg;
 use crate::periodic::{period_from_rate, LoopError, OverrunPolicy, PeriodicLoop, Tick};
+use crate::port::{Bus, Input, LatestTopic, LatestWrite};
 use crate::rt::{self, RtError, RtReport, RtSettings};
 use crate::signals;
-use crate::port::{Bus, Input, LatestTopic, LatestWrite};
 use crate::topic::{Context, TopicError};
 use std::ops::ControlFlow;
 use std::thread::JoinHandle;

@@ -87,7 +87,10 @@ fn ten_thousand_cycles(bus: &impl Bus, count_sends: bool) {
 
 #[test]
 fn ten_thousand_cycles_allocate_nothing_on_iceoryx2() {
-    ten_thousand_cycles(&Context::new(&format!("na{}", std::process::id()), "demo").unwrap(), false);
+    ten_thousand_cycles(
+        &Context::new(&format!("na{}", std::process::id()), "demo").unwrap(),
+        false,
+    );
 }
 
 #[test]

@@ -124,7 +124,10 @@ fn a_queue_delivers_in_order_keeps_a_history_and_counts_losses(h: &impl Harness)
     }
     for i in 0..3 {
         let got = rx.receive().unwrap().unwrap();
-        assert_eq!((got.values[0], got.header.seq, got.header.stamp_ns), (f64::from(i), i as u64 + 1, 10 + i as u64));
+        assert_eq!(
+            (got.values[0], got.header.seq, got.header.stamp_ns),
+            (f64::from(i), i as u64 + 1, 10 + i as u64)
+        );
     }
     assert!(rx.receive().unwrap().is_none());
     // A receiver that joins now gets the history (iceoryx2 delivers it with the sender's next
@@ -161,7 +164,10 @@ fn an_event_wakes_a_listener_once(h: &impl Harness) {
     notifier.notify().unwrap();
     notifier.notify().unwrap();
     assert!(listener.wait(100 * h.short_wait_ns()).unwrap());
-    assert!(!listener.wait(h.short_wait_ns()).unwrap(), "both wake-ups were taken by the first wait");
+    assert!(
+        !listener.wait(h.short_wait_ns()).unwrap(),
+        "both wake-ups were taken by the first wait"
+    );
 }
 
 fn bad_names_are_errors_naming_the_segment(h: &impl Harness) {

@@ -5,10 +5,10 @@
 use anyhow::Result;
 use clap::Args;
 use moca_runtime::msg::{DemoCommand, DemoState};
+use moca_runtime::port::{Bus, Input, LatestRead, LatestTopic, LatestWrite};
 use moca_runtime::process::{spawn_loop, Freshness, InputMonitor, LoopHandle, LoopOutcome, LoopSpec};
 use moca_runtime::rt::RtSettings;
 use moca_runtime::stats::format_table;
-use moca_runtime::port::{Bus, Input, LatestRead, LatestTopic, LatestWrite};
 use moca_runtime::topic::{LatestReader, LatestWriter};
 use serde::Serialize;
 use std::ops::ControlFlow;
@@ -234,9 +234,7 @@ pub fn run_soft(args: DemoSoftArgs) -> Result<()> {
         spec,
         move |ctx| {
             Ok(SoftState {
-                state: ctx
-                    .reader(&STATE.with_stale_ns(limit))
-                    .map_err(|e| format!("{e:#}"))?,
+                state: ctx.reader(&STATE.with_stale_ns(limit)).map_err(|e| format!("{e:#}"))?,
                 command: ctx.writer(&COMMAND).map_err(|e| format!("{e:#}"))?,
                 summary: ReaderSummary::default(),
                 until_seq,

@@ -2,8 +2,8 @@
 //! 3D track as CSV so that a user can check a recording.
 
 use anyhow::{Context as _, Result};
-use moca_hal::devices::StereoCamera;
 use moca_hal::calibration::read_calibration;
+use moca_hal::devices::StereoCamera;
 use moca_hal::replay::OpenPoseReplay;
 use moca_msgs::{StereoFrame, View};
 use moca_tasks::vision::{VisionConfig, VisionInput, VisionTask, KEYPOINTS};

@@ -58,7 +58,13 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
         .map(|spec| {
             Ok(Scheduled {
                 spec,
-                node: open_named(spec, run, &bus.context(spec.name)?, ExecutorClock::Virtual(clock.clone()), 0)?,
+                node: open_named(
+                    spec,
+                    run,
+                    &bus.context(spec.name)?,
+                    ExecutorClock::Virtual(clock.clone()),
+                    0,
+                )?,
                 timer: Timer::new(),
             })
         })
@@ -86,7 +92,8 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
             let read = n.node.cycle(now);
             n.timer.record(started.elapsed().as_nanos() as u64);
             if let Read::Failed(e) = read {
-                return Err(e).with_context(|| format!("the {} node failed at {:.3} s", n.spec.name, now as f64 * 1e-9));
+                return Err(e)
+                    .with_context(|| format!("the {} node failed at {:.3} s", n.spec.name, now as f64 * 1e-9));
             }
         }
         // The recorder: every tick the world stepped.

@@ -42,9 +42,19 @@ pub struct Run {
 
 /// Opens node `spec` of `run` on `bus`, with its devices on the config's backends; `now_ns` is
 /// the executor's time of the opening.
-pub fn open_node<B: Bus + 'static>(spec: &NodeSpec, run: &Run, bus: &B, clock: ExecutorClock, now_ns: u64) -> Result<Box<dyn Cycle>> {
+pub fn open_node<B: Bus + 'static>(
+    spec: &NodeSpec,
+    run: &Run,
+    bus: &B,
+    clock: ExecutorClock,
+    now_ns: u64,
+) -> Result<Box<dyn Cycle>> {
     let cfg = &run.config;
-    let devices = Devices { bus, config: cfg, clock };
+    let devices = Devices {
+        bus,
+        config: cfg,
+        clock,
+    };
     let node: Box<dyn Cycle> = match spec.name {
         n if n == graph::WORLD.name => Box::new(Running::new(
             WorldNode::new(cfg, run.scenario.clone(), run.seed, run.duration_s)?,
@@ -52,7 +62,9 @@ pub fn open_node<B: Bus + 'static>(spec: &NodeSpec, run: &Run, bus: &B, clock: E
         )),
         n if n == graph::ARM.name => Box::new(Running::new(ArmNode::new(cfg)?, ArmEdge::open(&devices)?)),
         n if n == graph::BASE.name => Box::new(Running::new(BaseNode::new(cfg)?, BaseEdge::open(&devices)?)),
-        n if n == graph::VISION.name => Box::new(Running::new(VisionNode::new(cfg)?, VisionEdge::open(&devices, now_ns)?)),
+        n if n == graph::VISION.name => {
+            Box::new(Running::new(VisionNode::new(cfg)?, VisionEdge::open(&devices, now_ns)?))
+        }
         n if n == graph::FOLLOWME.name => Box::new(Running::new(
             FollowMeNode::new(cfg, run.scenario.carriage)?,
             FollowMeEdge::open(&devices)?,
@@ -67,6 +79,12 @@ pub fn open_node<B: Bus + 'static>(spec: &NodeSpec, run: &Run, bus: &B, clock: E
 }
 
 /// Opens node `spec`, the error naming it.
-pub fn open_named<B: Bus + 'static>(spec: &NodeSpec, run: &Run, bus: &B, clock: ExecutorClock, now_ns: u64) -> Result<Box<dyn Cycle>> {
+pub fn open_named<B: Bus + 'static>(
+    spec: &NodeSpec,
+    run: &Run,
+    bus: &B,
+    clock: ExecutorClock,
+    now_ns: u64,
+) -> Result<Box<dyn Cycle>> {
     open_node(spec, run, bus, clock, now_ns).with_context(|| format!("the {} node", spec.name))
 }

@@ -47,7 +47,12 @@ fn specs(o: &Options) -> Vec<ProcessSpec> {
             let mut args: Vec<String> = vec!["process".into(), n.name.into()];
             args.extend(o.node_args.iter().cloned());
             if let (true, Some(p)) = (o.realtime, cfg.realtime.of(n.name)) {
-                args.extend(["--priority".into(), p.priority.to_string(), "--cpu".into(), p.cpu.to_string()]);
+                args.extend([
+                    "--priority".into(),
+                    p.priority.to_string(),
+                    "--cpu".into(),
+                    p.cpu.to_string(),
+                ]);
             }
             ProcessSpec {
                 name: n.name.into(),

@@ -16,9 +16,14 @@ use anyhow::Result;
 use moca_hal::devices::{Arm, GripState, Gripper, HalError};
 use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::Model;
-use moca_msgs::{ArmState, ArmStatus, BaseVirtualTorque, FollowMeMsg, HandCommand, Odometry, PlannerStatus, Trajectory as TrajectoryMsg};
+use moca_msgs::{
+    ArmState, ArmStatus, BaseVirtualTorque, FollowMeMsg, HandCommand, Odometry, PlannerStatus,
+    Trajectory as TrajectoryMsg,
+};
 use moca_runtime::port::{Bus, LatestRead, LatestWrite, QueueReceive};
-use moca_tasks::control::arm::{ArmController, ArmInput, ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame};
+use moca_tasks::control::arm::{
+    ArmController, ArmInput, ArmTarget, BaseReference, ControlMode, GainTargets, TargetFrame,
+};
 use moca_tasks::followme::{mode_target, FollowMode, ModeTargets};
 use moca_tasks::planning::goal::in_base_frame;
 use moca_tasks::planning::trajectory::Trajectory;
@@ -98,7 +103,14 @@ impl ArmNode {
     }
 
     /// The controller's input for `state` on the base of `odometry`.
-    fn input(state: &ArmState, odometry: &Odometry, target: ArmTarget, mode: ControlMode, gains: GainTargets, base_reference: Option<BaseReference>) -> ArmInput {
+    fn input(
+        state: &ArmState,
+        odometry: &Odometry,
+        target: ArmTarget,
+        mode: ControlMode,
+        gains: GainTargets,
+        base_reference: Option<BaseReference>,
+    ) -> ArmInput {
         let (s, c) = odometry.pose[2].sin_cos();
         let t = odometry.twist;
         ArmInput {
@@ -136,7 +148,9 @@ impl Node for ArmNode {
             self.trajectory = wire::trajectory_from_msg(&input.trajectory);
         }
         let fm = input.followme;
-        let mode = fm.and_then(|m| FollowMode::from_code(m.mode)).unwrap_or(FollowMode::Haptic);
+        let mode = fm
+            .and_then(|m| FollowMode::from_code(m.mode))
+            .unwrap_or(FollowMode::Haptic);
         if let Some(m) = fm {
             self.hold = wire::target_of_pose7(&m.hold, TargetFrame::Base).or(self.hold);
             self.visual_hold = wire::target_of_pose7(&m.visual_hold, TargetFrame::World).or(self.visual_hold);
@@ -150,11 +164,20 @@ impl Node for ArmNode {
         let Some(hold) = self.hold else {
             // The first state: where is the hand? Hold it there; send nothing this cycle.
             let probe = ArmTarget::at(&[0.0; 6], &[0.0; 6], TargetFrame::World);
-            let c = self
-                .controller
-                .step(&Self::input(state, &odometry, probe, ControlMode::Decoupled, gains([1.0; 2], 1.0), None));
+            let c = self.controller.step(&Self::input(
+                state,
+                &odometry,
+                probe,
+                ControlMode::Decoupled,
+                gains([1.0; 2], 1.0),
+                None,
+            ));
             let ee = c.ee_pose();
-            self.hold = Some(ArmTarget::at(&in_base_frame(&ee, &odometry.pose), &[0.0; 6], TargetFrame::Base));
+            self.hold = Some(ArmTarget::at(
+                &in_base_frame(&ee, &odometry.pose),
+                &[0.0; 6],
+                TargetFrame::Base,
+            ));
             self.visual_hold = Some(ArmTarget::at(&ee, &[0.0; 6], TargetFrame::World));
             return;
         };

@@ -50,7 +50,11 @@ impl<B: Bus + 'static> Devices<'_, B> {
                 .map(|a| Box::new(a) as Box<dyn Arm>)
                 .map_err(Into::into),
             Backend::Replay => {
-                let path = d.replay.arm.as_deref().context("no recording given (devices.replay.arm)")?;
+                let path = d
+                    .replay
+                    .arm
+                    .as_deref()
+                    .context("no recording given (devices.replay.arm)")?;
                 let (clock, pacing) = self.clock.replay();
                 ArmReplay::open(path, clock, pacing)
                     .map(|a| Box::new(a) as Box<dyn Arm>)

@@ -262,8 +262,12 @@ impl<B: Bus> WorldEdge<B> {
             truth_out: bus.writer(&link::TRUTH)?,
             hits_out: bus.sender(&link::HITS)?,
             peers: Peers {
-                torque: (d.arm == Backend::Sim).then(|| bus.reader(&link::ARM_TORQUE)).transpose()?,
-                twist: (d.base == Backend::Sim).then(|| bus.reader(&link::BASE_TWIST)).transpose()?,
+                torque: (d.arm == Backend::Sim)
+                    .then(|| bus.reader(&link::ARM_TORQUE))
+                    .transpose()?,
+                twist: (d.base == Backend::Sim)
+                    .then(|| bus.reader(&link::BASE_TWIST))
+                    .transpose()?,
                 followme: bus.reader(&graph::FOLLOWME_STATE)?,
                 planner: bus.reader(&graph::PLANNER_STATUS)?,
                 vision: bus.reader(&graph::HUMAN)?,

@@ -53,28 +53,43 @@ const PERIOD: f64 = 1e-3;
 /// Parses the stream; every error names the file, the row and the column.
 fn parse(text: &str, path: &Path) -> Result<Vec<Row>, FileError> {
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines.next().ok_or_else(|| format_error(path, "empty file: no header row"))?;
+    let (_, header) = lines
+        .next()
+        .ok_or_else(|| format_error(path, "empty file: no header row"))?;
     let names: Vec<&str> = header.split(',').map(str::trim).collect();
     let column = |name: &str| names.iter().position(|n| *n == name);
     let required = |name: String| {
-        column(&name).ok_or_else(|| format_error(path, format!("no `{name}` column (the header has {})", names.join(", "))))
+        column(&name).ok_or_else(|| {
+            format_error(
+                path,
+                format!("no `{name}` column (the header has {})", names.join(", ")),
+            )
+        })
     };
     let t = required("t".into())?;
-    let q: Vec<usize> = (1..=ARM_DOF).map(|i| required(format!("q{i}"))).collect::<Result<_, _>>()?;
-    let dq: Vec<usize> = (1..=ARM_DOF).map(|i| required(format!("dq{i}"))).collect::<Result<_, _>>()?;
+    let q: Vec<usize> = (1..=ARM_DOF)
+        .map(|i| required(format!("q{i}")))
+        .collect::<Result<_, _>>()?;
+    let dq: Vec<usize> = (1..=ARM_DOF)
+        .map(|i| required(format!("dq{i}")))
+        .collect::<Result<_, _>>()?;
     let tau: Option<Vec<usize>> = (1..=ARM_DOF).map(|i| column(&format!("tau_ext{i}"))).collect();
     let mut rows: Vec<Row> = Vec::new();
     for (n, line) in lines {
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
         let value = |k: usize| -> Result<f64, FileError> {
-            let field = fields
-                .get(k)
-                .ok_or_else(|| format_error(path, format!("row {}: {} fields, the header has {}", n + 1, fields.len(), names.len())))?;
-            field
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| format_error(path, format!("row {}, column `{}`: `{field}` is not a finite number", n + 1, names[k])))
+            let field = fields.get(k).ok_or_else(|| {
+                format_error(
+                    path,
+                    format!("row {}: {} fields, the header has {}", n + 1, fields.len(), names.len()),
+                )
+            })?;
+            field.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| {
+                format_error(
+                    path,
+                    format!("row {}, column `{}`: `{field}` is not a finite number", n + 1, names[k]),
+                )
+            })
         };
         let mut row = Row {
             t: value(t)?,
@@ -90,7 +105,10 @@ fn parse(text: &str, path: &Path) -> Result<Vec<Row>, FileError> {
             }
         }
         if rows.last().is_some_and(|last| row.t <= last.t) {
-            return Err(format_error(path, format!("row {}: `t` {} does not increase", n + 1, row.t)));
+            return Err(format_error(
+                path,
+                format!("row {}: `t` {} does not increase", n + 1, row.t),
+            ));
         }
         rows.push(row);
     }
@@ -225,7 +243,13 @@ mod tests {
     fn the_stream_plays_at_1_khz_interpolated_then_ends() {
         let text = [header(), row(10.0, 0.0), row(10.01, 1.0), row(10.02, 3.0)].join("\n");
         let clock = VirtualClock::new(0);
-        let mut arm = ArmReplay::parse(&text, Path::new("s.csv"), Box::new(clock.clone()), ArmReplayPacing::PerRead).unwrap();
+        let mut arm = ArmReplay::parse(
+            &text,
+            Path::new("s.csv"),
+            Box::new(clock.clone()),
+            ArmReplayPacing::PerRead,
+        )
+        .unwrap();
         assert!((arm.duration() - 0.02).abs() < 1e-12);
         let mut q = Vec::new();
         while let Ok(s) = arm.read_state() {
@@ -244,7 +268,13 @@ mod tests {
     fn real_time_pacing_sleeps_to_each_millisecond() {
         let text = [header(), row(0.0, 0.0), row(1.0, 1.0)].join("\n");
         let clock = VirtualClock::new(5_000_000);
-        let mut arm = ArmReplay::parse(&text, Path::new("s.csv"), Box::new(clock.clone()), ArmReplayPacing::RealTime).unwrap();
+        let mut arm = ArmReplay::parse(
+            &text,
+            Path::new("s.csv"),
+            Box::new(clock.clone()),
+            ArmReplayPacing::RealTime,
+        )
+        .unwrap();
         let a = arm.read_state().unwrap();
         let b = arm.read_state().unwrap();
         assert_eq!((a.header.stamp_ns, b.header.stamp_ns), (5_000_000, 6_000_000));
@@ -252,10 +282,17 @@ mod tests {
 
     #[test]
     fn a_bad_stream_is_named_by_row_and_column() {
-        let err = |text: &str| ArmReplay::parse(text, Path::new("s.csv"), Box::new(VirtualClock::new(0)), ArmReplayPacing::PerRead)
+        let err = |text: &str| {
+            ArmReplay::parse(
+                text,
+                Path::new("s.csv"),
+                Box::new(VirtualClock::new(0)),
+                ArmReplayPacing::PerRead,
+            )
             .err()
             .unwrap()
-            .to_string();
+            .to_string()
+        };
         assert!(err("").contains("header"));
         assert!(err("t,q1\n0,1").contains("`q2`"));
         let bad = [header(), row(0.0, 0.0).replacen("0", "x", 1)].join("\n");

@@ -7,13 +7,13 @@
 //! noise) and a first-order filter, not the true force.
 
 use crate::devices::HalError;
-use moca_msgs::{ArmState, ARM_DOF};
 use crate::sim::rng::Rng;
 use moca_model::algorithms::{frame_jacobian, frame_placement, ReferenceFrame};
 use moca_model::friction::{friction_torques, PANDA_FRICTION};
 use moca_model::spatial::{Inertia, Se3};
 use moca_model::terms::compute_all_terms;
 use moca_model::{Data, Model};
+use moca_msgs::{ArmState, ARM_DOF};
 use nalgebra::{Cholesky, Matrix3, SMatrix, SVector, Vector3};
 use serde::Deserialize;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};

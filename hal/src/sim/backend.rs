@@ -100,7 +100,7 @@ impl<B: Bus> SimGripper<B> {
 
 /// The newest of the world's hand messages.
 fn hand_state<R: LatestRead<SimHand>>(hand: &mut R, device: &'static str) -> Result<SimHand, HalError> {
-    hand.latest(0).map(|s| s.msg).ok_or(HalError::Fault {
+    hand.latest(0).map(|s| s.msg).ok_or_else(|| HalError::Fault {
         device,
         reason: "the world has not published the hand yet".into(),
     })
@@ -118,7 +118,7 @@ impl<B: Bus> Gripper for SimGripper<B> {
     fn state(&mut self) -> Result<GripState, HalError> {
         let m = hand_state(&mut self.hand, "sim gripper")?;
         self.stamp_ns = m.header.stamp_ns;
-        GripState::from_code(m.gripper).ok_or(HalError::Fault {
+        GripState::from_code(m.gripper).ok_or_else(|| HalError::Fault {
             device: "sim gripper",
             reason: format!("unknown gripper state {}", m.gripper),
         })

@@ -5,9 +5,9 @@
 //! footprint's collisions with the world's obstacles, detected and counted.
 
 use crate::devices::HalError;
-use moca_msgs::Odometry;
 use crate::sim::geometry::{Circle, Rect};
 use crate::sim::rng::Rng;
+use moca_msgs::Odometry;
 use serde::Deserialize;
 
 /// The base's parameters (`[base]` of a scenario); a key left out takes its default.

@@ -123,8 +123,7 @@ impl CameraModel {
             for (k, p) in person.iter().enumerate() {
                 let (u, w, depth) = self.project(v, &to_base(p));
                 let (u, w) = (u + self.rng.normal(c.pixel_noise), w + self.rng.normal(c.pixel_noise));
-                let inside =
-                    depth > 0.0 && u >= 0.0 && w >= 0.0 && u < f64::from(size[0]) && w < f64::from(size[1]);
+                let inside = depth > 0.0 && u >= 0.0 && w >= 0.0 && u < f64::from(size[0]) && w < f64::from(size[1]);
                 let dropped = self.rng.chance(c.dropout);
                 let confidence = self.rng.uniform(c.confidence[0], c.confidence[1]);
                 if inside && !dropped {

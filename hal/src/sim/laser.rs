@@ -1,9 +1,9 @@
 //! The 2D laser scanner's model in the sim world: evenly spaced beams from its mount on the
 //! base, ranges to the nearest box or person, with Gaussian range noise.
 
-use moca_msgs::LaserScan;
 use crate::sim::geometry::{Circle, Rect};
 use crate::sim::rng::Rng;
+use moca_msgs::LaserScan;
 use serde::Deserialize;
 
 /// The laser's parameters (`[laser]` of a scenario); a key left out takes its default.

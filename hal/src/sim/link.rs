@@ -7,7 +7,9 @@
 //! rate (odometry, scans, stereo frames); it applies the newest command of each actuator at
 //! its next step. Its truth and the footprint's collisions are for the recorder only.
 
-use moca_msgs::{ArmCommand, ArmState, BaseTwist, HandCommand, Hit, LaserScan, Odometry, SimHand, SimTruth, StereoFrame};
+use moca_msgs::{
+    ArmCommand, ArmState, BaseTwist, HandCommand, Hit, LaserScan, Odometry, SimHand, SimTruth, StereoFrame,
+};
 use moca_runtime::port::{EventTopic, LatestTopic, QueueTopic};
 
 /// The arm's state, every 1 ms (what the Panda's FCI sends).

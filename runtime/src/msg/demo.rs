@@ -96,5 +96,4 @@ mod tests {
         torn.last_command_seq = 5;
         assert!(!torn.is_intact());
     }
-
 }

@@ -66,8 +66,6 @@ impl Wait for Listener {
         } else {
             self.listener.timed_wait(|_| {}, Duration::from_nanos(timeout_ns))
         };
-        woken
-            .map(|n| n > 0)
-            .map_err(|e| transfer_error(&self.topic, "wait", e))
+        woken.map(|n| n > 0).map_err(|e| transfer_error(&self.topic, "wait", e))
     }
 }

@@ -66,7 +66,9 @@ fn open_or_create<T: Message>(
         }
         match creator.create() {
             Ok(s) => return Ok(s),
-            Err(e @ (BlackboardCreateError::AlreadyExists | BlackboardCreateError::IsBeingCreatedByAnotherInstance)) => {
+            Err(
+                e @ (BlackboardCreateError::AlreadyExists | BlackboardCreateError::IsBeingCreatedByAnotherInstance),
+            ) => {
                 last = Some(Box::new(e));
                 std::thread::sleep(Duration::from_millis(1));
             }

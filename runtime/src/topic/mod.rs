@@ -226,7 +226,11 @@ pub(crate) fn port_error<'a, E: std::error::Error + Send + Sync + 'static>(
 }
 
 /// Maps an iceoryx2 transfer error to a [`TopicError::Transfer`] naming the topic.
-pub(crate) fn transfer_error<E: std::error::Error + Send + Sync + 'static>(topic: &str, op: &'static str, e: E) -> TopicError {
+pub(crate) fn transfer_error<E: std::error::Error + Send + Sync + 'static>(
+    topic: &str,
+    op: &'static str,
+    e: E,
+) -> TopicError {
     TopicError::Transfer {
         topic: topic.to_owned(),
         op,

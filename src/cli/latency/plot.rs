@@ -172,7 +172,7 @@ pub fn histogram_svg(title: &str, x_label: &str, series: &[PlotSeries]) -> Strin
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::latency::hist::UsHistogram;
+    use crate::cli::latency::hist::UsHistogram;
 
     #[test]
     fn the_plot_has_a_line_per_series_and_names_them() {

@@ -70,7 +70,12 @@ impl BaseController {
     /// `map`: the admittance's velocity on `torque`, limited by the monitor of its law so the
     /// footprint keeps its margin, in the base frame; the admittance goes on from what was
     /// sent. Allocates nothing.
-    pub fn step(&mut self, torque: Option<&BaseTorque>, pose: &[f64; 3], map: &impl ObstacleField) -> BaseControlOutput {
+    pub fn step(
+        &mut self,
+        torque: Option<&BaseTorque>,
+        pose: &[f64; 3],
+        map: &impl ObstacleField,
+    ) -> BaseControlOutput {
         let mut out = self.law(torque);
         let monitor = match torque {
             Some(t) if t.whole_body => &self.whole_body_monitor,

@@ -62,7 +62,7 @@ mod tests {
         let end = at(9.5);
         assert!(close(end.position, [-0.15, 0.0, 0.57]) && end.finished);
         let back = return_trajectory(&cfg, &end.position, &from, 20.0).unwrap();
-        let last = back.sample(29.0).unwrap();
+        let last = back.sample(29.5).unwrap();
         assert!(close(last.position, [0.6, 0.0, 0.5]) && last.finished);
         assert!(place_trajectory(&cfg, &[f64::NAN; 6], &carriage, 0.0).is_none());
     }

@@ -227,7 +227,11 @@ impl Costmap {
         partner: Option<[f64; 2]>,
     ) {
         let res = self.cfg.resolution;
-        if !(origin.iter().chain([&heading, &angle_min, &increment, &range_max]).all(|v| v.is_finite())) {
+        if !(origin
+            .iter()
+            .chain([&heading, &angle_min, &increment, &range_max])
+            .all(|v| v.is_finite()))
+        {
             return;
         }
         let reach = |r: f64| if r.is_finite() && r <= range_max { r } else { range_max };
@@ -237,7 +241,11 @@ impl Costmap {
             let p = self.center(i % self.width, i / self.width);
             let (dx, dy) = (p[0] - origin[0], p[1] - origin[1]);
             let bearing = (dy.atan2(dx) - heading - angle_min).rem_euclid(std::f64::consts::TAU);
-            let beam = if increment > 0.0 { (bearing / increment).round() } else { 0.0 };
+            let beam = if increment > 0.0 {
+                (bearing / increment).round()
+            } else {
+                0.0
+            };
             let seen_through = (beam as usize) < ranges.len() && dx.hypot(dy) < reach(ranges[beam as usize]) - res;
             if seen_through {
                 self.marked_ns[i] = 0;
@@ -296,9 +304,16 @@ impl Costmap {
         // The keep-out disk: the cells whose centre is inside it, within its bounding box.
         if let Some((c, r)) = self.keep_out {
             let res = self.cfg.resolution;
-            let cells = |lo: f64, origin: f64, n: usize| ((lo - origin) / res - 0.5).ceil().clamp(0.0, n as f64) as usize;
-            let (x0, x1) = (cells(c[0] - r, self.origin[0], self.width), cells(c[0] + r, self.origin[0], self.width));
-            let (y0, y1) = (cells(c[1] - r, self.origin[1], self.height), cells(c[1] + r, self.origin[1], self.height));
+            let cells =
+                |lo: f64, origin: f64, n: usize| ((lo - origin) / res - 0.5).ceil().clamp(0.0, n as f64) as usize;
+            let (x0, x1) = (
+                cells(c[0] - r, self.origin[0], self.width),
+                cells(c[0] + r, self.origin[0], self.width),
+            );
+            let (y0, y1) = (
+                cells(c[1] - r, self.origin[1], self.height),
+                cells(c[1] + r, self.origin[1], self.height),
+            );
             for iy in y0..y1 {
                 for ix in x0..x1 {
                     let p = self.center(ix, iy);

@@ -9,7 +9,7 @@ pub mod monitor;
 pub mod planner;
 pub mod radix_heap;
 pub mod replan;
-pub mod task;
 pub mod spline;
+pub mod task;
 pub mod timing;
 pub mod trajectory;

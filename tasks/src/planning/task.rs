@@ -114,7 +114,8 @@ pub fn known_map(cfg: CostmapConfig, boxes: &[Box2], points: &[[f64; 2]], margin
         hi = [5.0, 5.0];
     }
     let size = [hi[0] - lo[0] + 2.0 * margin, hi[1] - lo[1] + 2.0 * margin];
-    if !(size[0] * size[1] / (cfg.resolution * cfg.resolution) <= MAX_CELLS) {
+    let cells = size[0] * size[1] / (cfg.resolution * cfg.resolution);
+    if cells.is_nan() || cells > MAX_CELLS {
         return Err(MapTooLarge(size[0], size[1]));
     }
     let mut map = Costmap::new(cfg, [lo[0] - margin, lo[1] - margin], size);
@@ -181,7 +182,14 @@ impl PlannerTask {
     /// Marks a laser scan from the base at `base_pose` in the costmap, in follow-me `mode` with
     /// the end effector at `ee` and the partner at `partner` (x, y) if tracked; the costs change
     /// at the next [`Self::update_map`].
-    pub fn add_scan(&mut self, scan: &ScanInput, base_pose: &[f64; 3], mode: FollowMode, ee: &Pose6, partner: Option<[f64; 2]>) {
+    pub fn add_scan(
+        &mut self,
+        scan: &ScanInput,
+        base_pose: &[f64; 3],
+        mode: FollowMode,
+        ee: &Pose6,
+        partner: Option<[f64; 2]>,
+    ) {
         let m = self.laser_mount;
         let (s, c) = base_pose[2].sin_cos();
         let origin = [base_pose[0] + c * m[0] - s * m[1], base_pose[1] + s * m[0] + c * m[1]];
@@ -214,7 +222,14 @@ impl PlannerTask {
     }
 
     /// One replanning step at `now` (s) toward the end-effector `goal`, facing `partner`.
-    pub fn replan(&mut self, now: f64, base_pose: &[f64; 3], ee: &Pose6, goal: &Pose6, partner: Option<[f64; 2]>) -> ReplanStatus {
+    pub fn replan(
+        &mut self,
+        now: f64,
+        base_pose: &[f64; 3],
+        ee: &Pose6,
+        goal: &Pose6,
+        partner: Option<[f64; 2]>,
+    ) -> ReplanStatus {
         let rel = relative(base_pose, ee);
         self.replanner.step(&ReplanInput {
             now,

@@ -280,9 +280,11 @@ impl Scenario {
             }
         }
         if self.laser.beams == 0 || self.laser.beams > moca_msgs::MAX_BEAMS {
-            return range("laser.beams".into(), "must be between 1 and 1081 (what a scan message holds)");
+            return range(
+                "laser.beams".into(),
+                "must be between 1 and 1081 (what a scan message holds)",
+            );
         }
         Ok(())
     }
 }
-
