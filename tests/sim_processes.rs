@@ -1,33 +1,66 @@
-//! The paper's experiment on the multi-process runtime: `moca sim` starts the six processes
-//! under the supervisor (arm and base at SCHED_FIFO where permitted), records every topic and
-//! writes the run directory. In its own test binary, so that no other test competes for the
-//! two cores while the loops run in real time (about three minutes).
+//! The paper's experiment on both executors of the one graph, with the same seed: in lockstep
+//! (twice: the same bytes) and on the processes (`moca sim` starts a process per node under the
+//! supervisor, the arm and base at SCHED_FIFO where permitted, records every topic and writes the
+//! run directory). Both meet every check of the paper's experiment. In its own test binary, so
+//! that no other test competes for the two cores while the loops run in real time (about three
+//! minutes).
 
 use serde_json::Value;
 use std::process::Command;
 
 const MOCA: &str = env!("CARGO_BIN_EXE_moca");
 
-#[test]
-fn the_papers_experiment_runs_on_the_multi_process_runtime() {
-    let pid = std::process::id();
-    let dir = std::env::temp_dir().join(format!("moca-sim-processes-{pid}"));
-    let _ = std::fs::remove_dir_all(&dir);
-    let out = Command::new(MOCA)
-        .args(["sim", "--instance", &format!("test{pid}"), "--out"])
-        .arg(&dir)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stdout}\n{stderr}");
-    // The same checks as the lockstep's end-to-end test, all met.
-    let checks: Vec<&str> = stdout
+/// The checks `moca sim` printed (their names), each met or not.
+fn checks(stdout: &str) -> Vec<(String, bool)> {
+    stdout
         .lines()
         .filter(|l| l.trim_end().ends_with(" ok") || l.trim_end().ends_with("FAILED"))
-        .collect();
-    assert_eq!(checks.len(), 6, "{stdout}");
-    assert!(checks.iter().all(|l| l.trim_end().ends_with(" ok")), "{stdout}");
+        .map(|l| {
+            let name = l.trim().split("  ").next().unwrap_or("").to_owned();
+            (name, l.trim_end().ends_with(" ok"))
+        })
+        .collect()
+}
+
+/// `moca sim` with `args` into `dir`: its standard output.
+fn sim(dir: &std::path::Path, args: &[&str]) -> String {
+    let _ = std::fs::remove_dir_all(dir);
+    let out = Command::new(MOCA)
+        .arg("sim")
+        .args(args)
+        .arg("--out")
+        .arg(dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    stdout
+}
+
+#[test]
+fn the_same_seed_meets_the_papers_checks_on_both_executors() {
+    let pid = std::process::id();
+    let root = std::env::temp_dir().join(format!("moca-executors-{pid}"));
+    // The lockstep, twice: the same bytes.
+    let (a, b) = (root.join("lockstep-a"), root.join("lockstep-b"));
+    let lockstep = sim(&a, &["--lockstep", "--seed", "1"]);
+    sim(&b, &["--lockstep", "--seed", "1"]);
+    let bytes = |d: &std::path::Path| std::fs::read(d.join("recording.bin")).unwrap();
+    assert!(bytes(&a) == bytes(&b), "two lockstep runs of seed 1 differ");
+    // The processes, in real time.
+    let dir = root.join("processes");
+    let stdout = sim(&dir, &["--seed", "1", "--instance", &format!("test{pid}")]);
+    // The same checks on both, all met.
+    let (on_lockstep, on_processes) = (checks(&lockstep), checks(&stdout));
+    assert_eq!(on_lockstep.len(), 6, "{lockstep}");
+    assert!(on_lockstep.iter().all(|(_, ok)| *ok), "{lockstep}");
+    let names = |c: &[(String, bool)]| c.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&on_lockstep), names(&on_processes));
+    assert!(on_processes.iter().all(|(_, ok)| *ok), "{stdout}");
     let json: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
     let r = &json["run_report"];
     let phases: Vec<&str> = r["timeline"]
@@ -52,22 +85,26 @@ fn the_papers_experiment_runs_on_the_multi_process_runtime() {
     // the machine, measured by the run and quoted in benches/README.md, not asserted here.)
     let loops = r["loops"].as_array().unwrap();
     let names: Vec<&str> = loops.iter().map(|l| l["name"].as_str().unwrap()).collect();
-    for p in ["sim", "arm", "base", "followme", "planner", "vision"] {
+    for p in ["world", "arm", "base", "followme", "planner", "vision"] {
         assert!(names.contains(&p), "{names:?}");
     }
     for l in loops {
         let rate = l["rate_hz"].as_f64().unwrap();
         let cycles = l["cycles"].as_u64().unwrap() as f64;
         // The loop's deadlines spanned the scenario: the cycles it ran and the periods it
-        // skipped after an overrun (the sim, whose every cycle is a step, skips too).
+        // skipped after an overrun (the world, whose every cycle is a step, skips too; the arm
+        // counts the states it did not see).
         let spanned = cycles + l["missed_periods"].as_u64().unwrap() as f64;
         assert!(spanned >= 180.0 * rate, "{l}");
-        // Every overrun skipped at least the period it ran into (the loops skip missed
-        // deadlines), and every cycle's wake-up was recorded.
-        assert!(
-            l["missed_periods"].as_u64().unwrap() >= l["overruns"].as_u64().unwrap(),
-            "{l}"
-        );
+        // Every overrun of a clock-paced loop skipped at least the period it ran into (the
+        // loops skip missed deadlines; the arm, paced by its device, takes the newest state
+        // whenever it is late), and every cycle's wake-up was recorded.
+        if l["name"] != "arm" {
+            assert!(
+                l["missed_periods"].as_u64().unwrap() >= l["overruns"].as_u64().unwrap(),
+                "{l}"
+            );
+        }
         let wakeup = &l["wakeup"];
         assert!(wakeup["count"].as_u64().unwrap() as f64 == cycles, "{l}");
         eprintln!(
@@ -85,5 +122,5 @@ fn the_papers_experiment_runs_on_the_multi_process_runtime() {
     );
     let mcap = std::fs::read(dir.join("recording.mcap")).unwrap();
     assert_eq!(&mcap[..8], b"\x89MCAP0\r\n");
-    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&root);
 }

@@ -62,6 +62,9 @@ pub enum McapLogError {
     /// A row of the wrong width.
     #[error("a row of {0} values, the recording has {1} columns")]
     Row(usize, usize),
+    /// The bytes do not start as a recording does.
+    #[error("not a moca recording (no MOCASIM1 header)")]
+    NotARecording,
     /// The MCAP writer.
     #[error("mcap: {0}")]
     Mcap(#[from] mcap::McapError),
@@ -129,6 +132,9 @@ pub fn write<W: Write + Seek>(out: W, rows: &[[f64; RECORD_COLUMNS.len()]]) -> R
 /// The rows of a recording file's bytes (`MOCASIM1`, the column count, rows of f64 LE).
 pub fn rows_of(bytes: &[u8]) -> Result<Vec<[f64; RECORD_COLUMNS.len()]>, McapLogError> {
     let n = RECORD_COLUMNS.len();
+    if bytes.get(..8) != Some(&crate::record::RECORDING_MAGIC[..]) {
+        return Err(McapLogError::NotARecording);
+    }
     let width = bytes
         .get(8..12)
         .map_or(0, |b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize);
@@ -147,9 +153,42 @@ pub fn rows_of(bytes: &[u8]) -> Result<Vec<[f64; RECORD_COLUMNS.len()]>, McapLog
         .collect())
 }
 
+/// The recording's rows as CSV: a header row of [`RECORD_COLUMNS`], then one row per record
+/// (a value not finite reads `NaN` or `inf`). The arm's replay backend plays it as it is.
+pub fn write_csv<W: Write>(mut out: W, rows: &[[f64; RECORD_COLUMNS.len()]]) -> std::io::Result<()> {
+    writeln!(out, "{}", RECORD_COLUMNS.join(","))?;
+    for row in rows {
+        let mut sep = "";
+        for v in row {
+            write!(out, "{sep}{v}")?;
+            sep = ",";
+        }
+        writeln!(out)?;
+    }
+    out.flush()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_recording_reads_back_as_csv_and_anything_else_is_refused() {
+        let mut bytes = crate::record::RECORDING_MAGIC.to_vec();
+        bytes.extend_from_slice(&(RECORD_COLUMNS.len() as u32).to_le_bytes());
+        for k in 0..RECORD_COLUMNS.len() {
+            bytes.extend_from_slice(&(k as f64 * 0.5).to_le_bytes());
+        }
+        let rows = rows_of(&bytes).unwrap();
+        let mut csv = Vec::new();
+        write_csv(&mut csv, &rows).unwrap();
+        let text = String::from_utf8(csv).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next().unwrap().split(',').count(), RECORD_COLUMNS.len());
+        assert!(lines.next().unwrap().starts_with("0,0.5,1,1.5,"));
+        assert!(matches!(rows_of(b"MOCA"), Err(McapLogError::NotARecording)));
+        assert!(matches!(rows_of(&bytes[..10]), Err(McapLogError::Row(0, _))));
+    }
 
     #[test]
     fn every_topic_column_is_recorded_and_the_file_reads_back() {

@@ -6,6 +6,7 @@ mod latency;
 mod model;
 mod plan;
 mod process;
+mod recording;
 mod sim;
 mod up;
 mod vision;
@@ -44,6 +45,9 @@ enum Command {
     /// The vision pipeline's tools.
     #[command(subcommand)]
     Vision(vision::VisionCommand),
+    /// A run's recording in other formats.
+    #[command(subcommand)]
+    Recording(recording::RecordingCommand),
     /// Latency benchmarks: the periodic loop beside cyclictest, the topics' round trip beside
     /// the cache-line floor and UDP, the arm and base nodes in their real-time loops.
     #[command(subcommand)]
@@ -70,6 +74,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Model(args) => model::run(args),
         Command::Sim(args) => sim::run(args),
         Command::Vision(cmd) => vision::run(cmd),
+        Command::Recording(cmd) => recording::run(cmd),
         Command::Plan(args) => plan::run(args),
         Command::Process(args) => process::run(args),
         Command::Latency(cmd) => latency::run(cmd),

@@ -53,12 +53,12 @@ pub fn open_node<B: Bus + 'static>(
     let devices = Devices {
         bus,
         config: cfg,
-        clock,
+        clock: clock.clone(),
     };
     let node: Box<dyn Cycle> = match spec.name {
         n if n == graph::WORLD.name => Box::new(Running::new(
             WorldNode::new(cfg, run.scenario.clone(), run.seed, run.duration_s)?,
-            WorldEdge::open(bus, cfg)?,
+            WorldEdge::open(bus, cfg, clock)?,
         )),
         n if n == graph::ARM.name => Box::new(Running::new(ArmNode::new(cfg)?, ArmEdge::open(&devices)?)),
         n if n == graph::BASE.name => Box::new(Running::new(BaseNode::new(cfg)?, BaseEdge::open(&devices)?)),

@@ -19,6 +19,14 @@ pub enum ExecutorClock {
 }
 
 impl ExecutorClock {
+    /// The time now on it (ns).
+    pub fn now_ns(&self) -> u64 {
+        match self {
+            ExecutorClock::Monotonic => MonotonicClock.now_ns(),
+            ExecutorClock::Virtual(c) => c.now_ns(),
+        }
+    }
+
     fn replay(&self) -> (Box<dyn Clock>, ArmReplayPacing) {
         match self {
             ExecutorClock::Monotonic => (Box::new(MonotonicClock), ArmReplayPacing::RealTime),

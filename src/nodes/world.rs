@@ -5,6 +5,7 @@
 //! are simulated, the soft nodes with their first output), then simulates the scenario's
 //! duration and ends the run.
 
+use super::devices::ExecutorClock;
 use super::{Edge, Node, Read};
 use crate::config::{Backend, MocaConfig};
 use crate::graph;
@@ -208,6 +209,7 @@ pub struct WorldEdge<B: Bus> {
     waiting_since_ns: Option<u64>,
     scan: Box<LaserScan>,
     frame: Box<StereoFrame>,
+    clock: ExecutorClock,
     /// Frames and hits that could not be sent, since start.
     pub send_errors: u64,
 }
@@ -246,8 +248,9 @@ impl<B: Bus> Peers<B> {
 }
 
 impl<B: Bus> WorldEdge<B> {
-    /// On `bus`, waiting for the nodes of `config`'s simulated devices.
-    pub fn open(bus: &B, config: &MocaConfig) -> Result<Self> {
+    /// On `bus`, waiting for the nodes of `config`'s simulated devices; the arm's states are
+    /// stamped with the time on `clock` they go out at (what paces the arm).
+    pub fn open(bus: &B, config: &MocaConfig, clock: ExecutorClock) -> Result<Self> {
         let d = &config.devices;
         Ok(Self {
             torque: bus.reader(&link::ARM_TORQUE)?,
@@ -276,6 +279,7 @@ impl<B: Bus> WorldEdge<B> {
             waiting_since_ns: None,
             scan: Box::default(),
             frame: Box::default(),
+            clock,
             send_errors: 0,
         })
     }
@@ -313,7 +317,7 @@ impl<B: Bus> Edge for WorldEdge<B> {
 
     fn write(&mut self, now_ns: u64, out: &WorldOut) {
         let mut state = out.state;
-        self.state_out.publish(now_ns, &mut state);
+        self.state_out.publish(self.clock.now_ns(), &mut state);
         let mut failed = u64::from(self.ready.notify().is_err());
         if let Some(mut o) = out.odometry {
             self.odometry_out.publish(now_ns, &mut o);

@@ -1,0 +1,180 @@
+//! Hardware in the loop by configuration: `moca sim --devices arm=replay` plays a recorded
+//! joint-state stream as the arm while the rest of the robot (base, laser, camera, hand,
+//! button) stays simulated, on both executors. The arm node drives the replayed arm as it would
+//! the real one: its impedance pulls the hand back where it held it when the stream turns the
+//! arm's first joint away (and does not when the stream stands still), and its loop is paced
+//! by the replay's states.
+
+use serde_json::Value;
+use std::path::Path;
+use std::process::Command;
+
+const MOCA: &str = env!("CARGO_BIN_EXE_moca");
+
+/// A stream of 10 s at 100 Hz from the ready pose, the first joint turning `turn` rad over
+/// the first 4 s, then still.
+fn stream(turn: f64) -> String {
+    let mut lines = vec![{
+        let mut h = vec!["t".to_string()];
+        h.extend((1..=7).map(|i| format!("q{i}")));
+        h.extend((1..=7).map(|i| format!("dq{i}")));
+        h.join(",")
+    }];
+    for k in 0..=1000 {
+        let t = k as f64 * 0.01;
+        let s = (t / 4.0).min(1.0);
+        // The sim arm's start posture, the Panda's ready pose.
+        let mut q = moca_hal::sim::arm::ArmPlantConfig::default().initial_q;
+        q[0] += turn * s;
+        let mut dq = [0.0; 7];
+        dq[0] = if t < 4.0 { turn / 4.0 } else { 0.0 };
+        let row: Vec<String> = std::iter::once(t).chain(q).chain(dq).map(|v| v.to_string()).collect();
+        lines.push(row.join(","));
+    }
+    lines.join("\n") + "\n"
+}
+
+/// A world where the partner stands out of the camera's sight behind the robot: the follow-me
+/// machine stays in haptic guidance, the arm holding the hand where it found it.
+const QUIET: &str = r#"
+name = "quiet"
+duration = 10.0
+carriage = [-0.15, 0.0, 0.45]
+[partner]
+start = [-4.0, 0.0]
+[[partner.step]]
+kind = "pause"
+seconds = 1000.0
+[toolbox]
+position = [3.0, 3.0, 0.6]
+mass = 1.8
+"#;
+
+/// The recorded commanded torque of the first joint (Nm) while the replay stood still at its
+/// end (t in 6..8 s), from a run directory's recording.
+fn late_tau1(dir: &Path) -> f64 {
+    let out = Command::new(MOCA)
+        .args(["recording", "csv"])
+        .arg(dir.join("recording.bin"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let (t, tau1) = (
+        header.iter().position(|c| *c == "t").unwrap(),
+        header.iter().position(|c| *c == "tau1").unwrap(),
+    );
+    let late: Vec<f64> = lines
+        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect::<Vec<_>>())
+        .filter(|r| (6.0..8.0).contains(&r[t]))
+        .map(|r| r[tau1])
+        .collect();
+    assert!(late.len() > 100, "{} samples", late.len());
+    late.iter().sum::<f64>() / late.len() as f64
+}
+
+fn sim(dir: &Path, extra: &[&str]) -> (String, Value) {
+    let out = Command::new(MOCA)
+        .arg("sim")
+        .args(extra)
+        .arg("--out")
+        .arg(dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    (stdout, report)
+}
+
+#[test]
+fn the_replayed_arm_is_driven_by_the_arm_node_with_the_rest_simulated() {
+    let root = std::env::temp_dir().join(format!("moca-hil-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(&root).unwrap();
+    let scenario = root.join("quiet.toml");
+    std::fs::write(&scenario, QUIET).unwrap();
+    let (turning, still) = (root.join("turning.csv"), root.join("still.csv"));
+    std::fs::write(&turning, stream(0.3)).unwrap();
+    std::fs::write(&still, stream(0.0)).unwrap();
+    let scenario = scenario.to_str().unwrap();
+
+    // In lockstep: the hand, held where the replay's first state put it, is pulled back as the
+    // stream turns the first joint away: the torque on it opposes the turn. Standing still, the
+    // arm is held with next to no torque.
+    let mut tau1 = Vec::new();
+    for (name, stream) in [("turning", &turning), ("still", &still)] {
+        let dir = root.join(format!("lockstep-{name}"));
+        let (_, report) = sim(
+            &dir,
+            &[
+                "--lockstep",
+                "--scenario",
+                scenario,
+                "--duration",
+                "9",
+                "--devices",
+                "arm=replay",
+                "--arm-replay",
+                stream.to_str().unwrap(),
+            ],
+        );
+        let r = &report["run_report"];
+        assert_eq!(r["timeline"][0]["mode"], "haptic", "{r}");
+        assert_eq!(
+            (r["law_failures"].as_u64(), r["safety_faults"].as_u64()),
+            (Some(0), Some(0))
+        );
+        tau1.push(late_tau1(&dir));
+    }
+    eprintln!(
+        "tau1 held against the turn: {:.2} Nm, standing still: {:.3} Nm",
+        tau1[0], tau1[1]
+    );
+    assert!(tau1[0] < -1.0, "{tau1:?}");
+    assert!(tau1[1].abs() < 0.1 * tau1[0].abs(), "{tau1:?}");
+
+    // On the processes, in real time: the arm's loop is paced by the replay (a state a
+    // millisecond), the world waits for no arm, the run ends when the world's time is up, and
+    // the arm node holds the replayed arm as it did in lockstep.
+    let dir = root.join("processes");
+    let (stdout, report) = sim(
+        &dir,
+        &[
+            "--no-rt",
+            "--scenario",
+            scenario,
+            "--duration",
+            "9",
+            "--devices",
+            "arm=replay",
+            "--arm-replay",
+            turning.to_str().unwrap(),
+        ],
+    );
+    let r = &report["run_report"];
+    let arm = r["loops"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|l| l["name"] == "arm")
+        .unwrap();
+    let cycles = arm["cycles"].as_f64().unwrap();
+    // The replay starts with the arm's process, a little before the world's 9 s: at least those,
+    // at most the stream's 10 s.
+    assert!((8_500.0..=10_001.0).contains(&cycles), "{arm}\n{stdout}");
+    assert_eq!(arm["rate_hz"], 1000.0);
+    let held = late_tau1(&dir);
+    assert!(
+        held < -1.0 && (held - tau1[0]).abs() < 0.5 * tau1[0].abs(),
+        "{held} against {}",
+        tau1[0]
+    );
+    let _ = std::fs::remove_dir_all(&root);
+}
