@@ -108,7 +108,7 @@ fn main() {
     let mut planner = Planner::new(PlannerConfig::unpadded(), &map);
     let mut path = Vec::with_capacity(4096);
     let (w, h) = map.size();
-    let free = |p: [f64; 3], planner: &Planner| !planner.pose_collides(&map, p);
+    let free = |p: [f64; 3], planner: &Planner| !planner.footprint().pose_collides(&map, p);
     let (mut ours_ms, mut grid_ms, mut lengths, mut grid_lengths, mut clearances) =
         (vec![], vec![], vec![], vec![], vec![]);
     let (mut found, mut grid_found, mut collisions) = (0, 0, 0);

@@ -23,7 +23,8 @@ use moca_msgs::{
 use moca_runtime::port::{Bus, LatestRead, LatestWrite, Notify, QueueSend};
 use moca_runtime::topic::Context;
 use moca_tasks::followme::FollowMode;
-use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig, ObstacleWindow};
+use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
+use moca_tasks::planning::obstacles::ObstacleWindow;
 use moca_tasks::planning::spline::{spline, Boundary};
 use moca_tasks::planning::trajectory::Trajectory;
 use moca_testkit::{allocations_in, CountingAllocator};

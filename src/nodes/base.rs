@@ -16,7 +16,7 @@ use moca_msgs::{
 };
 use moca_runtime::port::{Bus, LatestRead, LatestWrite, QueueReceive};
 use moca_tasks::control::base::{BaseController, BaseTorque};
-use moca_tasks::planning::costmap::ObstacleWindow;
+use moca_tasks::planning::obstacles::ObstacleWindow;
 
 /// What the base node reads each cycle.
 #[derive(Debug, Clone, Default)]

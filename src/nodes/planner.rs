@@ -16,7 +16,8 @@ use moca_msgs::{
 };
 use moca_runtime::port::{Bus, LatestRead, LatestWrite, QueueReceive, QueueSend};
 use moca_tasks::followme::FollowMode;
-use moca_tasks::planning::costmap::{Box2, Costmap, ObstacleWindow};
+use moca_tasks::planning::costmap::{Box2, Costmap};
+use moca_tasks::planning::obstacles::ObstacleWindow;
 use moca_tasks::planning::replan::ReplanStatus;
 use moca_tasks::planning::task::{known_map, MapTooLarge, PlannerTask, ScanInput};
 

@@ -4,7 +4,7 @@
 
 use moca_msgs as msg;
 use moca_tasks::control::arm::{ArmTarget, TargetFrame};
-use moca_tasks::planning::costmap::ObstacleWindow;
+use moca_tasks::planning::obstacles::ObstacleWindow;
 use moca_tasks::planning::trajectory::{BezierSegment, Trajectory, DIM, MAX_SEGMENTS};
 use moca_tasks::vision::tracker::PartnerState;
 use moca_tasks::vision::HumanEstimate;
@@ -81,7 +81,7 @@ pub fn estimate_of(m: &msg::HumanPose) -> Option<HumanEstimate> {
 pub fn window_to_msg(w: &ObstacleWindow, out: &mut msg::ObstacleWindowMsg) {
     let (width, height) = w.size();
     out.origin = w.origin();
-    out.resolution = moca_tasks::planning::costmap::ObstacleField::resolution(w);
+    out.resolution = moca_tasks::planning::obstacles::ObstacleField::resolution(w);
     out.width = width as u32;
     out.height = height as u32;
     let d = w.distances();
@@ -92,7 +92,7 @@ pub fn window_to_msg(w: &ObstacleWindow, out: &mut msg::ObstacleWindowMsg) {
 pub fn window_from_msg(
     m: &msg::ObstacleWindowMsg,
     out: &mut ObstacleWindow,
-) -> Result<(), moca_tasks::planning::costmap::WindowError> {
+) -> Result<(), moca_tasks::planning::obstacles::WindowError> {
     out.set(m.origin, m.resolution, m.width as usize, m.height as usize, &m.distance)
 }
 

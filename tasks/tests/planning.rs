@@ -246,7 +246,7 @@ mod se2 {
             found += 1;
             let every = path
                 .iter()
-                .map(|q| p.pose_clearance(&m, *q))
+                .map(|q| p.footprint().pose_clearance(&m, *q))
                 .fold(f64::INFINITY, f64::min);
             assert!(
                 (min_clearance - every).abs() < 1e-9 || (min_clearance.is_infinite() && every.is_infinite()),
@@ -548,7 +548,7 @@ mod replanning {
         let planner = Planner::new(PlannerConfig::unpadded(), &cart);
         let goal_base = [3.5, 0.0, 0.0];
         assert!(
-            planner.pose_collides(&cart, goal_base),
+            planner.footprint().pose_collides(&cart, goal_base),
             "the requested base goal is in the cart"
         );
         let mut r = replanner(&cart);
@@ -557,7 +557,10 @@ mod replanning {
         let t = r.active().unwrap();
         let end = t.sample(t.duration()).unwrap().position;
         let base_end = [end[0] - 0.6, end[1], end[5]];
-        assert!(!planner.pose_collides(&cart, base_end), "ends free: {base_end:?}");
+        assert!(
+            !planner.footprint().pose_collides(&cart, base_end),
+            "ends free: {base_end:?}"
+        );
         let short = goal_base[0] - base_end[0];
         assert!(
             end[1].abs() < 1e-6 && short > 0.0 && short <= 1.0,
@@ -576,7 +579,7 @@ mod replanning {
             yaw: 0.0,
         }]);
         let planner = Planner::new(PlannerConfig::unpadded(), &post);
-        assert!(planner.pose_collides(&post, [0.0; 3]), "the start collides");
+        assert!(planner.footprint().pose_collides(&post, [0.0; 3]), "the start collides");
         let mut r = Replanner::new(
             ReplanConfig {
                 start_escape: 0.0,
@@ -607,7 +610,7 @@ mod replanning {
         let away = (1..40)
             .map(|k| t.sample(k as f64 * 0.05).unwrap().position)
             .map(|p| [p[0] - 0.6 * p[5].cos(), p[1] - 0.6 * p[5].sin(), p[5]])
-            .find(|b| !planner.pose_collides(&post, *b));
+            .find(|b| !planner.footprint().pose_collides(&post, *b));
         assert!(away.is_some(), "the base never gets clear in the first 2 s");
     }
 

@@ -5,8 +5,8 @@
 //! sees. No torque (stale, never written) brings the base to rest within its limits.
 
 use crate::control::admittance::{world_to_body, AdmittanceError, AdmittanceGains, BaseAdmittance, BaseControlConfig};
-use crate::planning::costmap::ObstacleField;
 use crate::planning::monitor::{CollisionMonitor, MonitorConfig};
+use crate::planning::obstacles::ObstacleField;
 
 /// The torque on the base's virtual joints, and which law it comes from.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -3,9 +3,11 @@
 //! trajectory the whole-body controller samples at 1 kHz.
 
 pub mod costmap;
+pub mod footprint;
 pub mod goal;
 pub mod heuristic;
 pub mod monitor;
+pub mod obstacles;
 pub mod planner;
 pub mod radix_heap;
 pub mod replan;

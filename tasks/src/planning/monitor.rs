@@ -6,8 +6,8 @@
 //! not drive into what the robot sees. A motion that does not bring the footprint nearer an
 //! obstacle is never slowed, so a base inside the margin can always back away.
 
-use crate::planning::costmap::ObstacleField;
-use crate::planning::planner::{any_boundary_point, SUMMIT_FOOTPRINT};
+use crate::planning::footprint::{any_boundary_point, SUMMIT_FOOTPRINT};
+use crate::planning::obstacles::ObstacleField;
 use serde::Deserialize;
 
 /// The monitor's parameters (`[planning.monitor]`); a key left out takes its default.

@@ -11,22 +11,16 @@
 //! again if that raised its priority): the states the search only queues, behind the start
 //! or off to the side, cost the heuristic nothing.
 //!
-//! Footprint checks: a state is free when the obstacle distance at its centre exceeds the
-//! footprint's circumscribed radius, blocked when it is below the inscribed radius, and
-//! otherwise decided by the rotated rectangle's boundary, sampled every half cell (for a
-//! lattice state, by the cells those samples fall in, found once per yaw bin). A lattice
-//! state is checked when it first comes out of the queue, not when queued: most queued states
-//! never come out.
+//! Footprint checks ([`Footprint`]): a lattice state is checked when it first comes out of the
+//! queue, not when queued: most queued states never come out.
 
-use crate::planning::costmap::{Costmap, LETHAL};
+use crate::planning::costmap::Costmap;
+use crate::planning::footprint::{Footprint, SUMMIT_FOOTPRINT};
 use crate::planning::heuristic::Heuristic2d;
 use serde::Deserialize;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::f64::consts::PI;
-
-/// The Summit-XL Steel's footprint as the sim models it: length, width (m).
-pub const SUMMIT_FOOTPRINT: [f64; 2] = [0.6, 0.55];
 
 /// The eight lattice neighbours of a cell (the heuristic's moves too).
 pub(crate) const NEIGHBOURS: [(i64, i64); 8] = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)];
@@ -160,19 +154,8 @@ pub struct Planner {
     cw: usize,
     ch: usize,
     step: f64,
-    /// Boundary samples of the footprint per yaw bin, in the base frame (m).
-    boundary: Vec<Vec<[f64; 2]>>,
-    /// The cells those samples fall in when the base frame is at a cell's centre, as offsets
-    /// in the cost array (`dy * width + dx`), each cell once.
-    boundary_cells: Vec<Vec<isize>>,
-    /// The largest |dx| or |dy| of those cells, and their largest octile distance from the
-    /// centre (m).
-    boundary_reach: usize,
-    boundary_reach_octile: f64,
-    inscribed: f64,
-    circumscribed: f64,
-    half_length: f64,
-    half_width: f64,
+    /// The footprint, padded, per yaw bin.
+    footprint: Footprint,
     /// The search's states, (cell, yaw bin) with the bin innermost: their flags (a byte each,
     /// so that the whole lattice's stay in cache), and their cost and parent, read only where
     /// the flags say they are set.
@@ -189,27 +172,6 @@ pub struct Planner {
     path_states: Vec<u32>,
     /// Per yaw bin, for the current goal, [`Planner::least_turning_cost`].
     turn_left: Vec<f32>,
-}
-
-/// Whether `f` holds at any of the points `spacing` apart along the boundary of a rectangle
-/// of half sizes `hl` x `hw` at pose `p` (world x, y, yaw).
-pub fn any_boundary_point(hl: f64, hw: f64, p: [f64; 3], spacing: f64, mut f: impl FnMut([f64; 2]) -> bool) -> bool {
-    let (sn, cs) = p[2].sin_cos();
-    [
-        (-hl, -hw, hl, -hw),
-        (hl, -hw, hl, hw),
-        (hl, hw, -hl, hw),
-        (-hl, hw, -hl, -hw),
-    ]
-    .iter()
-    .any(|&(x0, y0, x1, y1)| {
-        let k = (f64::hypot(x1 - x0, y1 - y0) / spacing).ceil() as usize;
-        (0..k).any(|i| {
-            let t = i as f64 / k as f64;
-            let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
-            f([p[0] + cs * x - sn * y, p[1] + sn * x + cs * y])
-        })
-    })
 }
 
 /// A queue entry: a non-negative priority's bits above the state's index, so that entries
@@ -237,58 +199,7 @@ impl Planner {
         let bins = cfg.yaw_bins.max(1);
         let n = cw * ch * bins;
         let res = map.resolution();
-        // The boundary is sampled 1 mm inside the footprint, so that an edge lying exactly on
-        // a cell border does not flip with rounding.
-        let (hl, hw) = (
-            cfg.footprint[0] / 2.0 + cfg.padding - 1e-3,
-            cfg.footprint[1] / 2.0 + cfg.padding - 1e-3,
-        );
-        let boundary: Vec<Vec<[f64; 2]>> = (0..bins)
-            .map(|b| {
-                let yaw = b as f64 * 2.0 * PI / bins as f64;
-                let (sn, cs) = yaw.sin_cos();
-                let mut pts = Vec::new();
-                let spacing = res / 2.0;
-                for (x0, y0, x1, y1) in [
-                    (-hl, -hw, hl, -hw),
-                    (hl, -hw, hl, hw),
-                    (hl, hw, -hl, hw),
-                    (-hl, hw, -hl, -hw),
-                ] {
-                    let len = f64::hypot(x1 - x0, y1 - y0);
-                    let k = (len / spacing).ceil() as usize;
-                    for i in 0..k {
-                        let t = i as f64 / k as f64;
-                        let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
-                        pts.push([cs * x - sn * y, sn * x + cs * y]);
-                    }
-                }
-                pts
-            })
-            .collect();
         let inflation = std::array::from_fn(|c| 1.0 + cfg.cost_weight.max(0.0) * c as f64 / 252.0);
-        let mut boundary_reach = 0;
-        let mut boundary_reach_octile: f64 = 0.0;
-        let boundary_cells = boundary
-            .iter()
-            .map(|pts| {
-                let mut cells: Vec<(i64, i64)> = pts
-                    .iter()
-                    .map(|o| ((0.5 + o[0] / res).floor() as i64, (0.5 + o[1] / res).floor() as i64))
-                    .collect();
-                cells.sort_unstable();
-                cells.dedup();
-                for &(dx, dy) in &cells {
-                    let (ax, ay) = (dx.unsigned_abs() as f64, dy.unsigned_abs() as f64);
-                    boundary_reach_octile =
-                        boundary_reach_octile.max(res * (ax.max(ay) + (std::f64::consts::SQRT_2 - 1.0) * ax.min(ay)));
-                    boundary_reach = boundary_reach
-                        .max(dx.unsigned_abs() as usize)
-                        .max(dy.unsigned_abs() as usize);
-                }
-                cells.iter().map(|&(dx, dy)| (dy * w as i64 + dx) as isize).collect()
-            })
-            .collect();
         Self {
             cfg,
             map_size: map.size(),
@@ -296,14 +207,7 @@ impl Planner {
             cw,
             ch,
             step: s as f64 * res,
-            boundary,
-            boundary_cells,
-            boundary_reach,
-            boundary_reach_octile,
-            inscribed: hw.min(hl),
-            circumscribed: hl.hypot(hw),
-            half_length: hl,
-            half_width: hw,
+            footprint: Footprint::new(cfg.footprint, cfg.padding, bins, map),
             flags: vec![0; n],
             reached: vec![(f32::INFINITY, u32::MAX); n],
             heuristic: Heuristic2d::new(cw, ch, s, s as f64 * res, &inflation),
@@ -318,6 +222,11 @@ impl Planner {
     /// The parameters.
     pub fn config(&self) -> &PlannerConfig {
         &self.cfg
+    }
+
+    /// The footprint it checks states with (padded).
+    pub fn footprint(&self) -> &Footprint {
+        &self.footprint
     }
 
     fn yaw_of(&self, b: usize) -> f64 {
@@ -350,52 +259,7 @@ impl Planner {
         map.center(ix, iy)
     }
 
-    /// Whether the footprint at `p` with yaw bin `b` collides.
-    pub fn footprint_collides(&self, map: &Costmap, p: [f64; 2], b: usize) -> bool {
-        let Some((ix, iy)) = map.cell(p) else { return true };
-        if let Some(collides) = self.decided_at_centre(map, ix, iy) {
-            return collides;
-        }
-        self.boundary[b]
-            .iter()
-            .any(|o| match map.cell([p[0] + o[0], p[1] + o[1]]) {
-                Some((x, y)) => map.lethal(x, y),
-                None => true,
-            })
-    }
-
-    /// Whether the footprint with yaw bin `b` collides with its base frame at the centre of
-    /// cell (`ix`, `iy`): the test of [`Planner::footprint_collides`], on the boundary's cells
-    /// found once per yaw bin instead of each sample's cell.
-    fn cell_footprint_collides(&self, map: &Costmap, ix: usize, iy: usize, b: usize) -> bool {
-        if let Some(collides) = self.decided_at_centre(map, ix, iy) {
-            return collides;
-        }
-        let Some(base) = self.interior_index(map, ix, iy) else {
-            return self.footprint_collides(map, map.center(ix, iy), b);
-        };
-        let costs = map.costs();
-        self.boundary_cells[b]
-            .iter()
-            .any(|&o| costs[(base + o) as usize] == LETHAL)
-    }
-
-    /// [`Planner::pose_clearance`] of the footprint with yaw bin `b` and its base frame at
-    /// the centre of cell (`ix`, `iy`), on the boundary's cells.
-    fn cell_clearance(&self, map: &Costmap, ix: usize, iy: usize, b: usize) -> f64 {
-        let Some(base) = self.interior_index(map, ix, iy) else {
-            let c = map.center(ix, iy);
-            return self.pose_clearance(map, [c[0], c[1], self.yaw_of(b)]);
-        };
-        let distances = map.obstacle_distances();
-        let min = self.boundary_cells[b]
-            .iter()
-            .map(|&o| distances[(base + o) as usize])
-            .fold(f32::INFINITY, f32::min);
-        f64::from(min) - map.resolution() / 2.0
-    }
-
-    /// The smallest [`Planner::cell_clearance`] of the lattice states in `path_states`. A state
+    /// The smallest [`Footprint::cell_clearance`] of the lattice states in `path_states`. A state
     /// whose lower bound (the obstacle distance at its centre less the boundary's reach: the
     /// distance is an octile path length, so it obeys the triangle inequality) is above the
     /// smallest found so far is not evaluated; the one with the smallest bound is evaluated
@@ -410,14 +274,14 @@ impl Planner {
         let beyond = map.config().inflation_radius + map.resolution();
         let bound = |i: u32| {
             let (ix, iy, _) = cell_of(i);
-            map.obstacle_distance(ix, iy).min(beyond) - self.boundary_reach_octile - map.resolution() / 2.0
+            map.obstacle_distance(ix, iy).min(beyond) - self.footprint.reach_octile() - map.resolution() / 2.0
         };
         let Some(&first) = self.path_states.iter().min_by(|a, b| bound(**a).total_cmp(&bound(**b))) else {
             return f64::INFINITY;
         };
         let clearance = |i: u32| {
             let (ix, iy, b) = cell_of(i);
-            self.cell_clearance(map, ix, iy, b)
+            self.footprint.cell_clearance(map, ix, iy, b)
         };
         let mut min = clearance(first);
         for &i in &self.path_states {
@@ -435,70 +299,6 @@ impl Planner {
     fn least_turning_cost(&self, b: usize, goal_yaw: f64) -> f32 {
         let left = angle_diff(self.yaw_of(b), goal_yaw) - self.cfg.goal_yaw_tolerance;
         (self.cfg.rotation_cost * left.max(0.0)) as f32
-    }
-
-    /// What the obstacle distance at the centre of cell (`ix`, `iy`) decides for a footprint
-    /// there at any yaw: free beyond the circumscribed radius (the costmap's distance is a
-    /// chamfer distance, up to 8 % over the Euclidean one), colliding on an obstacle or within
-    /// the inscribed radius; `None` in between, where the boundary decides.
-    fn decided_at_centre(&self, map: &Costmap, ix: usize, iy: usize) -> Option<bool> {
-        let d = map.obstacle_distance(ix, iy);
-        if d > (self.circumscribed + map.resolution()) * 1.09 {
-            Some(false)
-        } else if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
-            Some(true)
-        } else {
-            None
-        }
-    }
-
-    /// The index of cell (`ix`, `iy`) in the map's arrays when every boundary cell of a
-    /// footprint there lies on the map.
-    fn interior_index(&self, map: &Costmap, ix: usize, iy: usize) -> Option<isize> {
-        let (w, h) = map.size();
-        let r = self.boundary_reach;
-        (ix >= r && iy >= r && ix + r < w && iy + r < h).then_some((iy * w + ix) as isize)
-    }
-
-    /// The footprint's boundary at the exact pose `p`, sampled every half cell, passed to `f`
-    /// until it returns true; whether it did.
-    fn any_boundary_point(&self, map: &Costmap, p: [f64; 3], f: impl FnMut([f64; 2]) -> bool) -> bool {
-        any_boundary_point(self.half_length, self.half_width, p, map.resolution() / 2.0, f)
-    }
-
-    /// Whether the footprint at the exact pose `p` (x, y, yaw) collides: the start and the
-    /// goal, which need not sit on a yaw bin.
-    pub fn pose_collides(&self, map: &Costmap, p: [f64; 3]) -> bool {
-        let Some((ix, iy)) = map.cell([p[0], p[1]]) else {
-            return true;
-        };
-        if let Some(collides) = self.decided_at_centre(map, ix, iy) {
-            return collides;
-        }
-        self.any_boundary_point(map, p, |q| map.cell(q).is_none_or(|(x, y)| map.lethal(x, y)))
-    }
-
-    /// Whether the footprint itself, without the padding, collides at the exact pose `p`:
-    /// what a trajectory that is already being tracked must avoid (the padding is a margin for
-    /// planning, and a plan's spline may cut into it).
-    pub fn unpadded_collides(&self, map: &Costmap, p: [f64; 3]) -> bool {
-        let (hl, hw) = (self.cfg.footprint[0] / 2.0 - 1e-3, self.cfg.footprint[1] / 2.0 - 1e-3);
-        any_boundary_point(hl, hw, p, map.resolution() / 2.0, |q| {
-            map.cell(q).is_none_or(|(ix, iy)| map.lethal(ix, iy))
-        })
-    }
-
-    /// The smallest distance from the footprint at the exact pose `p` to an obstacle (m), up
-    /// to the inflation radius; half a cell is taken off for the grid.
-    pub fn pose_clearance(&self, map: &Costmap, p: [f64; 3]) -> f64 {
-        let mut min = f64::INFINITY;
-        self.any_boundary_point(map, p, |q| {
-            if let Some((x, y)) = map.cell(q) {
-                min = min.min(map.obstacle_distance(x, y));
-            }
-            false
-        });
-        min - map.resolution() / 2.0
     }
 
     fn lattice_cell(&self, map: &Costmap, p: [f64; 2]) -> Option<(usize, usize)> {
@@ -532,13 +332,13 @@ impl Planner {
         let Some(g_cell) = self.lattice_cell(map, [goal[0], goal[1]]) else {
             return PlanResult::GoalOffMap;
         };
-        if self.pose_collides(map, start) {
+        if self.footprint.pose_collides(map, start) {
             return PlanResult::StartInCollision;
         }
         let bins = self.cfg.yaw_bins;
         let goal_ok = (0..bins)
             .filter(|b| angle_diff(self.yaw_of(*b), goal[2]) <= self.cfg.goal_yaw_tolerance.max(PI / bins as f64))
-            .any(|b| !self.footprint_collides(map, [goal[0], goal[1]], b));
+            .any(|b| !self.footprint.collides(map, [goal[0], goal[1]], b));
         if !goal_ok {
             return PlanResult::GoalInCollision;
         }
@@ -587,7 +387,7 @@ impl Planner {
             // states never do.
             if self.flags[iu] & CHECKED == 0 {
                 let (mx, my) = self.lattice_map_cell(map, cx, cy);
-                let blocked = self.cell_footprint_collides(map, mx, my, b);
+                let blocked = self.footprint.cell_collides(map, mx, my, b);
                 self.flags[iu] |= CHECKED | if blocked { BLOCKED } else { 0 };
             }
             if self.flags[iu] & BLOCKED != 0 {
@@ -680,13 +480,13 @@ impl Planner {
         let mut min_clearance = self.states_clearance(map);
         path.reverse();
         path[0] = start;
-        min_clearance = min_clearance.min(self.pose_clearance(map, start));
+        min_clearance = min_clearance.min(self.footprint.pose_clearance(map, start));
         let last = path.len() - 1;
         let end_yaw = path[last][2];
         for end in [goal, [goal[0], goal[1], end_yaw]] {
-            if !self.pose_collides(map, end) {
+            if !self.footprint.pose_collides(map, end) {
                 path.push(end);
-                min_clearance = min_clearance.min(self.pose_clearance(map, end));
+                min_clearance = min_clearance.min(self.footprint.pose_clearance(map, end));
                 break;
             }
         }

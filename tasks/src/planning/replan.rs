@@ -202,7 +202,9 @@ impl Replanner {
             let off = (facing - pose[2] + PI).rem_euclid(TAU) - PI;
             let turned = [pose[0], pose[1], pose[2] + off.clamp(-max_turn, max_turn)];
             // A turned heading is not what was planned: it gets a margin beyond the padding.
-            if !self.planner.pose_collides(map, turned) && self.planner.pose_clearance(map, turned) >= TURN_MARGIN {
+            if !self.planner.footprint().pose_collides(map, turned)
+                && self.planner.footprint().pose_clearance(map, turned) >= TURN_MARGIN
+            {
                 pose = turned;
                 velocity[2] = 0.0;
             }
@@ -228,6 +230,7 @@ impl Replanner {
                 let x = b.rotation * nalgebra::Vector3::x();
                 if self
                     .planner
+                    .footprint()
                     .unpadded_collides(map, [b.translation.x, b.translation.y, x.y.atan2(x.x)])
                 {
                     return true;
@@ -264,7 +267,7 @@ impl Replanner {
     /// first. `None` when the goal is free or none is found (the planner then says
     /// `GoalInCollision`).
     fn retreat(&self, map: &Costmap, start: [f64; 3], goal: [f64; 3]) -> Option<[f64; 2]> {
-        if !self.planner.pose_collides(map, goal) {
+        if !self.planner.footprint().pose_collides(map, goal) {
             return None;
         }
         let (dx, dy) = (start[0] - goal[0], start[1] - goal[1]);
@@ -285,6 +288,7 @@ impl Replanner {
                 let shift = [r * a.cos(), r * a.sin()];
                 if !self
                     .planner
+                    .footprint()
                     .pose_collides(map, [goal[0] + shift[0], goal[1] + shift[1], goal[2]])
                 {
                     return Some(shift);
@@ -306,7 +310,7 @@ impl Replanner {
             for k in 0..16 {
                 let (s, c) = (k as f64 * std::f64::consts::FRAC_PI_8).sin_cos();
                 let p = [start[0] + r * c, start[1] + r * s, start[2]];
-                if !planner.pose_collides(map, p) {
+                if !planner.footprint().pose_collides(map, p) {
                     return Some(p);
                 }
             }
@@ -404,7 +408,7 @@ impl Replanner {
             let last = self.base_path.len() - 1;
             for b in &mut self.base_path[1..last] {
                 let facing = [b[0], b[1], (p[1] - b[1]).atan2(p[0] - b[0])];
-                if !self.planner.pose_collides(input.map, facing) {
+                if !self.planner.footprint().pose_collides(input.map, facing) {
                     *b = facing;
                 }
             }
