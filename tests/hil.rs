@@ -178,3 +178,36 @@ fn the_replayed_arm_is_driven_by_the_arm_node_with_the_rest_simulated() {
     );
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// A device that cannot be opened is named, with its backend and why, on both executors; on
+/// the processes the run stops at once (the supervisor stops every node when one fails), and
+/// `moca sim` says which process failed.
+#[test]
+fn a_device_that_cannot_be_opened_is_named_and_the_run_stops() {
+    let root = std::env::temp_dir().join(format!("moca-hil-missing-{}", std::process::id()));
+    let missing = root.join("nowhere").join("states.csv");
+    for executor in [&["--lockstep"][..], &["--no-rt", "--duration", "30"][..]] {
+        let out = Command::new(MOCA)
+            .arg("sim")
+            .args(executor)
+            .args(["--devices", "arm=replay", "--arm-replay"])
+            .arg(&missing)
+            .arg("--out")
+            .arg(&root)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{stderr}");
+        assert!(
+            stderr.contains("the arm (replay backend) cannot be opened") && stderr.contains("states.csv"),
+            "{stderr}"
+        );
+        if executor.len() > 1 {
+            assert!(stderr.contains("the arm process failed"), "{stderr}");
+            let report: Value =
+                serde_json::from_str(&std::fs::read_to_string(root.join("report.json")).unwrap()).unwrap();
+            assert!(report["run_report"]["simulated_s"].as_f64().unwrap() < 30.0);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -237,6 +237,17 @@ fn a_directory_pair_is_replayed_in_order() {
     assert!(replay.read_frame(&mut f).unwrap());
     assert_eq!(f.header.stamp_ns, 80_000_000);
     assert!(!replay.read_frame(&mut f).unwrap());
+    // On a clock, a frame every 40 ms from the first read, stamped with its time.
+    let clock = moca_runtime::clock::VirtualClock::new(5_000_000);
+    let mut paced = OpenPoseReplay::new(cal, &l, &r, 25.0)
+        .unwrap()
+        .on_clock(Box::new(clock.clone()));
+    assert!(paced.read_frame(&mut f).unwrap());
+    assert_eq!(f.header.stamp_ns, 5_000_000);
+    clock.advance_to_ns(40_000_000);
+    assert!(!paced.read_frame(&mut f).unwrap(), "frame 1 is due at 45 ms");
+    clock.advance_to_ns(45_000_000);
+    assert!(paced.read_frame(&mut f).is_err(), "frame 1 is the broken one");
     std::fs::remove_file(r.join("f_000000000002_keypoints.json")).unwrap();
     let e = OpenPoseReplay::new(cal, &l, &r, 25.0).err().unwrap().to_string();
     assert!(e.contains("2 JSON files here, 3 in"), "{e}");

@@ -152,13 +152,13 @@ pub fn run(args: SimArgs) -> Result<()> {
     let duration_s = run.duration_s;
     let started = std::time::Instant::now();
     let mut bytes = Vec::new();
-    let (report, completed) = if args.lockstep {
+    let (report, ended) = if args.lockstep {
         let opts = LockstepOptions {
             run,
             record_every: args.record_every_ms,
             trace_every: TRACE_EVERY,
         };
-        (lockstep::run(&opts, Some(&mut bytes))?, true)
+        (lockstep::run(&opts, Some(&mut bytes))?, processes::Ended::Completed)
     } else {
         processes::run(
             &processes::Options {
@@ -223,15 +223,17 @@ pub fn run(args: SimArgs) -> Result<()> {
         );
     }
     println!("run directory: {}", dir.display());
-    if !completed {
-        bail!(
-            "the run stopped after {:.1} of {:.1} simulated seconds (Ctrl-C, or a process failed: see \
-             above); the run directory has what was recorded",
-            report.simulated_s,
-            duration_s
-        );
-    }
-    Ok(())
+    let why = match ended {
+        processes::Ended::Completed => return Ok(()),
+        processes::Ended::Stopped => "a stop was requested".to_owned(),
+        processes::Ended::Failed(names) => format!("the {} process failed (see above)", names.join(", ")),
+    };
+    bail!(
+        "the run stopped after {:.1} of {:.1} simulated seconds: {why}; the run directory has what was \
+         recorded",
+        report.simulated_s,
+        duration_s
+    )
 }
 
 /// The plots sample the run every this many ticks (20 ms).

@@ -90,9 +90,20 @@ fn health(stats: Option<LoopStatsMsg>) -> String {
     })
 }
 
+/// How a multi-process run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Ended {
+    /// The scenario ran to its end.
+    Completed,
+    /// A stop was requested (Ctrl-C) before.
+    Stopped,
+    /// These processes failed (their names).
+    Failed(Vec<String>),
+}
+
 /// Runs the processes and records them into `bytes` (the recording's format); returns the
-/// report, and whether the scenario ran to its end (not stopped by Ctrl-C or a failure).
-pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, bool)> {
+/// report, and how the run ended.
+pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     let run = o.run;
     let instance = o
         .instance
@@ -212,16 +223,17 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, bool)> {
     let failed: Vec<String> = reports
         .iter()
         .filter(|r| !r.success())
-        .map(|r| format!("{} ({:?}, signal {:?})", r.name, r.code, r.signal))
+        .map(|r| r.name.clone())
         .collect();
-    if !failed.is_empty() {
-        tracing::warn!("process(es) failed: {}", failed.join(", "));
-    }
     let truth = last_truth.unwrap_or_default();
     let mut report = observer.finish(&truth, &counters, rec.hits().to_vec());
     report.loops = loop_reports;
-    let completed = truth.finished != 0 && failed.is_empty();
-    Ok((report, completed))
+    let ended = match (failed.is_empty(), truth.finished != 0) {
+        (false, _) => Ended::Failed(failed),
+        (true, true) => Ended::Completed,
+        (true, false) => Ended::Stopped,
+    };
+    Ok((report, ended))
 }
 
 /// The arguments that give a node's process the same run as `moca sim`'s.

@@ -135,8 +135,9 @@ impl<B: Bus + 'static> Devices<'_, B> {
                     .as_ref()
                     .context("no directories given (devices.replay.camera)")?;
                 let rate = d.replay.camera_rate_hz.unwrap_or(25.0);
+                let (clock, _) = self.clock.replay();
                 OpenPoseReplay::new(calibration, left, right, rate)
-                    .map(|c| Box::new(c) as Box<dyn StereoCamera>)
+                    .map(|c| Box::new(c.on_clock(clock)) as Box<dyn StereoCamera>)
                     .map_err(Into::into)
             }
         };

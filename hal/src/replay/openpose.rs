@@ -4,6 +4,7 @@
 use crate::devices::{HalError, StereoCalibration, StereoCamera};
 use crate::file::{format_error, read, FileError};
 use moca_msgs::{Skeleton2d, StereoFrame, View, KEYPOINTS, MAX_VIEW_PEOPLE};
+use moca_runtime::clock::Clock;
 use std::path::{Path, PathBuf};
 
 /// One view's people from an OpenPose JSON text: `people[i].pose_keypoints_2d` must hold 75
@@ -72,13 +73,16 @@ fn json_files(dir: &Path) -> Result<Vec<PathBuf>, FileError> {
 
 /// Replays OpenPose output: frame `k` is the `k`-th file of each directory, stamped
 /// `k / rate_hz`. A frame whose file is malformed is returned as an error by `read_frame`
-/// (the caller counts and skips it); the replay goes on with the next.
+/// (the caller counts and skips it); the replay goes on with the next. On a clock
+/// ([`OpenPoseReplay::on_clock`]) frame `k` is ready `k / rate_hz` after the first read, as a
+/// camera's frames come; without one, every read takes the next frame.
 pub struct OpenPoseReplay {
     calibration: StereoCalibration,
     left: Vec<PathBuf>,
     right: Vec<PathBuf>,
     next: usize,
     period_ns: u64,
+    clock: Option<(Box<dyn Clock>, Option<u64>)>,
 }
 
 impl OpenPoseReplay {
@@ -110,7 +114,17 @@ impl OpenPoseReplay {
             right,
             next: 0,
             period_ns: (1e9 / rate_hz).round() as u64,
+            clock: None,
         })
+    }
+
+    /// The same replay, its frames ready at their times on `clock` from the first read, and
+    /// stamped with them.
+    pub fn on_clock(self, clock: Box<dyn Clock>) -> Self {
+        Self {
+            clock: Some((clock, None)),
+            ..self
+        }
     }
 
     /// Frames in the replay.
@@ -134,6 +148,14 @@ impl StereoCamera for OpenPoseReplay {
         if k >= self.left.len() {
             return Ok(false);
         }
+        let mut start_ns = 0;
+        if let Some((clock, start)) = &mut self.clock {
+            let now = clock.now_ns();
+            start_ns = *start.get_or_insert(now);
+            if now < start_ns + k as u64 * self.period_ns {
+                return Ok(false);
+            }
+        }
         self.next += 1;
         let view = |p: &Path| {
             read(p)
@@ -150,7 +172,7 @@ impl StereoCamera for OpenPoseReplay {
                 out.push(side, s);
             }
         }
-        out.header.stamp_ns = k as u64 * self.period_ns;
+        out.header.stamp_ns = start_ns + k as u64 * self.period_ns;
         Ok(true)
     }
 }
