@@ -280,12 +280,11 @@ impl Default for RealtimeConfig {
 impl RealtimeConfig {
     /// The placement of node `name`, if it is a real-time one.
     pub fn of(&self, name: &str) -> Option<Placement> {
-        match name {
-            "arm" => Some(self.arm),
-            "base" => Some(self.base),
-            "world" => Some(self.world),
-            _ => None,
-        }
+        use crate::graph::{ARM, BASE, WORLD};
+        [(ARM.name, self.arm), (BASE.name, self.base), (WORLD.name, self.world)]
+            .into_iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, p)| p)
     }
 
     fn validate(&self) -> Result<()> {

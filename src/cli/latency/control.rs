@@ -11,6 +11,7 @@ use super::{hold_idle_states, start_load, write_json, write_plot, Common, Machin
 use anyhow::{bail, Context as _, Result};
 use clap::Args;
 use moca::config::MocaConfig;
+use moca::graph;
 use moca::nodes::arm::{ArmIn, ArmNode, ArmOut};
 use moca::nodes::base::{BaseIn, BaseNode, BaseOut};
 use moca::nodes::{wire, Node};
@@ -32,8 +33,6 @@ use serde::Serialize;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-const PERIOD_NS: u64 = 1_000_000;
-const TS: f64 = 1e-3;
 /// The base's odometry, from the base loop to the arm loop.
 const ODOMETRY: LatestTopic<Odometry> = LatestTopic::stale_after_ms("latency", "odometry", 10);
 /// The arm's torque on the base, from the arm loop to the base loop.
@@ -168,7 +167,7 @@ fn arm_loop(a: &ControlArgs, instance: &str, cfg: &MocaConfig, stop: &AtomicBool
         ..FollowMeMsg::default()
     });
     input.odometry = Some(Odometry::default());
-    let mut lp = PeriodicLoop::new("arm", MonotonicClock, PERIOD_NS, OverrunPolicy::SkipMissed)?;
+    let mut lp = PeriodicLoop::new("arm", MonotonicClock, graph::ARM.period_ns(), OverrunPolicy::SkipMissed)?;
     lp.stats_mut()
         .set_placement(report.effective_priority, report.effective_cpu);
     // The first step tells the node where the hand is (it holds it there); the circle starts
@@ -200,7 +199,7 @@ fn arm_loop(a: &ControlArgs, instance: &str, cfg: &MocaConfig, stop: &AtomicBool
         if let Some(tau) = &out.torque {
             plant.command(tau)?;
         }
-        plant.step(TS);
+        plant.step(1.0 / graph::ARM.rate_hz);
         input.state = plant.state();
         input.state.header.stamp_ns = lp.clock().now_ns();
     }
@@ -216,10 +215,16 @@ fn base_loop(a: &ControlArgs, instance: &str, cfg: &MocaConfig, stop: &AtomicBoo
     let mut torque = ctx.reader(&BASE_TORQUE)?;
     let mut odometry_out = ctx.writer(&ODOMETRY)?;
     let mut node = BaseNode::new(cfg)?;
+    let ts = 1.0 / graph::BASE.rate_hz;
     let (mut input, mut out) = (Box::<BaseIn>::default(), Box::<BaseOut>::default());
     let mut state = Odometry::default();
     let mut safe = 0u64;
-    let mut lp = PeriodicLoop::new("base", MonotonicClock, PERIOD_NS, OverrunPolicy::SkipMissed)?;
+    let mut lp = PeriodicLoop::new(
+        "base",
+        MonotonicClock,
+        graph::BASE.period_ns(),
+        OverrunPolicy::SkipMissed,
+    )?;
     lp.stats_mut()
         .set_placement(report.effective_priority, report.effective_cpu);
     for _ in 0..a.loops {
@@ -233,9 +238,9 @@ fn base_loop(a: &ControlArgs, instance: &str, cfg: &MocaConfig, stop: &AtomicBoo
         let end = lp.clock().now_ns();
         let (s, c) = state.pose[2].sin_cos();
         let v = cmd.twist;
-        state.pose[0] += TS * (c * v[0] - s * v[1]);
-        state.pose[1] += TS * (s * v[0] + c * v[1]);
-        state.pose[2] += TS * v[2];
+        state.pose[0] += ts * (c * v[0] - s * v[1]);
+        state.pose[1] += ts * (s * v[0] + c * v[1]);
+        state.pose[2] += ts * v[2];
         state.twist = v;
         odometry_out.publish(end, &mut state);
         if stop.load(Ordering::Relaxed) {
