@@ -5,11 +5,11 @@
 //! arm's first joint away (and does not when the stream stands still), and its loop is paced
 //! by the replay's states.
 
-use serde_json::Value;
+mod common;
+
+use common::{sim, MOCA};
 use std::path::Path;
 use std::process::Command;
-
-const MOCA: &str = env!("CARGO_BIN_EXE_moca");
 
 /// A stream of 10 s at 100 Hz from the ready pose, the first joint turning `turn` rad over
 /// the first 4 s, then still.
@@ -73,24 +73,6 @@ fn late_tau1(dir: &Path) -> f64 {
         .collect();
     assert!(late.len() > 100, "{} samples", late.len());
     late.iter().sum::<f64>() / late.len() as f64
-}
-
-fn sim(dir: &Path, extra: &[&str]) -> (String, Value) {
-    let out = Command::new(MOCA)
-        .arg("sim")
-        .args(extra)
-        .arg("--out")
-        .arg(dir)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
-    (stdout, report)
 }
 
 #[test]
@@ -204,7 +186,7 @@ fn a_device_that_cannot_be_opened_is_named_and_the_run_stops() {
         );
         if executor.len() > 1 {
             assert!(stderr.contains("the arm process failed"), "{stderr}");
-            let report: Value =
+            let report: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(root.join("report.json")).unwrap()).unwrap();
             assert!(report["run_report"]["simulated_s"].as_f64().unwrap() < 30.0);
         }

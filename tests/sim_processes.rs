@@ -5,10 +5,9 @@
 //! that no other test competes for the two cores while the loops run in real time (about three
 //! minutes).
 
-use serde_json::Value;
-use std::process::Command;
+mod common;
 
-const MOCA: &str = env!("CARGO_BIN_EXE_moca");
+use common::sim;
 
 /// The checks `moca sim` printed (their names), each met or not.
 fn checks(stdout: &str) -> Vec<(String, bool)> {
@@ -22,38 +21,19 @@ fn checks(stdout: &str) -> Vec<(String, bool)> {
         .collect()
 }
 
-/// `moca sim` with `args` into `dir`: its standard output.
-fn sim(dir: &std::path::Path, args: &[&str]) -> String {
-    let _ = std::fs::remove_dir_all(dir);
-    let out = Command::new(MOCA)
-        .arg("sim")
-        .args(args)
-        .arg("--out")
-        .arg(dir)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    stdout
-}
-
 #[test]
 fn the_same_seed_meets_the_papers_checks_on_both_executors() {
     let pid = std::process::id();
     let root = std::env::temp_dir().join(format!("moca-executors-{pid}"));
     // The lockstep, twice: the same bytes.
     let (a, b) = (root.join("lockstep-a"), root.join("lockstep-b"));
-    let lockstep = sim(&a, &["--lockstep", "--seed", "1"]);
+    let (lockstep, _) = sim(&a, &["--lockstep", "--seed", "1"]);
     sim(&b, &["--lockstep", "--seed", "1"]);
     let bytes = |d: &std::path::Path| std::fs::read(d.join("recording.bin")).unwrap();
     assert!(bytes(&a) == bytes(&b), "two lockstep runs of seed 1 differ");
     // The processes, in real time.
     let dir = root.join("processes");
-    let stdout = sim(&dir, &["--seed", "1", "--instance", &format!("test{pid}")]);
+    let (stdout, json) = sim(&dir, &["--seed", "1", "--instance", &format!("test{pid}")]);
     // The same checks on both, all met.
     let (on_lockstep, on_processes) = (checks(&lockstep), checks(&stdout));
     assert_eq!(on_lockstep.len(), 6, "{lockstep}");
@@ -61,7 +41,6 @@ fn the_same_seed_meets_the_papers_checks_on_both_executors() {
     let names = |c: &[(String, bool)]| c.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
     assert_eq!(names(&on_lockstep), names(&on_processes));
     assert!(on_processes.iter().all(|(_, ok)| *ok), "{stdout}");
-    let json: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
     let r = &json["run_report"];
     let phases: Vec<&str> = r["timeline"]
         .as_array()

@@ -183,14 +183,7 @@ impl<T: Message> MemoryReader<T> {
 impl<T: Message> LatestRead<T> for MemoryReader<T> {
     fn latest(&mut self, now_ns: u64) -> Option<Sample<T>> {
         let msg = *self.refresh()?;
-        let h = *msg.header();
-        let is_new = h.seq != self.last_seq;
-        self.last_seq = h.seq;
-        Some(Sample {
-            msg,
-            age_ns: now_ns.saturating_sub(h.stamp_ns),
-            is_new,
-        })
+        Some(Sample::read_at(msg, now_ns, &mut self.last_seq))
     }
 
     fn read_new(&mut self) -> Option<&T> {

@@ -193,6 +193,21 @@ pub struct Sample<T> {
     pub is_new: bool,
 }
 
+impl<T: Message> Sample<T> {
+    /// `msg` read at `now_ns` by a reader that last returned sequence number `last_seq`,
+    /// which becomes this message's.
+    pub fn read_at(msg: T, now_ns: u64, last_seq: &mut u64) -> Self {
+        let h = *msg.header();
+        let is_new = h.seq != *last_seq;
+        *last_seq = h.seq;
+        Sample {
+            msg,
+            age_ns: now_ns.saturating_sub(h.stamp_ns),
+            is_new,
+        }
+    }
+}
+
 /// What a reader got: the data, and whether it can be used.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Input<T> {

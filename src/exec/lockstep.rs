@@ -5,7 +5,7 @@
 //! seed gives the same recording, byte for byte.
 
 use super::recorder::Recorder;
-use super::{open_named, Run};
+use super::{open_node, Run};
 use crate::graph::{self, NodeSpec};
 use crate::nodes::devices::ExecutorClock;
 use crate::nodes::world::START_TIMEOUT_NS;
@@ -58,7 +58,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
         .map(|spec| {
             Ok(Scheduled {
                 spec,
-                node: open_named(
+                node: open_node(
                     spec,
                     run,
                     &bus.context(spec.name)?,

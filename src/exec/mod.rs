@@ -41,8 +41,18 @@ pub struct Run {
 }
 
 /// Opens node `spec` of `run` on `bus`, with its devices on the config's backends; `now_ns` is
-/// the executor's time of the opening.
+/// the executor's time of the opening. An error names the node.
 pub fn open_node<B: Bus + 'static>(
+    spec: &NodeSpec,
+    run: &Run,
+    bus: &B,
+    clock: ExecutorClock,
+    now_ns: u64,
+) -> Result<Box<dyn Cycle>> {
+    open(spec, run, bus, clock, now_ns).with_context(|| format!("the {} node", spec.name))
+}
+
+fn open<B: Bus + 'static>(
     spec: &NodeSpec,
     run: &Run,
     bus: &B,
@@ -76,15 +86,4 @@ pub fn open_node<B: Bus + 'static>(
         n => anyhow::bail!("no node `{n}` in the graph"),
     };
     Ok(node)
-}
-
-/// Opens node `spec`, the error naming it.
-pub fn open_named<B: Bus + 'static>(
-    spec: &NodeSpec,
-    run: &Run,
-    bus: &B,
-    clock: ExecutorClock,
-    now_ns: u64,
-) -> Result<Box<dyn Cycle>> {
-    open_node(spec, run, bus, clock, now_ns).with_context(|| format!("the {} node", spec.name))
 }

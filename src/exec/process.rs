@@ -3,7 +3,7 @@
 //! node's rate and phase, or its device). A device that fails ends the process with the error
 //! naming it, after the node's edge has sent its actuators' safe command.
 
-use super::{open_named, Run};
+use super::{open_node, Run};
 use crate::graph::{NodeSpec, Pacing};
 use crate::nodes::devices::ExecutorClock;
 use crate::nodes::{Cycle, Read};
@@ -46,7 +46,7 @@ pub fn run_node(spec: &'static NodeSpec, run: Run, opts: &ProcessOptions) -> Res
         phase_ns: Some(spec.phase_ns),
     };
     let setup = move |ctx: &moca_runtime::topic::Context| {
-        open_named(spec, &run, ctx, ExecutorClock::Monotonic, monotonic_now_ns()).map_err(|e| format!("{e:#}"))
+        open_node(spec, &run, ctx, ExecutorClock::Monotonic, monotonic_now_ns()).map_err(|e| format!("{e:#}"))
     };
     let after = |node: &mut Box<dyn Cycle>| node.finished().then_some(End::Finished);
     let outcome: LoopOutcome<End> = match spec.pacing {

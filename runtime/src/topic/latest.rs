@@ -212,14 +212,7 @@ impl<T: Message> LatestReader<T> {
 impl<T: Message> LatestRead<T> for LatestReader<T> {
     fn latest(&mut self, now_ns: u64) -> Option<Sample<T>> {
         let msg = *self.slots.refresh()?;
-        let h = *msg.header();
-        let is_new = h.seq != self.last_seq;
-        self.last_seq = h.seq;
-        Some(Sample {
-            msg,
-            age_ns: now_ns.saturating_sub(h.stamp_ns),
-            is_new,
-        })
+        Some(Sample::read_at(msg, now_ns, &mut self.last_seq))
     }
 
     fn read_new(&mut self) -> Option<&T> {
