@@ -1,7 +1,7 @@
 //! The process executor's one node: the node `moca process <name>` runs, on the iceoryx2 bus,
 //! on the runtime's loop in its own real-time thread, paced as the graph says (the clock at the
 //! node's rate and phase, or its device). A device that fails ends the process with the error
-//! naming it, after the node's edge has sent its actuators' safe command.
+//! naming it. However the loop ends, the node's edge first sends its actuators' safe command.
 
 use super::{open_node, Run};
 use crate::graph::{NodeSpec, Pacing};
@@ -33,6 +33,12 @@ enum End {
     Failed(moca_hal::devices::HalError),
 }
 
+/// A device failed: the node's actuators get their safe command, the loop ends on the error.
+fn failed(node: &mut Box<dyn Cycle>, e: moca_hal::devices::HalError) -> End {
+    node.stop(monotonic_now_ns());
+    End::Failed(e)
+}
+
 /// Runs node `spec` of `run` in this process until a stop is requested, it finishes or a device
 /// fails.
 pub fn run_node(spec: &'static NodeSpec, run: Run, opts: &ProcessOptions) -> Result<()> {
@@ -48,14 +54,22 @@ pub fn run_node(spec: &'static NodeSpec, run: Run, opts: &ProcessOptions) -> Res
     let setup = move |ctx: &moca_runtime::topic::Context| {
         open_node(spec, &run, ctx, ExecutorClock::Monotonic, monotonic_now_ns()).map_err(|e| format!("{e:#}"))
     };
-    let after = |node: &mut Box<dyn Cycle>| node.finished().then_some(End::Finished);
+    // Whatever ends the loop, the node's actuators get their safe command first.
+    let after = |node: &mut Box<dyn Cycle>| {
+        node.stop(monotonic_now_ns());
+        node.finished().then_some(End::Finished)
+    };
+
     let outcome: LoopOutcome<End> = match spec.pacing {
         Pacing::Clock => spawn_loop(
             loop_spec,
             setup,
             |node: &mut Box<dyn Cycle>, tick| match node.cycle(tick.deadline_ns) {
-                Read::Failed(e) => ControlFlow::Break(End::Failed(e)),
-                _ if node.finished() => ControlFlow::Break(End::Finished),
+                Read::Failed(e) => ControlFlow::Break(failed(node, e)),
+                _ if node.finished() => {
+                    node.stop(tick.deadline_ns);
+                    ControlFlow::Break(End::Finished)
+                }
                 _ => ControlFlow::Continue(()),
             },
             after,
@@ -68,7 +82,7 @@ pub fn run_node(spec: &'static NodeSpec, run: Run, opts: &ProcessOptions) -> Res
                 Read::Released(at) => DeviceWait::Released(at),
                 Read::Ready => DeviceWait::Released(monotonic_now_ns()),
                 Read::Idle => DeviceWait::TimedOut,
-                Read::Failed(e) => DeviceWait::Break(End::Failed(e)),
+                Read::Failed(e) => DeviceWait::Break(failed(node, e)),
             },
             |node: &mut Box<dyn Cycle>, tick| {
                 node.step(tick.deadline_ns);

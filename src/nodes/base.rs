@@ -198,4 +198,45 @@ impl<B: Bus> Edge for BaseEdge<B> {
         }
         self.command_out.publish(now_ns, &mut command);
     }
+
+    fn stop(&mut self, now_ns: u64) {
+        let mut command = BaseCommand::default();
+        if self.base.write_twist(&command.twist).is_err() {
+            self.device_errors += 1;
+            command.status |= base_status::DEVICE_FAULT;
+        }
+        self.command_out.publish(now_ns, &mut command);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nodes::devices::ExecutorClock;
+    use moca_hal::sim::link;
+    use moca_runtime::memory::MemoryBus;
+    use moca_runtime::port::LatestRead;
+
+    /// A stopping base node commands its base to zero velocity, whatever it commanded last.
+    #[test]
+    fn a_stopping_base_node_commands_zero_velocity() {
+        let bus = MemoryBus::new("base-stop").unwrap();
+        let (node_bus, world) = (bus.context("base").unwrap(), bus.context("world").unwrap());
+        let cfg = MocaConfig::builtin().unwrap();
+        let devices = Devices {
+            bus: &node_bus,
+            config: &cfg,
+            clock: ExecutorClock::Monotonic,
+        };
+        let mut edge = BaseEdge::open(&devices).unwrap();
+        let mut twist = world.reader(&link::BASE_TWIST).unwrap();
+        let mut out = BaseOut::default();
+        out.command.twist = [0.4, -0.1, 0.2];
+        edge.write(1_000, &out);
+        assert_eq!(twist.latest(1_000).unwrap().msg.twist, [0.4, -0.1, 0.2]);
+        edge.stop(2_000);
+        let last = twist.latest(2_000).unwrap();
+        assert!(last.is_new);
+        assert_eq!(last.msg.twist, [0.0; 3]);
+    }
 }

@@ -63,6 +63,10 @@ pub trait Edge {
     fn read(&mut self, now_ns: u64, input: &mut Self::Input) -> Read;
     /// Sends `output` to the devices and the ports.
     fn write(&mut self, now_ns: u64, output: &Self::Output);
+    /// The node stops, at `now_ns`: sends its actuators' safe command. The base commands zero
+    /// velocity; the arm sends nothing, for the Panda (and the sim world, 5 ms after the last
+    /// torque) stops the arm itself when commands stop.
+    fn stop(&mut self, _now_ns: u64) {}
 }
 
 /// A node with its edge and its preallocated input and output.
@@ -101,6 +105,8 @@ pub trait Cycle {
     fn step(&mut self, now_ns: u64);
     /// The node has finished its work.
     fn finished(&self) -> bool;
+    /// The node stops at `now_ns`: its edge sends its actuators' safe command.
+    fn stop(&mut self, now_ns: u64);
     /// One cycle at `now_ns`: read, step, write; the step runs at the device's release time
     /// when the read found one. Returns what the read found.
     fn cycle(&mut self, now_ns: u64) -> Read {
@@ -126,6 +132,10 @@ impl<N: Node, E: Edge<Input = N::Input, Output = N::Output>> Cycle for Running<N
 
     fn finished(&self) -> bool {
         self.node.finished()
+    }
+
+    fn stop(&mut self, now_ns: u64) {
+        self.edge.stop(now_ns);
     }
 }
 
