@@ -1,6 +1,6 @@
-//! The lockstep simulation's speed: one simulated second of the follow-me scenario (1000
-//! ticks of plants, sensors, the arm and base tasks), from the moment the partner starts
-//! guiding the hand. The real-time factor is 1 s divided by the time per iteration.
+//! The lockstep executor's speed: the first simulated second of the follow-me scenario (1000
+//! ticks of the world and every node of the graph, recording at 100 Hz). The real-time factor
+//! is 1 s divided by the time per iteration.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use moca::config::MocaConfig;

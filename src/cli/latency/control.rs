@@ -1,7 +1,9 @@
 //! `moca latency control`: the arm node's step (the trajectory's sample, the whole-body model
 //! bundle, the whole-body law, the safety stage) and the base node's step (admittance, limits,
 //! the collision monitor) run in the runtime's periodic loop at 1 kHz for N cycles, talking
-//! through our topics as their processes do, on the Panda's plant. The arm tracks a 5 cm
+//! through our topics as their processes do, on the Panda's plant. The base node has no
+//! obstacle window: every point is off it, which its monitor takes for an obstacle, so each
+//! cycle runs the monitor's whole projection (its slowest path) and the base is held still. The arm tracks a 5 cm
 //! circle around its hand, re-sent every 5 s as a replanning planner would. Compute time is
 //! the step and its topics: the plant advances, and its next state is read, after the cycle
 //! has finished (on the robot the state arrives from the FCI before the cycle starts).
