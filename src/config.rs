@@ -131,7 +131,7 @@ pub struct DevicesConfig {
 
 /// What the replay backends play (`[devices.replay]`; paths relative to the config file's
 /// directory, or as given on the command line).
-#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReplayConfig {
     /// The arm's joint-state stream (CSV: `t`, `q1`..`q7`, `dq1`..`dq7`, optionally
@@ -140,7 +140,18 @@ pub struct ReplayConfig {
     /// The camera's OpenPose `--write_json` directories, left and right.
     pub camera: Option<[PathBuf; 2]>,
     /// The camera replay's frame rate (Hz).
-    pub camera_rate_hz: Option<f64>,
+    pub camera_rate_hz: f64,
+}
+
+impl Default for ReplayConfig {
+    /// No recordings; the camera's frames at the rc_visard's 25 Hz.
+    fn default() -> Self {
+        Self {
+            arm: None,
+            camera: None,
+            camera_rate_hz: 25.0,
+        }
+    }
 }
 
 impl Default for DevicesConfig {
@@ -225,8 +236,9 @@ impl DevicesConfig {
         if self.camera == Backend::Replay && self.replay.camera.is_none() {
             bail!("devices.camera = \"replay\" needs the OpenPose directories: devices.replay.camera = [LEFT, RIGHT]");
         }
-        if self.replay.camera_rate_hz.is_some_and(|r| !(r.is_finite() && r > 0.0)) {
-            bail!("devices.replay.camera_rate_hz: must be a finite number of Hz > 0");
+        let rate = self.replay.camera_rate_hz;
+        if !(rate.is_finite() && rate > 0.0) {
+            bail!("devices.replay.camera_rate_hz = {rate}: must be a finite number of Hz > 0");
         }
         if !(1..=10_000).contains(&self.arm_timeout_ms) {
             bail!("devices.arm_timeout_ms = {}: must be in 1..=10000", self.arm_timeout_ms);
@@ -278,17 +290,19 @@ impl Default for RealtimeConfig {
 }
 
 impl RealtimeConfig {
-    /// The placement of node `name`, if it is a real-time one.
-    pub fn of(&self, name: &str) -> Option<Placement> {
+    /// The real-time nodes' placements, by node name.
+    fn placements(&self) -> [(&'static str, Placement); 3] {
         use crate::graph::{ARM, BASE, WORLD};
         [(ARM.name, self.arm), (BASE.name, self.base), (WORLD.name, self.world)]
-            .into_iter()
-            .find(|(n, _)| *n == name)
-            .map(|(_, p)| p)
+    }
+
+    /// The placement of node `name`, if it is a real-time one.
+    pub fn of(&self, name: &str) -> Option<Placement> {
+        self.placements().into_iter().find(|(n, _)| *n == name).map(|(_, p)| p)
     }
 
     fn validate(&self) -> Result<()> {
-        for (name, p) in [("arm", self.arm), ("base", self.base), ("world", self.world)] {
+        for (name, p) in self.placements() {
             if !(1..=99).contains(&p.priority) {
                 bail!(
                     "realtime.{name}.priority = {}: a SCHED_FIFO priority is 1..=99",

@@ -3,11 +3,16 @@
 //! button) stays simulated, on both executors. The arm node drives the replayed arm as it would
 //! the real one: its impedance pulls the hand back where it held it when the stream turns the
 //! arm's first joint away (and does not when the stream stands still), and its loop is paced
-//! by the replay's states.
+//! by the replay's states. A config with `camera = "replay"` plays OpenPose files as the
+//! camera, and the vision node places the person they show where the files put them.
 
 mod common;
 
-use common::{sim, MOCA};
+use common::{sim, write_openpose_view, MOCA};
+use moca::config::{MocaConfig, DEFAULT_MOCA_CONFIG};
+use moca_hal::sim::camera::{CameraModel, CameraModelConfig};
+use moca_hal::sim::world::skeleton;
+use moca_msgs::View;
 use std::path::Path;
 use std::process::Command;
 
@@ -192,4 +197,89 @@ fn a_device_that_cannot_be_opened_is_named_and_the_run_stops() {
         }
     }
     let _ = std::fs::remove_dir_all(&root);
+}
+
+/// The camera on its replay backend by configuration, everything else simulated: OpenPose
+/// files of a person standing still 3 m ahead of the robot and 0.3 m to its left (the sim
+/// camera's projection of them, with pixel noise) go through the vision node, whose estimate
+/// keeps them there in the world frame as the robot moves, as a real camera would see them.
+#[test]
+fn the_replayed_camera_is_read_by_the_vision_node_with_the_rest_simulated() {
+    let root = std::env::temp_dir().join(format!("moca-hil-camera-{}", std::process::id()));
+    let (left, right) = (root.join("left"), root.join("right"));
+    std::fs::create_dir_all(&left).unwrap();
+    std::fs::create_dir_all(&right).unwrap();
+    let builtin = MocaConfig::builtin().unwrap();
+    let mut cam = CameraModel::new(
+        CameraModelConfig {
+            pixel_noise: 0.3,
+            false_positive_rate: 0.0,
+            ..CameraModelConfig::default()
+        },
+        builtin.calibration,
+        4,
+    )
+    .unwrap();
+    let at_robot = [3.0, 0.3];
+    for k in 0..150 {
+        cam.capture(k as u64 * 40_000_000, &[skeleton(at_robot, 0.0, 1.75)], &[0.0; 3]);
+        let f = cam.take_frame().unwrap();
+        write_openpose_view(&left, k, f.people(View::Left).unwrap());
+        write_openpose_view(&right, k, f.people(View::Right).unwrap());
+    }
+    // The shipped config with the camera on its replay; the calibration files where they are.
+    let cameras = format!("{}/config/cameras/", env!("CARGO_MANIFEST_DIR"));
+    let text = DEFAULT_MOCA_CONFIG
+        .replacen("camera = \"sim\"", "camera = \"replay\"", 1)
+        .replace("\"cameras/", &format!("\"{cameras}"))
+        .replacen(
+            "[devices.replay]\n",
+            &format!("[devices.replay]\ncamera = [{left:?}, {right:?}]\n"),
+            1,
+        );
+    let config = root.join("moca.toml");
+    std::fs::write(&config, text).unwrap();
+    let dir = root.join("run");
+    let _ = sim(
+        &dir,
+        &["--lockstep", "--config", config.to_str().unwrap(), "--duration", "6"],
+    );
+    let out = Command::new(MOCA)
+        .args(["recording", "csv"])
+        .arg(dir.join("recording.bin"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = String::from_utf8(out.stdout).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let [base_x, base_y, yaw, tracked, tracked_x, tracked_y] =
+        ["base_x", "base_y", "base_yaw", "tracked", "tracked_x", "tracked_y"].map(col);
+    let (mut seen, mut rows, mut moved) = (0, 0, 0.0f64);
+    let mut start = None;
+    for line in lines {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        rows += 1;
+        let base = [v[base_x], v[base_y], v[yaw]];
+        let s = *start.get_or_insert(base);
+        moved = moved.max((base[0] - s[0]).hypot(base[1] - s[1]));
+        if v[tracked] != 1.0 {
+            continue;
+        }
+        seen += 1;
+        // Where the files put the person, from where the robot stands now.
+        let (sn, cs) = base[2].sin_cos();
+        let want = [
+            base[0] + cs * at_robot[0] - sn * at_robot[1],
+            base[1] + sn * at_robot[0] + cs * at_robot[1],
+        ];
+        let error = (v[tracked_x] - want[0]).hypot(v[tracked_y] - want[1]);
+        assert!(error < 0.25, "{line}: tracked {error:.3} m from {want:?}");
+    }
+    eprintln!("tracked in {seen} of {rows} rows; the base moved {moved:.2} m");
+    assert!(seen * 2 > rows, "tracked in {seen} of {rows} rows");
+    // The robot followed the person it was shown, who stays 3 m ahead of it.
+    assert!(moved > 0.1, "the base moved {moved:.3} m");
+    std::fs::remove_dir_all(&root).unwrap();
 }

@@ -2,25 +2,14 @@
 //! a person walking, written as `--write_json` files, with a KITTI-style calibration; the
 //! CSV track's neck follows the person.
 
+mod common;
+
+use common::{write_openpose_view, MOCA};
 use moca::config::MocaConfig;
 use moca_hal::sim::camera::{CameraModel, CameraModelConfig};
 use moca_hal::sim::world::skeleton;
 use moca_msgs::View;
 use std::process::Command;
-
-const MOCA: &str = env!("CARGO_BIN_EXE_moca");
-
-fn write_view(dir: &std::path::Path, k: usize, people: &[[[f64; 3]; 25]]) {
-    let persons: Vec<String> = people
-        .iter()
-        .map(|p| {
-            let flat: Vec<String> = p.iter().flatten().map(|v| format!("{v}")).collect();
-            format!("{{\"person_id\":[-1],\"pose_keypoints_2d\":[{}]}}", flat.join(","))
-        })
-        .collect();
-    let text = format!("{{\"version\":1.3,\"people\":[{}]}}", persons.join(","));
-    std::fs::write(dir.join(format!("rec_{k:012}_keypoints.json")), text).unwrap();
-}
 
 #[test]
 fn replay_writes_the_partners_track() {
@@ -61,8 +50,8 @@ fn replay_writes_the_partners_track() {
         truth.push((t, person[1]));
         cam.capture(k as u64 * 40_000_000, &[person], &[0.0, 0.0, 0.0]);
         let f = cam.take_frame().unwrap();
-        write_view(&l, k, f.people(View::Left).unwrap());
-        write_view(&r, k, f.people(View::Right).unwrap());
+        write_openpose_view(&l, k, f.people(View::Left).unwrap());
+        write_openpose_view(&r, k, f.people(View::Right).unwrap());
     }
     let csv = root.join("track.csv");
     let out = Command::new(MOCA)

@@ -134,9 +134,8 @@ impl<B: Bus + 'static> Devices<'_, B> {
                     .camera
                     .as_ref()
                     .context("no directories given (devices.replay.camera)")?;
-                let rate = d.replay.camera_rate_hz.unwrap_or(25.0);
                 let (clock, _) = self.clock.replay();
-                OpenPoseReplay::new(calibration, left, right, rate)
+                OpenPoseReplay::new(calibration, left, right, d.replay.camera_rate_hz)
                     .map(|c| Box::new(c.on_clock(clock)) as Box<dyn StereoCamera>)
                     .map_err(Into::into)
             }

@@ -1,4 +1,5 @@
-//! What the integration tests that run `moca sim` share.
+//! What the integration tests that run `moca` share (each test binary uses a part of it).
+#![allow(dead_code)]
 
 use serde_json::Value;
 use std::path::Path;
@@ -26,4 +27,18 @@ pub fn sim(dir: &Path, args: &[&str]) -> (String, Value) {
     );
     let report = std::fs::read_to_string(dir.join("report.json")).unwrap();
     (stdout, serde_json::from_str(&report).unwrap())
+}
+
+/// Writes frame `k` of one view in OpenPose's `--write_json` format into `dir`: `people`'s 25
+/// keypoints each, (u, v, confidence).
+pub fn write_openpose_view(dir: &Path, k: usize, people: &[[[f64; 3]; 25]]) {
+    let persons: Vec<String> = people
+        .iter()
+        .map(|p| {
+            let flat: Vec<String> = p.iter().flatten().map(|v| format!("{v}")).collect();
+            format!("{{\"person_id\":[-1],\"pose_keypoints_2d\":[{}]}}", flat.join(","))
+        })
+        .collect();
+    let text = format!("{{\"version\":1.3,\"people\":[{}]}}", persons.join(","));
+    std::fs::write(dir.join(format!("rec_{k:012}_keypoints.json")), text).unwrap();
 }

@@ -47,8 +47,10 @@ pub struct ArmReplay {
     last_torque: [f64; ARM_DOF],
 }
 
-/// The replay's period (s): the FCI's 1 kHz.
-const PERIOD: f64 = 1e-3;
+/// The replay's period (ns): the FCI's 1 kHz.
+const PERIOD_NS: u64 = 1_000_000;
+/// The same in seconds.
+const PERIOD: f64 = PERIOD_NS as f64 * 1e-9;
 
 /// Parses the stream; every error names the file, the row and the column.
 fn parse(text: &str, path: &Path) -> Result<Vec<Row>, FileError> {
@@ -186,7 +188,7 @@ impl Arm for ArmReplay {
         self.next += 1;
         if self.pacing == ArmReplayPacing::RealTime {
             let start = *self.start_ns.get_or_insert_with(|| self.clock.now_ns());
-            self.clock.sleep_until_ns(start + k * 1_000_000);
+            self.clock.sleep_until_ns(start + k * PERIOD_NS);
         }
         let Some(row) = self.at(k as f64 * PERIOD) else {
             return Err(HalError::Ended {
@@ -200,7 +202,7 @@ impl Arm for ArmReplay {
             dq: row.dq,
             tau_ext_hat_filtered: row.tau_ext,
             control_command_success_rate: 1.0,
-            robot_time_ns: k * 1_000_000,
+            robot_time_ns: k * PERIOD_NS,
             ..ArmState::default()
         };
         s.header.stamp(self.seq, self.clock.now_ns(), 0);
@@ -261,6 +263,7 @@ mod tests {
         assert!((q[5] - 0.5).abs() < 1e-9 && (q[15] - 2.0).abs() < 1e-9 && q[20] == 3.0);
         assert!(matches!(arm.read_state(), Err(HalError::Ended { .. })));
         assert_eq!(arm.torques(), (21, [0.5; 7]));
+        assert_eq!(arm.states_played(), 21);
         assert!(arm.write_torque(&[f64::NAN; 7]).is_err());
     }
 
