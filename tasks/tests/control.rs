@@ -10,7 +10,7 @@ use moca_tasks::control::arm::{
     ArmControlConfig, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets, TargetFrame, ARM_DOF, BASE_DOF,
     WB_DOF,
 };
-use moca_tasks::control::safety::{SafetyConfig, TorqueSafety};
+use moca_tasks::control::safety::{ArmDynamics, SafetyConfig, TorqueSafety};
 use moca_tasks::control::weighted::{paper_weight_factor, task_space, weighted_torque};
 use moca_testkit::SplitMix64 as Rng;
 use nalgebra::{Cholesky, SMatrix, SVector};
@@ -489,7 +489,7 @@ fn rate_and_torque_limits_hold_on_adversarial_input() {
         if k % 11 == 0 {
             dq[3] = f64::NAN;
         }
-        let (cmd, status) = safety.step(&q, &dq, &tau);
+        let (cmd, status) = safety.step(&q, &dq, &tau, &ArmDynamics::uncoupled(&[rng.uniform(0.01, 3.0); 7]));
         for i in 0..7 {
             assert!(cmd[i].is_finite(), "step {k}: non-finite command");
             assert!(cmd[i].abs() <= cfg.tau_max[i] + 1e-12, "step {k}: torque limit");

@@ -25,7 +25,7 @@
 use crate::control::admittance::AdmittanceGains;
 use crate::control::filter::{approach, approach_all};
 use crate::control::impedance::{impedance_force, pose_error, ImpedanceGains, Pose};
-use crate::control::safety::{SafetyConfig, SafetyConfigError, SafetyStatus, TorqueSafety};
+use crate::control::safety::{ArmDynamics, SafetyConfig, SafetyConfigError, SafetyStatus, TorqueSafety};
 use crate::control::weighted::weighted_torque;
 use crate::control::wrench::WrenchEstimator;
 use crate::planning::goal::Pose6;
@@ -296,6 +296,8 @@ pub struct ArmController {
     admittance_damping: [f64; BASE_DOF],
     blend_step: f64,
     safety: TorqueSafety,
+    /// The arm's dynamics at the last law's state, for the safety stage.
+    dynamics: ArmDynamics,
     wrench: WrenchEstimator,
     filtered: Option<Filtered>,
     blend: f64,
@@ -381,6 +383,7 @@ impl ArmController {
             admittance_damping: whole_body_admittance.damping,
             blend_step,
             safety,
+            dynamics: ArmDynamics::uncoupled(&[0.0; ARM_DOF]),
             wrench,
             filtered: None,
             blend: 0.0,
@@ -401,7 +404,7 @@ impl ArmController {
         };
         match self.law(input, &mut out) {
             Some(tau) => {
-                let (cmd, status) = self.safety.step(&input.q, &input.dq, &tau);
+                let (cmd, status) = self.safety.step(&input.q, &input.dq, &tau, &self.dynamics);
                 out.tau = cmd;
                 out.safety = status;
             }
@@ -409,7 +412,9 @@ impl ArmController {
                 out.law_failed = true;
                 out.base_torque = [0.0; BASE_DOF];
                 // Non-finite desired torque: the safety stage sends its safe command.
-                let (cmd, status) = self.safety.step(&input.q, &input.dq, &[f64::NAN; ARM_DOF]);
+                let (cmd, status) = self
+                    .safety
+                    .step(&input.q, &input.dq, &[f64::NAN; ARM_DOF], &self.dynamics);
                 out.tau = cmd;
                 out.safety = status;
             }
@@ -460,6 +465,12 @@ impl ArmController {
         dq[BASE_DOF..].copy_from_slice(&input.dq);
         dq_dyn[BASE_DOF..].copy_from_slice(&input.dq);
         compute_all_terms(&self.model, &mut self.data, &q, &dq_dyn);
+        for r in 0..ARM_DOF {
+            for c in 0..ARM_DOF {
+                self.dynamics.mass[r][c] = self.data.mass_matrix[(r + BASE_DOF, c + BASE_DOF)];
+            }
+            self.dynamics.coriolis[r] = self.data.coriolis_torque[r + BASE_DOF];
+        }
         let placement = frame_placement(&self.model, &self.data, self.frame);
         frame_jacobian(&self.model, &mut self.data, self.frame, ReferenceFrame::WorldAligned);
         let d = &self.data;

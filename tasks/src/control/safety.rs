@@ -1,14 +1,51 @@
-//! The last stage of every arm command: joint-limit and velocity damping near the limits,
-//! libfranka's optional first-order low-pass, the torque-rate limit and the torque limits.
-//! Whatever comes in, what goes out is finite and within the limits: a non-finite state or
-//! command yields the safe command (damping of the joint velocities, the robot holding its
+//! The last stage of every arm command: the joints kept within their position and velocity
+//! limits, libfranka's optional first-order low-pass, the torque-rate limit and the torque
+//! limits. Whatever comes in, what goes out is finite and within the limits: a non-finite state
+//! or command yields the safe command (damping of the joint velocities, the robot holding its
 //! own weight) and the fault flag.
+//!
+//! Each joint has a velocity ceiling each way: `velocity_share` of its limit `dq_max`, and
+//! toward a position limit of the speed from which `ddq_brake` stops it there,
+//! `sqrt(2 ddq_brake d)`. The stage predicts the joints' accelerations from the command with
+//! the arm's dynamics (`M ddq = tau - C dq`, the robot compensating gravity) and bounds each
+//! joint's: with room `r` to its ceiling, at most `velocity_gain r` (it closes the gap with that
+//! time constant) and `sqrt(2 r dtau_max / max_k |M_ki|)` (the acceleration that rate-limited
+//! torques can take back before the ceiling); past the ceiling, the excess decays at
+//! `velocity_gain`. The
+//! change goes back through `M`, so the other joints' accelerations are left as they were;
+//! inside the position margin a spring pushes the joint back. A joint past a
+//! position or velocity limit is a limit violation, reported (the Panda's own reflex would stop
+//! it there).
 
 use crate::control::filter::lowpass_gain;
+use nalgebra::{SMatrix, SVector};
 use serde::Deserialize;
 
 /// Number of arm joints.
 const N: usize = 7;
+
+/// The arm's joint-space dynamics at the state the command is for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmDynamics {
+    /// The arm's mass matrix (kg m^2).
+    pub mass: [[f64; N]; N],
+    /// The Coriolis and centrifugal torques `C(q, dq) dq` (Nm).
+    pub coriolis: [f64; N],
+}
+
+impl ArmDynamics {
+    /// Joints that do not couple, of inertias `inertia`, with no Coriolis torques.
+    pub fn uncoupled(inertia: &[f64; N]) -> Self {
+        let mut mass = [[0.0; N]; N];
+        for (i, m) in inertia.iter().enumerate() {
+            mass[i][i] = *m;
+        }
+        Self {
+            mass,
+            coriolis: [0.0; N],
+        }
+    }
+}
 
 /// The limits and the damping near them (defaults: the Panda's, REFERENCE.md); a key left
 /// out takes its default.
@@ -27,16 +64,19 @@ pub struct SafetyConfig {
     pub q_max: [f64; N],
     /// Velocity limits (rad/s).
     pub dq_max: [f64; N],
+    /// Deceleration that stops a joint at a position limit (rad/s^2): the Panda's ddq_max.
+    pub ddq_brake: [f64; N],
     /// Distance from a position limit where its spring starts (rad).
     pub limit_margin: f64,
     /// Stiffness of that spring (Nm/rad).
     pub limit_stiffness: f64,
     /// Damping of the motion toward the limit inside the margin (Nm s/rad).
     pub limit_damping: f64,
-    /// Share of the velocity limit above which the excess is damped.
+    /// Share of a joint's velocity ceiling above which the excess is damped.
     pub velocity_share: f64,
-    /// Damping of the excess velocity (Nm s/rad).
-    pub velocity_damping: f64,
+    /// Damping of the excess velocity per unit of the joint's inertia (1/s): the excess decays
+    /// with time constant 1 / velocity_gain.
+    pub velocity_gain: f64,
     /// Joint damping of the safe command (Nm s/rad).
     pub safe_damping: [f64; N],
 }
@@ -50,11 +90,12 @@ impl Default for SafetyConfig {
             q_min: [-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973],
             q_max: [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
             dq_max: [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61],
+            ddq_brake: [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0],
             limit_margin: 0.1,
             limit_stiffness: 100.0,
             limit_damping: 10.0,
             velocity_share: 0.8,
-            velocity_damping: 10.0,
+            velocity_gain: 500.0,
             safe_damping: [20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 5.0],
         }
     }
@@ -69,8 +110,10 @@ pub struct SafetyStatus {
     pub torque_limited: bool,
     /// The rate limit cut the command.
     pub rate_limited: bool,
-    /// A joint is inside a position-limit margin or above the velocity share.
+    /// A joint is inside a position-limit margin or above the share of its velocity ceiling.
     pub near_limit: bool,
+    /// A joint is past a position or velocity limit.
+    pub limit_violated: bool,
 }
 
 /// A configuration value out of range, named.
@@ -118,11 +161,19 @@ impl TorqueSafety {
         if !cfg.dq_max.iter().all(|v| positive(*v)) {
             return err("dq_max", "every limit must be finite and > 0");
         }
+        if !cfg.ddq_brake.iter().all(|v| positive(*v)) {
+            return err("ddq_brake", "every deceleration must be finite and > 0");
+        }
+        if !(positive(cfg.velocity_gain) && cfg.velocity_gain * ts < 1.0) {
+            return err(
+                "velocity_gain",
+                "must be finite, > 0 and below the loop's rate (the excess decays within a cycle at most)",
+            );
+        }
         for (key, v) in [
             ("limit_margin", cfg.limit_margin),
             ("limit_stiffness", cfg.limit_stiffness),
             ("limit_damping", cfg.limit_damping),
-            ("velocity_damping", cfg.velocity_damping),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return err(key, "must be finite and >= 0");
@@ -143,19 +194,70 @@ impl TorqueSafety {
         })
     }
 
+    /// Bounds the joints' accelerations that `cmd` gives at `q`, `dq` (see the module), changing
+    /// `cmd` through the mass matrix; whether it changed. Dynamics that are not finite or not
+    /// positive definite leave `cmd` as it is.
+    fn bound_accelerations(&self, q: &[f64; N], dq: &[f64; N], dynamics: &ArmDynamics, cmd: &mut [f64; N]) -> bool {
+        let c = &self.cfg;
+        let m = SMatrix::<f64, N, N>::from_fn(|r, k| dynamics.mass[r][k]);
+        let coriolis = SVector::<f64, N>::from_column_slice(&dynamics.coriolis);
+        if !(m.iter().all(|v| v.is_finite()) && coriolis.iter().all(|v| v.is_finite())) {
+            return false;
+        }
+        let Some(chol) = m.cholesky() else {
+            return false;
+        };
+        let ddq = chol.solve(&(SVector::<f64, N>::from_column_slice(cmd) - coriolis));
+        let mut delta = SVector::<f64, N>::zeros();
+        for i in 0..N {
+            let ceiling = |room: f64| c.dq_max[i].min((2.0 * c.ddq_brake[i] * room.max(0.0)).sqrt());
+            let room_up = c.velocity_share * ceiling(c.q_max[i] - q[i]) - dq[i];
+            let room_down = dq[i] + c.velocity_share * ceiling(q[i] - c.q_min[i]);
+            // Taking back an acceleration of joint i alone takes the torques `M e_i` per rad/s^2:
+            // at the rate limit, the largest of them sets how fast.
+            let stiffest = m.column(i).iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            // The most acceleration that `room` (rad/s, negative past the ceiling) allows.
+            let allowed = |room: f64| {
+                if room > 0.0 {
+                    (c.velocity_gain * room).min((2.0 * room * c.dtau_max / stiffest).sqrt())
+                } else {
+                    c.velocity_gain * room
+                }
+            };
+            let (lo, hi) = (-allowed(room_down), allowed(room_up));
+            delta[i] = ddq[i].clamp(lo.min(hi), hi.max(lo)) - ddq[i];
+        }
+        if delta.iter().all(|d| *d == 0.0) {
+            return false;
+        }
+        let change = m * delta;
+        for (t, d) in cmd.iter_mut().zip(change.iter()) {
+            *t += d;
+        }
+        true
+    }
+
     /// The last command sent.
     pub fn last(&self) -> &[f64; N] {
         &self.last
     }
 
-    /// The command to send for the desired torque `tau` at state `q`, `dq`.
-    pub fn step(&mut self, q: &[f64; N], dq: &[f64; N], tau: &[f64; N]) -> ([f64; N], SafetyStatus) {
+    /// The command to send for the desired torque `tau` at state `q`, `dq`, the arm's dynamics
+    /// there being `dynamics`.
+    pub fn step(
+        &mut self,
+        q: &[f64; N],
+        dq: &[f64; N],
+        tau: &[f64; N],
+        dynamics: &ArmDynamics,
+    ) -> ([f64; N], SafetyStatus) {
         let c = &self.cfg;
         let mut status = SafetyStatus::default();
         let finite = |v: &[f64; N]| v.iter().all(|x| x.is_finite());
         let mut cmd = [0.0; N];
         if finite(q) && finite(dq) && finite(tau) {
             for i in 0..N {
+                status.limit_violated |= q[i] < c.q_min[i] || q[i] > c.q_max[i] || dq[i].abs() > c.dq_max[i];
                 let mut t = tau[i];
                 let lower = c.q_min[i] + c.limit_margin;
                 let upper = c.q_max[i] - c.limit_margin;
@@ -166,13 +268,9 @@ impl TorqueSafety {
                     t -= c.limit_stiffness * (q[i] - upper) + c.limit_damping * dq[i].max(0.0);
                     status.near_limit = true;
                 }
-                let v_ok = c.velocity_share * c.dq_max[i];
-                if dq[i].abs() > v_ok {
-                    t -= c.velocity_damping * (dq[i] - v_ok.copysign(dq[i]));
-                    status.near_limit = true;
-                }
                 cmd[i] = t;
             }
+            status.near_limit |= self.bound_accelerations(q, dq, dynamics, &mut cmd);
         } else {
             status.fault = true;
             if finite(dq) {
@@ -192,7 +290,14 @@ impl TorqueSafety {
                 *c = *f;
             }
         }
-        for ((t, last), max) in cmd.iter_mut().zip(&self.last).zip(&c.tau_max) {
+        self.limit_torques(&mut cmd, &mut status);
+        self.last = cmd;
+        (cmd, status)
+    }
+
+    /// `cmd` within the rate limit from the last command and within the torque limits.
+    fn limit_torques(&self, cmd: &mut [f64; N], status: &mut SafetyStatus) {
+        for ((t, last), max) in cmd.iter_mut().zip(&self.last).zip(&self.cfg.tau_max) {
             let (lo, hi) = (last - self.max_step, last + self.max_step);
             if *t < lo || *t > hi {
                 *t = t.clamp(lo, hi);
@@ -203,8 +308,6 @@ impl TorqueSafety {
                 status.torque_limited = true;
             }
         }
-        self.last = cmd;
-        (cmd, status)
     }
 }
 
@@ -213,6 +316,8 @@ mod tests {
     use super::*;
 
     const READY: [f64; N] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+    /// About the Panda's joint inertias at the ready pose (kg m^2).
+    const INERTIA: [f64; N] = [0.6, 1.6, 0.6, 0.7, 0.05, 0.05, 0.01];
 
     #[test]
     fn the_lowpass_is_libfrankas_first_order_filter() {
@@ -224,7 +329,7 @@ mod tests {
         let g = lowpass_gain(1e-3, 100.0);
         let step = [0.5; N]; // below the 1 Nm per cycle rate limit
         for k in 1..=20 {
-            let (cmd, status) = s.step(&READY, &[0.0; N], &step);
+            let (cmd, status) = s.step(&READY, &[0.0; N], &step, &ArmDynamics::uncoupled(&INERTIA));
             let want = 0.5 * (1.0 - (1.0 - g).powi(k));
             assert!((cmd[0] - want).abs() < 1e-12 && !status.rate_limited, "step {k}");
         }
@@ -241,7 +346,7 @@ mod tests {
         let mut cmd = [0.0; N];
         let mut status = SafetyStatus::default();
         for _ in 0..100 {
-            (cmd, status) = s.step(&q, &dq, &[0.0; N]);
+            (cmd, status) = s.step(&q, &dq, &[0.0; N], &ArmDynamics::uncoupled(&INERTIA));
         }
         let want = -(cfg.limit_stiffness * 0.08 + cfg.limit_damping * 0.5);
         assert!(status.near_limit);
@@ -251,12 +356,59 @@ mod tests {
         let mut dq = [0.0; N];
         dq[5] = -2.5;
         for _ in 0..100 {
-            (cmd, _) = s.step(&READY, &dq, &[0.0; N]);
+            (cmd, _) = s.step(&READY, &dq, &[0.0; N], &ArmDynamics::uncoupled(&INERTIA));
         }
         assert!(
-            (cmd[5] - cfg.velocity_damping * (2.5 - 0.8 * 2.61)).abs() < 1e-9,
+            (cmd[5] - cfg.velocity_gain * INERTIA[5] * (2.5 - 0.8 * 2.61)).abs() < 1e-9,
             "{}",
             cmd[5]
+        );
+    }
+
+    #[test]
+    fn a_joint_fast_toward_a_limit_loses_the_push_and_is_braked_and_a_violation_is_flagged() {
+        let cfg = SafetyConfig::default();
+        let mut s = TorqueSafety::new(cfg, 1e-3).unwrap();
+        let mut q = READY;
+        q[0] = cfg.q_max[0] - 0.12; // outside the margin: no spring
+        let mut dq = [0.0; N];
+        dq[0] = 1.6; // under dq_max, over what stops it in 0.12 rad at 15 rad/s^2 (1.90 * 0.8)
+        let mut push = [0.0; N];
+        push[0] = 50.0;
+        let mut cmd = [0.0; N];
+        let mut status = SafetyStatus::default();
+        for _ in 0..200 {
+            (cmd, status) = s.step(&q, &dq, &push, &ArmDynamics::uncoupled(&INERTIA));
+        }
+        let ceiling = 0.8 * (2.0 * cfg.ddq_brake[0] * 0.12_f64).sqrt();
+        let want = -cfg.velocity_gain * INERTIA[0] * (1.6 - ceiling);
+        assert!(status.near_limit && !status.limit_violated);
+        assert!(
+            (cmd[0] - want).abs() < 1e-9,
+            "{} vs {want}: the push dropped, the excess braked",
+            cmd[0]
+        );
+        // Moving away from the limit, under the share of dq_max: the push goes through.
+        dq[0] = -1.5;
+        push[0] = -5.0;
+        for _ in 0..200 {
+            (cmd, status) = s.step(&q, &dq, &push, &ArmDynamics::uncoupled(&INERTIA));
+        }
+        assert_eq!(cmd[0], -5.0);
+        assert!(!status.near_limit);
+        // Past a velocity limit, or a position limit: a violation.
+        dq[0] = -2.2;
+        assert!(
+            s.step(&q, &dq, &push, &ArmDynamics::uncoupled(&INERTIA))
+                .1
+                .limit_violated
+        );
+        dq[0] = 0.0;
+        q[6] = cfg.q_min[6] - 0.01;
+        assert!(
+            s.step(&q, &dq, &push, &ArmDynamics::uncoupled(&INERTIA))
+                .1
+                .limit_violated
         );
     }
 
@@ -270,5 +422,15 @@ mod tests {
         let mut cfg = SafetyConfig::default();
         cfg.q_min[2] = 3.0;
         assert_eq!(TorqueSafety::new(cfg, 1e-3).unwrap_err().key, "q_min/q_max");
+        for gain in [0.0, f64::NAN, 1000.0] {
+            let cfg = SafetyConfig {
+                velocity_gain: gain,
+                ..SafetyConfig::default()
+            };
+            assert_eq!(TorqueSafety::new(cfg, 1e-3).unwrap_err().key, "velocity_gain");
+        }
+        let mut cfg = SafetyConfig::default();
+        cfg.ddq_brake[4] = -1.0;
+        assert_eq!(TorqueSafety::new(cfg, 1e-3).unwrap_err().key, "ddq_brake");
     }
 }
