@@ -432,8 +432,46 @@ impl MocaConfig {
         r.arm = r.arm.as_deref().map(|p| dir.path(p));
         r.camera = r.camera.as_ref().map(|[l, rr]| [dir.path(l), dir.path(rr)]);
         cfg.devices.validate()?;
+        publishes_fresh("vision.publish_hz", cfg.vision.publish_hz, &crate::graph::HUMAN)?;
+        publishes_fresh(
+            "planning.costmap_period",
+            1.0 / cfg.planning.costmap_period,
+            &crate::graph::OBSTACLES,
+        )?;
+        if cfg.devices.camera == Backend::Replay {
+            publishes_fresh(
+                "devices.replay.camera_rate_hz",
+                cfg.devices.replay.camera_rate_hz,
+                &crate::graph::HUMAN,
+            )?;
+        }
         Ok(cfg)
     }
+}
+
+/// Samples a publisher must fit within its topic's staleness limit, so that one late or lost
+/// sample does not make its readers take their safe output.
+pub const SAMPLES_WITHIN_STALENESS: f64 = 3.0;
+
+/// An error unless `rate_hz` (the config's `key`) publishes [`SAMPLES_WITHIN_STALENESS`]
+/// samples within `topic`'s staleness limit.
+fn publishes_fresh<T: moca_msgs::Message>(
+    key: &str,
+    rate_hz: f64,
+    topic: &moca_runtime::port::LatestTopic<T>,
+) -> Result<()> {
+    let limit_s = topic.stale_ns() as f64 * 1e-9;
+    let min_hz = SAMPLES_WITHIN_STALENESS / limit_s;
+    if !(rate_hz.is_finite() && rate_hz >= min_hz - 1e-9) {
+        bail!(
+            "{key}: {rate_hz} Hz is too slow for `{}/{}`, whose readers take a sample older than {} ms \
+             as stale: at least {min_hz} Hz",
+            topic.domain(),
+            topic.name(),
+            topic.stale_ns() / 1_000_000
+        );
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -459,6 +497,12 @@ mod tests {
             ("priority = 80", "priority = 0", "realtime.arm.priority"),
             ("arm = \"sim\"", "arm = \"fci\"", "fci"),
             ("base = \"sim\"", "base = \"replay\"", "devices.base"),
+            ("publish_hz = 10.0", "publish_hz = 5.0", "vision.publish_hz"),
+            (
+                "costmap_period = 0.1",
+                "costmap_period = 0.5",
+                "planning.costmap_period",
+            ),
         ] {
             assert!(DEFAULT_MOCA_CONFIG.contains(from), "{from}");
             let e = MocaConfig::parse(&DEFAULT_MOCA_CONFIG.replace(from, to)).unwrap_err();

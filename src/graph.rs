@@ -98,8 +98,9 @@ pub fn node(name: &str) -> Option<&'static NodeSpec> {
 /// millisecond (checked by a test).
 pub const TICK_NS: u64 = 1_000_000;
 
-/// The arm's state as its device reported it, every 1 ms. Older than 3 ms it is stale.
-pub const ARM_STATE: LatestTopic<ArmState> = LatestTopic::stale_after_ms("arm", "state", 3);
+/// The arm's state as its device reported it, every 1 ms. Older than 20 ms (two periods of its
+/// 100 Hz reader, the follow-me machine) the machine waits.
+pub const ARM_STATE: LatestTopic<ArmState> = LatestTopic::stale_after_ms("arm", "state", 20);
 /// What the arm cycle computed: pose, wrench, target, the hand, counters. Older than 20 ms the
 /// follow-me machine waits.
 pub const ARM_STATUS: LatestTopic<ArmStatus> = LatestTopic::stale_after_ms("arm", "status", 20);
@@ -108,10 +109,12 @@ pub const BASE_TORQUE: LatestTopic<BaseVirtualTorque> = LatestTopic::stale_after
 /// The base's odometry as its device reported it. Older than 100 ms (ten of its periods) it
 /// is stale.
 pub const ODOMETRY: LatestTopic<Odometry> = LatestTopic::stale_after_ms("base", "odometry", 100);
-/// The laser's scans as the device reported them.
-pub const SCAN: LatestTopic<LaserScan> = LatestTopic::new("base", "scan");
-/// What the base node sent its drive, and why.
-pub const BASE_COMMAND: LatestTopic<BaseCommand> = LatestTopic::new("base", "command");
+/// The laser's scans as the device reported them. Older than 300 ms (three periods of a 10 Hz
+/// laser) a scan is not marked: the costmap stops changing, and its obstacle window, no longer
+/// sent, goes stale.
+pub const SCAN: LatestTopic<LaserScan> = LatestTopic::stale_after_ms("base", "scan", 300);
+/// What the base node sent its drive, and why, every 1 ms. Older than 5 ms it is not shown.
+pub const BASE_COMMAND: LatestTopic<BaseCommand> = LatestTopic::stale_after_ms("base", "command", 5);
 /// The follow-me machine's state, 100 Hz. Older than 100 ms the arm holds its pose in the base
 /// frame.
 pub const FOLLOWME_STATE: LatestTopic<FollowMeMsg> = LatestTopic::stale_after_ms("followme", "output", 100);
@@ -127,10 +130,13 @@ pub const TRAJECTORY: QueueTopic<Trajectory> = QueueTopic::new("planner", "traje
 /// The planner's base reference and counters, 100 Hz. Older than 300 ms the reference is
 /// dropped.
 pub const PLANNER_STATUS: LatestTopic<PlannerStatus> = LatestTopic::stale_after_ms("planner", "status", 300);
-/// The costmap's obstacle distances around the base, on each scan.
-pub const OBSTACLES: LatestTopic<ObstacleWindowMsg> = LatestTopic::new("planner", "obstacles");
-/// The tracked partner, 10 Hz (the estimate says itself whether the partner is tracked).
-pub const HUMAN: LatestTopic<HumanPose> = LatestTopic::new("vision", "human");
+/// The costmap's obstacle distances around the base, each time the scans changed the costmap
+/// (every `costmap_period`, 0.1 s at most). Older than 300 ms the base's collision monitor
+/// cannot tell what is around it, and the base stops.
+pub const OBSTACLES: LatestTopic<ObstacleWindowMsg> = LatestTopic::stale_after_ms("planner", "obstacles", 300);
+/// The tracked partner, at `publish_hz` (10 Hz at least), stamped with its newest frame (the
+/// estimate says itself whether the partner is tracked). Older than 300 ms the partner is lost.
+pub const HUMAN: LatestTopic<HumanPose> = LatestTopic::stale_after_ms("vision", "human", 300);
 
 #[cfg(test)]
 mod tests {

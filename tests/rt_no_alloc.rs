@@ -20,6 +20,7 @@ use moca_msgs::{
     followme_event, ArmStatus, BaseCommand, FollowMeEvent, FollowMeMsg, LaserScan, ObstacleWindowMsg, Odometry,
     PlannerStatus, SimHand, Trajectory as TrajectoryMsg, OBSTACLE_WINDOW_CELLS,
 };
+use moca_runtime::clock::VirtualClock;
 use moca_runtime::port::{Bus, LatestRead, LatestWrite, Notify, QueueSend};
 use moca_runtime::topic::Context;
 use moca_tasks::followme::FollowMode;
@@ -71,10 +72,12 @@ fn twelve_thousand_arm_and_base_node_cycles_allocate_nothing() {
     let mut status_in = others.reader(&graph::ARM_STATUS).unwrap();
     let mut command_in = others.reader(&graph::BASE_COMMAND).unwrap();
 
+    // The test's clock, on which it stamps what it publishes and the devices judge it.
+    let clock = VirtualClock::new(0);
     let devices = |bus| Devices {
         bus,
         config: &cfg,
-        clock: ExecutorClock::Monotonic,
+        clock: ExecutorClock::Virtual(clock.clone()),
     };
     let mut arm = Running::new(ArmNode::new(&cfg).unwrap(), ArmEdge::open(&devices(&arm_bus)).unwrap());
     let mut base = Running::new(
@@ -119,11 +122,12 @@ fn twelve_thousand_arm_and_base_node_cycles_allocate_nothing() {
     let mut whole_body = 0;
     for k in 0..12_000u64 {
         let now = start + k * 1_000_000;
+        clock.advance_to_ns(now);
         // The other nodes and the world, outside the count.
         if k == 5000 {
             // Visual guidance: a trajectory from where the hand is, 10 cm on in 5 s.
             fm.mode = FollowMode::Visual.code();
-            let from = status_in.latest(now).unwrap().msg.ee_pose;
+            let from = status_in.read(now).sample().unwrap().msg.ee_pose;
             let mut to = from;
             to[0] += 0.1;
             let mut t = Trajectory::default();
@@ -147,6 +151,9 @@ fn twelve_thousand_arm_and_base_node_cycles_allocate_nothing() {
         }
         if k % 40 == 0 {
             scan_out.publish(now, &mut scan);
+        }
+        if k % 100 == 0 {
+            obstacles_out.publish(now, &mut window_msg);
         }
         hand_out.publish(now, &mut SimHand::default());
         followme_out.publish(now, &mut fm);
@@ -179,7 +186,7 @@ fn twelve_thousand_arm_and_base_node_cycles_allocate_nothing() {
                 odometry.pose[i] += 1e-3 * c.twist[i];
             }
         }
-        let command: Option<BaseCommand> = command_in.latest(now).map(|s| s.msg);
+        let command: Option<BaseCommand> = command_in.read(now).fresh().map(|s| s.msg);
         braking += u32::from(command.is_some_and(|c| c.status & moca_msgs::base_status::BRAKING != 0));
         plant.step(1e-3);
     }
@@ -193,6 +200,6 @@ fn twelve_thousand_arm_and_base_node_cycles_allocate_nothing() {
     assert!(whole_body > 6000, "{whole_body} whole-body cycles");
     assert!(moving > 0, "the base never moved");
     assert!(braking > 0, "the brake was not served");
-    let status: ArmStatus = status_in.latest(0).unwrap().msg;
+    let status: ArmStatus = status_in.read(0).sample().unwrap().msg;
     assert_eq!((status.law_failures, status.safety_faults), (0, 0));
 }

@@ -23,6 +23,7 @@ fn options(seed: u64, duration_s: f64) -> LockstepOptions {
         },
         record_every: 10,
         trace_every: 0,
+        faults: Vec::new(),
     }
 }
 
@@ -141,6 +142,7 @@ fn scenario_run(file: &str) -> (LockstepOptions, RunReport) {
         },
         record_every: 10,
         trace_every: 10,
+        faults: Vec::new(),
     };
     let report = run(&opts, None).unwrap();
     (opts, report)

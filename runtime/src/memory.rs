@@ -13,8 +13,8 @@
 
 use crate::msg::Message;
 use crate::port::{
-    Bus, EventTopic, LatestRead, LatestTopic, LatestWrite, Notify, QueueReceive, QueueSend, QueueTopic, Sample, Wait,
-    QUEUE_DEPTH,
+    Bus, EventTopic, Input, LatestRead, LatestTopic, LatestWrite, Notify, QueueReceive, QueueSend, QueueTopic, Sample,
+    Wait, QUEUE_DEPTH,
 };
 use crate::topic::{name, TopicError};
 use std::any::Any;
@@ -181,9 +181,14 @@ impl<T: Message> MemoryReader<T> {
 }
 
 impl<T: Message> LatestRead<T> for MemoryReader<T> {
-    fn latest(&mut self, now_ns: u64) -> Option<Sample<T>> {
-        let msg = *self.refresh()?;
-        Some(Sample::read_at(msg, now_ns, &mut self.last_seq))
+    fn read_ref(&mut self, now_ns: u64) -> Input<&T> {
+        if self.refresh().is_none() {
+            return Input::NeverWritten;
+        }
+        Input::classify(
+            Some(Sample::read_at(&*self.copy, now_ns, &mut self.last_seq)),
+            self.stale_ns,
+        )
     }
 
     fn read_new(&mut self) -> Option<&T> {

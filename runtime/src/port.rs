@@ -22,9 +22,6 @@ use std::marker::PhantomData;
 /// Messages a queued topic buffers per receiver (and replays to a receiver that joins late).
 pub const QUEUE_DEPTH: usize = 16;
 
-/// The staleness of a topic whose readers accept a sample of any age.
-pub const NEVER_STALE: u64 = u64::MAX;
-
 /// A topic's domain and name: `'static` for a topic declared as a constant, owned for one
 /// named at run time (a loop's statistics, in its process's domain).
 type Segment = Cow<'static, str>;
@@ -89,23 +86,16 @@ impl<T> std::fmt::Debug for QueueTopic<T> {
     }
 }
 
+/// Every latest-value topic declares the age past which its samples are stale: a reader
+/// always learns whether what it read can still be used.
 impl<T: Message> LatestTopic<T> {
-    /// The topic `<domain>/<name>`; its readers accept samples of any age.
-    pub const fn new(domain: &'static str, name: &'static str) -> Self {
-        Self {
-            domain: Cow::Borrowed(domain),
-            name: Cow::Borrowed(name),
-            stale_ns: NEVER_STALE,
-            _message: PhantomData,
-        }
-    }
-
-    /// The topic `<domain>/<name>` named at run time, never stale.
-    pub fn named(domain: impl Into<String>, name: impl Into<String>) -> Self {
+    /// The topic `<domain>/<name>` named at run time, its samples stale once older than
+    /// `stale_ns`.
+    pub fn named(domain: impl Into<String>, name: impl Into<String>, stale_ns: u64) -> Self {
         Self {
             domain: Cow::Owned(domain.into()),
             name: Cow::Owned(name.into()),
-            stale_ns: NEVER_STALE,
+            stale_ns,
             _message: PhantomData,
         }
     }
@@ -135,7 +125,7 @@ impl<T: Message> LatestTopic<T> {
         &self.name
     }
 
-    /// The age past which a sample is stale (ns; [`NEVER_STALE`]: never).
+    /// The age past which a sample is stale (ns).
     pub const fn stale_ns(&self) -> u64 {
         self.stale_ns
     }
@@ -193,10 +183,10 @@ pub struct Sample<T> {
     pub is_new: bool,
 }
 
-impl<T: Message> Sample<T> {
+impl<'a, T: Message> Sample<&'a T> {
     /// `msg` read at `now_ns` by a reader that last returned sequence number `last_seq`,
     /// which becomes this message's.
-    pub fn read_at(msg: T, now_ns: u64, last_seq: &mut u64) -> Self {
+    pub fn read_at(msg: &'a T, now_ns: u64, last_seq: &mut u64) -> Self {
         let h = *msg.header();
         let is_new = h.seq != *last_seq;
         *last_seq = h.seq;
@@ -204,6 +194,17 @@ impl<T: Message> Sample<T> {
             msg,
             age_ns: now_ns.saturating_sub(h.stamp_ns),
             is_new,
+        }
+    }
+}
+
+impl<T: Copy> Sample<&T> {
+    /// The sample with its message copied.
+    pub fn copied(&self) -> Sample<T> {
+        Sample {
+            msg: *self.msg,
+            age_ns: self.age_ns,
+            is_new: self.is_new,
         }
     }
 }
@@ -236,12 +237,28 @@ impl<T> Input<T> {
         }
     }
 
+    /// The message when fresh.
+    pub fn fresh_msg(&self) -> Option<&T> {
+        self.fresh().map(|s| &s.msg)
+    }
+
     /// The newest sample of `latest`, classified against `stale_ns`.
     pub fn classify(latest: Option<Sample<T>>, stale_ns: u64) -> Self {
         match latest {
             None => Input::NeverWritten,
             Some(s) if s.age_ns > stale_ns => Input::Stale(s),
             Some(s) => Input::Fresh(s),
+        }
+    }
+}
+
+impl<T: Copy> Input<&T> {
+    /// The input with its message copied.
+    pub fn copied(&self) -> Input<T> {
+        match self {
+            Input::NeverWritten => Input::NeverWritten,
+            Input::Fresh(s) => Input::Fresh(s.copied()),
+            Input::Stale(s) => Input::Stale(s.copied()),
         }
     }
 }
@@ -255,19 +272,20 @@ pub trait LatestWrite<T: Message> {
     fn seq(&self) -> u64;
 }
 
-/// Reads the latest value of a topic.
+/// Reads the latest value of a topic. Every read is classified against the topic's staleness
+/// limit: a reader always learns whether what it got can still be used.
 pub trait LatestRead<T: Message> {
-    /// The newest sample and its age at `now_ns`, or `None` if nothing was ever written.
-    /// Copies at most once; allocates nothing; takes no lock.
-    fn latest(&mut self, now_ns: u64) -> Option<Sample<T>>;
-    /// The newest message if no read has returned it yet, by reference.
+    /// The newest sample at `now_ns` by reference, classified against the topic's staleness
+    /// limit. Copies a message only when it changed; allocates nothing; takes no lock.
+    fn read_ref(&mut self, now_ns: u64) -> Input<&T>;
+    /// The newest message if no read has returned it yet, by reference, whatever its age
+    /// (for one-shot use of each sample, such as republishing it).
     fn read_new(&mut self) -> Option<&T>;
     /// The topic's staleness limit (ns).
     fn stale_ns(&self) -> u64;
-    /// The newest sample, classified against the topic's staleness limit.
+    /// The newest sample at `now_ns`, copied, classified against the topic's staleness limit.
     fn read(&mut self, now_ns: u64) -> Input<T> {
-        let stale_ns = self.stale_ns();
-        Input::classify(self.latest(now_ns), stale_ns)
+        self.read_ref(now_ns).copied()
     }
 }
 

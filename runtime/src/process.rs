@@ -18,9 +18,12 @@ use std::thread::JoinHandle;
 /// Name of the statistics topic every loop publishes, in its process's domain.
 pub const LOOP_STATS_TOPIC: &str = "loop_stats";
 
+/// A loop's statistics older than this (three of their periods) are stale: the loop stopped.
+pub const LOOP_STATS_STALE_NS: u64 = 3_000_000_000;
+
 /// The statistics topic of the loop of `process`: `<process>/loop_stats`.
 pub fn loop_stats_topic(process: &str) -> LatestTopic<LoopStatsMsg> {
-    LatestTopic::named(process, LOOP_STATS_TOPIC)
+    LatestTopic::named(process, LOOP_STATS_TOPIC, LOOP_STATS_STALE_NS)
 }
 
 /// How a loop runs.

@@ -20,7 +20,7 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 
 const STATE: LatestTopic<DemoState> = LatestTopic::stale_after_ms("demo", "state", 2);
 const COMMAND: LatestTopic<DemoCommand> = LatestTopic::stale_after_ms("demo", "command", 2);
-const STATS: LatestTopic<LoopStatsMsg> = LatestTopic::new("demo", "loop_stats");
+const STATS: LatestTopic<LoopStatsMsg> = LatestTopic::stale_after_ms("demo", "loop_stats", 3000);
 const EVENTS: QueueTopic<DemoCommand> = QueueTopic::new("demo", "events");
 const READY: EventTopic = EventTopic::new("demo", "ready");
 

@@ -76,7 +76,7 @@ fn latest_round_trip_with_age_and_staleness(h: &impl Harness) {
     assert_eq!(s.msg.header.source, source_id("writer"));
     assert_eq!(s.age_ns, 500_000);
     assert!(s.is_new);
-    let again = r.latest(1_600_000).unwrap();
+    let again = *r.read(1_600_000).sample().unwrap();
     assert!(!again.is_new);
     assert!(r.read_new().is_none(), "read already");
     assert!(matches!(r.read(3_100_000), Input::Stale(_)), "older than 2 ms");
@@ -102,13 +102,13 @@ fn one_writer_and_the_sequence_goes_on(h: &impl Harness) {
     let mut w = b.writer(&STATE).unwrap();
     let mut m = DemoState::default();
     w.publish(3, &mut m);
-    assert_eq!(r.latest(3).unwrap().msg.header.seq, 3);
+    assert_eq!(r.read(3).sample().unwrap().msg.header.seq, 3);
 }
 
 fn another_type_is_refused(h: &impl Harness) {
     let n = h.node("p");
     let _w = n.writer(&STATE).unwrap();
-    const SAME_NAME: LatestTopic<DemoCommand> = LatestTopic::new("demo", "state");
+    const SAME_NAME: LatestTopic<DemoCommand> = LatestTopic::stale_after_ms("demo", "state", 2);
     let e = n.reader(&SAME_NAME).err().expect("a reader of another type");
     assert!(e.to_string().contains("demo/state"), "{e}");
 }
@@ -172,7 +172,7 @@ fn an_event_wakes_a_listener_once(h: &impl Harness) {
 
 fn bad_names_are_errors_naming_the_segment(h: &impl Harness) {
     let n = h.node("p");
-    const BAD: LatestTopic<DemoState> = LatestTopic::new("demo", "st/ate");
+    const BAD: LatestTopic<DemoState> = LatestTopic::stale_after_ms("demo", "st/ate", 2);
     let e = n.reader(&BAD).err().unwrap().to_string();
     assert!(e.contains("st/ate") && e.contains("name"), "{e}");
 }

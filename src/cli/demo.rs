@@ -15,10 +15,11 @@ use std::ops::ControlFlow;
 use std::sync::Arc;
 use std::time::Duration;
 
-/// The demo's state, published by the hard loop.
-const STATE: LatestTopic<DemoState> = LatestTopic::new("demo", "state");
-/// The demo's command, answered by the soft loop.
-const COMMAND: LatestTopic<DemoCommand> = LatestTopic::new("demo", "command");
+/// The demo's state, published by the hard loop (its readers' limit: `--state-staleness-ms`).
+const STATE: LatestTopic<DemoState> = LatestTopic::stale_after_ms("demo", "state", 3);
+/// The demo's command, answered by the soft loop (its readers' limit:
+/// `--command-staleness-ms`).
+const COMMAND: LatestTopic<DemoCommand> = LatestTopic::stale_after_ms("demo", "command", 300);
 
 /// Arguments every process takes from the supervisor.
 #[derive(Debug, Clone, Args)]

@@ -86,6 +86,10 @@ pub struct SimArgs {
     /// All tasks in one process on a virtual clock, in a fixed order per 1 ms tick.
     #[arg(long)]
     lockstep: bool,
+    /// With --lockstep: kill a node at a simulated time, NODE@SECONDS (e.g. vision@60), or
+    /// freeze it, NODE@SECONDS+SECONDS (e.g. planner@60+5). Repeatable.
+    #[arg(long = "fault", value_name = "NODE@S[+S]", requires = "lockstep")]
+    faults: Vec<moca::exec::lockstep::Fault>,
     #[command(flatten)]
     run: RunArgs,
     /// The run's directory: report.md, report.json, paths.svg, signals.svg, recording.bin,
@@ -157,6 +161,7 @@ pub fn run(args: SimArgs) -> Result<()> {
             run,
             record_every: args.record_every_ms,
             trace_every: TRACE_EVERY,
+            faults: args.faults.clone(),
         };
         (lockstep::run(&opts, Some(&mut bytes))?, processes::Ended::Completed)
     } else {

@@ -46,7 +46,11 @@ pub fn run(args: UpArgs) -> Result<()> {
         readers.push(ctx.reader(&loop_stats_topic(&p.name))?);
     }
     let reports = supervisor::run(&cfg.process, &opts)?;
-    let loops: Vec<LoopStatsMsg> = readers.iter_mut().filter_map(|r| r.latest(0).map(|s| s.msg)).collect();
+    // The last statistics each loop published, whatever their age.
+    let loops: Vec<LoopStatsMsg> = readers
+        .iter_mut()
+        .filter_map(|r| r.read(0).sample().map(|s| s.msg))
+        .collect();
     if !loops.is_empty() {
         println!("\n{}", stats::format_table(&loops));
     }

@@ -68,13 +68,12 @@ fn specs(o: &Options) -> Vec<ProcessSpec> {
         .collect()
 }
 
-/// The latest statistics of node `name`'s loop.
+/// The last statistics node `name`'s loop published, whatever their age.
 fn stats_of<R: LatestRead<LoopStatsMsg>>(loops: &mut [(&str, R)], name: &str) -> Option<LoopStatsMsg> {
     loops
         .iter_mut()
         .find(|(n, _)| *n == name)
-        .and_then(|(_, r)| r.latest(0))
-        .map(|s| s.msg)
+        .and_then(|(_, r)| r.read(0).sample().map(|s| s.msg))
 }
 
 /// The progress line of a loop's statistics.
@@ -218,7 +217,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     }
     let loop_reports: Vec<LoopReport> = loops
         .iter_mut()
-        .filter_map(|(_, r)| r.latest(0).map(|s| LoopReport::of(&s.msg)))
+        .filter_map(|(_, r)| r.read(0).sample().map(|s| LoopReport::of(&s.msg)))
         .collect();
     let failed: Vec<String> = reports
         .iter()

@@ -1,6 +1,8 @@
 //! The run's recorder: it reads the graph's and the world's topics, off every node's path, and
 //! feeds what they show to the run's observer (`moca_report::record`). Both executors record
-//! through it: the lockstep after every tick, the processes at the recording's period.
+//! through it: the lockstep after every tick, the processes at the recording's period. What a
+//! node shows is recorded only while fresh (a node that stopped shows nothing, not its last
+//! values); its counters, which only grow, are kept from its last message.
 
 use crate::graph;
 use crate::nodes::wire;
@@ -12,7 +14,7 @@ use moca_msgs::{
     PlannerStatus, SimHand, SimTruth,
 };
 use moca_report::record::{FollowMeView, HitReport, Observation, RunCounters};
-use moca_runtime::port::{Bus, LatestRead, QueueReceive};
+use moca_runtime::port::{Bus, Input, LatestRead, QueueReceive};
 use moca_runtime::topic::TopicError;
 use moca_tasks::followme::FollowMode;
 use moca_tasks::vision::HumanEstimate;
@@ -26,6 +28,11 @@ pub struct Sample {
     pub counters: RunCounters,
     /// The vision's estimate, when it is one the recorder had not seen.
     pub new_estimate: Option<HumanEstimate>,
+}
+
+/// The last message of `input`, whatever its age (the default if there was none).
+fn last<T: Copy + Default>(input: &Input<T>) -> T {
+    input.sample().map(|s| s.msg).unwrap_or_default()
 }
 
 /// The recorder's ports.
@@ -71,7 +78,12 @@ impl<B: Bus> Recorder<B> {
 
     /// The world's newest truth, if it is newer than `after_ns` of simulated time.
     pub fn truth_after(&mut self, after_ns: u64) -> Option<SimTruth> {
-        self.truth.latest(0).map(|s| s.msg).filter(|t| t.sim_time_ns > after_ns)
+        // The truth is the recorder's clock: its newest sample, whatever its age.
+        self.truth
+            .read(0)
+            .sample()
+            .map(|s| s.msg)
+            .filter(|t| t.sim_time_ns > after_ns)
     }
 
     /// What every topic shows with the world at `truth`.
@@ -96,16 +108,17 @@ impl<B: Bus> Recorder<B> {
                 },
             });
         }
-        let human = self.human.latest(now);
-        let fm = self.followme.latest(now).map(|s| s.msg);
+        let human = self.human.read(now);
+        let fm = self.followme.read(now).fresh().map(|s| s.msg);
         let fm_mode = fm.and_then(|m| FollowMode::from_code(m.mode));
-        let arm = self.arm.latest(now).map(|s| s.msg).unwrap_or_default();
-        let planner = self.planner.latest(now).map(|s| s.msg).unwrap_or_default();
-        let base = self.base.latest(now).map(|s| s.msg).unwrap_or_default();
-        let estimate = human.and_then(|s| wire::estimate_of(&s.msg));
+        let (arm_input, planner_input, base_input) = (self.arm.read(now), self.planner.read(now), self.base.read(now));
+        let (arm_last, planner_last, base_last) = (last(&arm_input), last(&planner_input), last(&base_input));
+        let arm = arm_input.fresh().map(|s| s.msg).unwrap_or_default();
+        let planner = planner_input.fresh().map(|s| s.msg).unwrap_or_default();
+        let estimate = human.fresh().and_then(|s| wire::estimate_of(&s.msg));
         let observation = Observation {
             truth,
-            odometry: self.odometry.latest(now).map_or([0.0; 3], |s| s.msg.pose),
+            odometry: self.odometry.read(now).fresh().map_or([0.0; 3], |s| s.msg.pose),
             mode: fm_mode.unwrap_or(FollowMode::Haptic),
             followme: fm_mode.zip(fm).map(|(mode, m)| FollowMeView {
                 mode,
@@ -115,25 +128,26 @@ impl<B: Bus> Recorder<B> {
             }),
             estimate,
             tau: arm.tau,
-            base_torque: self.base_torque.latest(now).map_or([0.0; 3], |s| s.msg.tau),
+            base_torque: self.base_torque.read(now).fresh().map_or([0.0; 3], |s| s.msg.tau),
             ee_wrench: arm.ee_wrench,
             target_world: (arm.header.seq > 0 && arm.target_frame == 0).then_some(arm.target_position),
             base_reference: (planner.reference_valid != 0).then_some(planner.base_pose),
             gripper: self
                 .hand
-                .latest(now)
+                .read(now)
+                .fresh()
                 .and_then(|s| GripState::from_code(s.msg.gripper))
                 .unwrap_or_default(),
         };
         let counters = RunCounters {
-            law_failures: u64::from(arm.law_failures),
-            safety_faults: u64::from(arm.safety_faults),
-            plan_failures: u64::from(planner.plan_failures),
-            monitor_stops: u64::from(base.slowed_cycles),
+            law_failures: u64::from(arm_last.law_failures),
+            safety_faults: u64::from(arm_last.safety_faults),
+            plan_failures: u64::from(planner_last.plan_failures),
+            monitor_stops: u64::from(base_last.slowed_cycles),
         };
         // The vision's first message says it is up (its edge publishes it when it opens), not
         // what it saw.
-        let new_estimate = human.filter(|s| s.is_new && s.msg.header.seq > 1).and(estimate);
+        let new_estimate = human.fresh().filter(|s| s.is_new && s.msg.header.seq > 1).and(estimate);
         Sample {
             observation,
             counters,

@@ -7,7 +7,10 @@
 //! The node's own logic: the first state only tells where the hand is (it is held there and
 //! nothing is sent, as the FCI's first callback would); the planner's base reference, which
 //! comes at 100 Hz, is carried forward from its stamp at its rate; a missing or stale follow-me
-//! output holds the pose in the base frame with the decoupled law.
+//! output holds the pose in the base frame with the decoupled law. So does stale odometry (the
+//! whole-body law cannot tell where the base is or how it moves), and so does a stale planner
+//! in visual guidance (its trajectory and base reference are no longer kept): the hand is held
+//! where it is on the base, and the base gets no whole-body torque.
 
 use super::{devices::Devices, wire, Edge, Node, Read};
 use crate::config::MocaConfig;
@@ -33,8 +36,10 @@ use moca_tasks::planning::trajectory::Trajectory;
 pub struct ArmIn {
     /// The arm's new state.
     pub state: ArmState,
-    /// The base's latest odometry, if any.
+    /// The base's latest odometry, if any ...
     pub odometry: Option<Odometry>,
+    /// ... and whether it is stale.
+    pub odometry_stale: bool,
     /// The follow-me machine's output, when fresh.
     pub followme: Option<FollowMeMsg>,
     /// The planner's status, when fresh.
@@ -75,6 +80,10 @@ pub struct ArmNode {
     /// The hold of the last follow-me output (or of the first state's pose).
     hold: Option<ArmTarget>,
     visual_hold: Option<ArmTarget>,
+    /// The hand's pose on the base where a stale input found it, held until the input is back.
+    degraded_hold: Option<ArmTarget>,
+    /// The end effector's pose in the world at the last cycle.
+    last_ee: Option<[f64; 6]>,
     law_failures: u32,
     safety_faults: u32,
 }
@@ -97,6 +106,8 @@ impl ArmNode {
             trajectory: None,
             hold: None,
             visual_hold: None,
+            degraded_hold: None,
+            last_ee: None,
             law_failures: 0,
             safety_faults: 0,
         })
@@ -179,18 +190,31 @@ impl Node for ArmNode {
                 TargetFrame::Base,
             ));
             self.visual_hold = Some(ArmTarget::at(&ee, &[0.0; 6], TargetFrame::World));
+            self.last_ee = Some(ee);
             return;
         };
-        let (control_mode, target) = mode_target(
-            mode,
-            now,
-            &ModeTargets {
-                trajectory: self.trajectory.as_ref(),
-                primitive: self.primitive.as_ref(),
-                hold,
-                visual_hold: self.visual_hold.unwrap_or(hold),
-            },
-        );
+        let degraded = input.odometry_stale || (mode == FollowMode::Visual && input.planner.is_none());
+        if !degraded {
+            self.degraded_hold = None;
+        } else if self.degraded_hold.is_none() {
+            let ee = self.last_ee.map_or(hold, |ee| {
+                ArmTarget::at(&in_base_frame(&ee, &odometry.pose), &[0.0; 6], TargetFrame::Base)
+            });
+            self.degraded_hold = Some(ee);
+        }
+        let (control_mode, target) = match self.degraded_hold {
+            Some(h) => (ControlMode::Decoupled, h),
+            None => mode_target(
+                mode,
+                now,
+                &ModeTargets {
+                    trajectory: self.trajectory.as_ref(),
+                    primitive: self.primitive.as_ref(),
+                    hold,
+                    visual_hold: self.visual_hold.unwrap_or(hold),
+                },
+            ),
+        };
         // The planner's base reference, carried forward from its stamp at its rate.
         let base_reference = input
             .planner
@@ -212,8 +236,9 @@ impl Node for ArmNode {
             gains(eta, nullspace_scale),
             base_reference,
         ));
+        self.last_ee = Some(c.ee_pose());
         self.law_failures += u32::from(c.law_failed);
-        self.safety_faults += u32::from(c.safety.fault);
+        self.safety_faults += u32::from(c.safety.fault || c.safety.limit_violated);
         out.torque = Some(c.tau);
         out.base_torque = Some(BaseVirtualTorque {
             tau: c.base_torque,
@@ -329,7 +354,9 @@ impl<B: Bus> Edge for ArmEdge<B> {
         let mut published = state;
         self.state_out.publish(now_ns, &mut published);
         input.state = state;
-        input.odometry = self.odometry.latest(now_ns).map(|s| s.msg);
+        let odometry = self.odometry.read(now_ns);
+        input.odometry = odometry.sample().map(|s| s.msg);
+        input.odometry_stale = odometry.fresh().is_none();
         input.followme = self.followme.read(now_ns).fresh().map(|s| s.msg);
         input.planner = self.planner.read(now_ns).fresh().map(|s| s.msg);
         let errors = &mut self.counts.receive_errors;

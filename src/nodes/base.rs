@@ -2,8 +2,9 @@
 //! eq. (7) within the base's limits and its collision monitor on the planner's obstacle
 //! window, the velocity to the base's drive. It owns the base and the laser, and publishes
 //! what they report (the odometry, the scans). No fresh torque brings the base to rest within
-//! its limits, as no fresh odometry does (the monitor cannot tell where the base is); a brake
-//! from the follow-me machine brings it to rest at its deceleration limit first.
+//! its limits, as no fresh odometry does (the monitor cannot tell where the base is) and no
+//! fresh obstacle window does (it cannot tell what is around it); a brake from the follow-me
+//! machine brings it to rest at its deceleration limit first.
 
 use super::{devices::Devices, wire, Edge, Node, Read};
 use crate::config::MocaConfig;
@@ -29,6 +30,8 @@ pub struct BaseIn {
     pub obstacles: Box<ObstacleWindowMsg>,
     /// ... which arrived this cycle.
     pub new_obstacles: bool,
+    /// No fresh obstacle window: the planner stopped sending them, or never did.
+    pub obstacles_stale: bool,
     /// The follow-me machine asked for a brake.
     pub brake: bool,
 }
@@ -78,6 +81,11 @@ impl Node for BaseNode {
         });
         let mut status = 0;
         let c = match input.pose {
+            // Without a fresh window the monitor cannot tell what is around the base: stop.
+            Some(pose) if input.obstacles_stale => {
+                status |= base_status::STALE_INPUT;
+                self.controller.step_unmonitored(None, pose[2])
+            }
             Some(pose) => {
                 let c = self.controller.step(torque.as_ref(), &pose, &self.window);
                 if c.kept < 1.0 {
@@ -176,13 +184,14 @@ impl<B: Bus> Edge for BaseEdge<B> {
             Ok(false) => {}
             Err(_) => self.device_errors += 1,
         }
-        input.new_obstacles = match self.obstacles.read_new() {
-            Some(m) => {
-                *input.obstacles = *m;
-                true
+        let obstacles = self.obstacles.read(now_ns);
+        input.obstacles_stale = obstacles.fresh().is_none();
+        input.new_obstacles = obstacles.fresh().is_some_and(|s| s.is_new);
+        if input.new_obstacles {
+            if let Some(s) = obstacles.fresh() {
+                *input.obstacles = s.msg;
             }
-            None => false,
-        };
+        }
         input.brake = false;
         while let Ok(Some(e)) = self.events.receive() {
             input.brake |= e.kind == followme_event::BRAKE;
@@ -215,7 +224,6 @@ mod tests {
     use crate::nodes::devices::ExecutorClock;
     use moca_hal::sim::link;
     use moca_runtime::memory::MemoryBus;
-    use moca_runtime::port::LatestRead;
 
     /// A stopping base node commands its base to zero velocity, whatever it commanded last.
     #[test]
@@ -233,9 +241,9 @@ mod tests {
         let mut out = BaseOut::default();
         out.command.twist = [0.4, -0.1, 0.2];
         edge.write(1_000, &out);
-        assert_eq!(twist.latest(1_000).unwrap().msg.twist, [0.4, -0.1, 0.2]);
+        assert_eq!(twist.read(1_000).sample().unwrap().msg.twist, [0.4, -0.1, 0.2]);
         edge.stop(2_000);
-        let last = twist.latest(2_000).unwrap();
+        let last = *twist.read(2_000).sample().unwrap();
         assert!(last.is_new);
         assert_eq!(last.msg.twist, [0.0; 3]);
     }

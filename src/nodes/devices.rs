@@ -27,6 +27,14 @@ impl ExecutorClock {
         }
     }
 
+    /// The clock, for a device to read.
+    pub fn boxed(&self) -> Box<dyn Clock> {
+        match self {
+            ExecutorClock::Monotonic => Box::new(MonotonicClock),
+            ExecutorClock::Virtual(c) => Box::new(c.clone()),
+        }
+    }
+
     fn replay(&self) -> (Box<dyn Clock>, ArmReplayPacing) {
         match self {
             ExecutorClock::Monotonic => (Box::new(MonotonicClock), ArmReplayPacing::RealTime),
@@ -78,7 +86,7 @@ impl<B: Bus + 'static> Devices<'_, B> {
         Self::opened(
             "gripper",
             b,
-            SimGripper::open(self.bus)
+            SimGripper::open(self.bus, self.clock.boxed())
                 .map(|g| Box::new(g) as Box<dyn Gripper>)
                 .map_err(Into::into),
         )
@@ -90,7 +98,7 @@ impl<B: Bus + 'static> Devices<'_, B> {
         Self::opened(
             "button",
             b,
-            SimButton::open(self.bus)
+            SimButton::open(self.bus, self.clock.boxed())
                 .map(|g| Box::new(g) as Box<dyn Button>)
                 .map_err(Into::into),
         )
@@ -102,7 +110,7 @@ impl<B: Bus + 'static> Devices<'_, B> {
         Self::opened(
             "base",
             b,
-            SimBase::open(self.bus)
+            SimBase::open(self.bus, self.clock.boxed())
                 .map(|g| Box::new(g) as Box<dyn Base>)
                 .map_err(Into::into),
         )
@@ -114,7 +122,7 @@ impl<B: Bus + 'static> Devices<'_, B> {
         Self::opened(
             "laser",
             b,
-            SimLaser::open(self.bus)
+            SimLaser::open(self.bus, self.clock.boxed())
                 .map(|g| Box::new(g) as Box<dyn Laser>)
                 .map_err(Into::into),
         )

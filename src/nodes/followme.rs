@@ -2,7 +2,9 @@
 //! status, the odometry, the vision's estimate, the button and the hand; its state out for the
 //! arm, the planner and the vision, its one-shot decisions as events (a brake, a visual phase
 //! begun, a goal sent or re-faced), the hand's requests, the primitive's trajectories. It owns
-//! the button on the hand. It waits for the arm: the arm's first pose is its first hold.
+//! the button on the hand. It waits for the arm: the arm's first pose is its first hold. A
+//! stale estimate is a lost partner (the vision stopped, or its camera did); a stale planner
+//! status ends visual guidance (see the machine).
 
 use super::{devices::Devices, wire, Edge, Node, Read};
 use crate::config::MocaConfig;
@@ -10,11 +12,12 @@ use crate::graph;
 use anyhow::Result;
 use moca_hal::devices::{Button, GripState};
 use moca_msgs::{
-    followme_event, ArmState, ArmStatus, FollowMeEvent, FollowMeMsg, HandCommand, HumanPose, Odometry,
+    followme_event, ArmState, ArmStatus, FollowMeEvent, FollowMeMsg, HandCommand, HumanPose, Odometry, PlannerStatus,
     Trajectory as TrajectoryMsg,
 };
-use moca_runtime::port::{Bus, LatestRead, LatestWrite, QueueSend};
+use moca_runtime::port::{Bus, Input, LatestRead, LatestWrite, QueueSend};
 use moca_tasks::followme::{FollowMeTask, FollowMeTaskInput};
+use moca_tasks::vision::tracker::PartnerState;
 use moca_tasks::vision::HumanEstimate;
 
 /// What the follow-me node reads each step.
@@ -22,12 +25,16 @@ use moca_tasks::vision::HumanEstimate;
 pub struct FollowMeIn {
     /// The arm's status, when fresh.
     pub arm: Option<ArmStatus>,
-    /// The arm's latest state (its joint speeds).
+    /// The arm's state (its joint speeds), when fresh.
     pub arm_state: Option<ArmState>,
-    /// The base's latest odometry.
+    /// The base's odometry, when fresh.
     pub odometry: Option<Odometry>,
     /// The vision's estimate, when a new one arrived.
     pub estimate: Option<HumanEstimate>,
+    /// The vision's estimate is stale: the partner is lost.
+    pub estimate_stale: bool,
+    /// The planner's status is fresh.
+    pub planner_up: bool,
     /// The button on the hand.
     pub button: bool,
 }
@@ -103,6 +110,12 @@ impl Node for FollowMeNode {
         if let Some(e) = input.estimate {
             self.task.observe(&e);
             self.estimate = Some(e);
+        } else if input.estimate_stale {
+            self.estimate = self.estimate.map(|e| HumanEstimate {
+                state: PartnerState::Lost,
+                position: None,
+                ..e
+            });
         }
         let gripper = GripState::from_code(arm.gripper);
         let w = arm.ee_wrench;
@@ -118,6 +131,8 @@ impl Node for FollowMeNode {
             button: input.button,
             hand_closed: gripper.is_some_and(GripState::closed),
             hand_open: gripper == Some(GripState::Open),
+            planner_up: input.planner_up,
+            vision_up: !input.estimate_stale,
         });
         out.hand = step.hand;
         if step.new_primitive {
@@ -160,6 +175,7 @@ pub struct FollowMeEdge<B: Bus> {
     arm_state: B::Reader<ArmState>,
     odometry: B::Reader<Odometry>,
     human: B::Reader<HumanPose>,
+    planner: B::Reader<PlannerStatus>,
     state_out: B::Writer<FollowMeMsg>,
     events_out: B::Sender<FollowMeEvent>,
     hand_out: B::Sender<HandCommand>,
@@ -179,6 +195,7 @@ impl<B: Bus + 'static> FollowMeEdge<B> {
             arm_state: bus.reader(&graph::ARM_STATE)?,
             odometry: bus.reader(&graph::ODOMETRY)?,
             human: bus.reader(&graph::HUMAN)?,
+            planner: bus.reader(&graph::PLANNER_STATUS)?,
             state_out: bus.writer(&graph::FOLLOWME_STATE)?,
             events_out: bus.sender(&graph::FOLLOWME_EVENTS)?,
             hand_out: bus.sender(&graph::HAND)?,
@@ -195,10 +212,13 @@ impl<B: Bus> Edge for FollowMeEdge<B> {
 
     fn read(&mut self, now_ns: u64, input: &mut FollowMeIn) -> Read {
         input.arm = self.arm_status.read(now_ns).fresh().map(|s| s.msg);
-        input.arm_state = self.arm_state.latest(now_ns).map(|s| s.msg);
-        input.odometry = self.odometry.latest(now_ns).map(|s| s.msg);
-        input.estimate = self.human.read_new().and_then(|h| {
-            let e = wire::estimate_of(h);
+        input.arm_state = self.arm_state.read(now_ns).fresh().map(|s| s.msg);
+        input.odometry = self.odometry.read(now_ns).fresh().map(|s| s.msg);
+        input.planner_up = self.planner.read(now_ns).fresh().is_some();
+        let human = self.human.read_ref(now_ns);
+        input.estimate_stale = matches!(human, Input::Stale(_));
+        input.estimate = human.fresh().filter(|s| s.is_new).and_then(|s| {
+            let e = wire::estimate_of(s.msg);
             self.errors += u64::from(e.is_none());
             e
         });

@@ -14,7 +14,7 @@ use moca_msgs::{
     followme_event, ArmStatus, FollowMeEvent, FollowMeMsg, HumanPose, LaserScan, ObstacleWindowMsg, Odometry,
     PlannerStatus, Trajectory as TrajectoryMsg, OBSTACLE_WINDOW_CELLS,
 };
-use moca_runtime::port::{Bus, LatestRead, LatestWrite, QueueReceive, QueueSend};
+use moca_runtime::port::{Bus, Input, LatestRead, LatestWrite, QueueReceive, QueueSend};
 use moca_tasks::followme::FollowMode;
 use moca_tasks::planning::costmap::{Box2, Costmap};
 use moca_tasks::planning::obstacles::ObstacleWindow;
@@ -24,15 +24,15 @@ use moca_tasks::planning::task::{known_map, MapTooLarge, PlannerTask, ScanInput}
 /// What the planner node reads each step.
 #[derive(Debug, Clone, Default)]
 pub struct PlannerIn {
-    /// The follow-me machine's latest state.
+    /// The follow-me machine's state, when fresh.
     pub followme: Option<FollowMeMsg>,
-    /// The arm's latest status (the end effector's pose).
+    /// The arm's status (the end effector's pose), when fresh.
     pub arm: Option<ArmStatus>,
-    /// The base's latest odometry.
+    /// The base's odometry, when fresh.
     pub odometry: Option<Odometry>,
-    /// The partner's position (x, y) in the vision's latest estimate, if it has one.
+    /// The partner's position (x, y) in the vision's estimate, when it is fresh and has one.
     pub partner: Option<[f64; 2]>,
-    /// A new scan ...
+    /// A new, fresh scan ...
     pub scan: Box<LaserScan>,
     /// ... when true.
     pub new_scan: bool,
@@ -235,21 +235,22 @@ impl<B: Bus> Edge for PlannerEdge<B> {
     type Output = PlannerOut;
 
     fn read(&mut self, now_ns: u64, input: &mut PlannerIn) -> Read {
-        input.followme = self.followme.latest(now_ns).map(|s| s.msg);
-        input.arm = self.arm_status.latest(now_ns).map(|s| s.msg);
-        input.odometry = self.odometry.latest(now_ns).map(|s| s.msg);
+        input.followme = self.followme.read(now_ns).fresh().map(|s| s.msg);
+        input.arm = self.arm_status.read(now_ns).fresh().map(|s| s.msg);
+        input.odometry = self.odometry.read(now_ns).fresh().map(|s| s.msg);
         input.partner = self
             .human
-            .latest(now_ns)
-            .and_then(|s| wire::estimate_of(&s.msg))
+            .read_ref(now_ns)
+            .fresh()
+            .and_then(|s| wire::estimate_of(s.msg))
             .and_then(|e| e.position)
             .map(|p| [p[0], p[1]]);
-        input.new_scan = match self.scan.read_new() {
-            Some(s) => {
-                *input.scan = *s;
+        input.new_scan = match self.scan.read_ref(now_ns) {
+            Input::Fresh(s) if s.is_new => {
+                *input.scan = *s.msg;
                 true
             }
-            None => false,
+            _ => false,
         };
         input.visual_begun = false;
         while let Ok(Some(e)) = self.events.receive() {

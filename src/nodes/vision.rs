@@ -2,7 +2,9 @@
 //! order: each frame counts), triangulation, filters and partner tracking
 //! (`moca_tasks::vision`), the partner's pose out at its publishing rate. A partner the
 //! follow-me machine releases is searched for again where it says. It owns the camera; its
-//! calibration is the camera's (`[camera]` of the config).
+//! calibration is the camera's (`[camera]` of the config). A frame that comes without fresh
+//! odometry cannot be placed in the world and is skipped: the estimate goes stale, and the
+//! follow-me machine takes the partner as lost.
 
 use super::{devices::Devices, wire, Edge, Node, Read};
 use crate::config::MocaConfig;
@@ -20,8 +22,8 @@ pub struct VisionIn {
     pub frame: Box<StereoFrame>,
     /// ... when one came.
     pub new_frame: bool,
-    /// The base's pose at the frame (the latest odometry).
-    pub base_pose: [f64; 3],
+    /// The base's pose at the frame (the latest odometry), when fresh.
+    pub base_pose: Option<[f64; 3]>,
     /// Where the follow-me machine searches for a lost partner, if it does.
     pub release_near: Option<[f64; 2]>,
 }
@@ -33,6 +35,8 @@ pub struct VisionOut {
     pub pose: Option<HumanPose>,
     /// The frame was malformed (a view's count over its capacity) and was skipped.
     pub malformed: bool,
+    /// The frame came without fresh odometry and was skipped.
+    pub unplaced: bool,
 }
 
 /// The vision node.
@@ -41,6 +45,8 @@ pub struct VisionNode {
     reacquire_radius: f64,
     /// Frames skipped as malformed, since start.
     pub malformed: u64,
+    /// Frames skipped for want of fresh odometry, since start.
+    pub unplaced: u64,
 }
 
 impl VisionNode {
@@ -51,6 +57,7 @@ impl VisionNode {
             task: VisionTask::new(config.vision, c.p_left, c.p_right)?,
             reacquire_radius: config.followme.reacquire_radius,
             malformed: 0,
+            unplaced: 0,
         })
     }
 }
@@ -67,6 +74,11 @@ impl Node for VisionNode {
         if !input.new_frame {
             return;
         }
+        let Some(base_pose) = input.base_pose else {
+            self.unplaced += 1;
+            out.unplaced = true;
+            return;
+        };
         let f = &input.frame;
         let (Some(left), Some(right)) = (f.people(View::Left), f.people(View::Right)) else {
             self.malformed += 1;
@@ -78,7 +90,7 @@ impl Node for VisionNode {
             left,
             right,
             stamp_ns: f.header.stamp_ns,
-            base_pose: input.base_pose,
+            base_pose,
         });
         out.pose = estimate.map(|e| {
             let mut pose = wire::human_pose_of(&e);
@@ -122,10 +134,11 @@ impl<B: Bus> Edge for VisionEdge<B> {
     fn read(&mut self, now_ns: u64, input: &mut VisionIn) -> Read {
         input.release_near = self
             .followme
-            .latest(now_ns)
+            .read(now_ns)
+            .fresh()
             .filter(|s| s.msg.release != 0)
             .map(|s| s.msg.release_near);
-        input.base_pose = self.odometry.latest(now_ns).map_or([0.0; 3], |s| s.msg.pose);
+        input.base_pose = self.odometry.read(now_ns).fresh().map(|s| s.msg.pose);
         input.new_frame = self.camera.read_frame(&mut input.frame).unwrap_or_else(|_| {
             self.device_errors += 1;
             false

@@ -31,9 +31,9 @@ pub struct WorldIn {
     pub torque: Option<[f64; 7]>,
     /// No fresh torque command: the arm's reflex stops it.
     pub torque_stale: bool,
-    /// The base's newest velocity command, if one came since the last cycle.
+    /// The base's newest velocity command, if a fresh one came since the last cycle.
     pub twist: Option<[f64; 3]>,
-    /// What the hand is asked to do (close: true), if anything yet.
+    /// What the hand was asked to do since the last cycle (close: true), if anything.
     pub hand: Option<bool>,
     /// Every node has answered: the scenario may start.
     pub peers_ready: bool,
@@ -73,6 +73,8 @@ pub struct WorldNode {
     started: bool,
     odometry_every: u64,
     hits_sent: usize,
+    /// The hand's last request, applied from the start.
+    hand_request: Option<bool>,
     dt: f64,
 }
 
@@ -101,6 +103,7 @@ impl WorldNode {
             started: false,
             odometry_every,
             hits_sent: 0,
+            hand_request: None,
             dt: 1.0 / graph::WORLD.rate_hz,
         })
     }
@@ -146,7 +149,8 @@ impl Node for WorldNode {
             if let Some(twist) = input.twist {
                 let _ = w.base.command(&twist);
             }
-            match input.hand {
+            self.hand_request = input.hand.or(self.hand_request);
+            match self.hand_request {
                 Some(true) => w.gripper.close(),
                 Some(false) => w.gripper.open(),
                 None => {}
@@ -231,16 +235,16 @@ impl<B: Bus> Peers<B> {
         if self.torque.as_mut().is_some_and(|r| r.read(now_ns).fresh().is_none()) {
             return Some(graph::ARM.name);
         }
-        if self.twist.as_mut().is_some_and(|r| r.latest(now_ns).is_none()) {
+        if self.twist.as_mut().is_some_and(|r| r.read(now_ns).sample().is_none()) {
             return Some(graph::BASE.name);
         }
-        if self.followme.latest(now_ns).is_none() {
+        if self.followme.read(now_ns).sample().is_none() {
             return Some(graph::FOLLOWME.name);
         }
-        if self.planner.latest(now_ns).is_none() {
+        if self.planner.read(now_ns).sample().is_none() {
             return Some(graph::PLANNER.name);
         }
-        if self.vision.latest(now_ns).is_none() {
+        if self.vision.read(now_ns).sample().is_none() {
             return Some(graph::VISION.name);
         }
         None
@@ -310,8 +314,18 @@ impl<B: Bus> Edge for WorldEdge<B> {
         let torque = self.torque.read(now_ns);
         input.torque_stale = !matches!(torque, Input::Fresh(_));
         input.torque = torque.sample().filter(|s| s.is_new).map(|s| s.msg.tau);
-        input.twist = self.twist.read_new().map(|t| t.twist);
-        input.hand = self.hand.latest(now_ns).map(|h| h.msg.close != 0);
+        input.twist = self
+            .twist
+            .read(now_ns)
+            .fresh()
+            .filter(|s| s.is_new)
+            .map(|s| s.msg.twist);
+        input.hand = self
+            .hand
+            .read(now_ns)
+            .fresh()
+            .filter(|s| s.is_new)
+            .map(|s| s.msg.close != 0);
         Read::Ready
     }
 

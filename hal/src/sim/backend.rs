@@ -6,7 +6,8 @@
 use crate::devices::{Arm, Base, Button, GripState, Gripper, HalError, Laser, StereoCalibration, StereoCamera};
 use crate::sim::link;
 use moca_msgs::{ArmCommand, ArmState, BaseTwist, HandCommand, LaserScan, Odometry, SimHand, StereoFrame, ARM_DOF};
-use moca_runtime::port::{Bus, LatestRead, LatestWrite, QueueReceive, Wait};
+use moca_runtime::clock::Clock;
+use moca_runtime::port::{Bus, Input, LatestRead, LatestWrite, QueueReceive, Wait};
 use moca_runtime::topic::TopicError;
 
 /// A wake-up of the arm's listener that found no new state (the state it announces was read
@@ -74,15 +75,17 @@ impl<B: Bus> Arm for SimArm<B> {
 /// The hand and its button, simulated by the world.
 pub struct SimGripper<B: Bus> {
     hand: B::Reader<SimHand>,
+    clock: Box<dyn Clock>,
     command: B::Writer<HandCommand>,
     stamp_ns: u64,
 }
 
 impl<B: Bus> SimGripper<B> {
-    /// The hand's backend on `bus`.
-    pub fn open(bus: &B) -> Result<Self, TopicError> {
+    /// The hand's backend on `bus`, judging the world's messages by `clock`.
+    pub fn open(bus: &B, clock: Box<dyn Clock>) -> Result<Self, TopicError> {
         Ok(Self {
             hand: bus.reader(&link::HAND)?,
+            clock,
             command: bus.writer(&link::HAND_COMMAND)?,
             stamp_ns: 0,
         })
@@ -98,12 +101,17 @@ impl<B: Bus> SimGripper<B> {
     }
 }
 
-/// The newest of the world's hand messages.
-fn hand_state<R: LatestRead<SimHand>>(hand: &mut R, device: &'static str) -> Result<SimHand, HalError> {
-    hand.latest(0).map(|s| s.msg).ok_or_else(|| HalError::Fault {
-        device,
-        reason: "the world has not published the hand yet".into(),
-    })
+/// The newest of the world's hand messages at `now_ns`, if it is fresh.
+fn hand_state<R: LatestRead<SimHand>>(hand: &mut R, now_ns: u64, device: &'static str) -> Result<SimHand, HalError> {
+    let fault = |reason: String| HalError::Fault { device, reason };
+    match hand.read(now_ns) {
+        Input::Fresh(s) => Ok(s.msg),
+        Input::Stale(s) => Err(fault(format!(
+            "the world's hand state is {:.1} ms old: the world is not answering",
+            s.age_ns as f64 * 1e-6
+        ))),
+        Input::NeverWritten => Err(fault("the world has not published the hand yet".into())),
+    }
 }
 
 impl<B: Bus> Gripper for SimGripper<B> {
@@ -116,7 +124,7 @@ impl<B: Bus> Gripper for SimGripper<B> {
     }
 
     fn state(&mut self) -> Result<GripState, HalError> {
-        let m = hand_state(&mut self.hand, "sim gripper")?;
+        let m = hand_state(&mut self.hand, self.clock.now_ns(), "sim gripper")?;
         self.stamp_ns = m.header.stamp_ns;
         GripState::from_code(m.gripper).ok_or_else(|| HalError::Fault {
             device: "sim gripper",
@@ -128,36 +136,40 @@ impl<B: Bus> Gripper for SimGripper<B> {
 /// The button on the hand, simulated by the world.
 pub struct SimButton<B: Bus> {
     hand: B::Reader<SimHand>,
+    clock: Box<dyn Clock>,
 }
 
 impl<B: Bus> SimButton<B> {
-    /// The button's backend on `bus`.
-    pub fn open(bus: &B) -> Result<Self, TopicError> {
+    /// The button's backend on `bus`, judging the world's messages by `clock`.
+    pub fn open(bus: &B, clock: Box<dyn Clock>) -> Result<Self, TopicError> {
         Ok(Self {
             hand: bus.reader(&link::HAND)?,
+            clock,
         })
     }
 }
 
 impl<B: Bus> Button for SimButton<B> {
     fn pressed(&mut self) -> Result<bool, HalError> {
-        hand_state(&mut self.hand, "sim button").map(|m| m.button != 0)
+        hand_state(&mut self.hand, self.clock.now_ns(), "sim button").map(|m| m.button != 0)
     }
 }
 
 /// The base, simulated by the world.
 pub struct SimBase<B: Bus> {
     odometry: B::Reader<Odometry>,
+    clock: Box<dyn Clock>,
     twist: B::Writer<BaseTwist>,
     command: BaseTwist,
     stamp_ns: u64,
 }
 
 impl<B: Bus> SimBase<B> {
-    /// The base's backend on `bus`.
-    pub fn open(bus: &B) -> Result<Self, TopicError> {
+    /// The base's backend on `bus`, judging the world's messages by `clock`.
+    pub fn open(bus: &B, clock: Box<dyn Clock>) -> Result<Self, TopicError> {
         Ok(Self {
             odometry: bus.reader(&link::ODOMETRY)?,
+            clock,
             twist: bus.writer(&link::BASE_TWIST)?,
             command: BaseTwist::default(),
             stamp_ns: 0,
@@ -179,7 +191,8 @@ impl<B: Bus> Base for SimBase<B> {
     }
 
     fn read_odometry(&mut self) -> Result<Option<Odometry>, HalError> {
-        let odometry = self.odometry.latest(0).map(|s| s.msg);
+        // Odometry the world stopped sending is no odometry.
+        let odometry = self.odometry.read(self.clock.now_ns()).fresh().map(|s| s.msg);
         if let Some(o) = &odometry {
             self.stamp_ns = o.header.stamp_ns;
         }
@@ -190,20 +203,29 @@ impl<B: Bus> Base for SimBase<B> {
 /// The laser, simulated by the world.
 pub struct SimLaser<B: Bus> {
     scan: B::Reader<LaserScan>,
+    clock: Box<dyn Clock>,
 }
 
 impl<B: Bus> SimLaser<B> {
-    /// The laser's backend on `bus`.
-    pub fn open(bus: &B) -> Result<Self, TopicError> {
+    /// The laser's backend on `bus`, judging the world's messages by `clock`.
+    pub fn open(bus: &B, clock: Box<dyn Clock>) -> Result<Self, TopicError> {
         Ok(Self {
             scan: bus.reader(&link::SCAN)?,
+            clock,
         })
     }
 }
 
 impl<B: Bus> Laser for SimLaser<B> {
+    /// A new scan, if the world made one that is still fresh.
     fn read_scan(&mut self, out: &mut LaserScan) -> Result<bool, HalError> {
-        Ok(self.scan.read_new().map(|s| *out = *s).is_some())
+        match self.scan.read_ref(self.clock.now_ns()) {
+            Input::Fresh(s) if s.is_new => {
+                *out = *s.msg;
+                Ok(true)
+            }
+            _ => Ok(false),
+        }
     }
 }
 

@@ -13,7 +13,7 @@
 
 use super::{port_error, Ipc, TopicError, TransportError, Unsettled, CREATION_RETRIES};
 use crate::msg::Message;
-use crate::port::{LatestRead, LatestWrite, Sample};
+use crate::port::{Input, LatestRead, LatestWrite, Sample};
 use iceoryx2::port::reader::{BlackboardValue, EntryHandle};
 use iceoryx2::port::writer::EntryHandleMut;
 use iceoryx2::prelude::*;
@@ -210,9 +210,12 @@ impl<T: Message> LatestReader<T> {
 }
 
 impl<T: Message> LatestRead<T> for LatestReader<T> {
-    fn latest(&mut self, now_ns: u64) -> Option<Sample<T>> {
-        let msg = *self.slots.refresh()?;
-        Some(Sample::read_at(msg, now_ns, &mut self.last_seq))
+    fn read_ref(&mut self, now_ns: u64) -> Input<&T> {
+        if self.slots.refresh().is_none() {
+            return Input::NeverWritten;
+        }
+        let msg = &*self.slots.values[self.slots.newest];
+        Input::classify(Some(Sample::read_at(msg, now_ns, &mut self.last_seq)), self.stale_ns)
     }
 
     fn read_new(&mut self) -> Option<&T> {

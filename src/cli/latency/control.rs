@@ -184,7 +184,9 @@ fn arm_loop(a: &ControlArgs, instance: &str, cfg: &MocaConfig, stop: &AtomicBool
     for _ in 0..a.loops {
         let tick = lp.wait_next();
         let now = moca::nodes::seconds(tick.deadline_ns);
-        input.odometry = odometry.latest(tick.wake_ns).map(|s| s.msg).or(input.odometry);
+        let o = odometry.read(tick.wake_ns);
+        input.odometry = o.sample().map(|s| s.msg).or(input.odometry);
+        input.odometry_stale = o.fresh().is_none();
         input.new_trajectory = now >= next_circle;
         if input.new_trajectory {
             wire::trajectory_to_msg(Some(&circle(&centre, now)), &mut input.trajectory);

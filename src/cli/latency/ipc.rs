@@ -226,9 +226,9 @@ fn atomic_round_trips(total: u64, warmup: u64, cpus: [usize; 2], rec: &mut Recor
 
 /// The arm-state message in 8-byte words.
 /// The round trip's latest-value topics, there and back.
-const PING: LatestTopic<ArmState> = LatestTopic::new("latency", "ping");
+const PING: LatestTopic<ArmState> = LatestTopic::stale_after_ms("latency", "ping", 10);
 /// See [`PING`].
-const PONG: LatestTopic<ArmState> = LatestTopic::new("latency", "pong");
+const PONG: LatestTopic<ArmState> = LatestTopic::stale_after_ms("latency", "pong", 10);
 /// The round trip's queued topics, there and back.
 const PING_QUEUE: QueueTopic<ArmState> = QueueTopic::new("latency", "ping_queue");
 /// See [`PING_QUEUE`].

@@ -10,7 +10,9 @@
 //!   stiffness at 0 and the base follows the hand's force through its admittance. The
 //!   machine stays here while the robot moves (the paper's joint-velocity rule) or while the
 //!   partner is not tracked; it goes back to visual guidance only when the partner is tracked
-//!   farther than `delta_human` and the robot is still.
+//!   farther than `delta_human` and the robot is still. Visual guidance needs the planner and
+//!   the vision: one that stopped answering ends it at once (the debounce is for the frames a
+//!   detector drops, not for a vision that is gone), and none begins until both answer.
 //! - **Manipulation** on the button, from haptic guidance: close the hand; follow a
 //!   trajectory to the carriage with the whole-body weight favouring the arm
 //!   (`eta_B^manip`) and K0 = 0, stopping the arm if the end-effector force exceeds `f_th`;
@@ -107,6 +109,10 @@ pub struct FollowMeInput {
     pub ee_force: f64,
     /// The primitive's current trajectory has finished.
     pub trajectory_done: bool,
+    /// The planner is answering (its status is fresh): visual guidance follows its plan.
+    pub planner_up: bool,
+    /// The vision is answering (its estimate is fresh): `partner` is what it sees.
+    pub vision_up: bool,
 }
 
 impl Default for FollowMeInput {
@@ -122,6 +128,8 @@ impl Default for FollowMeInput {
             hand_open: true,
             ee_force: 0.0,
             trajectory_done: false,
+            planner_up: true,
+            vision_up: true,
         }
     }
 }
@@ -240,13 +248,17 @@ impl FollowMe {
             (None, _) => {}
         }
         self.mode = match self.mode {
-            FollowMode::Visual if near || self.missing > c.loss_debounce_steps => FollowMode::Haptic,
+            FollowMode::Visual
+                if near || self.missing > c.loss_debounce_steps || !input.planner_up || !input.vision_up =>
+            {
+                FollowMode::Haptic
+            }
             FollowMode::Visual => FollowMode::Visual,
             FollowMode::Haptic if pressed => {
                 out.hand = Some(true);
                 FollowMode::Manipulation(PrimitiveStep::Grasp)
             }
-            FollowMode::Haptic if far && self.still(input) => FollowMode::Visual,
+            FollowMode::Haptic if far && input.planner_up && input.vision_up && self.still(input) => FollowMode::Visual,
             FollowMode::Haptic => FollowMode::Haptic,
             FollowMode::Manipulation(step) => match step {
                 PrimitiveStep::Grasp if input.hand_closed => {
@@ -381,6 +393,26 @@ mod tests {
         assert_eq!(m.step(&i).mode, FollowMode::Haptic, "lost: stop");
         i.partner = Some([3.0, 0.0, 1.5]);
         assert_eq!(m.step(&i).mode, FollowMode::Visual, "found again, robot still: resume");
+    }
+
+    #[test]
+    fn a_planner_or_a_vision_that_stops_answering_ends_visual_guidance_at_once() {
+        for down in [
+            |i: &mut FollowMeInput, up: bool| i.planner_up = up,
+            |i: &mut FollowMeInput, up: bool| i.vision_up = up,
+        ] {
+            let mut m = FollowMe::new(FollowMeConfig::default());
+            let mut i = input();
+            i.partner = Some([3.0, 0.0, 1.5]);
+            assert_eq!(m.step(&i).mode, FollowMode::Visual);
+            down(&mut i, false);
+            assert_eq!(m.step(&i).mode, FollowMode::Haptic, "stop, no debounce");
+            for _ in 0..100 {
+                assert_eq!(m.step(&i).mode, FollowMode::Haptic, "no visual guidance without it");
+            }
+            down(&mut i, true);
+            assert_eq!(m.step(&i).mode, FollowMode::Visual, "it is back: follow");
+        }
     }
 
     #[test]

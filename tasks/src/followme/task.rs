@@ -37,6 +37,10 @@ pub struct FollowMeTaskInput {
     pub hand_closed: bool,
     /// The hand has finished opening.
     pub hand_open: bool,
+    /// The planner is answering (its status is fresh).
+    pub planner_up: bool,
+    /// The vision is answering (its estimate is fresh).
+    pub vision_up: bool,
 }
 
 /// What a step decided, beyond the mode, the goal and the targets (see the accessors).
@@ -168,6 +172,8 @@ impl FollowMeTask {
             hand_open: input.hand_open,
             ee_force: input.ee_force,
             trajectory_done: primitive_done,
+            planner_up: input.planner_up,
+            vision_up: input.vision_up,
         });
         let ee_in_base = in_base_frame(&ee, &input.base_pose);
         if fm.mode != self.out.mode {

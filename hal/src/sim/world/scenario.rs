@@ -194,7 +194,7 @@ pub enum ScenarioError {
         /// Dotted key.
         key: String,
         /// What it must be.
-        reason: &'static str,
+        reason: String,
     },
     /// The arm plant refused its parameters.
     #[error(transparent)]
@@ -213,7 +213,12 @@ impl Scenario {
     }
 
     fn validate(&self) -> Result<(), ScenarioError> {
-        let range = |key: String, reason| Err(ScenarioError::Range { key, reason });
+        let range = |key: String, reason: &str| {
+            Err(ScenarioError::Range {
+                key,
+                reason: reason.to_string(),
+            })
+        };
         if !(self.duration.is_finite() && self.duration > 0.0) {
             return range("duration".into(), "must be finite and > 0");
         }
@@ -277,6 +282,24 @@ impl Scenario {
         ] {
             if !(rate.is_finite() && rate > 0.0 && rate <= 1000.0) {
                 return range(key.into(), "must be in (0, 1000] Hz (the world steps at 1 kHz)");
+            }
+        }
+        // Three samples within their topics' staleness limits: one late sample is not a loss.
+        for (key, rate, stale_ns) in [
+            ("laser.rate_hz", self.laser.rate_hz, crate::sim::link::SCAN.stale_ns()),
+            (
+                "base.odometry_rate_hz",
+                self.base.odometry_rate_hz,
+                crate::sim::link::ODOMETRY.stale_ns(),
+            ),
+        ] {
+            let min_hz = 3e9 / stale_ns as f64;
+            if rate < min_hz {
+                let reason = format!(
+                    "must be at least {min_hz} Hz: its readers take data older than {} ms as stale",
+                    stale_ns / 1_000_000
+                );
+                return range(key.into(), &reason);
             }
         }
         if self.laser.beams == 0 || self.laser.beams > moca_msgs::MAX_BEAMS {
