@@ -24,6 +24,13 @@ use serde::Deserialize;
 /// Number of arm joints.
 const N: usize = 7;
 
+/// How far inside a position limit the velocity ceiling stops a joint (rad): a cycle's step
+/// and the state's noise carry it on by less.
+const STOP_INSIDE: f64 = 0.005;
+
+/// Rounds of projections that bound the joints' accelerations.
+const BOUND_ITERATIONS: usize = 40;
+
 /// The arm's joint-space dynamics at the state the command is for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ArmDynamics {
@@ -95,7 +102,7 @@ impl Default for SafetyConfig {
             limit_stiffness: 100.0,
             limit_damping: 10.0,
             velocity_share: 0.8,
-            velocity_gain: 500.0,
+            velocity_gain: 100.0,
             safe_damping: [20.0, 20.0, 20.0, 20.0, 5.0, 5.0, 5.0],
         }
     }
@@ -194,9 +201,12 @@ impl TorqueSafety {
         })
     }
 
-    /// Bounds the joints' accelerations that `cmd` gives at `q`, `dq` (see the module), changing
-    /// `cmd` through the mass matrix; whether it changed. Dynamics that are not finite or not
-    /// positive definite leave `cmd` as it is.
+    /// The command nearest `cmd` (already within the rate and torque limits) whose predicted
+    /// joint accelerations at `q`, `dq` stay within their bounds (see the module), the rate and
+    /// torque limits kept: Dykstra's alternating projections onto the limits' box and each
+    /// bound's half-space. Whether `cmd` changed. Dynamics that are not finite or not positive
+    /// definite leave `cmd` as it is; bounds no command within the limits meets leave the
+    /// nearest the projections reach.
     fn bound_accelerations(&self, q: &[f64; N], dq: &[f64; N], dynamics: &ArmDynamics, cmd: &mut [f64; N]) -> bool {
         let c = &self.cfg;
         let m = SMatrix::<f64, N, N>::from_fn(|r, k| dynamics.mass[r][k]);
@@ -207,12 +217,14 @@ impl TorqueSafety {
         let Some(chol) = m.cholesky() else {
             return false;
         };
-        let ddq = chol.solve(&(SVector::<f64, N>::from_column_slice(cmd) - coriolis));
-        let mut delta = SVector::<f64, N>::zeros();
+        let minv = chol.inverse();
+        // Each joint's bounds on its acceleration: lo <= (M^-1 (tau - C dq))_i <= hi.
+        let mut lo = [0.0; N];
+        let mut hi = [0.0; N];
         for i in 0..N {
             let ceiling = |room: f64| c.dq_max[i].min((2.0 * c.ddq_brake[i] * room.max(0.0)).sqrt());
-            let room_up = c.velocity_share * ceiling(c.q_max[i] - q[i]) - dq[i];
-            let room_down = dq[i] + c.velocity_share * ceiling(q[i] - c.q_min[i]);
+            let room_up = c.velocity_share * ceiling(c.q_max[i] - STOP_INSIDE - q[i]) - dq[i];
+            let room_down = dq[i] + c.velocity_share * ceiling(q[i] - c.q_min[i] - STOP_INSIDE);
             // Taking back an acceleration of joint i alone takes the torques `M e_i` per rad/s^2:
             // at the rate limit, the largest of them sets how fast.
             let stiffest = m.column(i).iter().fold(0.0_f64, |a, v| a.max(v.abs()));
@@ -224,16 +236,50 @@ impl TorqueSafety {
                     c.velocity_gain * room
                 }
             };
-            let (lo, hi) = (-allowed(room_down), allowed(room_up));
-            delta[i] = ddq[i].clamp(lo.min(hi), hi.max(lo)) - ddq[i];
+            (lo[i], hi[i]) = (-allowed(room_down), allowed(room_up));
+            if lo[i] > hi[i] {
+                let mid = 0.5 * (lo[i] + hi[i]);
+                (lo[i], hi[i]) = (mid, mid);
+            }
         }
-        if delta.iter().all(|d| *d == 0.0) {
+        let x0 = SVector::<f64, N>::from_column_slice(cmd);
+        let within = |x: &SVector<f64, N>| {
+            let a = minv * (x - coriolis);
+            (0..N).all(|i| a[i] >= lo[i] - 1e-9 && a[i] <= hi[i] + 1e-9)
+        };
+        if within(&x0) {
             return false;
         }
-        let change = m * delta;
-        for (t, d) in cmd.iter_mut().zip(change.iter()) {
-            *t += d;
+        // The box: the rate limit around the last command, within the torque limits.
+        let (box_lo, box_hi): (SVector<f64, N>, SVector<f64, N>) = (
+            SVector::from_fn(|i, _| (self.last[i] - self.max_step).max(-c.tau_max[i])),
+            SVector::from_fn(|i, _| (self.last[i] + self.max_step).min(c.tau_max[i])),
+        );
+        let mut x = x0;
+        let mut p_box = SVector::<f64, N>::zeros();
+        let mut p_half = [SVector::<f64, N>::zeros(); 2 * N];
+        for _ in 0..BOUND_ITERATIONS {
+            let y = x + p_box;
+            x = y.zip_zip_map(&box_lo, &box_hi, |v, l, h| v.clamp(l, h));
+            p_box = y - x;
+            for (j, p) in p_half.iter_mut().enumerate() {
+                // Half-space j: row_i (x - C dq) <= hi_i, or >= lo_i (as -row_i ... <= -lo_i).
+                let i = j / 2;
+                let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+                let a: SVector<f64, N> = minv.row(i).transpose() * sign;
+                let b = if j % 2 == 0 { hi[i] } else { -lo[i] } + a.dot(&coriolis);
+                let y = x + *p;
+                let over = a.dot(&y) - b;
+                x = if over > 0.0 {
+                    y - a * (over / a.norm_squared())
+                } else {
+                    y
+                };
+                *p = y - x;
+            }
         }
+        let x = x.zip_zip_map(&box_lo, &box_hi, |v, l, h| v.clamp(l, h));
+        cmd.copy_from_slice(x.as_slice());
         true
     }
 
@@ -270,7 +316,6 @@ impl TorqueSafety {
                 }
                 cmd[i] = t;
             }
-            status.near_limit |= self.bound_accelerations(q, dq, dynamics, &mut cmd);
         } else {
             status.fault = true;
             if finite(dq) {
@@ -291,6 +336,11 @@ impl TorqueSafety {
             }
         }
         self.limit_torques(&mut cmd, &mut status);
+        // The accelerations are bounded on what will be sent (within the rate and torque
+        // limits), and what bounds them is limited again.
+        if !status.fault && self.bound_accelerations(q, dq, dynamics, &mut cmd) {
+            status.near_limit = true;
+        }
         self.last = cmd;
         (cmd, status)
     }
@@ -380,7 +430,7 @@ mod tests {
         for _ in 0..200 {
             (cmd, status) = s.step(&q, &dq, &push, &ArmDynamics::uncoupled(&INERTIA));
         }
-        let ceiling = 0.8 * (2.0 * cfg.ddq_brake[0] * 0.12_f64).sqrt();
+        let ceiling = 0.8 * (2.0 * cfg.ddq_brake[0] * (0.12 - STOP_INSIDE)).sqrt();
         let want = -cfg.velocity_gain * INERTIA[0] * (1.6 - ceiling);
         assert!(status.near_limit && !status.limit_violated);
         assert!(
