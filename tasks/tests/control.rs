@@ -833,3 +833,51 @@ fn the_base_follows_its_reference_in_the_null_space_of_the_end_effector() {
     );
     assert!(drift < 5e-3, "the end effector moved {drift:.4} m");
 }
+
+#[test]
+fn a_target_beyond_the_largest_error_pulls_as_hard_as_one_at_it() {
+    // No rate or torque limit in the way: the law's own torque comes out.
+    let mut cfg = ArmControlConfig {
+        parameter_filter: 1.0,
+        ..ArmControlConfig::default()
+    };
+    cfg.safety.dtau_max = 1e12;
+    cfg.safety.tau_max = [1e9; 7];
+    let torque_toward = |distance: f64| {
+        let mut ctl = controller(cfg.clone());
+        let mut input = ArmInput {
+            q: READY,
+            dq: [0.0; 7],
+            tau_ext: [0.0; 7],
+            base_pose: [0.0; 3],
+            base_velocity: [0.0; 3],
+            target: ArmTarget::at(&[0.0; 6], &[0.0; 6], TargetFrame::World),
+            mode: ControlMode::Decoupled,
+            gains: GainTargets {
+                stiffness: [200.0, 200.0, 200.0, 10.0, 10.0, 10.0],
+                eta_base: 1.0,
+                eta_arm: 1.0,
+                nullspace_scale: 0.0,
+            },
+            base_reference: None,
+        };
+        let mut ee = ctl.step(&input).ee_pose();
+        ee[0] += distance * 0.6;
+        ee[1] += distance * 0.8;
+        input.target = ArmTarget::at(&ee, &[0.0; 6], TargetFrame::World);
+        ctl.step(&input).tau
+    };
+    let max = cfg.max_error[0];
+    let (beyond, at, within) = (torque_toward(10.0), torque_toward(max), torque_toward(0.5 * max));
+    for i in 0..7 {
+        assert!(
+            (beyond[i] - at[i]).abs() < 1e-6 * (1.0 + at[i].abs()),
+            "joint {i}: {beyond:?} vs {at:?}"
+        );
+    }
+    let norm = |t: &[f64; 7]| t.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(
+        norm(&within) < 0.75 * norm(&at),
+        "half the error pulls less: {within:?} vs {at:?}"
+    );
+}

@@ -82,6 +82,11 @@ pub struct ArmControlConfig {
     pub wrench_filter: f64,
     /// Add g(q) to the command (for a plant that does not compensate gravity itself).
     pub gravity_in_command: bool,
+    /// The most pose error the impedance acts on: position (m), orientation (rad). A target
+    /// farther away pulls as hard as one this far (the error is scaled down to it).
+    pub max_error: [f64; 2],
+    /// The most velocity error the impedance acts on: linear (m/s), angular (rad/s).
+    pub max_velocity_error: [f64; 2],
     /// The safety stage.
     pub safety: SafetyConfig,
 }
@@ -115,6 +120,8 @@ impl Default for ArmControlConfig {
             wrench_damping: 0.01,
             wrench_filter: 0.1,
             gravity_in_command: false,
+            max_error: [0.5, 1.0],
+            max_velocity_error: [1.5, 3.0],
             safety: SafetyConfig::default(),
         }
     }
@@ -311,6 +318,18 @@ fn diag6(v: &[f64; 6]) -> Vector6<f64> {
     Vector6::from_column_slice(v)
 }
 
+/// `v` (linear then angular) with each half scaled down to at most its bound's norm.
+fn saturated(v: &Vector6<f64>, max: &[f64; 2]) -> Vector6<f64> {
+    let mut out = *v;
+    for (half, bound) in max.iter().enumerate() {
+        let norm = v.fixed_rows::<3>(3 * half).norm();
+        if norm > *bound {
+            out.fixed_rows_mut::<3>(3 * half).scale_mut(bound / norm);
+        }
+    }
+    out
+}
+
 impl ArmController {
     /// For the whole-body `model`, sampling time `ts` (s), and the whole-body admittance's
     /// virtual mass (the M_adm of eq. 8).
@@ -355,6 +374,12 @@ impl ArmController {
         }
         if !(cfg.parameter_filter > 0.0 && cfg.parameter_filter <= 1.0) {
             return range("parameter_filter", "must be in (0, 1]");
+        }
+        if !cfg.max_error.iter().all(|v| v.is_finite() && *v > 0.0) {
+            return range("max_error", "must be finite and > 0");
+        }
+        if !cfg.max_velocity_error.iter().all(|v| v.is_finite() && *v > 0.0) {
+            return range("max_velocity_error", "must be finite and > 0");
         }
         if !(cfg.mode_blend_time.is_finite() && cfg.mode_blend_time >= 0.0) {
             return range("mode_blend_time", "must be finite and >= 0");
@@ -538,7 +563,7 @@ impl ArmController {
             TargetFrame::Base => to_world(&f.position, &f.orientation),
         };
         let desired = Pose { position, orientation };
-        let error = pose_error(&desired, &actual);
+        let error = saturated(&pose_error(&desired, &actual), &self.cfg.max_error);
         let velocity_error = match f.frame {
             TargetFrame::World => Vector6::from_column_slice(&t.twist) - twist,
             TargetFrame::Base => {
@@ -549,6 +574,7 @@ impl ArmController {
                 Vector6::new(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z) - arm_twist
             }
         };
+        let velocity_error = saturated(&velocity_error, &self.cfg.max_velocity_error);
         let gains = ImpedanceGains {
             stiffness: diag6(&f.stiffness),
             damping_stiffness: diag6(&f.damping_stiffness),
