@@ -5,15 +5,15 @@
 //! own weight) and the fault flag.
 //!
 //! Each joint has a velocity ceiling each way: `velocity_share` of its limit `dq_max`, and
-//! toward a position limit of the speed from which `ddq_brake` stops it there,
-//! `sqrt(2 ddq_brake d)`. The stage predicts the joints' accelerations from the command with
+//! toward a position limit of the speed from which `ddq_brake` stops it 5 mrad inside,
+//! `sqrt(2 ddq_brake d)`, and past that point a speed back, `velocity_gain d`. The stage predicts the joints' accelerations from the command with
 //! the arm's dynamics (`M ddq = tau - C dq`, the robot compensating gravity) and bounds each
 //! joint's: with room `r` to its ceiling, at most `velocity_gain r` (it closes the gap with that
 //! time constant) and `sqrt(2 r dtau_max / max_k |M_ki|)` (the acceleration that rate-limited
 //! torques can take back before the ceiling); past the ceiling, the excess decays at
-//! `velocity_gain`. The
-//! change goes back through `M`, so the other joints' accelerations are left as they were;
-//! inside the position margin a spring pushes the joint back. A joint past a
+//! `velocity_gain`. The command sent is the one nearest the law's, within the rate and torque
+//! limits, that meets these bounds (or misses them least, when the limits leave none that
+//! meets them all). Inside the position margin a spring pushes the joint back. A joint past a
 //! position or velocity limit is a limit violation, reported (the Panda's own reflex would stop
 //! it there).
 
@@ -28,8 +28,12 @@ const N: usize = 7;
 /// and the state's noise carry it on by less.
 const STOP_INSIDE: f64 = 0.005;
 
-/// Rounds of projections that bound the joints' accelerations.
-const BOUND_ITERATIONS: usize = 40;
+/// How much more an acceleration past its bound weighs than a change of the command
+/// ((Nm)^2 per (rad/s^2)^2): the bounds come first, the nearest command second.
+const BOUND_PRIORITY: f64 = 1e6;
+
+/// Newton steps that bound the joints' accelerations.
+const NEWTON_STEPS: usize = 12;
 
 /// The arm's joint-space dynamics at the state the command is for.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -203,10 +207,9 @@ impl TorqueSafety {
 
     /// The command nearest `cmd` (already within the rate and torque limits) whose predicted
     /// joint accelerations at `q`, `dq` stay within their bounds (see the module), the rate and
-    /// torque limits kept: Dykstra's alternating projections onto the limits' box and each
-    /// bound's half-space. Whether `cmd` changed. Dynamics that are not finite or not positive
-    /// definite leave `cmd` as it is; bounds no command within the limits meets leave the
-    /// nearest the projections reach.
+    /// torque limits kept. Where no command within the limits meets every bound, the one that
+    /// misses them least. Whether `cmd` changed. Dynamics that are not finite or not positive
+    /// definite leave `cmd` as it is.
     fn bound_accelerations(&self, q: &[f64; N], dq: &[f64; N], dynamics: &ArmDynamics, cmd: &mut [f64; N]) -> bool {
         let c = &self.cfg;
         let m = SMatrix::<f64, N, N>::from_fn(|r, k| dynamics.mass[r][k]);
@@ -222,7 +225,15 @@ impl TorqueSafety {
         let mut lo = [0.0; N];
         let mut hi = [0.0; N];
         for i in 0..N {
-            let ceiling = |room: f64| c.dq_max[i].min((2.0 * c.ddq_brake[i] * room.max(0.0)).sqrt());
+            // Past the point where it should stop, a joint is to move back, at velocity_gain
+            // times how far past it is (a load the model does not know would push it on).
+            let ceiling = |room: f64| {
+                if room >= 0.0 {
+                    c.dq_max[i].min((2.0 * c.ddq_brake[i] * room).sqrt())
+                } else {
+                    c.velocity_gain * room
+                }
+            };
             let room_up = c.velocity_share * ceiling(c.q_max[i] - STOP_INSIDE - q[i]) - dq[i];
             let room_down = dq[i] + c.velocity_share * ceiling(q[i] - c.q_min[i] - STOP_INSIDE);
             // Taking back an acceleration of joint i alone takes the torques `M e_i` per rad/s^2:
@@ -255,30 +266,62 @@ impl TorqueSafety {
             SVector::from_fn(|i, _| (self.last[i] - self.max_step).max(-c.tau_max[i])),
             SVector::from_fn(|i, _| (self.last[i] + self.max_step).min(c.tau_max[i])),
         );
-        let mut x = x0;
-        let mut p_box = SVector::<f64, N>::zeros();
-        let mut p_half = [SVector::<f64, N>::zeros(); 2 * N];
-        for _ in 0..BOUND_ITERATIONS {
-            let y = x + p_box;
-            x = y.zip_zip_map(&box_lo, &box_hi, |v, l, h| v.clamp(l, h));
-            p_box = y - x;
-            for (j, p) in p_half.iter_mut().enumerate() {
-                // Half-space j: row_i (x - C dq) <= hi_i, or >= lo_i (as -row_i ... <= -lo_i).
-                let i = j / 2;
-                let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
-                let a: SVector<f64, N> = minv.row(i).transpose() * sign;
-                let b = if j % 2 == 0 { hi[i] } else { -lo[i] } + a.dot(&coriolis);
-                let y = x + *p;
-                let over = a.dot(&y) - b;
-                x = if over > 0.0 {
-                    y - a * (over / a.norm_squared())
-                } else {
-                    y
-                };
-                *p = y - x;
+        // The bounds first, then the nearest command: over the box, the minimum of
+        // |x - x0|^2 + BOUND_PRIORITY |excess|^2, the excess being how far each joint's
+        // acceleration is past its bounds. Convex and quadratic on each pattern of bounds met:
+        // projected Newton steps, each along the free coordinates, backtracked on the box.
+        let clamp = |x: SVector<f64, N>| x.zip_zip_map(&box_lo, &box_hi, |v, l, h| v.clamp(l, h));
+        let excess = |x: &SVector<f64, N>| {
+            let a = minv * (x - coriolis);
+            SVector::<f64, N>::from_fn(|i, _| (a[i] - hi[i]).max(0.0) + (a[i] - lo[i]).min(0.0))
+        };
+        let cost = |x: &SVector<f64, N>| (x - x0).norm_squared() + BOUND_PRIORITY * excess(x).norm_squared();
+        let mut x = clamp(x0);
+        for _ in 0..NEWTON_STEPS {
+            let e = excess(&x);
+            let mut g = x - x0;
+            let mut h = SMatrix::<f64, N, N>::identity();
+            for i in (0..N).filter(|i| e[*i] != 0.0) {
+                let r = minv.row(i).transpose();
+                g += r * (BOUND_PRIORITY * e[i]);
+                h += r * r.transpose() * BOUND_PRIORITY;
+            }
+            // A coordinate at a side of the box that the gradient pushes against stays there.
+            for i in 0..N {
+                let held = (x[i] <= box_lo[i] && g[i] > 0.0) || (x[i] >= box_hi[i] && g[i] < 0.0);
+                if held {
+                    g[i] = 0.0;
+                    for k in 0..N {
+                        h[(i, k)] = 0.0;
+                        h[(k, i)] = 0.0;
+                    }
+                    h[(i, i)] = 1.0;
+                }
+            }
+            let Some(ch) = h.cholesky() else {
+                break;
+            };
+            let step = -ch.solve(&g);
+            if step.norm() < 1e-9 {
+                break;
+            }
+            let before = cost(&x);
+            let mut t = 1.0;
+            let better = loop {
+                let y = clamp(x + step * t);
+                if cost(&y) < before {
+                    break Some(y);
+                }
+                t *= 0.5;
+                if t < 1e-6 {
+                    break None;
+                }
+            };
+            match better {
+                Some(y) => x = y,
+                None => break,
             }
         }
-        let x = x.zip_zip_map(&box_lo, &box_hi, |v, l, h| v.clamp(l, h));
         cmd.copy_from_slice(x.as_slice());
         true
     }
@@ -409,7 +452,8 @@ mod tests {
             (cmd, _) = s.step(&READY, &dq, &[0.0; N], &ArmDynamics::uncoupled(&INERTIA));
         }
         assert!(
-            (cmd[5] - cfg.velocity_gain * INERTIA[5] * (2.5 - 0.8 * 2.61)).abs() < 1e-9,
+            // The bounds are met to within the command's change over BOUND_PRIORITY.
+            (cmd[5] - cfg.velocity_gain * INERTIA[5] * (2.5 - 0.8 * 2.61)).abs() < 1e-5,
             "{}",
             cmd[5]
         );
@@ -434,7 +478,7 @@ mod tests {
         let want = -cfg.velocity_gain * INERTIA[0] * (1.6 - ceiling);
         assert!(status.near_limit && !status.limit_violated);
         assert!(
-            (cmd[0] - want).abs() < 1e-9,
+            (cmd[0] - want).abs() < 1e-5,
             "{} vs {want}: the push dropped, the excess braked",
             cmd[0]
         );
