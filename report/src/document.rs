@@ -77,17 +77,20 @@ pub fn checks(report: &RunReport, followme: &FollowMeConfig, manipulation: bool)
         target: "0".into(),
         ok: report.collisions == 0,
     });
+    // A distance never measured (no visual guidance, no end) is no data, and meets no target.
+    let closest = report.min_visual_partner_distance_m;
     checks.push(Check {
         what: "closest end effector to partner in visual guidance",
-        value: format!("{:.2} m", report.min_visual_partner_distance_m),
+        value: metres(closest, "no data: no visual guidance"),
         target: format!("> delta_human = {:.2} m", followme.delta_human),
-        ok: report.min_visual_partner_distance_m > followme.delta_human,
+        ok: closest.is_finite() && closest > followme.delta_human,
     });
+    let last = report.final_partner_distance_m;
     checks.push(Check {
         what: "end effector to partner at the end",
-        value: format!("{:.2} m", report.final_partner_distance_m),
+        value: metres(last, "no data"),
         target: format!("<= delta_safety + 0.3 = {arrive:.2} m"),
-        ok: report.final_partner_distance_m <= arrive,
+        ok: last.is_finite() && last <= arrive,
     });
     if manipulation {
         checks.push(Check {
@@ -98,6 +101,15 @@ pub fn checks(report: &RunReport, followme: &FollowMeConfig, manipulation: bool)
         });
     }
     checks
+}
+
+/// `m` in metres, or `missing` when it was never measured (not finite).
+fn metres(m: f64, missing: &str) -> String {
+    if m.is_finite() {
+        format!("{m:.2} m")
+    } else {
+        missing.to_string()
+    }
 }
 
 fn us(ns: u64) -> String {
@@ -253,13 +265,19 @@ pub fn markdown(
     let _ = writeln!(
         s,
         "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); neck error (in the odometry frame the robot believes, so its drift counts) \
-         against the truth: median {:.3} m, p95 {:.3} m.\n\n## Arm and base\n\n{} law failure(s), {} safety \
+         against the truth: {}.\n\n## Arm and base\n\n{} law failure(s), {} safety \
          fault(s); largest push on the hand {:.1} N.",
         report.vision_estimates,
         report.partner_tracked,
         report.partner_switches,
-        report.neck_error_m[0],
-        report.neck_error_m[1],
+        if report.neck_error_m.iter().all(|v| v.is_finite()) {
+            format!(
+                "median {:.3} m, p95 {:.3} m",
+                report.neck_error_m[0], report.neck_error_m[1]
+            )
+        } else {
+            "no estimate to compare".to_string()
+        },
         report.law_failures,
         report.safety_faults,
         report.max_push_n
@@ -582,5 +600,18 @@ mod tests {
         let mut shuffled = tl.to_vec();
         shuffled.swap(1, 3);
         assert_eq!(phase_starts(&shuffled), None, "a grasp before any visual guidance");
+    }
+
+    #[test]
+    fn a_check_with_no_data_says_so_and_fails() {
+        let scenario = Scenario::parse(include_str!("../../config/scenarios/follow_me.toml")).unwrap();
+        let followme = FollowMeConfig::default();
+        let observer = crate::record::RunObserver::new(&scenario, 1, &followme);
+        // A run that never observed anything: no visual guidance, no distance.
+        let report = observer.finish(&Default::default(), &Default::default(), Vec::new());
+        let all = checks(&report, &followme, false);
+        let closest = all.iter().find(|c| c.what.starts_with("closest")).unwrap();
+        assert!(!closest.ok, "{closest:?}");
+        assert!(closest.value.contains("no data"), "{closest:?}");
     }
 }
