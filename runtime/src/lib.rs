@@ -12,11 +12,13 @@
 //! - [`rt`]: SCHED_FIFO, pinning, memory locking, stack pre-faulting;
 //! - [`signals`]: SIGINT/SIGTERM as a stop flag;
 //! - [`supervisor`]: starts, watches, stops and restarts processes;
+//! - [`instance`]: one run per instance, the supervisor holding its lock;
 //! - [`check`]: `moca check-rt`.
 #![warn(missing_docs)]
 
 pub mod check;
 pub mod clock;
+pub mod instance;
 pub mod memory;
 pub mod msg;
 pub mod periodic;

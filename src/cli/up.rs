@@ -29,6 +29,8 @@ pub fn run(args: UpArgs) -> Result<()> {
     if let Some(i) = args.instance {
         cfg.instance = i;
     }
+    // One run per instance, refused before anything starts; held to the end of the run.
+    let _instance = moca_runtime::instance::InstanceLock::acquire(&cfg.instance)?;
     let opts = SupervisorOptions {
         exe: std::env::current_exe().context("cannot find the moca executable to re-execute")?,
         instance: cfg.instance.clone(),

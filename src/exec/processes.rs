@@ -108,6 +108,8 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
         .instance
         .clone()
         .unwrap_or_else(|| format!("sim{}", std::process::id()));
+    // One run per instance, refused before anything starts; held to the end of the run.
+    let _instance = moca_runtime::instance::InstanceLock::acquire(&instance)?;
     let (cleaned, _) = topic::cleanup_dead_nodes();
     if cleaned > 0 {
         tracing::info!("removed the iceoryx2 resources of {cleaned} dead node(s) from earlier runs");
