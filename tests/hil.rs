@@ -8,7 +8,7 @@
 
 mod common;
 
-use common::{sim, write_openpose_view, MOCA};
+use common::{recording_csv, sim, write_openpose_view, MOCA};
 use moca::config::{MocaConfig, DEFAULT_MOCA_CONFIG};
 use moca_hal::sim::camera::{CameraModel, CameraModelConfig};
 use moca_hal::sim::world::skeleton;
@@ -58,21 +58,11 @@ mass = 1.8
 /// The recorded commanded torque of the first joint (Nm) while the replay stood still at its
 /// end (t in 6..8 s), from a run directory's recording.
 fn late_tau1(dir: &Path) -> f64 {
-    let out = Command::new(MOCA)
-        .args(["recording", "csv"])
-        .arg(dir.join("recording.bin"))
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let text = String::from_utf8(out.stdout).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let (t, tau1) = (
-        header.iter().position(|c| *c == "t").unwrap(),
-        header.iter().position(|c| *c == "tau1").unwrap(),
-    );
-    let late: Vec<f64> = lines
-        .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect::<Vec<_>>())
+    let csv = recording_csv(dir);
+    let (t, tau1) = (csv.col("t"), csv.col("tau1"));
+    let late: Vec<f64> = csv
+        .rows
+        .iter()
         .filter(|r| (6.0..8.0).contains(&r[t]))
         .map(|r| r[tau1])
         .collect();
@@ -244,22 +234,12 @@ fn the_replayed_camera_is_read_by_the_vision_node_with_the_rest_simulated() {
         &dir,
         &["--lockstep", "--config", config.to_str().unwrap(), "--duration", "6"],
     );
-    let out = Command::new(MOCA)
-        .args(["recording", "csv"])
-        .arg(dir.join("recording.bin"))
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let csv = String::from_utf8(out.stdout).unwrap();
-    let mut lines = csv.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let csv = recording_csv(&dir);
     let [base_x, base_y, yaw, tracked, tracked_x, tracked_y] =
-        ["base_x", "base_y", "base_yaw", "tracked", "tracked_x", "tracked_y"].map(col);
+        ["base_x", "base_y", "base_yaw", "tracked", "tracked_x", "tracked_y"].map(|c| csv.col(c));
     let (mut seen, mut rows, mut moved) = (0, 0, 0.0f64);
     let mut start = None;
-    for line in lines {
-        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+    for v in &csv.rows {
         rows += 1;
         let base = [v[base_x], v[base_y], v[yaw]];
         let s = *start.get_or_insert(base);
@@ -275,7 +255,7 @@ fn the_replayed_camera_is_read_by_the_vision_node_with_the_rest_simulated() {
             base[1] + sn * at_robot[0] + cs * at_robot[1],
         ];
         let error = (v[tracked_x] - want[0]).hypot(v[tracked_y] - want[1]);
-        assert!(error < 0.25, "{line}: tracked {error:.3} m from {want:?}");
+        assert!(error < 0.25, "{v:?}: tracked {error:.3} m from {want:?}");
     }
     eprintln!("tracked in {seen} of {rows} rows; the base moved {moved:.2} m");
     assert!(seen * 2 > rows, "tracked in {seen} of {rows} rows");

@@ -203,3 +203,35 @@ fn twelve_thousand_arm_and_base_node_cycles_allocate_nothing() {
     let status: ArmStatus = status_in.read(0).sample().unwrap().msg;
     assert_eq!((status.law_failures, status.safety_faults), (0, 0));
 }
+
+/// A hand that stopped answering is reported to the arm node's 1 kHz edge every cycle, and the
+/// report allocates nothing.
+#[test]
+fn a_stale_hand_is_reported_without_allocating() {
+    use moca::nodes::devices::Devices;
+    use moca_hal::devices::HalError;
+    use moca_runtime::memory::MemoryBus;
+    let bus = MemoryBus::new("stale-hand").unwrap();
+    let (arm_bus, world) = (bus.context("arm").unwrap(), bus.context("world").unwrap());
+    let cfg = MocaConfig::builtin().unwrap();
+    let clock = VirtualClock::new(0);
+    let devices = Devices {
+        bus: &arm_bus,
+        config: &cfg,
+        clock: ExecutorClock::Virtual(clock.clone()),
+    };
+    let mut gripper = devices.gripper().unwrap();
+    let mut hand_out = world.writer(&link::HAND).unwrap();
+    // Set-up, outside the count: the first error of each kind (its formatting machinery).
+    assert!(matches!(gripper.state(), Err(HalError::NoData { .. })));
+    hand_out.publish(0, &mut SimHand::default());
+    assert!(gripper.state().is_ok(), "fresh");
+    clock.advance_to_ns(link::HAND.stale_ns() + 1_000_000);
+    let mut result = None;
+    let allocations = allocations_in(|| result = Some(gripper.state()));
+    assert!(
+        matches!(result, Some(Err(HalError::Stale { age_ms: 101, .. }))),
+        "{result:?}"
+    );
+    assert_eq!(allocations, 0, "allocations reporting a stale hand");
+}

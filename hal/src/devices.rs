@@ -15,6 +15,22 @@ pub enum HalError {
         /// How long.
         waited_ms: u64,
     },
+    /// The device's newest data is older than its limit: it is not answering. Like
+    /// [`HalError::NoData`], it carries nothing allocated, so a 1 kHz loop can meet it every
+    /// cycle.
+    #[error("{device}: its data is {age_ms} ms old: not answering")]
+    Stale {
+        /// Device.
+        device: &'static str,
+        /// How old its newest data is (ms).
+        age_ms: u64,
+    },
+    /// The device has sent no data yet.
+    #[error("{device}: no data yet")]
+    NoData {
+        /// Device.
+        device: &'static str,
+    },
     /// The device refused a command or reported a fault.
     #[error("{device}: {reason}")]
     Fault {

@@ -48,7 +48,6 @@ pub enum InstanceError {
 #[derive(Debug)]
 pub struct InstanceLock {
     _file: File,
-    path: PathBuf,
 }
 
 /// The directory of this user's instance locks: `$XDG_RUNTIME_DIR/moca`, else
@@ -140,12 +139,7 @@ impl InstanceLock {
         file.rewind().map_err(io)?;
         writeln!(file, "{}", std::process::id()).map_err(io)?;
         file.flush().map_err(io)?;
-        Ok(Self { _file: file, path })
-    }
-
-    /// The lock file.
-    pub fn path(&self) -> &Path {
-        &self.path
+        Ok(Self { _file: file })
     }
 }
 

@@ -237,11 +237,6 @@ impl<T> Input<T> {
         }
     }
 
-    /// The message when fresh.
-    pub fn fresh_msg(&self) -> Option<&T> {
-        self.fresh().map(|s| &s.msg)
-    }
-
     /// The newest sample of `latest`, classified against `stale_ns`.
     pub fn classify(latest: Option<Sample<T>>, stale_ns: u64) -> Self {
         match latest {

@@ -36,10 +36,11 @@ impl ExecutorClock {
     }
 
     fn replay(&self) -> (Box<dyn Clock>, ArmReplayPacing) {
-        match self {
-            ExecutorClock::Monotonic => (Box::new(MonotonicClock), ArmReplayPacing::RealTime),
-            ExecutorClock::Virtual(c) => (Box::new(c.clone()), ArmReplayPacing::PerRead),
-        }
+        let pacing = match self {
+            ExecutorClock::Monotonic => ArmReplayPacing::RealTime,
+            ExecutorClock::Virtual(_) => ArmReplayPacing::PerRead,
+        };
+        (self.boxed(), pacing)
     }
 }
 

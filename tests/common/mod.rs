@@ -29,6 +29,41 @@ pub fn sim(dir: &Path, args: &[&str]) -> (String, Value) {
     (stdout, serde_json::from_str(&report).unwrap())
 }
 
+/// A run directory's recording as `moca recording csv` writes it.
+pub struct RecordingCsv {
+    /// The column names.
+    pub header: Vec<String>,
+    /// The rows, a value per column.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl RecordingCsv {
+    /// The index of column `name`.
+    pub fn col(&self, name: &str) -> usize {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .unwrap_or_else(|| panic!("no column `{name}`"))
+    }
+}
+
+/// `moca recording csv` of `dir`'s recording.bin, which must succeed, parsed.
+pub fn recording_csv(dir: &Path) -> RecordingCsv {
+    let out = Command::new(MOCA)
+        .args(["recording", "csv"])
+        .arg(dir.join("recording.bin"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    RecordingCsv { header, rows }
+}
+
 /// Writes frame `k` of one view in OpenPose's `--write_json` format into `dir`: `people`'s 25
 /// keypoints each, (u, v, confidence).
 pub fn write_openpose_view(dir: &Path, k: usize, people: &[[[f64; 3]; 25]]) {

@@ -103,14 +103,13 @@ impl<B: Bus> SimGripper<B> {
 
 /// The newest of the world's hand messages at `now_ns`, if it is fresh.
 fn hand_state<R: LatestRead<SimHand>>(hand: &mut R, now_ns: u64, device: &'static str) -> Result<SimHand, HalError> {
-    let fault = |reason: String| HalError::Fault { device, reason };
     match hand.read(now_ns) {
         Input::Fresh(s) => Ok(s.msg),
-        Input::Stale(s) => Err(fault(format!(
-            "the world's hand state is {:.1} ms old: the world is not answering",
-            s.age_ns as f64 * 1e-6
-        ))),
-        Input::NeverWritten => Err(fault("the world has not published the hand yet".into())),
+        Input::Stale(s) => Err(HalError::Stale {
+            device,
+            age_ms: s.age_ns / 1_000_000,
+        }),
+        Input::NeverWritten => Err(HalError::NoData { device }),
     }
 }
 
