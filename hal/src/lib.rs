@@ -14,6 +14,7 @@
 pub mod calibration;
 pub mod devices;
 pub mod file;
+pub mod franka;
 pub mod replay;
 pub mod sim;
 

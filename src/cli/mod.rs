@@ -2,6 +2,7 @@
 //! each process (`moca process <node>`, or a `moca up` config's commands).
 
 mod demo;
+mod fci;
 mod latency;
 mod model;
 mod plan;
@@ -52,6 +53,9 @@ enum Command {
     /// the cache-line floor and UDP, the arm and base nodes in their real-time loops.
     #[command(subcommand)]
     Latency(latency::LatencyCommand),
+    /// The Panda's FCI: `serve` a virtual Panda on it.
+    #[command(subcommand)]
+    Fci(fci::FciCommand),
     /// Demo hard-real-time process: 1 kHz state publisher that reads a command.
     DemoRt(demo::DemoRtArgs),
     /// Demo soft-real-time process: reads the state, checks it, answers with a command.
@@ -78,6 +82,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Plan(args) => plan::run(args),
         Command::Process(args) => process::run(args),
         Command::Latency(cmd) => latency::run(cmd),
+        Command::Fci(cmd) => fci::run(cmd),
         Command::DemoRt(args) => demo::run_rt(args),
         Command::DemoSoft(args) => demo::run_soft(args),
     }
