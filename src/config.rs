@@ -86,6 +86,8 @@ pub enum Backend {
     Sim,
     /// A recording played back (`[devices.replay]` names it).
     Replay,
+    /// The Panda over its FCI (`[devices.franka]` says where).
+    Franka,
 }
 
 impl Backend {
@@ -94,6 +96,7 @@ impl Backend {
         match name {
             "sim" => Some(Backend::Sim),
             "replay" => Some(Backend::Replay),
+            "franka" => Some(Backend::Franka),
             _ => None,
         }
     }
@@ -103,6 +106,7 @@ impl Backend {
         match self {
             Backend::Sim => "sim",
             Backend::Replay => "replay",
+            Backend::Franka => "franka",
         }
     }
 }
@@ -111,7 +115,7 @@ impl Backend {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DevicesConfig {
-    /// The Panda (the arm node's): `sim` or `replay`.
+    /// The Panda (the arm node's): `sim`, `replay` or `franka`.
     pub arm: Backend,
     /// The hand (the arm node's): `sim`.
     pub gripper: Backend,
@@ -127,6 +131,35 @@ pub struct DevicesConfig {
     pub arm_timeout_ms: u64,
     /// What the replay backends play.
     pub replay: ReplayConfig,
+    /// Where the `franka` arm is, and how it is driven.
+    pub franka: FrankaDeviceConfig,
+}
+
+/// The `franka` arm backend (`[devices.franka]`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FrankaDeviceConfig {
+    /// The robot's address (its FCI's TCP port is 1337).
+    pub address: std::net::IpAddr,
+    /// `moca sim` serves the sim world's arm on `address` itself (`moca fci serve --world`), so
+    /// the experiment runs through the protocol; off, the arm at `address` is a real Panda or a
+    /// server started by hand.
+    pub simulate: bool,
+    /// After a reflex, recover and start the torque motion again instead of failing the arm.
+    pub recover: bool,
+    /// The commands' low-pass cutoff (Hz; libfranka's default 100, 1000 turns it off).
+    pub cutoff_hz: f64,
+}
+
+impl Default for FrankaDeviceConfig {
+    fn default() -> Self {
+        Self {
+            address: std::net::IpAddr::V4(std::net::Ipv4Addr::new(127, 0, 0, 1)),
+            simulate: true,
+            recover: false,
+            cutoff_hz: 100.0,
+        }
+    }
 }
 
 /// What the replay backends play (`[devices.replay]`; paths relative to the config file's
@@ -165,6 +198,7 @@ impl Default for DevicesConfig {
             button: Backend::Sim,
             arm_timeout_ms: 100,
             replay: ReplayConfig::default(),
+            franka: FrankaDeviceConfig::default(),
         }
     }
 }
@@ -208,7 +242,7 @@ impl DevicesConfig {
                 .split_once('=')
                 .with_context(|| format!("--devices `{item}`: give device=backend, e.g. arm=replay"))?;
             let b = Backend::parse(backend.trim())
-                .with_context(|| format!("--devices `{item}`: no backend `{backend}` (sim, replay)"))?;
+                .with_context(|| format!("--devices `{item}`: no backend `{backend}` (sim, replay, franka)"))?;
             self.set(device.trim(), b)?;
         }
         self.validate()
@@ -219,7 +253,8 @@ impl DevicesConfig {
         for name in DEVICES {
             let backend = self.backend(name).expect("a listed device");
             let has = match name {
-                "arm" | "camera" => &[Backend::Sim, Backend::Replay][..],
+                "arm" => &[Backend::Sim, Backend::Replay, Backend::Franka][..],
+                "camera" => &[Backend::Sim, Backend::Replay][..],
                 _ => &[Backend::Sim][..],
             };
             if !has.contains(&backend) {
@@ -240,6 +275,16 @@ impl DevicesConfig {
         if !(rate.is_finite() && rate > 0.0) {
             bail!("devices.replay.camera_rate_hz = {rate}: must be a finite number of Hz > 0");
         }
+        let cutoff = self.franka.cutoff_hz;
+        if !(cutoff.is_finite() && cutoff > 0.0) {
+            bail!("devices.franka.cutoff_hz = {cutoff}: must be a finite number of Hz > 0 (1000 turns the filter off)");
+        }
+        if self.arm == Backend::Franka && self.franka.simulate && !self.franka.address.is_loopback() {
+            bail!(
+                "devices.franka.address = {}: a simulated Panda (devices.franka.simulate) is served on loopback only (127.0.0.0/8)",
+                self.franka.address
+            );
+        }
         if !(1..=10_000).contains(&self.arm_timeout_ms) {
             bail!("devices.arm_timeout_ms = {}: must be in 1..=10000", self.arm_timeout_ms);
         }
@@ -248,7 +293,17 @@ impl DevicesConfig {
 
     /// Whether any device runs on the sim world (then the world node runs too).
     pub fn any_sim(&self) -> bool {
-        DEVICES.iter().any(|d| self.backend(d) == Some(Backend::Sim))
+        DEVICES.iter().any(|d| self.backend(d) == Some(Backend::Sim)) || self.simulated_franka()
+    }
+
+    /// The arm is a `franka` one that `moca sim` serves on the sim world's arm.
+    pub fn simulated_franka(&self) -> bool {
+        self.arm == Backend::Franka && self.franka.simulate
+    }
+
+    /// The world's arm plant is driven (by the sim arm backend, or a virtual Panda on it).
+    pub fn world_drives_arm(&self) -> bool {
+        self.arm == Backend::Sim || self.simulated_franka()
     }
 }
 

@@ -8,8 +8,8 @@
 //! machine on the vision's estimate, then the planner on the machine's goal.
 
 use moca_msgs::{
-    ArmState, ArmStatus, BaseCommand, BaseVirtualTorque, FollowMeEvent, FollowMeMsg, HandCommand, HumanPose, LaserScan,
-    ObstacleWindowMsg, Odometry, PlannerStatus, Trajectory,
+    ArmState, ArmStatus, BaseCommand, BaseVirtualTorque, FciStats, FollowMeEvent, FollowMeMsg, HandCommand, HumanPose,
+    LaserScan, ObstacleWindowMsg, Odometry, PlannerStatus, Trajectory,
 };
 use moca_runtime::port::{LatestTopic, QueueTopic};
 
@@ -104,6 +104,9 @@ pub const ARM_STATE: LatestTopic<ArmState> = LatestTopic::stale_after_ms("arm", 
 /// What the arm cycle computed: pose, wrench, target, the hand, counters. Older than 20 ms the
 /// follow-me machine waits.
 pub const ARM_STATUS: LatestTopic<ArmStatus> = LatestTopic::stale_after_ms("arm", "status", 20);
+/// What a virtual Panda serving the world's arm counted of its round trips, once a second
+/// (read at the run's end, whatever its age).
+pub const FCI_STATS: LatestTopic<FciStats> = LatestTopic::stale_after_ms("fci", "stats", 3000);
 /// The whole-body law's torque on the base's virtual joints. Older than 5 ms the base stops.
 pub const BASE_TORQUE: LatestTopic<BaseVirtualTorque> = LatestTopic::stale_after_ms("arm", "base_torque", 5);
 /// The base's odometry as its device reported it. Older than 100 ms (ten of its periods) it

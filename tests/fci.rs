@@ -412,3 +412,79 @@ fn an_unknown_command_ends_the_session_and_the_robot_serves_the_next() {
     let s = c.state();
     assert_eq!(s.robot_mode, RobotMode::Idle);
 }
+
+#[test]
+fn the_papers_experiment_meets_its_checks_with_the_arm_behind_fci() {
+    let _one = serial();
+    // The robot config with the arm on FCI at its own loopback address.
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(repo.join("config/moca.toml"))
+        .unwrap()
+        .replace("arm = \"sim\"", "arm = \"franka\"")
+        .replace("\"cameras/", &format!("\"{}/config/cameras/", repo.display()))
+        .replace("address = \"127.0.0.1\"", "address = \"127.0.0.66\"");
+    let pid = std::process::id();
+    let config = std::env::temp_dir().join(format!("moca-fci-config-{pid}.toml"));
+    std::fs::write(&config, text).unwrap();
+    let dir = std::env::temp_dir().join(format!("moca-fci-sim-{pid}"));
+    let (stdout, report) = common::sim(
+        &dir,
+        &[
+            "--seed",
+            "1",
+            "--config",
+            config.to_str().unwrap(),
+            "--instance",
+            &format!("fci{pid}"),
+        ],
+    );
+    let _ = std::fs::remove_file(&config);
+    let failed: Vec<&str> = stdout.lines().filter(|l| l.trim_end().ends_with("FAILED")).collect();
+    assert!(failed.is_empty(), "{stdout}");
+    assert!(stdout.contains("on_carriage"), "{stdout}");
+    let fci = &report["run_report"]["fci"];
+    let states = fci["motion_states"]
+        .as_u64()
+        .expect("the report has the FCI's round trips");
+    let answered = fci["answered"].as_u64().unwrap();
+    assert!(states > 170_000, "{fci}");
+    assert!(answered as f64 >= 0.99 * states as f64, "{fci}");
+    assert_eq!(fci["reflexes"], 0, "{fci}");
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("## The arm over FCI"), "{md}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn franka_rs_finds_protocol_5_and_drives_the_virtual_panda() {
+    let _one = serial();
+    let _server = Server::start("127.0.0.67", &[]);
+    // Its default policy asks for the FR3's protocol 10 first: the robot refuses with its
+    // version, and the crate connects again as protocol 5.
+    let robot = franka::Robot::new("127.0.0.67", franka::RealtimeConfig::Ignore).unwrap();
+    assert_eq!(robot.fci_version(), franka::FciVersion::V5);
+    assert_eq!(robot.server_version(), 5);
+    let q0 = robot.read_once().unwrap().q;
+    let mut cycles = 0;
+    robot
+        .control_torques(
+            |_, _| {
+                cycles += 1;
+                let t = franka::Torques::new([0.0; 7]);
+                if cycles >= 1000 {
+                    franka::motion_finished(t)
+                } else {
+                    t
+                }
+            },
+            true,
+            100.0,
+        )
+        .unwrap();
+    assert_eq!(cycles, 1000);
+    let s = robot.read_once().unwrap();
+    assert_eq!(s.robot_mode, franka::RobotMode::Idle);
+    for (a, b) in q0.iter().zip(s.q) {
+        assert!((a - b).abs() < 1e-3, "{q0:?} -> {:?}", s.q);
+    }
+}

@@ -235,3 +235,60 @@ fn a_stale_hand_is_reported_without_allocating() {
     );
     assert_eq!(allocations, 0, "allocations reporting a stale hand");
 }
+
+#[test]
+fn the_franka_backend_reads_and_answers_states_without_allocating() {
+    use moca_hal::devices::Arm;
+    use moca_hal::franka::client::{FrankaArm, FrankaConfig};
+    use moca_hal::franka::server::{ClockedPlant, ServeConfig, VirtualPanda};
+    use moca_hal::franka::JointLimits;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+
+    // A virtual Panda in a thread of its own (the count is this thread's).
+    let address = std::net::Ipv4Addr::new(127, 0, 0, 71);
+    let stop = Arc::new(AtomicBool::new(false));
+    let (ready, started) = std::sync::mpsc::channel();
+    let server = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let model = Model::from_urdf_str(PANDA_URDF).unwrap();
+            let limits = JointLimits::of_model(&model).unwrap();
+            let plant = ArmPlant::new(model, "panda_hand_tcp", 0.0, ArmPlantConfig::default(), 1).unwrap();
+            let mut panda =
+                VirtualPanda::bind(ServeConfig::new(address, limits), Box::new(ClockedPlant::new(plant))).unwrap();
+            ready.send(()).unwrap();
+            while !stop.load(Ordering::Relaxed) {
+                panda.cycle().unwrap();
+            }
+            panda.finish()
+        })
+    };
+    started.recv().unwrap();
+    let mut arm = FrankaArm::open(FrankaConfig {
+        address: address.into(),
+        timeout_ms: 100,
+        recover: false,
+        cutoff_hz: 100.0,
+    })
+    .unwrap();
+    // The first read starts the motion (TCP, outside the count), as the loop's first cycle.
+    arm.read_state().unwrap();
+    arm.write_torque(&[0.0; 7]).unwrap();
+    let mut failures = 0;
+    let allocations = allocations_in(|| {
+        for i in 0..2000 {
+            let s = arm.read_state();
+            let tau = [0.01 * (i % 7) as f64; 7];
+            failures += u64::from(s.is_err() || arm.write_torque(&tau).is_err());
+        }
+    });
+    stop.store(true, Ordering::Relaxed);
+    let served = server.join().unwrap();
+    assert_eq!(failures, 0);
+    assert_eq!(
+        allocations, 0,
+        "the franka backend allocated {allocations} times in 2000 cycles"
+    );
+    assert!(served.answered >= 1900, "{served:?}");
+}

@@ -86,4 +86,29 @@ pub struct ArmStatus {
     pub reserved: u32,
 }
 
-moca_runtime::message!(ArmState, ArmCommand, HandCommand, ArmStatus);
+moca_runtime::message!(ArmState, ArmCommand, HandCommand, ArmStatus, FciStats);
+
+/// What the robot's side of the FCI counted over a session's motions (a virtual Panda
+/// publishes it once a second): the round trip as the robot sees it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.FciStats.v1")]
+pub struct FciStats {
+    /// Message header.
+    pub header: Header,
+    /// States sent while a torque motion ran.
+    pub motion_states: u64,
+    /// Of those, answered in time by a command for that state.
+    pub answered: u64,
+    /// Commands that came too late or for another state.
+    pub late: u64,
+    /// Datagrams that were not a command.
+    pub malformed: u64,
+    /// Reflexes raised.
+    pub reflexes: u64,
+    /// The lowest `control_command_success_rate` reported while a motion ran (after its first
+    /// 100 states).
+    pub lowest_success_rate: f64,
+    /// Its mean over the same states.
+    pub mean_success_rate: f64,
+}

@@ -85,6 +85,7 @@ mod tests {
         assert_eq!(size_of::<ArmState>(), h + 8 * (7 * 5 + 16 + 6 + 1) + 8);
         assert_eq!(size_of::<ArmCommand>(), h + 8 * 7);
         assert_eq!(size_of::<HandCommand>(), h + 8);
+        assert_eq!(size_of::<FciStats>(), h + 8 * 7);
         assert_eq!(size_of::<ArmStatus>(), h + 8 * (6 + 6 + 7 + 3) + 24);
         assert_eq!(size_of::<Odometry>(), h + 8 * 6);
         assert_eq!(size_of::<BaseTwist>(), h + 8 * 3);

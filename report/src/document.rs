@@ -262,6 +262,25 @@ pub fn markdown(
             );
         }
     }
+    if let Some(f) = &report.fci {
+        let _ = writeln!(
+            s,
+            "\n## The arm over FCI\n\nThe arm node drove the world's arm through a virtual Panda on the \
+             Panda's own protocol (libfranka 0.9, protocol 5). Of {} states sent in the torque motion, \
+             {} ({:.3} %) were answered in time by a command for that state; {} were not (the robot \
+             kept the last torque), {} command(s) came late, {} datagram(s) were not a command; {} \
+             reflex(es). The robot's `control_command_success_rate`: lowest {:.2}, mean {:.4}.",
+            f.motion_states,
+            f.answered,
+            100.0 * f.answered_share(),
+            f.lost,
+            f.late,
+            f.malformed,
+            f.reflexes,
+            f.success_rate[0],
+            f.success_rate[1]
+        );
+    }
     let _ = writeln!(
         s,
         "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); neck error (in the odometry frame the robot believes, so its drift counts) \

@@ -154,6 +154,9 @@ pub struct RunReport {
     pub compute: Vec<TaskTiming>,
     /// Every process's loop statistics, on the multi-process runtime; empty in the lockstep.
     pub loops: Vec<LoopReport>,
+    /// The arm's round trips over FCI, as the virtual Panda serving the world's arm counted
+    /// them; none when the arm is not behind the protocol.
+    pub fci: Option<FciReport>,
     /// Collisions of the footprint: when, where, what.
     pub hits: Vec<HitReport>,
     /// Sampled signals for the plots (every `trace_every` ticks; not serialised).
@@ -231,6 +234,49 @@ pub struct TracePoint {
     pub mode: f64,
     /// The partner's script step.
     pub partner_step: usize,
+}
+
+/// The arm's round trips over FCI, as the robot's side counted them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FciReport {
+    /// States sent while the torque motion ran.
+    pub motion_states: u64,
+    /// Of those, answered in time by a command for that state.
+    pub answered: u64,
+    /// Unanswered (the robot kept the last torque).
+    pub lost: u64,
+    /// Commands too late or for another state.
+    pub late: u64,
+    /// Datagrams that were not a command.
+    pub malformed: u64,
+    /// Reflexes.
+    pub reflexes: u64,
+    /// The lowest and the mean `control_command_success_rate` the robot reported.
+    pub success_rate: [f64; 2],
+}
+
+impl FciReport {
+    /// The report of the robot's counts.
+    pub fn of(m: &moca_msgs::FciStats) -> Self {
+        Self {
+            motion_states: m.motion_states,
+            answered: m.answered,
+            lost: m.motion_states.saturating_sub(m.answered),
+            late: m.late,
+            malformed: m.malformed,
+            reflexes: m.reflexes,
+            success_rate: [m.lowest_success_rate, m.mean_success_rate],
+        }
+    }
+
+    /// The share of states answered in time.
+    pub fn answered_share(&self) -> f64 {
+        if self.motion_states == 0 {
+            0.0
+        } else {
+            self.answered as f64 / self.motion_states as f64
+        }
+    }
 }
 
 /// One loop's statistics on the runtime.
@@ -367,6 +413,7 @@ impl RunObserver {
                 by_hand_impulse_ns: 0.0,
                 compute: Vec::new(),
                 loops: Vec::new(),
+                fci: None,
                 hits: Vec::new(),
                 trace: Vec::new(),
             },

@@ -5,19 +5,20 @@
 //! arm of a running `moca sim`'s world (the world's clock paces it, the world's hand stays its
 //! own).
 
-use super::sim::load_scenario;
+use super::sim::RunArgs;
 use anyhow::{Context as _, Result};
-use moca::config::MocaConfig;
+use moca::graph;
 use moca::nodes::world::world_robot;
-use moca_hal::devices::Arm;
-use moca_hal::franka::server::{ClockedPlant, ServeConfig, VirtualPanda};
+use moca_hal::devices::{Arm, HalError};
+use moca_hal::franka::server::{ClockedPlant, ServeConfig, ServeCounters, ServeError, VirtualPanda};
 use moca_hal::franka::JointLimits;
 use moca_hal::sim::arm::ArmPlant;
 use moca_hal::sim::backend::SimArm;
+use moca_msgs::FciStats;
+use moca_runtime::port::{Bus as _, LatestWrite};
 use moca_runtime::rt::{self, RtSettings};
 use moca_runtime::signals;
 use std::net::Ipv4Addr;
-use std::path::PathBuf;
 
 /// The FCI's tools.
 #[derive(Debug, clap::Subcommand)]
@@ -29,18 +30,15 @@ pub enum FciCommand {
 /// Arguments of `moca fci serve`.
 #[derive(Debug, clap::Args)]
 pub struct ServeArgs {
-    /// The address to serve on (libfranka's port is fixed: run several servers on 127.0.0.x).
-    #[arg(long, default_value = "127.0.0.1")]
-    pub address: Ipv4Addr,
-    /// The world whose `[arm]` the plant takes (default: config/scenarios/follow_me.toml).
+    /// The address to serve on (default: the config's `devices.franka.address`; libfranka's
+    /// port is fixed: run several servers on 127.0.0.x).
     #[arg(long)]
-    pub scenario: Option<PathBuf>,
-    /// The robot's config (default: config/moca.toml): the arm's model and TCP frame.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Seed of the plant's estimator noise.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    pub address: Option<Ipv4Addr>,
+    /// The scenario's `[arm]` is the plant's, the config's arm model and TCP its model, the
+    /// seed its estimator's noise; `--duration` serves that many seconds (default: until
+    /// Ctrl-C).
+    #[command(flatten)]
+    pub run: RunArgs,
     /// Serve the arm of the running world of `--instance` instead of a plant of its own.
     #[arg(long)]
     pub world: bool,
@@ -59,9 +57,6 @@ pub struct ServeArgs {
     /// The width of an object between the hand's fingers (m); none if not given.
     #[arg(long)]
     pub object_width: Option<f64>,
-    /// Serve this many seconds, then stop (default: until Ctrl-C).
-    #[arg(long)]
-    pub duration: Option<f64>,
     /// SCHED_FIFO priority 1..=99 of the server's loop (omit for SCHED_OTHER).
     #[arg(long)]
     pub priority: Option<u8>,
@@ -77,12 +72,30 @@ pub fn run(cmd: FciCommand) -> Result<()> {
     }
 }
 
-fn serve(args: ServeArgs) -> Result<()> {
-    let config = match &args.config {
-        Some(p) => MocaConfig::load(p)?,
-        None => MocaConfig::builtin()?,
+fn publish(w: &mut impl LatestWrite<FciStats>, c: &ServeCounters) {
+    let mut m = FciStats {
+        motion_states: c.motion_states,
+        answered: c.answered,
+        late: c.late,
+        malformed: c.malformed,
+        reflexes: c.reflexes,
+        lowest_success_rate: c.lowest_success_rate,
+        mean_success_rate: c.mean_success_rate(),
+        ..FciStats::default()
     };
-    let robot = world_robot(&config)?;
+    w.publish(moca_runtime::clock::monotonic_now_ns(), &mut m);
+}
+
+fn serve(args: ServeArgs) -> Result<()> {
+    let run = args.run.load()?;
+    let robot = world_robot(&run.config)?;
+    let address = match args.address {
+        Some(a) => a,
+        None => match run.config.devices.franka.address {
+            std::net::IpAddr::V4(a) => a,
+            a => anyhow::bail!("devices.franka.address = {a}: the virtual Panda serves on IPv4"),
+        },
+    };
     let limits = JointLimits::of_model(&robot.arm).context("the arm model has no finite limits on its seven joints")?;
     if let Some(w) = args.object_width {
         anyhow::ensure!(
@@ -90,30 +103,30 @@ fn serve(args: ServeArgs) -> Result<()> {
             "--object-width {w}: must be a width in 0..=0.08 m"
         );
     }
-    if let Some(d) = args.duration {
-        anyhow::ensure!(
-            d.is_finite() && d > 0.0,
-            "--duration {d}: must be a positive number of seconds"
-        );
-    }
-    let mut cfg = ServeConfig::new(args.address, limits);
+    let mut cfg = ServeConfig::new(address, limits);
     cfg.protocol_version = args.protocol_version;
     anyhow::ensure!(
         args.lost_commands >= 1,
         "--lost-commands 0: the robot allows at least one"
     );
     cfg.lost_command_limit = args.lost_commands;
-    // Holds the world's context for as long as its arm is served.
-    let mut _world_ctx = None;
+    // With the world: its context, and where the round trip's counts go for its report.
+    let mut world = None;
     let plant: Box<dyn Arm> = if args.world {
         let ctx = moca_runtime::topic::Context::new(&args.instance, &args.process_name)?;
         let arm = SimArm::open(&ctx, 100_000_000)?;
-        _world_ctx = Some(ctx);
+        let stats = ctx.writer(&graph::FCI_STATS)?;
+        world = Some((ctx, stats));
         Box::new(arm)
     } else {
-        let scenario = load_scenario(args.scenario.as_deref())?;
         cfg.hand = Some(args.object_width);
-        let plant = ArmPlant::new(robot.arm, &robot.tcp, scenario.toolbox.mass, scenario.arm, args.seed)?;
+        let plant = ArmPlant::new(
+            robot.arm,
+            &robot.tcp,
+            run.scenario.toolbox.mass,
+            run.scenario.arm,
+            run.seed,
+        )?;
         Box::new(ClockedPlant::new(plant))
     };
     let mut panda = VirtualPanda::bind(cfg.clone(), plant)?;
@@ -122,7 +135,7 @@ fn serve(args: ServeArgs) -> Result<()> {
     rt::apply(&RtSettings::for_loop(args.priority, args.cpu)).log("fci serve");
     eprintln!(
         "virtual Panda on {} (FCI protocol {}, TCP 1337{}), {}; Ctrl-C stops",
-        args.address,
+        address,
         cfg.protocol_version,
         if cfg.hand.is_some() { ", hand on 1338" } else { "" },
         if args.world {
@@ -131,14 +144,38 @@ fn serve(args: ServeArgs) -> Result<()> {
             "its own plant at 1 kHz".to_string()
         }
     );
-    let end = args
-        .duration
+    // With the world, the world's end (the supervisor's stop) ends it.
+    let end = (!args.world)
+        .then_some(args.run.duration)
+        .flatten()
         .map(|d| moca_runtime::clock::monotonic_now_ns() + (d * 1e9) as u64);
-    let counters =
-        panda.run(|| signals::stop_requested() || end.is_some_and(|e| moca_runtime::clock::monotonic_now_ns() >= e))?;
+    let stop = || signals::stop_requested() || end.is_some_and(|e| moca_runtime::clock::monotonic_now_ns() >= e);
+    let mut cycles = 0u64;
+    while !stop() {
+        cycles += 1;
+        if let (Some((_, stats)), true) = (&mut world, cycles.is_multiple_of(1000)) {
+            publish(stats, &panda.counters());
+        }
+        match panda.cycle() {
+            Ok(()) => {}
+            // The world not stepping (starting, or stopped under a debugger): the robot waits.
+            Err(ServeError::Plant(HalError::Timeout { .. })) if args.world => {}
+            // Its topics gone: the world has ended, and its end is the supervisor's to report.
+            Err(ServeError::Plant(e)) if args.world => {
+                tracing::info!("the world's arm is gone ({e}): serving ends");
+                break;
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+    let counters = panda.finish();
+    if let Some((_, stats)) = &mut world {
+        publish(stats, &counters);
+    }
     let rate = |n: u64, of: u64| if of == 0 { 0.0 } else { 100.0 * n as f64 / of as f64 };
     println!(
-        "states {} (in motion {}), answered in time {} ({:.2} %), late {}, malformed {}, reflexes {}, sessions {}, refused {}",
+        "states {} (in motion {}), answered in time {} ({:.2} %), late {}, malformed {}, reflexes {}, sessions {}, \
+         refused {}, success rate reported: lowest {:.2}, mean {:.4}",
         counters.states,
         counters.motion_states,
         counters.answered,
@@ -147,7 +184,9 @@ fn serve(args: ServeArgs) -> Result<()> {
         counters.malformed,
         counters.reflexes,
         counters.sessions,
-        counters.refused
+        counters.refused,
+        counters.lowest_success_rate,
+        counters.mean_success_rate()
     );
     Ok(())
 }

@@ -39,7 +39,29 @@ pub struct Options<'a> {
 /// once every other node answers).
 fn specs(o: &Options) -> Vec<ProcessSpec> {
     let cfg = &o.run.config;
-    graph::NODES
+    // The virtual Panda on the world's arm, before the arm node that connects to it.
+    let fci = cfg.devices.simulated_franka().then(|| {
+        let mut args: Vec<String> = vec!["fci".into(), "serve".into(), "--world".into()];
+        args.extend(o.node_args.iter().cloned());
+        if let (true, Some(p)) = (o.realtime, cfg.realtime.of(graph::WORLD.name)) {
+            args.extend([
+                "--priority".into(),
+                p.priority.to_string(),
+                "--cpu".into(),
+                p.cpu.to_string(),
+            ]);
+        }
+        ProcessSpec {
+            name: FCI_PROCESS.into(),
+            args,
+            restart: RestartPolicy::Never,
+            max_restarts: 0,
+            restart_delay_ms: 0,
+            stops_all: false,
+            stops_all_on_failure: true,
+        }
+    });
+    let nodes = graph::NODES
         .iter()
         .rev()
         .filter(|n| n.name != graph::WORLD.name || cfg.devices.any_sim())
@@ -64,9 +86,16 @@ fn specs(o: &Options) -> Vec<ProcessSpec> {
                 stops_all: n.name == graph::WORLD.name,
                 stops_all_on_failure: true,
             }
-        })
-        .collect()
+        });
+    fci.into_iter().chain(nodes).collect()
 }
+
+fn cfg_fci(run: &Run) -> bool {
+    run.config.devices.simulated_franka()
+}
+
+/// The process of the virtual Panda that serves the world's arm (`devices.franka.simulate`).
+pub const FCI_PROCESS: &str = "fci";
 
 /// The last statistics node `name`'s loop published, whatever their age.
 fn stats_of<R: LatestRead<LoopStatsMsg>>(loops: &mut [(&str, R)], name: &str) -> Option<LoopStatsMsg> {
@@ -119,6 +148,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     let specs = specs(o);
     supervisor::validate(&specs)?;
     // Each node's loop statistics, in the graph's order.
+    let mut fci_stats = cfg_fci(run).then(|| ctx.reader(&graph::FCI_STATS)).transpose()?;
     let mut loops = graph::NODES
         .iter()
         .filter(|n| specs.iter().any(|s| s.name == n.name))
@@ -229,6 +259,9 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     let truth = last_truth.unwrap_or_default();
     let mut report = observer.finish(&truth, &counters, rec.hits().to_vec());
     report.loops = loop_reports;
+    report.fci = fci_stats
+        .as_mut()
+        .and_then(|r| r.read(0).sample().map(|s| moca_report::record::FciReport::of(&s.msg)));
     let ended = match (failed.is_empty(), truth.finished != 0) {
         (false, _) => Ended::Failed(failed),
         (true, true) => Ended::Completed,

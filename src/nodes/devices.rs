@@ -4,6 +4,7 @@
 use crate::config::{Backend, MocaConfig};
 use anyhow::{Context as _, Result};
 use moca_hal::devices::{Arm, Base, Button, Gripper, Laser, StereoCamera};
+use moca_hal::franka::client::{FrankaArm, FrankaConfig};
 use moca_hal::replay::{ArmReplay, ArmReplayPacing, OpenPoseReplay};
 use moca_hal::sim::backend::{SimArm, SimBase, SimButton, SimCamera, SimGripper, SimLaser};
 use moca_runtime::clock::{Clock, MonotonicClock, VirtualClock};
@@ -77,6 +78,22 @@ impl<B: Bus + 'static> Devices<'_, B> {
                     .map(|a| Box::new(a) as Box<dyn Arm>)
                     .map_err(Into::into)
             }
+            Backend::Franka => {
+                let f = &d.franka;
+                if matches!(self.clock, ExecutorClock::Virtual(_)) {
+                    anyhow::bail!(
+                        "a Panda over FCI runs in real time: not in the lockstep (run moca sim without --lockstep)"
+                    );
+                }
+                FrankaArm::open(FrankaConfig {
+                    address: f.address,
+                    timeout_ms: d.arm_timeout_ms,
+                    recover: f.recover,
+                    cutoff_hz: f.cutoff_hz,
+                })
+                .map(|a| Box::new(a) as Box<dyn Arm>)
+                .map_err(Into::into)
+            }
         };
         Self::opened("arm", d.arm, r)
     }
@@ -148,6 +165,7 @@ impl<B: Bus + 'static> Devices<'_, B> {
                     .map(|c| Box::new(c.on_clock(clock)) as Box<dyn StereoCamera>)
                     .map_err(Into::into)
             }
+            Backend::Franka => Err(anyhow::anyhow!("the camera has no franka backend")),
         };
         Self::opened("camera", d.camera, r)
     }

@@ -269,7 +269,8 @@ impl<B: Bus> WorldEdge<B> {
             truth_out: bus.writer(&link::TRUTH)?,
             hits_out: bus.sender(&link::HITS)?,
             peers: Peers {
-                torque: (d.arm == Backend::Sim)
+                torque: d
+                    .world_drives_arm()
                     .then(|| bus.reader(&link::ARM_TORQUE))
                     .transpose()?,
                 twist: (d.base == Backend::Sim)

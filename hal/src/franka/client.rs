@@ -1,7 +1,7 @@
 //! The `franka` arm backend: a Panda over FCI, on this crate's protocol types. Opening it
 //! connects (the version check), waits for the first state and starts a torque motion as
 //! libfranka's `Robot::control(torques)` does (`Move` with the external controller and a
-//! joint-velocity generator of zeros). Then each `read_state` blocks on the robot's next state
+//! joint-velocity generator of zeros) at the first `read_state`. Then each `read_state` blocks on the robot's next state
 //! datagram (the loop is paced by the robot, no second clock) and `write_torque` answers it,
 //! limited to the robot's 1000 Nm/s and low-pass filtered against the last applied torque, as
 //! libfranka's control loop does.
@@ -30,6 +30,8 @@ const DEVICE: &str = "franka arm";
 const MAX_TORQUE_STEP: f64 = (1000.0 - 1e-3) * 1e-3;
 /// libfranka's `kMaxCutoffFrequency`: at or above it the filter is off.
 pub const FILTER_OFF_HZ: f64 = 1000.0;
+/// How long a refused connection is tried again (ns).
+const CONNECT_RETRY_NS: u64 = 3_000_000_000;
 /// libfranka's default path and goal deviations for a `Move` (translation, rotation, elbow).
 const DEFAULT_DEVIATION: [f64; 3] = [10.0, 3.12, 2.0 * std::f64::consts::PI];
 
@@ -73,6 +75,7 @@ pub struct FrankaArm {
     robot_udp: Option<SocketAddr>,
     next_id: u32,
     motion_id: u32,
+    started: bool,
     last: RobotState,
     last_stamp_ns: u64,
     datagram: [u8; 2 * STATE_SIZE],
@@ -92,15 +95,27 @@ fn io_fault(what: &str) -> impl Fn(std::io::Error) -> HalError + '_ {
 }
 
 impl FrankaArm {
-    /// Connects to the robot, takes its first state and starts the torque motion.
+    /// Connects to the robot and takes its first state; the torque motion starts at the first
+    /// `read_state`.
     pub fn open(cfg: FrankaConfig) -> Result<Self, HalError> {
         let timeout = Duration::from_millis(cfg.timeout_ms.max(1));
         let addr = SocketAddr::new(cfg.address, COMMAND_PORT);
-        let tcp = TcpStream::connect_timeout(&addr, timeout).map_err(|e| {
-            fault(format!(
-                "cannot connect to the FCI at {addr}: {e} (is the robot on, FCI enabled in Desk, the brakes open?)"
-            ))
-        })?;
+        // A robot whose FCI is still starting refuses: asked again for a while.
+        let refused_until = monotonic_now_ns() + CONNECT_RETRY_NS;
+        let tcp = loop {
+            match TcpStream::connect_timeout(&addr, timeout) {
+                Ok(s) => break s,
+                Err(e) if e.kind() == ErrorKind::ConnectionRefused && monotonic_now_ns() < refused_until => {
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+                Err(e) => {
+                    return Err(fault(format!(
+                        "cannot connect to the FCI at {addr}: {e} (is the robot on, FCI enabled in Desk, the \
+                         brakes open?)"
+                    )))
+                }
+            }
+        };
         tcp.set_nodelay(true).ok();
         tcp.set_read_timeout(Some(timeout)).map_err(io_fault("TCP"))?;
         let local = tcp.local_addr().map_err(io_fault("TCP"))?.ip();
@@ -114,6 +129,7 @@ impl FrankaArm {
             robot_udp: None,
             next_id: 0,
             motion_id: 0,
+            started: false,
             last: RobotState::default(),
             last_stamp_ns: 0,
             datagram: [0; 2 * STATE_SIZE],
@@ -149,7 +165,6 @@ impl FrankaArm {
             }
             arm.recover_once()?;
         }
-        arm.start_motion()?;
         Ok(arm)
     }
 
@@ -321,7 +336,14 @@ impl FrankaArm {
 
 impl Arm for FrankaArm {
     fn read_state(&mut self) -> Result<ArmState, HalError> {
-        self.receive()?;
+        if !self.started {
+            // The motion starts with the loop's first read, as libfranka's `control` starts it:
+            // from then on every state must be answered.
+            self.start_motion()?;
+            self.started = true;
+        } else {
+            self.receive()?;
+        }
         if !self.in_motion() {
             let e = self.motion_ended();
             if !self.cfg.recover {

@@ -79,7 +79,7 @@ impl ServeConfig {
 }
 
 /// What the virtual Panda counted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ServeCounters {
     /// States sent.
     pub states: u64,
@@ -97,6 +97,24 @@ pub struct ServeCounters {
     pub sessions: u64,
     /// Clients refused for their protocol version.
     pub refused: u64,
+    /// The lowest `control_command_success_rate` sent while a motion ran, after its first 100
+    /// states (1 before any).
+    pub lowest_success_rate: f64,
+    /// The sum of the same rates, and how many: their mean.
+    pub success_rate_sum: f64,
+    /// See `success_rate_sum`.
+    pub success_rate_samples: u64,
+}
+
+impl ServeCounters {
+    /// The mean success rate reported (1 before any).
+    pub fn mean_success_rate(&self) -> f64 {
+        if self.success_rate_samples == 0 {
+            1.0
+        } else {
+            self.success_rate_sum / self.success_rate_samples as f64
+        }
+    }
 }
 
 /// The virtual Panda cannot serve.
@@ -150,6 +168,7 @@ pub struct VirtualPanda {
     on_time: u128,
     lost_in_a_row: u32,
     answered: bool,
+    motion_age: u64,
     joint_impedance: [f64; DOF],
     collision_lower: [f64; DOF],
     collision_upper: [f64; DOF],
@@ -160,6 +179,8 @@ pub struct VirtualPanda {
     ne_t_ee: [f64; 16],
     hand: Option<VirtualHand>,
     counters: ServeCounters,
+    sent_ns: u64,
+    round_trips: Vec<u64>,
     datagram: [u8; 2 * STATE_SIZE],
 }
 
@@ -223,6 +244,7 @@ impl VirtualPanda {
             on_time: 0,
             lost_in_a_row: 0,
             answered: false,
+            motion_age: 0,
             joint_impedance: DEFAULT_JOINT_IMPEDANCE,
             collision_lower: [20.0; DOF],
             collision_upper: [20.0; DOF],
@@ -232,7 +254,12 @@ impl VirtualPanda {
             ee_t_k: identity(),
             ne_t_ee: identity(),
             hand,
-            counters: ServeCounters::default(),
+            sent_ns: 0,
+            round_trips: Vec::new(),
+            counters: ServeCounters {
+                lowest_success_rate: 1.0,
+                ..ServeCounters::default()
+            },
             datagram: [0; 2 * STATE_SIZE],
         })
     }
@@ -240,6 +267,18 @@ impl VirtualPanda {
     /// What it counted so far.
     pub fn counters(&self) -> ServeCounters {
         self.counters
+    }
+
+    /// Keeps the round trip (a state sent to its command received, ns) of the next
+    /// `capacity` answered states; the room is taken now, so the cycle never allocates.
+    pub fn record_round_trips(&mut self, capacity: usize) {
+        self.round_trips = Vec::with_capacity(capacity);
+    }
+
+    /// The round trips kept so far, taken out.
+    pub fn take_round_trips(&mut self) -> Vec<u64> {
+        let capacity = self.round_trips.capacity();
+        std::mem::replace(&mut self.round_trips, Vec::with_capacity(capacity))
     }
 
     /// The robot's mode now.
@@ -287,13 +326,13 @@ impl VirtualPanda {
         Ok(())
     }
 
-    /// Serves until `stop` says so (asked once a cycle).
-    pub fn run(&mut self, mut stop: impl FnMut() -> bool) -> Result<ServeCounters, ServeError> {
-        while !stop() {
-            self.cycle()?;
-        }
+    /// Stops serving: a motion running is aborted (its `Move` answered so), the session ends;
+    /// what was counted.
+    pub fn finish(&mut self) -> ServeCounters {
+        // The robot's own stop: the motion is aborted, not ended by a reflex.
+        self.end_motion(status::moves::ABORTED);
         self.end_session("the server stops");
-        Ok(self.counters)
+        self.counters
     }
 
     fn hold_torque(&self) -> [f64; DOF] {
@@ -508,6 +547,7 @@ impl VirtualPanda {
                     self.mode = RobotMode::Move;
                     self.reflex_reason = [false; ERROR_COUNT];
                     self.on_time = 0;
+                    self.motion_age = 0;
                     self.lost_in_a_row = 0;
                     self.tau_d = [0.0; DOF];
                     status::moves::MOTION_STARTED
@@ -685,7 +725,19 @@ impl VirtualPanda {
             return;
         };
         let state = self.state_message();
+        if self.motion.is_some() {
+            self.motion_age += 1;
+            if self.motion_age > 100 {
+                let rate = state.control_command_success_rate;
+                let c = &mut self.counters;
+                c.lowest_success_rate = c.lowest_success_rate.min(rate);
+                c.success_rate_sum += rate;
+                c.success_rate_samples += 1;
+            }
+        }
         let mut bytes = [0u8; STATE_SIZE];
+        // Stamped before the send: the client may answer before the send returns.
+        self.sent_ns = monotonic_now_ns();
         if state.encode(&mut bytes).is_ok() && self.udp.send_to(&bytes, to).is_ok() {
             self.counters.states += 1;
         }
@@ -710,6 +762,9 @@ impl VirtualPanda {
                         if c.message_id != self.id || self.motion.is_none() {
                             self.counters.late += 1;
                             continue;
+                        }
+                        if self.round_trips.len() < self.round_trips.capacity() {
+                            self.round_trips.push(monotonic_now_ns() - self.sent_ns);
                         }
                         self.apply(&c);
                         self.answered = true;

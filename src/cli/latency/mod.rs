@@ -5,6 +5,7 @@
 
 mod control;
 mod cyclictest;
+mod fci;
 mod hist;
 mod ipc;
 mod load;
@@ -26,6 +27,9 @@ pub enum LatencyCommand {
     /// The arm cycle (model bundle, whole-body law, safety) and the base cycle (admittance)
     /// in the real-time loop, with their compute time.
     Control(control::ControlArgs),
+    /// The arm's round trip over the Panda's FCI on loopback (a virtual Panda), moca's
+    /// backend beside the real libfranka 0.9.2 in the same run.
+    Fci(fci::FciArgs),
     /// The other side of `moca latency ipc` (started by it).
     #[command(hide = true)]
     IpcEcho(ipc::EchoArgs),
@@ -55,6 +59,7 @@ pub fn run(cmd: LatencyCommand) -> Result<()> {
         LatencyCommand::Loop(a) => wakeup::run(a),
         LatencyCommand::Ipc(a) => ipc::run(a),
         LatencyCommand::Control(a) => control::run(a),
+        LatencyCommand::Fci(a) => fci::run(a),
         LatencyCommand::IpcEcho(a) => ipc::echo(a),
         LatencyCommand::LoadWorker(a) => load::worker(a),
     }
