@@ -488,3 +488,71 @@ fn franka_rs_finds_protocol_5_and_drives_the_virtual_panda() {
         assert!((a - b).abs() < 1e-3, "{q0:?} -> {:?}", s.q);
     }
 }
+
+#[test]
+fn the_franka_backend_names_why_a_robot_cannot_be_driven() {
+    use moca_hal::franka::client::{FrankaArm, FrankaConfig};
+    let _one = serial();
+    let open = |address: &str| {
+        FrankaArm::open(FrankaConfig {
+            address: address.parse().unwrap(),
+            timeout_ms: 100,
+            recover: false,
+            cutoff_hz: 100.0,
+        })
+        .err()
+        .expect("the backend must refuse")
+        .to_string()
+    };
+    // A robot of another system version refuses the connection with its own version.
+    {
+        let _server = Server::start("127.0.0.68", &["--protocol-version", "10"]);
+        let e = open("127.0.0.68");
+        assert!(e.contains("speaks FCI protocol 10"), "{e}");
+    }
+    // A server that accepts protocol 5 but sends states of another size (as a simulator of the
+    // FR3 that checks no version would).
+    let listener = std::net::TcpListener::bind("127.0.0.69:1337").unwrap();
+    let robot = std::thread::spawn(move || {
+        let (mut tcp, peer) = listener.accept().unwrap();
+        let mut request = [0u8; HEADER_SIZE + 4];
+        tcp.read_exact(&mut request).unwrap();
+        let h = Header::decode(&request[..HEADER_SIZE], "header").unwrap();
+        let port = u16::from_le_bytes([request[HEADER_SIZE + 2], request[HEADER_SIZE + 3]]);
+        let answer = Response::Connect(moca_hal::franka::protocol::ConnectResponse {
+            status: status::connect::SUCCESS,
+            version: VERSION,
+        });
+        tcp.write_all(&answer.encode(h.command_id)).unwrap();
+        let udp = UdpSocket::bind("127.0.0.69:0").unwrap();
+        for _ in 0..400 {
+            let _ = udp.send_to(&[0u8; 3000], (peer.ip(), port));
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    });
+    let e = open("127.0.0.69");
+    assert!(e.contains("datagrams of 3000 bytes"), "{e}");
+    robot.join().unwrap();
+    // Nobody there: the connection is refused, and the error says what to check.
+    let e = open("127.0.0.70");
+    assert!(e.contains("cannot connect to the FCI") && e.contains("FCI enabled in Desk"), "{e}");
+}
+
+#[test]
+fn virtual_pandas_run_side_by_side_on_loopback_addresses() {
+    let _one = serial();
+    let _a = Server::start("127.0.0.72", &[]);
+    let _b = Server::start("127.0.0.73", &[]);
+    let mut a = RawClient::connect("127.0.0.72");
+    let mut b = RawClient::connect("127.0.0.73");
+    a.start_torque_motion();
+    // One robot in motion, the other idle: each its own.
+    for _ in 0..100 {
+        let s = a.state();
+        a.command(s.message_id, [0.0; 7]);
+        assert_eq!(b.state().robot_mode, RobotMode::Idle);
+    }
+    assert_eq!(a.state().robot_mode, RobotMode::Move);
+    assert_eq!(a.robot.unwrap().ip().to_string(), "127.0.0.72");
+    assert_eq!(b.robot.unwrap().ip().to_string(), "127.0.0.73");
+}

@@ -90,6 +90,13 @@ fn fault(reason: impl Into<String>) -> HalError {
     }
 }
 
+fn wrong_protocol(size: usize) -> HalError {
+    fault(format!(
+        "the robot sends datagrams of {size} bytes where a protocol-5 state has {STATE_SIZE}: it speaks another FCI \
+         version (an FR3's?)"
+    ))
+}
+
 fn io_fault(what: &str) -> impl Fn(std::io::Error) -> HalError + '_ {
     move |e| fault(format!("{what}: {e}"))
 }
@@ -266,6 +273,8 @@ impl FrankaArm {
     /// The newest state: blocks for one, then takes any newer already queued.
     fn receive(&mut self) -> Result<(), HalError> {
         let mut got = false;
+        let deadline = monotonic_now_ns() + self.cfg.timeout_ms.max(1) * 1_000_000;
+        let mut wrong_size = None;
         loop {
             let n = if got {
                 // SAFETY: the buffer is valid for its length; MSG_DONTWAIT makes this one call
@@ -284,15 +293,23 @@ impl FrankaArm {
                 rc as usize
             } else {
                 match self.udp.recv_from(&mut self.datagram) {
+                    // Only the robot's datagrams are its states.
+                    Ok((_, from)) if from.ip() != self.cfg.address => {
+                        self.counters.malformed += 1;
+                        continue;
+                    }
                     Ok((n, from)) => {
                         self.robot_udp.get_or_insert(from);
                         n
                     }
                     Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
-                        return Err(HalError::Timeout {
-                            device: DEVICE,
-                            waited_ms: self.cfg.timeout_ms,
-                        })
+                        return Err(match wrong_size {
+                            Some(n) => wrong_protocol(n),
+                            None => HalError::Timeout {
+                                device: DEVICE,
+                                waited_ms: self.cfg.timeout_ms,
+                            },
+                        });
                     }
                     Err(e) if e.kind() == ErrorKind::Interrupted => continue,
                     Err(e) => return Err(fault(format!("UDP receive: {e}"))),
@@ -300,6 +317,12 @@ impl FrankaArm {
             };
             if n != STATE_SIZE {
                 self.counters.malformed += 1;
+                wrong_size = Some(n);
+                // Datagrams that are never a state, past the timeout: the robot speaks another
+                // protocol (or is not a Panda).
+                if !got && monotonic_now_ns() > deadline {
+                    return Err(wrong_protocol(n));
+                }
                 continue;
             }
             let Ok(s) = RobotState::decode(&self.datagram[..n], "robot state") else {

@@ -502,6 +502,19 @@ impl Response {
         }
     }
 
+    /// The answer to `command` that carries only `status`: for `Connect` and
+    /// `GetCartesianLimit` their own answer with the rest zero.
+    pub fn with_status(command: Command, status: u8) -> Self {
+        match command {
+            Command::Connect => Response::Connect(ConnectResponse { status, version: VERSION }),
+            Command::GetCartesianLimit => Response::CartesianLimit(CartesianLimitResponse {
+                status,
+                ..CartesianLimitResponse::default()
+            }),
+            c => Response::Status(c, status),
+        }
+    }
+
     /// Its status code.
     pub fn status(&self) -> u8 {
         match self {
@@ -520,10 +533,16 @@ impl Response {
         }
     }
 
-    /// The whole message answering id `command_id`.
+    /// The whole message answering id `command_id` (build a bare status with
+    /// [`Response::with_status`], which gives `Connect` and `GetCartesianLimit` their own).
     pub fn encode(&self, command_id: u32) -> Vec<u8> {
         let command = self.command();
-        let size = HEADER_SIZE + Self::payload_size(command);
+        let size = HEADER_SIZE
+            + match self {
+                Response::Connect(_) => ConnectResponse::SIZE,
+                Response::CartesianLimit(_) => CartesianLimitResponse::SIZE,
+                Response::Status(..) => 1,
+            };
         let mut out = vec![0u8; size];
         let mut w = Writer::new(&mut out);
         Header {

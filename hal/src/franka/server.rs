@@ -497,7 +497,8 @@ impl VirtualPanda {
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         let command = request.command();
         if !connected && command != Command::Connect {
-            self.respond(Response::Status(command, 1), id);
+            // Every command's status 1 is "not possible" (rejected).
+            self.respond(Response::with_status(command, 1), id);
             return;
         }
         let answer = match request {
