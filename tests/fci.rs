@@ -535,7 +535,10 @@ fn the_franka_backend_names_why_a_robot_cannot_be_driven() {
     robot.join().unwrap();
     // Nobody there: the connection is refused, and the error says what to check.
     let e = open("127.0.0.70");
-    assert!(e.contains("cannot connect to the FCI") && e.contains("FCI enabled in Desk"), "{e}");
+    assert!(
+        e.contains("cannot connect to the FCI") && e.contains("FCI enabled in Desk"),
+        "{e}"
+    );
 }
 
 #[test]

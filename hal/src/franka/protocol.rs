@@ -506,7 +506,10 @@ impl Response {
     /// `GetCartesianLimit` their own answer with the rest zero.
     pub fn with_status(command: Command, status: u8) -> Self {
         match command {
-            Command::Connect => Response::Connect(ConnectResponse { status, version: VERSION }),
+            Command::Connect => Response::Connect(ConnectResponse {
+                status,
+                version: VERSION,
+            }),
             Command::GetCartesianLimit => Response::CartesianLimit(CartesianLimitResponse {
                 status,
                 ..CartesianLimitResponse::default()
