@@ -268,6 +268,19 @@ impl RawClient {
         RobotState::decode(&buf[..n], "state").unwrap()
     }
 
+    /// The newest state: the next one, then any queued behind it (a test that answers must
+    /// answer the newest, as libfranka does, or its answers come late).
+    fn newest_state(&mut self) -> RobotState {
+        let mut s = self.state();
+        self.udp.set_nonblocking(true).unwrap();
+        let mut buf = [0u8; STATE_SIZE];
+        while let Ok((n, _)) = self.udp.recv_from(&mut buf) {
+            s = RobotState::decode(&buf[..n], "state").unwrap();
+        }
+        self.udp.set_nonblocking(false).unwrap();
+        s
+    }
+
     fn start_torque_motion(&mut self) -> u32 {
         let id = self.send(&Request::Move(MoveRequest {
             controller_mode: MoveControllerMode::ExternalController,
@@ -295,18 +308,19 @@ impl RawClient {
         self.raw(&bytes);
     }
 
-    /// Answers states with `reply` until the robot leaves its motion; the state that shows it.
-    fn until_reflex(&mut self, mut reply: impl FnMut(&RawClient, &RobotState)) -> (RobotState, usize) {
+    /// Answers the newest states with `reply` until the robot leaves its motion; the state
+    /// that shows it, and how many states the robot sent from the first answered to it.
+    fn until_reflex(&mut self, mut reply: impl FnMut(&RawClient, &RobotState)) -> (RobotState, u64) {
         let deadline = Instant::now() + Duration::from_secs(5);
-        let mut n = 0;
+        let mut first = None;
         loop {
-            let s = self.state();
+            let s = self.newest_state();
+            let first = *first.get_or_insert(s.message_id);
             if s.robot_mode != RobotMode::Move {
-                return (s, n);
+                return (s, s.message_id - first);
             }
             assert!(Instant::now() < deadline, "no reflex");
             reply(self, &s);
-            n += 1;
         }
     }
 }
@@ -320,7 +334,7 @@ fn bad_datagrams_count_as_lost_commands_and_stop_the_motion() {
     // A few good answers first, then only datagrams the robot cannot take: short, oversized,
     // and well-formed ones answering another state.
     for _ in 0..50 {
-        let s = c.state();
+        let s = c.newest_state();
         c.command(s.message_id, [0.0; 7]);
     }
     let mut kind = 0;
@@ -551,11 +565,60 @@ fn virtual_pandas_run_side_by_side_on_loopback_addresses() {
     a.start_torque_motion();
     // One robot in motion, the other idle: each its own.
     for _ in 0..100 {
-        let s = a.state();
+        let s = a.newest_state();
         a.command(s.message_id, [0.0; 7]);
-        assert_eq!(b.state().robot_mode, RobotMode::Idle);
+        assert_eq!(b.newest_state().robot_mode, RobotMode::Idle);
     }
-    assert_eq!(a.state().robot_mode, RobotMode::Move);
+    assert_eq!(a.newest_state().robot_mode, RobotMode::Move);
     assert_eq!(a.robot.unwrap().ip().to_string(), "127.0.0.72");
     assert_eq!(b.robot.unwrap().ip().to_string(), "127.0.0.73");
+}
+
+#[test]
+fn the_franka_backend_fails_on_a_reflex_or_recovers_when_told_to() {
+    use moca_hal::devices::Arm;
+    use moca_hal::franka::client::{FrankaArm, FrankaConfig};
+    let _one = serial();
+    let _server = Server::start("127.0.0.74", &[]);
+    for recover in [false, true] {
+        let mut arm = FrankaArm::open(FrankaConfig {
+            address: "127.0.0.74".parse().unwrap(),
+            timeout_ms: 100,
+            recover,
+            cutoff_hz: 100.0,
+        })
+        .unwrap();
+        for _ in 0..200 {
+            arm.read_state().unwrap();
+            arm.write_torque(&[0.0; 7]).unwrap();
+        }
+        // The loop stalls for 50 ms: more than 20 states go unanswered.
+        std::thread::sleep(Duration::from_millis(50));
+        let next = arm.read_state();
+        if recover {
+            next.unwrap();
+            arm.write_torque(&[0.0; 7]).unwrap();
+            for _ in 0..200 {
+                arm.read_state().unwrap();
+                arm.write_torque(&[0.0; 7]).unwrap();
+            }
+            // One at opening (the robot still in the reflex of the run before), one now.
+            assert_eq!(arm.counters().recoveries, 2);
+        } else {
+            let e = next.expect_err("a reflex must fail the arm").to_string();
+            assert!(e.contains("communication_constraints_violation"), "{e}");
+            // The robot stays in its reflex until someone recovers it: the next client must.
+            drop(arm);
+            let e = FrankaArm::open(FrankaConfig {
+                address: "127.0.0.74".parse().unwrap(),
+                timeout_ms: 100,
+                recover: false,
+                cutoff_hz: 100.0,
+            })
+            .err()
+            .expect("a robot in its reflex")
+            .to_string();
+            assert!(e.contains("reflex"), "{e}");
+        }
+    }
 }
