@@ -88,6 +88,8 @@ pub enum Backend {
     Replay,
     /// The Panda over its FCI (`[devices.franka]` says where).
     Franka,
+    /// The Summit's driver over ROS 2 (`[devices.ros2]` says where).
+    Ros2,
 }
 
 impl Backend {
@@ -97,6 +99,7 @@ impl Backend {
             "sim" => Some(Backend::Sim),
             "replay" => Some(Backend::Replay),
             "franka" => Some(Backend::Franka),
+            "ros2" => Some(Backend::Ros2),
             _ => None,
         }
     }
@@ -107,6 +110,7 @@ impl Backend {
             Backend::Sim => "sim",
             Backend::Replay => "replay",
             Backend::Franka => "franka",
+            Backend::Ros2 => "ros2",
         }
     }
 }
@@ -119,7 +123,7 @@ pub struct DevicesConfig {
     pub arm: Backend,
     /// The hand (the arm node's): `sim`.
     pub gripper: Backend,
-    /// The Summit (the base node's): `sim`.
+    /// The Summit (the base node's): `sim` or `ros2`.
     pub base: Backend,
     /// The laser (the base node's): `sim`.
     pub laser: Backend,
@@ -133,6 +137,53 @@ pub struct DevicesConfig {
     pub replay: ReplayConfig,
     /// Where the `franka` arm is, and how it is driven.
     pub franka: FrankaDeviceConfig,
+    /// Where the `ros2` base's driver is.
+    pub ros2: Ros2DeviceConfig,
+}
+
+/// The `ros2` base backend (`[devices.ros2]`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ros2DeviceConfig {
+    /// `ROS_DOMAIN_ID` (0..=232, ROS 2's range).
+    pub domain_id: i32,
+    /// The driver's velocity topic.
+    pub cmd_vel: String,
+    /// The driver's odometry topic.
+    pub odom: String,
+    /// The network interface DDS runs on (none: the transport's choice).
+    pub interface: Option<String>,
+    /// Odometry older than this is stale: the base commands zero (ms).
+    pub odometry_timeout_ms: u64,
+    /// `moca sim` serves the sim world's base behind the driver's topics itself (`moca ros2
+    /// base-sim --world`); off, the driver is the robot's, or one started by hand.
+    pub simulate: bool,
+}
+
+impl Default for Ros2DeviceConfig {
+    fn default() -> Self {
+        let r = moca_hal::summit::dds::Ros2Config::default();
+        Self {
+            domain_id: r.domain_id,
+            cmd_vel: r.cmd_vel,
+            odom: r.odom,
+            interface: None,
+            odometry_timeout_ms: 100,
+            simulate: true,
+        }
+    }
+}
+
+impl Ros2DeviceConfig {
+    /// The graph it names.
+    pub fn graph(&self) -> moca_hal::summit::dds::Ros2Config {
+        moca_hal::summit::dds::Ros2Config {
+            domain_id: self.domain_id,
+            cmd_vel: self.cmd_vel.clone(),
+            odom: self.odom.clone(),
+            interface: self.interface.clone(),
+        }
+    }
 }
 
 /// The `franka` arm backend (`[devices.franka]`).
@@ -199,6 +250,7 @@ impl Default for DevicesConfig {
             arm_timeout_ms: 100,
             replay: ReplayConfig::default(),
             franka: FrankaDeviceConfig::default(),
+            ros2: Ros2DeviceConfig::default(),
         }
     }
 }
@@ -242,7 +294,7 @@ impl DevicesConfig {
                 .split_once('=')
                 .with_context(|| format!("--devices `{item}`: give device=backend, e.g. arm=replay"))?;
             let b = Backend::parse(backend.trim())
-                .with_context(|| format!("--devices `{item}`: no backend `{backend}` (sim, replay, franka)"))?;
+                .with_context(|| format!("--devices `{item}`: no backend `{backend}` (sim, replay, franka, ros2)"))?;
             self.set(device.trim(), b)?;
         }
         self.validate()
@@ -255,6 +307,7 @@ impl DevicesConfig {
             let has = match name {
                 "arm" => &[Backend::Sim, Backend::Replay, Backend::Franka][..],
                 "camera" => &[Backend::Sim, Backend::Replay][..],
+                "base" => &[Backend::Sim, Backend::Ros2][..],
                 _ => &[Backend::Sim][..],
             };
             if !has.contains(&backend) {
@@ -285,6 +338,26 @@ impl DevicesConfig {
                 self.franka.address
             );
         }
+        let r = &self.ros2;
+        if !(0..=232).contains(&r.domain_id) {
+            bail!("devices.ros2.domain_id = {}: ROS 2's domains are 0..=232", r.domain_id);
+        }
+        for (key, topic) in [("cmd_vel", &r.cmd_vel), ("odom", &r.odom)] {
+            let ok = !topic.is_empty()
+                && topic
+                    .trim_start_matches('/')
+                    .split('/')
+                    .all(|t| !t.is_empty() && t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'));
+            if !ok {
+                bail!("devices.ros2.{key} = {topic:?}: not a ROS topic name (letters, digits, _ and /)");
+            }
+        }
+        if !(1..=10_000).contains(&r.odometry_timeout_ms) {
+            bail!(
+                "devices.ros2.odometry_timeout_ms = {}: must be in 1..=10000",
+                r.odometry_timeout_ms
+            );
+        }
         if !(1..=10_000).contains(&self.arm_timeout_ms) {
             bail!("devices.arm_timeout_ms = {}: must be in 1..=10000", self.arm_timeout_ms);
         }
@@ -293,7 +366,19 @@ impl DevicesConfig {
 
     /// Whether any device runs on the sim world (then the world node runs too).
     pub fn any_sim(&self) -> bool {
-        DEVICES.iter().any(|d| self.backend(d) == Some(Backend::Sim)) || self.simulated_franka()
+        DEVICES.iter().any(|d| self.backend(d) == Some(Backend::Sim))
+            || self.simulated_franka()
+            || self.simulated_ros2()
+    }
+
+    /// The base is a `ros2` one that `moca sim` serves on the sim world's base.
+    pub fn simulated_ros2(&self) -> bool {
+        self.base == Backend::Ros2 && self.ros2.simulate
+    }
+
+    /// The world's base plant is driven (by the sim base backend, or a simulated driver on it).
+    pub fn world_drives_base(&self) -> bool {
+        self.base == Backend::Sim || self.simulated_ros2()
     }
 
     /// The arm is a `franka` one that `moca sim` serves on the sim world's arm.

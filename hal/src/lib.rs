@@ -17,5 +17,6 @@ pub mod file;
 pub mod franka;
 pub mod replay;
 pub mod sim;
+pub mod summit;
 
 pub use devices::*;

@@ -11,6 +11,7 @@
 //! - [`process`]: one loop on its own real-time thread, statistics published;
 //! - [`rt`]: SCHED_FIFO, pinning, memory locking, stack pre-faulting;
 //! - [`signals`]: SIGINT/SIGTERM as a stop flag;
+//! - [`slot`]: a lock-free latest-value slot between two threads of one process;
 //! - [`supervisor`]: starts, watches, stops and restarts processes;
 //! - [`instance`]: one run per instance, the supervisor holding its lock;
 //! - [`check`]: `moca check-rt`.
@@ -26,6 +27,7 @@ pub mod port;
 pub mod process;
 pub mod rt;
 pub mod signals;
+pub mod slot;
 pub mod stats;
 pub mod supervisor;
 pub mod topic;

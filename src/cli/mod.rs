@@ -8,6 +8,7 @@ mod model;
 mod plan;
 mod process;
 mod recording;
+mod ros2;
 mod sim;
 mod up;
 mod vision;
@@ -56,6 +57,9 @@ enum Command {
     /// The Panda's FCI: `serve` a virtual Panda on it.
     #[command(subcommand)]
     Fci(fci::FciCommand),
+    /// The Summit over ROS 2: `base-sim`, a simulated Robotnik driver.
+    #[command(subcommand)]
+    Ros2(ros2::Ros2Command),
     /// Demo hard-real-time process: 1 kHz state publisher that reads a command.
     DemoRt(demo::DemoRtArgs),
     /// Demo soft-real-time process: reads the state, checks it, answers with a command.
@@ -83,6 +87,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Process(args) => process::run(args),
         Command::Latency(cmd) => latency::run(cmd),
         Command::Fci(cmd) => fci::run(cmd),
+        Command::Ros2(cmd) => ros2::run(cmd),
         Command::DemoRt(args) => demo::run_rt(args),
         Command::DemoSoft(args) => demo::run_soft(args),
     }

@@ -61,6 +61,28 @@ fn specs(o: &Options) -> Vec<ProcessSpec> {
             stops_all_on_failure: true,
         }
     });
+    // The simulated Summit driver on the world's base, before the base node that talks to it.
+    let ros2 = cfg.devices.simulated_ros2().then(|| {
+        let mut args: Vec<String> = vec!["ros2".into(), "base-sim".into(), "--world".into()];
+        args.extend(o.node_args.iter().cloned());
+        if let (true, Some(p)) = (o.realtime, cfg.realtime.of(graph::WORLD.name)) {
+            args.extend([
+                "--priority".into(),
+                p.priority.to_string(),
+                "--cpu".into(),
+                p.cpu.to_string(),
+            ]);
+        }
+        ProcessSpec {
+            name: ROS2_PROCESS.into(),
+            args,
+            restart: RestartPolicy::Never,
+            max_restarts: 0,
+            restart_delay_ms: 0,
+            stops_all: false,
+            stops_all_on_failure: true,
+        }
+    });
     let nodes = graph::NODES
         .iter()
         .rev()
@@ -87,12 +109,16 @@ fn specs(o: &Options) -> Vec<ProcessSpec> {
                 stops_all_on_failure: true,
             }
         });
-    fci.into_iter().chain(nodes).collect()
+    fci.into_iter().chain(ros2).chain(nodes).collect()
 }
 
 fn cfg_fci(run: &Run) -> bool {
     run.config.devices.simulated_franka()
 }
+
+/// The process of the simulated Summit driver that serves the world's base
+/// (`devices.ros2.simulate`).
+pub const ROS2_PROCESS: &str = "ros2";
 
 /// The process of the virtual Panda that serves the world's arm (`devices.franka.simulate`).
 pub const FCI_PROCESS: &str = "fci";

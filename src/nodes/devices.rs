@@ -7,6 +7,7 @@ use moca_hal::devices::{Arm, Base, Button, Gripper, Laser, StereoCamera};
 use moca_hal::franka::client::{FrankaArm, FrankaConfig};
 use moca_hal::replay::{ArmReplay, ArmReplayPacing, OpenPoseReplay};
 use moca_hal::sim::backend::{SimArm, SimBase, SimButton, SimCamera, SimGripper, SimLaser};
+use moca_hal::summit::ros2_base::{Ros2Base, Ros2BaseConfig};
 use moca_runtime::clock::{Clock, MonotonicClock, VirtualClock};
 use moca_runtime::port::Bus;
 
@@ -94,6 +95,7 @@ impl<B: Bus + 'static> Devices<'_, B> {
                 .map(|a| Box::new(a) as Box<dyn Arm>)
                 .map_err(Into::into)
             }
+            other => Err(anyhow::anyhow!("the arm has no {} backend", other.name())),
         };
         Self::opened("arm", d.arm, r)
     }
@@ -124,14 +126,31 @@ impl<B: Bus + 'static> Devices<'_, B> {
 
     /// The base.
     pub fn base(&self) -> Result<Box<dyn Base>> {
-        let b = self.config.devices.base;
-        Self::opened(
-            "base",
-            b,
-            SimBase::open(self.bus, self.clock.boxed())
+        let d = &self.config.devices;
+        let r: Result<Box<dyn Base>> = match d.base {
+            Backend::Ros2 => {
+                if matches!(self.clock, ExecutorClock::Virtual(_)) {
+                    anyhow::bail!(
+                        "a base over ROS 2 runs in real time: not in the lockstep (run moca sim without --lockstep)"
+                    );
+                }
+                Ros2Base::open(
+                    Ros2BaseConfig {
+                        ros: d.ros2.graph(),
+                        odometry_timeout_ms: d.ros2.odometry_timeout_ms,
+                        ..Ros2BaseConfig::default()
+                    },
+                    self.clock.boxed(),
+                )
+                .map(|b| Box::new(b) as Box<dyn Base>)
+                .map_err(Into::into)
+            }
+            Backend::Sim => SimBase::open(self.bus, self.clock.boxed())
                 .map(|g| Box::new(g) as Box<dyn Base>)
                 .map_err(Into::into),
-        )
+            other => Err(anyhow::anyhow!("the base has no {} backend", other.name())),
+        };
+        Self::opened("base", d.base, r)
     }
 
     /// The laser.
@@ -165,7 +184,7 @@ impl<B: Bus + 'static> Devices<'_, B> {
                     .map(|c| Box::new(c.on_clock(clock)) as Box<dyn StereoCamera>)
                     .map_err(Into::into)
             }
-            Backend::Franka => Err(anyhow::anyhow!("the camera has no franka backend")),
+            other => Err(anyhow::anyhow!("the camera has no {} backend", other.name())),
         };
         Self::opened("camera", d.camera, r)
     }

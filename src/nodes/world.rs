@@ -7,7 +7,7 @@
 
 use super::devices::ExecutorClock;
 use super::{Edge, Node, Read};
-use crate::config::{Backend, MocaConfig};
+use crate::config::MocaConfig;
 use crate::graph;
 use anyhow::Result;
 use moca_hal::devices::HalError;
@@ -273,7 +273,8 @@ impl<B: Bus> WorldEdge<B> {
                     .world_drives_arm()
                     .then(|| bus.reader(&link::ARM_TORQUE))
                     .transpose()?,
-                twist: (d.base == Backend::Sim)
+                twist: d
+                    .world_drives_base()
                     .then(|| bus.reader(&link::BASE_TWIST))
                     .transpose()?,
                 followme: bus.reader(&graph::FOLLOWME_STATE)?,

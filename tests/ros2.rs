@@ -1,0 +1,338 @@
+//! The Summit over ROS 2: moca's `ros2` base backend and `moca ros2 base-sim` against each other
+//! and against Eclipse Cyclone DDS (PyPI `cyclonedds` 11, in the virtual environment `.ci/run`
+//! makes at `target/venv-cyclone`), nobody's code here. Every test runs in a network namespace
+//! of its own: it re-executes itself under `unshare --net` with only the loopback up (multicast
+//! routed on it), so DDS discovery and data never leave the namespace. The tests run one at a
+//! time.
+
+use moca_hal::devices::{Base, HalError};
+use moca_hal::summit::dds::Ros2Config;
+use moca_hal::summit::ros2_base::{Ros2Base, Ros2BaseConfig};
+use moca_runtime::clock::MonotonicClock;
+use serde_json::Value;
+use std::io::{BufRead, BufReader};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+mod common;
+use common::MOCA;
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+const INSIDE: &str = "MOCA_TEST_IN_NETNS";
+/// Brings the namespace's loopback up with multicast routed on it, then runs the test.
+const SETUP: &str =
+    "ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && exec \"$0\" \"$@\"";
+
+/// Runs test `name`'s `body` in a network namespace of its own.
+fn in_own_netns(name: &str, body: impl FnOnce()) {
+    if std::env::var_os(INSIDE).is_some() {
+        body();
+        return;
+    }
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let status = Command::new("unshare")
+        .args(["--net", "sh", "-c", SETUP])
+        .arg(std::env::current_exe().unwrap())
+        .args([name, "--exact", "--nocapture", "--test-threads", "1"])
+        .env(INSIDE, "1")
+        .status()
+        .expect("unshare (util-linux) runs the test in its own network namespace");
+    assert!(status.success(), "{name} failed in its network namespace");
+}
+
+/// A `moca ros2 base-sim` of its own plant, killed when dropped; its counters line once ended.
+struct Driver(Child);
+
+impl Driver {
+    fn start(seconds: f64) -> Driver {
+        let mut child = Command::new(MOCA)
+            .args(["ros2", "base-sim", "--duration", &seconds.to_string()])
+            .stderr(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+        loop {
+            let line = lines.next().expect("the driver ended before serving").unwrap();
+            if line.contains("simulated Summit driver") {
+                break;
+            }
+        }
+        std::thread::spawn(move || for _ in lines.by_ref() {});
+        Driver(child)
+    }
+
+    /// Waits for its end; what it printed.
+    fn finish(mut self) -> String {
+        let mut out = String::new();
+        std::io::Read::read_to_string(self.0.stdout.as_mut().unwrap(), &mut out).unwrap();
+        let _ = self.0.wait();
+        out
+    }
+}
+
+impl Drop for Driver {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn backend() -> Ros2Base {
+    Ros2Base::open(
+        Ros2BaseConfig {
+            ros: Ros2Config::default(),
+            ..Ros2BaseConfig::default()
+        },
+        Box::new(MonotonicClock),
+    )
+    .unwrap()
+}
+
+/// Drives `base` with `twist` every 1 ms for `seconds`; the odometry it read last.
+fn drive(base: &mut Ros2Base, twist: [f64; 3], seconds: f64) -> Option<moca_msgs::Odometry> {
+    let end = Instant::now() + Duration::from_secs_f64(seconds);
+    let mut last = None;
+    while Instant::now() < end {
+        base.write_twist(&twist).unwrap();
+        if let Ok(Some(o)) = base.read_odometry() {
+            last = Some(o);
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    last
+}
+
+fn cyclone(mode: &str, seconds: f64) -> Value {
+    let py = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/venv-cyclone/bin/python");
+    assert!(
+        py.exists(),
+        "{} is missing: .ci/run makes it (python3 -m venv target/venv-cyclone && \
+         target/venv-cyclone/bin/pip install 'cyclonedds==11.*')",
+        py.display()
+    );
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/ros2/cyclone_peer.py");
+    let out = std::env::temp_dir().join(format!("moca-cyclone-{mode}-{}.json", std::process::id()));
+    let run = Command::new(py)
+        .arg(script)
+        .arg(mode)
+        .arg(&out)
+        .arg(seconds.to_string())
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let v = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let _ = std::fs::remove_file(out);
+    v
+}
+
+#[test]
+fn the_backend_drives_the_simulated_driver_whose_watchdog_stops_the_base() {
+    in_own_netns(
+        "the_backend_drives_the_simulated_driver_whose_watchdog_stops_the_base",
+        || {
+            let driver = Driver::start(8.0);
+            let mut base = backend();
+            // Discovery, then 2 s at 0.3 m/s.
+            drive(&mut base, [0.0; 3], 1.0);
+            let start = drive(&mut base, [0.0; 3], 0.1).expect("odometry over DDS");
+            let moving = drive(&mut base, [0.3, 0.0, 0.0], 2.0).unwrap();
+            let travelled = moving.pose[0] - start.pose[0];
+            assert!(
+                (0.4..=0.65).contains(&travelled),
+                "travelled {travelled} m in 2 s at 0.3 m/s"
+            );
+            assert!((moving.twist[0] - 0.3).abs() < 0.05, "{:?}", moving.twist);
+            // Our commands stop: within the driver's 0.2 s watchdog and the drive's lag the
+            // base stands.
+            std::thread::sleep(Duration::from_millis(800));
+            let o = base.read_odometry().unwrap().unwrap();
+            assert!(
+                o.twist[0].abs() < 0.02,
+                "still moving at {:?} after the watchdog",
+                o.twist
+            );
+            drop(base);
+            // The driver gone, the odometry goes stale and says so.
+            let mut base = backend();
+            drive(&mut base, [0.0; 3], 0.5);
+            drop(driver);
+            std::thread::sleep(Duration::from_millis(300));
+            match base.read_odometry() {
+                Err(HalError::Stale { age_ms, .. }) => assert!(age_ms >= 100, "{age_ms}"),
+                other => panic!("odometry of a dead driver: {other:?}"),
+            }
+        },
+    );
+}
+
+#[test]
+#[ignore = "Cyclone 11 does not match dust_dds 0.16 endpoints: their XTypes minimal type hashes differ for the same type (issue 19)"]
+fn cyclone_dds_receives_mocas_cmd_vel() {
+    in_own_netns("cyclone_dds_receives_mocas_cmd_vel", || {
+        let writer = std::thread::spawn(move || {
+            let mut base = backend();
+            drive(&mut base, [0.25, -0.1, 0.3], 4.0);
+        });
+        let v = cyclone("listen-cmd-vel", 3.0);
+        writer.join().unwrap();
+        assert_eq!(v["twist_type"], "geometry_msgs::msg::dds_::Twist_");
+        let twists = v["twists"].as_array().unwrap();
+        assert!(twists.len() > 50, "{} twists", twists.len());
+        for t in twists {
+            let t: Vec<f64> = t.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            assert_eq!(t, [0.25, -0.1, 0.0, 0.0, 0.0, 0.3]);
+        }
+    });
+}
+
+#[test]
+#[ignore = "Cyclone 11 does not match dust_dds 0.16 endpoints: their XTypes minimal type hashes differ for the same type (issue 19)"]
+fn cyclone_dds_drives_the_simulated_driver() {
+    in_own_netns("cyclone_dds_drives_the_simulated_driver", || {
+        let driver = Driver::start(6.0);
+        let v = cyclone("drive", 4.0);
+        let odometry = v["odometry"].as_array().unwrap();
+        assert!(odometry.len() > 200, "{} odometry messages", odometry.len());
+        let last = odometry.last().unwrap();
+        let (x, yaw) = (last[0].as_f64().unwrap(), last[2].as_f64().unwrap());
+        assert!(x > 0.5, "the base went {x} m");
+        assert!((0.4..1.0).contains(&yaw), "turned {yaw} rad at 0.2 rad/s");
+        assert_eq!(last[5], "odom");
+        assert_eq!(last[6], "base_footprint");
+        let out = driver.finish();
+        assert!(out.contains("refused 0"), "{out}");
+    });
+}
+
+#[test]
+#[ignore = "Cyclone 11 does not match dust_dds 0.16 endpoints: their XTypes minimal type hashes differ for the same type (issue 19)"]
+fn mocas_backend_takes_cyclones_odometry_and_sees_it_stop() {
+    in_own_netns("mocas_backend_takes_cyclones_odometry_and_sees_it_stop", || {
+        let mut base = backend();
+        let peer = std::thread::spawn(|| cyclone("odometry", 3.0));
+        let end = Instant::now() + Duration::from_secs(3);
+        let mut xs = Vec::new();
+        while Instant::now() < end {
+            base.write_twist(&[0.1, 0.0, 0.0]).unwrap();
+            if let Ok(Some(o)) = base.read_odometry() {
+                xs.push(o.pose[0]);
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let v = peer.join().unwrap();
+        assert!(xs.len() > 500, "{} odometry readings", xs.len());
+        assert!(xs.windows(2).all(|w| w[1] >= w[0]), "the pose went back");
+        assert!(*xs.last().unwrap() > 0.5, "x {}", xs.last().unwrap());
+        assert!(v["twists_while_publishing"].as_u64().unwrap() > 50, "{v}");
+        // The peer stopped publishing: stale.
+        std::thread::sleep(Duration::from_millis(200));
+        assert!(matches!(base.read_odometry(), Err(HalError::Stale { .. })));
+    });
+}
+
+#[test]
+#[ignore = "Cyclone 11 does not match dust_dds 0.16 endpoints: their XTypes minimal type hashes differ for the same type (issue 19)"]
+fn the_simulated_driver_refuses_nan_and_absurd_twists() {
+    in_own_netns("the_simulated_driver_refuses_nan_and_absurd_twists", || {
+        let driver = Driver::start(4.0);
+        cyclone("bad-twists", 2.0);
+        let out = driver.finish();
+        let refused: u64 = out
+            .split("refused ")
+            .nth(1)
+            .and_then(|s| s.split(';').next())
+            .and_then(|s| s.trim().parse().ok())
+            .unwrap_or_else(|| panic!("{out}"));
+        assert_eq!(refused, 49, "{out}");
+        assert!(!out.contains("taken 0,"), "{out}");
+    });
+}
+
+#[test]
+fn bad_twists_and_jumping_odometry_from_a_peer_are_refused() {
+    use moca_hal::summit::dds;
+    use moca_hal::summit::ros2_msgs::{self, Twist, Vector3};
+    in_own_netns("bad_twists_and_jumping_odometry_from_a_peer_are_refused", || {
+        // A peer of our own DDS stack sending what no driver should get: NaN and absurd twists.
+        let driver = Driver::start(4.0);
+        let cfg = Ros2Config::default();
+        let p = dds::participant(&cfg).unwrap();
+        let twists = dds::writer::<Twist>(&p, &cfg.cmd_vel, ros2_msgs::TWIST_TYPE, 10).unwrap();
+        std::thread::sleep(Duration::from_millis(1000));
+        for k in 0..20 {
+            let x = if k % 2 == 0 { f64::NAN } else { 1e6 };
+            twists
+                .write(
+                    Twist {
+                        linear: Vector3 { x, y: 0.0, z: 0.0 },
+                        angular: Vector3::default(),
+                    },
+                    None,
+                )
+                .unwrap();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        let out = driver.finish();
+        assert!(out.contains("refused 20;"), "{out}");
+        assert!(out.contains("taken 0,"), "{out}");
+        // And odometry that jumps 5 m between two messages, to the base backend.
+        let mut base = backend();
+        let odom = dds::writer::<ros2_msgs::Odometry>(&p, &cfg.odom, ros2_msgs::ODOMETRY_TYPE, 10).unwrap();
+        std::thread::sleep(Duration::from_millis(1000));
+        let mut seen = Vec::new();
+        for k in 0..60 {
+            let mut m = ros2_msgs::Odometry::default();
+            m.pose.pose.orientation = ros2_msgs::quaternion_of_yaw(0.0);
+            m.pose.pose.position.x = if k == 30 { 5.0 } else { 0.001 * k as f64 };
+            if k == 40 {
+                m.pose.pose.position.y = f64::NAN;
+            }
+            odom.write(m, None).unwrap();
+            std::thread::sleep(Duration::from_millis(10));
+            if let Ok(Some(o)) = base.read_odometry() {
+                seen.push(o.pose[0]);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+        assert!(!seen.is_empty());
+        assert!(seen.iter().all(|x| *x < 1.0), "a jump was taken: {seen:?}");
+        let [_, taken, refused, _] = base.counters();
+        assert!(taken >= 50, "{taken} taken");
+        // The jump out, the jump back, and the NaN.
+        assert_eq!(refused, 3, "{refused} refused");
+    });
+}
+
+#[test]
+fn the_papers_experiment_meets_its_checks_with_the_base_behind_dds() {
+    in_own_netns(
+        "the_papers_experiment_meets_its_checks_with_the_base_behind_dds",
+        || {
+            let pid = std::process::id();
+            let dir = std::env::temp_dir().join(format!("moca-ros2-sim-{pid}"));
+            let (stdout, _) = common::sim(
+                &dir,
+                &[
+                    "--seed",
+                    "1",
+                    "--devices",
+                    "base=ros2",
+                    "--instance",
+                    &format!("ros2{pid}"),
+                ],
+            );
+            let failed: Vec<&str> = stdout.lines().filter(|l| l.trim_end().ends_with("FAILED")).collect();
+            assert!(failed.is_empty(), "{stdout}");
+            assert!(stdout.contains("on_carriage"), "{stdout}");
+            let _ = std::fs::remove_dir_all(&dir);
+        },
+    );
+}
