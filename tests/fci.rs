@@ -558,7 +558,8 @@ fn the_franka_backend_names_why_a_robot_cannot_be_driven() {
 #[test]
 fn virtual_pandas_run_side_by_side_on_loopback_addresses() {
     let _one = serial();
-    let _a = Server::start("127.0.0.72", &[]);
+    // The test's own loop is not real-time: the robot in motion tolerates its stalls.
+    let _a = Server::start("127.0.0.72", &["--lost-commands", "1000"]);
     let _b = Server::start("127.0.0.73", &[]);
     let mut a = RawClient::connect("127.0.0.72");
     let mut b = RawClient::connect("127.0.0.73");

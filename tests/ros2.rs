@@ -3,7 +3,7 @@
 //! makes at `target/venv-cyclone`), nobody's code here. Every test runs in a network namespace
 //! of its own: it re-executes itself under `unshare --net` with only the loopback up (multicast
 //! routed on it), so DDS discovery and data never leave the namespace. The tests run one at a
-//! time.
+//! time. Each tests its peer on the wire: a wrong type name or QoS would match nothing.
 
 use moca_hal::devices::{Base, HalError};
 use moca_hal::summit::dds::Ros2Config;
@@ -35,7 +35,15 @@ fn in_own_netns(name: &str, body: impl FnOnce()) {
     let status = Command::new("unshare")
         .args(["--net", "sh", "-c", SETUP])
         .arg(std::env::current_exe().unwrap())
-        .args([name, "--exact", "--nocapture", "--test-threads", "1"])
+        // The outer run chose to run it: inside, it runs whether or not it is ignored.
+        .args([
+            name,
+            "--exact",
+            "--include-ignored",
+            "--nocapture",
+            "--test-threads",
+            "1",
+        ])
         .env(INSIDE, "1")
         .status()
         .expect("unshare (util-linux) runs the test in its own network namespace");
@@ -174,7 +182,6 @@ fn the_backend_drives_the_simulated_driver_whose_watchdog_stops_the_base() {
 }
 
 #[test]
-#[ignore = "Cyclone 11 does not match dust_dds 0.16 endpoints: their XTypes minimal type hashes differ for the same type (issue 19)"]
 fn cyclone_dds_receives_mocas_cmd_vel() {
     in_own_netns("cyclone_dds_receives_mocas_cmd_vel", || {
         let writer = std::thread::spawn(move || {
@@ -194,7 +201,6 @@ fn cyclone_dds_receives_mocas_cmd_vel() {
 }
 
 #[test]
-#[ignore = "Cyclone 11 does not match dust_dds 0.16 endpoints: their XTypes minimal type hashes differ for the same type (issue 19)"]
 fn cyclone_dds_drives_the_simulated_driver() {
     in_own_netns("cyclone_dds_drives_the_simulated_driver", || {
         let driver = Driver::start(6.0);
@@ -213,14 +219,14 @@ fn cyclone_dds_drives_the_simulated_driver() {
 }
 
 #[test]
-#[ignore = "Cyclone 11 does not match dust_dds 0.16 endpoints: their XTypes minimal type hashes differ for the same type (issue 19)"]
 fn mocas_backend_takes_cyclones_odometry_and_sees_it_stop() {
     in_own_netns("mocas_backend_takes_cyclones_odometry_and_sees_it_stop", || {
         let mut base = backend();
         let peer = std::thread::spawn(|| cyclone("odometry", 3.0));
-        let end = Instant::now() + Duration::from_secs(3);
+        // Until the peer has published its 3 s (after its discovery wait) and ended.
+        let end = Instant::now() + Duration::from_secs(10);
         let mut xs = Vec::new();
-        while Instant::now() < end {
+        while Instant::now() < end && !peer.is_finished() {
             base.write_twist(&[0.1, 0.0, 0.0]).unwrap();
             if let Ok(Some(o)) = base.read_odometry() {
                 xs.push(o.pose[0]);
@@ -232,14 +238,12 @@ fn mocas_backend_takes_cyclones_odometry_and_sees_it_stop() {
         assert!(xs.windows(2).all(|w| w[1] >= w[0]), "the pose went back");
         assert!(*xs.last().unwrap() > 0.5, "x {}", xs.last().unwrap());
         assert!(v["twists_while_publishing"].as_u64().unwrap() > 50, "{v}");
-        // The peer stopped publishing: stale.
-        std::thread::sleep(Duration::from_millis(200));
+        // The peer stopped publishing (a second before it ended): stale.
         assert!(matches!(base.read_odometry(), Err(HalError::Stale { .. })));
     });
 }
 
 #[test]
-#[ignore = "Cyclone 11 does not match dust_dds 0.16 endpoints: their XTypes minimal type hashes differ for the same type (issue 19)"]
 fn the_simulated_driver_refuses_nan_and_absurd_twists() {
     in_own_netns("the_simulated_driver_refuses_nan_and_absurd_twists", || {
         let driver = Driver::start(4.0);

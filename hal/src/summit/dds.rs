@@ -3,6 +3,7 @@
 //! type name, a writer or a reader with the QoS the Robotnik driver uses (reliable, volatile,
 //! keep-last), on the transport's interface when one is named.
 
+use dust_dds::configuration::DustDdsConfigurationBuilder;
 use dust_dds::domain::domain_participant::DomainParticipant;
 use dust_dds::domain::domain_participant_factory::DomainParticipantFactory;
 use dust_dds::infrastructure::listener::NO_LISTENER;
@@ -64,9 +65,15 @@ pub fn dds_topic_name(ros_topic: &str) -> String {
     format!("rt/{}", ros_topic.trim_start_matches('/'))
 }
 
-/// A participant on `cfg`'s domain.
+/// A participant on `cfg`'s domain. It announces its endpoints without XTypes type
+/// information, as ROS 2's middleware does: peers match them by topic and type name.
 pub fn participant(cfg: &Ros2Config) -> Result<DomainParticipant, DdsError> {
     let factory = DomainParticipantFactory::get_instance();
+    let configuration = DustDdsConfigurationBuilder::new()
+        .enable_type_information(false)
+        .build()
+        .map_err(dds("configuration"))?;
+    *factory.get_mut_configuration() = configuration;
     if let Some(i) = &cfg.interface {
         factory.get_mut_transport().set_interface_name(Some(i.clone()));
     }
