@@ -2,8 +2,8 @@
 //! the DDS participant: it publishes each new twist the base loop hands it on `cmd_vel`
 //! (`geometry_msgs/Twist`) and takes the driver's `nav_msgs/Odometry`. The loop and that
 //! thread meet in two latest-value slots ([`moca_runtime::slot`]): `write_twist` and
-//! `read_odometry` copy a few words, with no lock, no allocation and no system call, so a DDS
-//! stall shows in the loop as odometry growing old (the base's safe output), never as an
+//! `read_odometry` copy a few words and read the clock, with no lock and no allocation, so a
+//! DDS stall shows in the loop as odometry growing old (the base's safe output), never as an
 //! overrun.
 //!
 //! Odometry that is not a finite planar pose and twist, or whose pose jumps farther than the
