@@ -11,15 +11,14 @@ use moca_hal::franka::protocol::{
 };
 use moca_hal::franka::wire::Wire;
 use serde_json::Value;
-use std::io::{BufRead, BufReader, Read, Write};
+use std::io::{Read, Write};
 use std::net::{TcpStream, UdpSocket};
 use std::path::PathBuf;
-use std::process::{Child, Command as Process, Stdio};
+use std::process::Command as Process;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::MOCA;
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
@@ -28,36 +27,10 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 }
 
 /// A `moca fci serve` on `address`, killed when dropped.
-struct Server(Child);
-
-impl Server {
-    fn start(address: &str, extra: &[&str]) -> Server {
-        let mut child = Process::new(MOCA)
-            .args(["fci", "serve", "--address", address, "--duration", "120"])
-            .args(extra)
-            .stderr(Stdio::piped())
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap();
-        // Ready when it says where it serves.
-        let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-        loop {
-            let line = lines.next().expect("the server ended before serving").unwrap();
-            if line.contains("virtual Panda on") {
-                break;
-            }
-        }
-        // Its further output is drained so that it never blocks on a full pipe.
-        std::thread::spawn(move || for _ in lines.by_ref() {});
-        Server(child)
-    }
-}
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
+fn serve(address: &str, extra: &[&str]) -> common::Served {
+    let mut args = vec!["fci", "serve", "--address", address, "--duration", "120"];
+    args.extend_from_slice(extra);
+    common::Served::start(&args, "virtual Panda on")
 }
 
 fn panda_python() -> PathBuf {
@@ -77,7 +50,7 @@ type LogRow = (f64, Vec<f64>, Vec<f64>, Vec<f64>, f64);
 #[test]
 fn libfranka_drives_the_virtual_panda() {
     let _one = serial();
-    let _server = Server::start("127.0.0.61", &["--object-width", "0.03"]);
+    let _server = serve("127.0.0.61", &["--object-width", "0.03"]);
     let out = std::env::temp_dir().join(format!("moca-fci-libfranka-{}.json", std::process::id()));
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fci/libfranka_client.py");
     let run = Process::new(panda_python())
@@ -184,7 +157,7 @@ fn libfranka_drives_the_virtual_panda() {
 #[test]
 fn libfranka_is_refused_by_a_robot_of_another_protocol() {
     let _one = serial();
-    let _server = Server::start("127.0.0.62", &["--protocol-version", "4"]);
+    let _server = serve("127.0.0.62", &["--protocol-version", "4"]);
     let run = Process::new(panda_python())
         .args([
             "-c",
@@ -328,7 +301,7 @@ impl RawClient {
 #[test]
 fn bad_datagrams_count_as_lost_commands_and_stop_the_motion() {
     let _one = serial();
-    let _server = Server::start("127.0.0.63", &[]);
+    let _server = serve("127.0.0.63", &[]);
     let mut c = RawClient::connect("127.0.0.63");
     let motion = c.start_torque_motion();
     // A few good answers first, then only datagrams the robot cannot take: short, oversized,
@@ -365,7 +338,7 @@ fn bad_datagrams_count_as_lost_commands_and_stop_the_motion() {
 #[test]
 fn a_nan_or_a_torque_jump_is_a_reflex_and_the_arm_is_held() {
     let _one = serial();
-    let _server = Server::start("127.0.0.64", &[]);
+    let _server = serve("127.0.0.64", &[]);
     let mut c = RawClient::connect("127.0.0.64");
     for (tau, reflex) in [
         ([f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], error::TAU_J_RANGE_VIOLATION),
@@ -409,7 +382,7 @@ fn a_nan_or_a_torque_jump_is_a_reflex_and_the_arm_is_held() {
 #[test]
 fn an_unknown_command_ends_the_session_and_the_robot_serves_the_next() {
     let _one = serial();
-    let _server = Server::start("127.0.0.65", &[]);
+    let _server = serve("127.0.0.65", &[]);
     let mut c = RawClient::connect("127.0.0.65");
     let mut bogus = Request::StopMove.encode(7);
     bogus[0] = 99;
@@ -472,7 +445,7 @@ fn the_papers_experiment_meets_its_checks_with_the_arm_behind_fci() {
 #[test]
 fn franka_rs_finds_protocol_5_and_drives_the_virtual_panda() {
     let _one = serial();
-    let _server = Server::start("127.0.0.67", &[]);
+    let _server = serve("127.0.0.67", &[]);
     // Its default policy asks for the FR3's protocol 10 first: the robot refuses with its
     // version, and the crate connects again as protocol 5.
     let robot = franka::Robot::new("127.0.0.67", franka::RealtimeConfig::Ignore).unwrap();
@@ -520,7 +493,7 @@ fn the_franka_backend_names_why_a_robot_cannot_be_driven() {
     };
     // A robot of another system version refuses the connection with its own version.
     {
-        let _server = Server::start("127.0.0.68", &["--protocol-version", "10"]);
+        let _server = serve("127.0.0.68", &["--protocol-version", "10"]);
         let e = open("127.0.0.68");
         assert!(e.contains("speaks FCI protocol 10"), "{e}");
     }
@@ -559,8 +532,8 @@ fn the_franka_backend_names_why_a_robot_cannot_be_driven() {
 fn virtual_pandas_run_side_by_side_on_loopback_addresses() {
     let _one = serial();
     // The test's own loop is not real-time: the robot in motion tolerates its stalls.
-    let _a = Server::start("127.0.0.72", &["--lost-commands", "1000"]);
-    let _b = Server::start("127.0.0.73", &[]);
+    let _a = serve("127.0.0.72", &["--lost-commands", "1000"]);
+    let _b = serve("127.0.0.73", &[]);
     let mut a = RawClient::connect("127.0.0.72");
     let mut b = RawClient::connect("127.0.0.73");
     a.start_torque_motion();
@@ -580,7 +553,7 @@ fn the_franka_backend_fails_on_a_reflex_or_recovers_when_told_to() {
     use moca_hal::devices::Arm;
     use moca_hal::franka::client::{FrankaArm, FrankaConfig};
     let _one = serial();
-    let _server = Server::start("127.0.0.74", &[]);
+    let _server = serve("127.0.0.74", &[]);
     for recover in [false, true] {
         let mut arm = FrankaArm::open(FrankaConfig {
             address: "127.0.0.74".parse().unwrap(),

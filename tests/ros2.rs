@@ -10,14 +10,12 @@ use moca_hal::summit::dds::Ros2Config;
 use moca_hal::summit::ros2_base::{Ros2Base, Ros2BaseConfig};
 use moca_runtime::clock::MonotonicClock;
 use serde_json::Value;
-use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 mod common;
-use common::MOCA;
 
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 const INSIDE: &str = "MOCA_TEST_IN_NETNS";
@@ -50,42 +48,11 @@ fn in_own_netns(name: &str, body: impl FnOnce()) {
     assert!(status.success(), "{name} failed in its network namespace");
 }
 
-/// A `moca ros2 base-sim` of its own plant, killed when dropped; its counters line once ended.
-struct Driver(Child);
-
-impl Driver {
-    fn start(seconds: f64) -> Driver {
-        let mut child = Command::new(MOCA)
-            .args(["ros2", "base-sim", "--duration", &seconds.to_string()])
-            .stderr(Stdio::piped())
-            .stdout(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-        loop {
-            let line = lines.next().expect("the driver ended before serving").unwrap();
-            if line.contains("simulated Summit driver") {
-                break;
-            }
-        }
-        std::thread::spawn(move || for _ in lines.by_ref() {});
-        Driver(child)
-    }
-
-    /// Waits for its end; what it printed.
-    fn finish(mut self) -> String {
-        let mut out = String::new();
-        std::io::Read::read_to_string(self.0.stdout.as_mut().unwrap(), &mut out).unwrap();
-        let _ = self.0.wait();
-        out
-    }
-}
-
-impl Drop for Driver {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
+/// A `moca ros2 base-sim` of its own plant for `seconds`, killed when dropped; `finish` gives its
+/// counters line.
+fn driver(seconds: f64) -> common::Served {
+    let seconds = seconds.to_string();
+    common::Served::start(&["ros2", "base-sim", "--duration", &seconds], "simulated Summit driver")
 }
 
 fn backend() -> Ros2Base {
@@ -146,7 +113,7 @@ fn the_backend_drives_the_simulated_driver_whose_watchdog_stops_the_base() {
     in_own_netns(
         "the_backend_drives_the_simulated_driver_whose_watchdog_stops_the_base",
         || {
-            let driver = Driver::start(8.0);
+            let driver = driver(8.0);
             let mut base = backend();
             // Discovery, then 2 s at 0.3 m/s.
             drive(&mut base, [0.0; 3], 1.0);
@@ -203,7 +170,7 @@ fn cyclone_dds_receives_mocas_cmd_vel() {
 #[test]
 fn cyclone_dds_drives_the_simulated_driver() {
     in_own_netns("cyclone_dds_drives_the_simulated_driver", || {
-        let driver = Driver::start(6.0);
+        let driver = driver(6.0);
         let v = cyclone("drive", 4.0);
         let odometry = v["odometry"].as_array().unwrap();
         assert!(odometry.len() > 200, "{} odometry messages", odometry.len());
@@ -246,7 +213,7 @@ fn mocas_backend_takes_cyclones_odometry_and_sees_it_stop() {
 #[test]
 fn the_simulated_driver_refuses_nan_and_absurd_twists() {
     in_own_netns("the_simulated_driver_refuses_nan_and_absurd_twists", || {
-        let driver = Driver::start(4.0);
+        let driver = driver(4.0);
         cyclone("bad-twists", 2.0);
         let out = driver.finish();
         let refused: u64 = out
@@ -266,7 +233,7 @@ fn bad_twists_and_jumping_odometry_from_a_peer_are_refused() {
     use moca_hal::summit::ros2_msgs::{self, Twist, Vector3};
     in_own_netns("bad_twists_and_jumping_odometry_from_a_peer_are_refused", || {
         // A peer of our own DDS stack sending what no driver should get: NaN and absurd twists.
-        let driver = Driver::start(4.0);
+        let driver = driver(4.0);
         let cfg = Ros2Config::default();
         let p = dds::participant(&cfg).unwrap();
         let twists = dds::writer::<Twist>(&p, &cfg.cmd_vel, ros2_msgs::TWIST_TYPE, 10).unwrap();

@@ -228,12 +228,58 @@ impl<C: Clock> PeriodicLoop<C> {
     }
 }
 
+/// A [`PeriodicLoop`] driven from inside a callee that returns between cycles (a plant that a
+/// server steps in its own call): each [`Pacer::next_cycle`] ends the cycle before (its compute time,
+/// the overrun policy) and sleeps to the next deadline.
+#[derive(Debug)]
+pub struct Pacer<C: Clock> {
+    inner: PeriodicLoop<C>,
+    open: Option<Tick>,
+}
+
+impl<C: Clock> Pacer<C> {
+    /// Paces `inner`'s deadlines.
+    pub fn new(inner: PeriodicLoop<C>) -> Self {
+        Self { inner, open: None }
+    }
+
+    /// Ends the open cycle, sleeps to the next deadline and opens that cycle.
+    pub fn next_cycle(&mut self) -> Tick {
+        if let Some(t) = self.open.take() {
+            self.inner.finish(&t);
+        }
+        let t = self.inner.wait_next();
+        self.open = Some(t);
+        t
+    }
+
+    /// The statistics so far.
+    pub fn stats(&self) -> &LoopStats {
+        self.inner.stats()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::clock::VirtualClock;
 
     const MS: u64 = 1_000_000;
+
+    #[test]
+    fn a_pacer_ends_each_cycle_at_the_next_and_skips_what_a_stall_missed() {
+        let (clock, l) = virtual_loop(OverrunPolicy::SkipMissed);
+        let mut pacer = Pacer::new(l);
+        assert_eq!(pacer.next_cycle().deadline_ns, 11 * MS);
+        clock.advance_ns(MS / 4);
+        assert_eq!(pacer.next_cycle().deadline_ns, 12 * MS);
+        // The caller stalls 2.5 ms in its cycle: the deadlines it slept through are skipped.
+        clock.advance_ns(5 * MS / 2);
+        let t = pacer.next_cycle();
+        assert_eq!(t.deadline_ns, 15 * MS);
+        assert_eq!((pacer.stats().overruns, pacer.stats().missed_periods), (1, 2));
+        assert_eq!(pacer.stats().cycles, 3);
+    }
 
     fn virtual_loop(policy: OverrunPolicy) -> (VirtualClock, PeriodicLoop<VirtualClock>) {
         let clock = VirtualClock::new(10 * MS);

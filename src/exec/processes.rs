@@ -35,54 +35,45 @@ pub struct Options<'a> {
     pub trace_every_ms: u64,
 }
 
+/// A server of a device's protocol on the world's plant (`moca <subcommand> --world`), at the
+/// world's real-time placement; its failure ends the run.
+fn device_server(o: &Options, name: &str, subcommand: [&str; 2]) -> ProcessSpec {
+    let cfg = &o.run.config;
+    let mut args: Vec<String> = subcommand.iter().map(|a| (*a).to_owned()).collect();
+    args.push("--world".into());
+    args.extend(o.node_args.iter().cloned());
+    if let (true, Some(p)) = (o.realtime, cfg.realtime.of(graph::WORLD.name)) {
+        args.extend([
+            "--priority".into(),
+            p.priority.to_string(),
+            "--cpu".into(),
+            p.cpu.to_string(),
+        ]);
+    }
+    ProcessSpec {
+        name: name.into(),
+        args,
+        restart: RestartPolicy::Never,
+        max_restarts: 0,
+        restart_delay_ms: 0,
+        stops_all: false,
+        stops_all_on_failure: true,
+    }
+}
+
 /// The processes, in start order: the consumers first, the world last (it starts the scenario
 /// once every other node answers).
 fn specs(o: &Options) -> Vec<ProcessSpec> {
     let cfg = &o.run.config;
-    // The virtual Panda on the world's arm, before the arm node that connects to it.
-    let fci = cfg.devices.simulated_franka().then(|| {
-        let mut args: Vec<String> = vec!["fci".into(), "serve".into(), "--world".into()];
-        args.extend(o.node_args.iter().cloned());
-        if let (true, Some(p)) = (o.realtime, cfg.realtime.of(graph::WORLD.name)) {
-            args.extend([
-                "--priority".into(),
-                p.priority.to_string(),
-                "--cpu".into(),
-                p.cpu.to_string(),
-            ]);
-        }
-        ProcessSpec {
-            name: FCI_PROCESS.into(),
-            args,
-            restart: RestartPolicy::Never,
-            max_restarts: 0,
-            restart_delay_ms: 0,
-            stops_all: false,
-            stops_all_on_failure: true,
-        }
-    });
-    // The simulated Summit driver on the world's base, before the base node that talks to it.
-    let ros2 = cfg.devices.simulated_ros2().then(|| {
-        let mut args: Vec<String> = vec!["ros2".into(), "base-sim".into(), "--world".into()];
-        args.extend(o.node_args.iter().cloned());
-        if let (true, Some(p)) = (o.realtime, cfg.realtime.of(graph::WORLD.name)) {
-            args.extend([
-                "--priority".into(),
-                p.priority.to_string(),
-                "--cpu".into(),
-                p.cpu.to_string(),
-            ]);
-        }
-        ProcessSpec {
-            name: ROS2_PROCESS.into(),
-            args,
-            restart: RestartPolicy::Never,
-            max_restarts: 0,
-            restart_delay_ms: 0,
-            stops_all: false,
-            stops_all_on_failure: true,
-        }
-    });
+    // The device servers on the world's arm and base, before the nodes that connect to them.
+    let fci = cfg
+        .devices
+        .simulated_franka()
+        .then(|| device_server(o, FCI_PROCESS, ["fci", "serve"]));
+    let ros2 = cfg
+        .devices
+        .simulated_ros2()
+        .then(|| device_server(o, ROS2_PROCESS, ["ros2", "base-sim"]));
     let nodes = graph::NODES
         .iter()
         .rev()
@@ -110,10 +101,6 @@ fn specs(o: &Options) -> Vec<ProcessSpec> {
             }
         });
     fci.into_iter().chain(ros2).chain(nodes).collect()
-}
-
-fn cfg_fci(run: &Run) -> bool {
-    run.config.devices.simulated_franka()
 }
 
 /// The process of the simulated Summit driver that serves the world's base
@@ -174,7 +161,12 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     let specs = specs(o);
     supervisor::validate(&specs)?;
     // Each node's loop statistics, in the graph's order.
-    let mut fci_stats = cfg_fci(run).then(|| ctx.reader(&graph::FCI_STATS)).transpose()?;
+    let mut fci_stats = run
+        .config
+        .devices
+        .simulated_franka()
+        .then(|| ctx.reader(&graph::FCI_STATS))
+        .transpose()?;
     let mut loops = graph::NODES
         .iter()
         .filter(|n| specs.iter().any(|s| s.name == n.name))

@@ -77,3 +77,48 @@ pub fn write_openpose_view(dir: &Path, k: usize, people: &[[[f64; 3]; 25]]) {
     let text = format!("{{\"version\":1.3,\"people\":[{}]}}", persons.join(","));
     std::fs::write(dir.join(format!("rec_{k:012}_keypoints.json")), text).unwrap();
 }
+
+/// A `moca` process serving something (a virtual Panda, a simulated driver), killed when
+/// dropped.
+pub struct Served(pub std::process::Child);
+
+impl Served {
+    /// `moca args`, once its standard error says `ready`; its further standard error is drained
+    /// so that it never blocks on a full pipe, its standard output kept for [`Served::finish`].
+    pub fn start(args: &[&str], ready: &str) -> Served {
+        use std::io::{BufRead, BufReader};
+        let mut child = Command::new(MOCA)
+            .args(args)
+            .stderr(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+        loop {
+            let line = lines
+                .next()
+                .unwrap_or_else(|| panic!("moca {} ended before it said {ready:?}", args.join(" ")))
+                .unwrap();
+            if line.contains(ready) {
+                break;
+            }
+        }
+        std::thread::spawn(move || for _ in lines.by_ref() {});
+        Served(child)
+    }
+
+    /// Waits for its end; what it printed on standard output.
+    pub fn finish(mut self) -> String {
+        let mut out = String::new();
+        std::io::Read::read_to_string(self.0.stdout.as_mut().unwrap(), &mut out).unwrap();
+        let _ = self.0.wait();
+        out
+    }
+}
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}

@@ -812,7 +812,7 @@ impl VirtualPanda {
 /// the plant, as the robot's own 1 kHz cycle does.
 pub struct ClockedPlant {
     plant: crate::sim::arm::ArmPlant,
-    next_ns: u64,
+    pacer: moca_runtime::periodic::Pacer<moca_runtime::clock::MonotonicClock>,
 }
 
 impl ClockedPlant {
@@ -820,25 +820,17 @@ impl ClockedPlant {
     pub fn new(plant: crate::sim::arm::ArmPlant) -> Self {
         Self {
             plant,
-            next_ns: monotonic_now_ns() + CYCLE_NS,
+            pacer: crate::sim::millisecond_pacer("virtual panda"),
         }
     }
 }
 
 impl Arm for ClockedPlant {
     fn read_state(&mut self) -> Result<ArmState, HalError> {
-        use moca_runtime::clock::{Clock, MonotonicClock};
-        MonotonicClock.sleep_until_ns(self.next_ns);
-        let now = monotonic_now_ns();
-        // Behind by more than a cycle (the host stalled): the robot's time goes on from now.
-        self.next_ns = if now > self.next_ns + CYCLE_NS {
-            now + CYCLE_NS
-        } else {
-            self.next_ns + CYCLE_NS
-        };
+        let tick = self.pacer.next_cycle();
         self.plant.step(CYCLE_NS as f64 * 1e-9);
         let mut s = self.plant.state();
-        s.header.stamp_ns = now;
+        s.header.stamp_ns = tick.wake_ns;
         Ok(s)
     }
 

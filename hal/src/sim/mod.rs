@@ -16,3 +16,18 @@ pub mod laser;
 pub mod link;
 pub mod rng;
 pub mod world;
+
+/// The 1 kHz clock a plant served on its own is stepped by: absolute deadlines on
+/// CLOCK_MONOTONIC, late deadlines skipped (a stalled host does not make the plant rush).
+pub fn millisecond_pacer(name: &str) -> moca_runtime::periodic::Pacer<moca_runtime::clock::MonotonicClock> {
+    use moca_runtime::periodic::{OverrunPolicy, Pacer, PeriodicLoop};
+    match PeriodicLoop::new(
+        name,
+        moca_runtime::clock::MonotonicClock,
+        1_000_000,
+        OverrunPolicy::SkipMissed,
+    ) {
+        Ok(l) => Pacer::new(l),
+        Err(_) => unreachable!("a 1 ms period is not zero"),
+    }
+}

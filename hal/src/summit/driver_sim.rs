@@ -17,7 +17,8 @@ use dust_dds::infrastructure::sample_info::{ANY_INSTANCE_STATE, ANY_SAMPLE_STATE
 use dust_dds::publication::data_writer::DataWriter;
 use dust_dds::subscription::data_reader::DataReader;
 use moca_msgs::{BaseTwist, Odometry};
-use moca_runtime::clock::{monotonic_now_ns, Clock, MonotonicClock};
+use moca_runtime::clock::{monotonic_now_ns, MonotonicClock};
+use moca_runtime::periodic::Pacer;
 use moca_runtime::port::{Bus, LatestRead, LatestWrite};
 
 /// The driver's command watchdog (s), Robotnik's `cmd_watchdog_duration`.
@@ -39,7 +40,7 @@ pub trait DriverPlant {
 /// The sim's base model on this process's clock.
 pub struct ClockedBase {
     plant: BasePlant,
-    next_ns: u64,
+    pacer: Pacer<MonotonicClock>,
     ticks: u64,
 }
 
@@ -48,7 +49,7 @@ impl ClockedBase {
     pub fn new(plant: BasePlant) -> Self {
         Self {
             plant,
-            next_ns: monotonic_now_ns() + CYCLE_NS,
+            pacer: crate::sim::millisecond_pacer("simulated summit"),
             ticks: 0,
         }
     }
@@ -56,13 +57,7 @@ impl ClockedBase {
 
 impl DriverPlant for ClockedBase {
     fn cycle(&mut self, twist: &[f64; 3]) -> Result<Option<Odometry>, HalError> {
-        MonotonicClock.sleep_until_ns(self.next_ns);
-        let now = monotonic_now_ns();
-        self.next_ns = if now > self.next_ns + CYCLE_NS {
-            now + CYCLE_NS
-        } else {
-            self.next_ns + CYCLE_NS
-        };
+        let now = self.pacer.next_cycle().wake_ns;
         self.plant.command(twist)?;
         self.plant.step(CYCLE_NS as f64 * 1e-9, &[], &[]);
         self.ticks += 1;
@@ -79,7 +74,7 @@ pub struct WorldBase<B: Bus> {
     twist: B::Writer<BaseTwist>,
     odometry: B::Reader<Odometry>,
     command: BaseTwist,
-    next_ns: u64,
+    pacer: Pacer<MonotonicClock>,
     seq: u64,
 }
 
@@ -90,7 +85,7 @@ impl<B: Bus> WorldBase<B> {
             twist: bus.writer(&link::BASE_TWIST)?,
             odometry: bus.reader(&link::ODOMETRY)?,
             command: BaseTwist::default(),
-            next_ns: monotonic_now_ns() + CYCLE_NS,
+            pacer: crate::sim::millisecond_pacer("simulated summit"),
             seq: 0,
         })
     }
@@ -98,13 +93,7 @@ impl<B: Bus> WorldBase<B> {
 
 impl<B: Bus> DriverPlant for WorldBase<B> {
     fn cycle(&mut self, twist: &[f64; 3]) -> Result<Option<Odometry>, HalError> {
-        MonotonicClock.sleep_until_ns(self.next_ns);
-        let now = monotonic_now_ns();
-        self.next_ns = if now > self.next_ns + CYCLE_NS {
-            now + CYCLE_NS
-        } else {
-            self.next_ns + CYCLE_NS
-        };
+        let now = self.pacer.next_cycle().wake_ns;
         self.command.twist = *twist;
         self.twist.publish(now, &mut self.command);
         let o = self.odometry.read(now).fresh().map(|s| s.msg);
