@@ -15,6 +15,7 @@ use dust_dds::infrastructure::status::NO_STATUS;
 use dust_dds::infrastructure::time::{Duration, DurationKind};
 use dust_dds::publication::data_writer::DataWriter;
 use dust_dds::subscription::data_reader::DataReader;
+use dust_dds::topic_definition::topic::Topic;
 use dust_dds::xtypes::type_support::TypeSupport;
 
 /// Where the ROS 2 graph is.
@@ -82,11 +83,26 @@ pub fn participant(cfg: &Ros2Config) -> Result<DomainParticipant, DdsError> {
         .map_err(dds(format!("participant on domain {}", cfg.domain_id)))
 }
 
-fn reliable() -> ReliabilityQosPolicy {
-    ReliabilityQosPolicy {
-        kind: ReliabilityQosPolicyKind::Reliable,
-        max_blocking_time: DurationKind::Finite(Duration::new(0, 1_000_000)),
-    }
+/// The driver's QoS: reliable (blocking a write at most 1 ms), keeping the last `depth`.
+fn driver_qos(depth: u32) -> (ReliabilityQosPolicy, HistoryQosPolicy) {
+    (
+        ReliabilityQosPolicy {
+            kind: ReliabilityQosPolicyKind::Reliable,
+            max_blocking_time: DurationKind::Finite(Duration::new(0, 1_000_000)),
+        },
+        HistoryQosPolicy {
+            kind: HistoryQosPolicyKind::KeepLast(depth),
+        },
+    )
+}
+
+/// The DDS topic of ROS topic `ros_topic` with type `T` named `type_name`, and its DDS name.
+fn topic<T: TypeSupport>(p: &DomainParticipant, ros_topic: &str, type_name: &str) -> Result<(Topic, String), DdsError> {
+    let name = dds_topic_name(ros_topic);
+    let topic = p
+        .create_topic::<T>(&name, type_name, QosKind::Default, NO_LISTENER, NO_STATUS)
+        .map_err(dds(format!("topic {name}")))?;
+    Ok((topic, name))
 }
 
 /// A writer of `T` on ROS topic `ros_topic` with type name `type_name`, keeping the last
@@ -95,45 +111,34 @@ pub fn writer<T>(p: &DomainParticipant, ros_topic: &str, type_name: &str, depth:
 where
     T: TypeSupport + Send + 'static,
 {
-    let name = dds_topic_name(ros_topic);
-    let topic = p
-        .create_topic::<T>(&name, type_name, QosKind::Default, NO_LISTENER, NO_STATUS)
-        .map_err(dds(format!("topic {name}")))?;
-    let publisher = p
-        .create_publisher(QosKind::Default, NO_LISTENER, NO_STATUS)
-        .map_err(dds("publisher"))?;
+    let (topic, name) = topic::<T>(p, ros_topic, type_name)?;
+    let (reliability, history) = driver_qos(depth);
     let qos = DataWriterQos {
-        reliability: reliable(),
-        history: HistoryQosPolicy {
-            kind: HistoryQosPolicyKind::KeepLast(depth),
-        },
+        reliability,
+        history,
         ..Default::default()
     };
-    publisher
+    p.create_publisher(QosKind::Default, NO_LISTENER, NO_STATUS)
+        .map_err(dds("publisher"))?
         .create_datawriter::<T>(&topic, QosKind::Specific(qos), NO_LISTENER, NO_STATUS)
         .map_err(dds(format!("writer on {name}")))
 }
 
-/// A reader of `T` on ROS topic `ros_topic` with type name `type_name`.
+/// A reader of `T` on ROS topic `ros_topic` with type name `type_name`, keeping the last
+/// `depth` samples.
 pub fn reader<T>(p: &DomainParticipant, ros_topic: &str, type_name: &str, depth: u32) -> Result<DataReader<T>, DdsError>
 where
     T: TypeSupport + Send + 'static,
 {
-    let name = dds_topic_name(ros_topic);
-    let topic = p
-        .create_topic::<T>(&name, type_name, QosKind::Default, NO_LISTENER, NO_STATUS)
-        .map_err(dds(format!("topic {name}")))?;
-    let subscriber = p
-        .create_subscriber(QosKind::Default, NO_LISTENER, NO_STATUS)
-        .map_err(dds("subscriber"))?;
+    let (topic, name) = topic::<T>(p, ros_topic, type_name)?;
+    let (reliability, history) = driver_qos(depth);
     let qos = DataReaderQos {
-        reliability: reliable(),
-        history: HistoryQosPolicy {
-            kind: HistoryQosPolicyKind::KeepLast(depth),
-        },
+        reliability,
+        history,
         ..Default::default()
     };
-    subscriber
+    p.create_subscriber(QosKind::Default, NO_LISTENER, NO_STATUS)
+        .map_err(dds("subscriber"))?
         .create_datareader::<T>(&topic, QosKind::Specific(qos), NO_LISTENER, NO_STATUS)
         .map_err(dds(format!("reader on {name}")))
 }
