@@ -9,7 +9,7 @@
 
 use moca_msgs::{
     ArmState, ArmStatus, BaseCommand, BaseVirtualTorque, FciStats, FollowMeEvent, FollowMeMsg, HandCommand, HumanPose,
-    LaserScan, ObstacleWindowMsg, Odometry, PlannerStatus, Trajectory,
+    LaserScan, ObstacleWindowMsg, Odometry, PlannerStatus, Ros2Stats, Trajectory,
 };
 use moca_runtime::port::{LatestTopic, QueueTopic};
 
@@ -107,6 +107,9 @@ pub const ARM_STATUS: LatestTopic<ArmStatus> = LatestTopic::stale_after_ms("arm"
 /// What a virtual Panda serving the world's arm counted of its round trips, once a second
 /// (read at the run's end, whatever its age).
 pub const FCI_STATS: LatestTopic<FciStats> = LatestTopic::stale_after_ms("fci", "stats", 3000);
+/// What a simulated Summit driver serving the world's base counted and measured of the round
+/// trip over DDS, once a second (read at the run's end, whatever its age).
+pub const ROS2_STATS: LatestTopic<Ros2Stats> = LatestTopic::stale_after_ms("ros2", "stats", 3000);
 /// The whole-body law's torque on the base's virtual joints. Older than 5 ms the base stops.
 pub const BASE_TORQUE: LatestTopic<BaseVirtualTorque> = LatestTopic::stale_after_ms("arm", "base_torque", 5);
 /// The base's odometry as its device reported it. Older than 100 ms (ten of its periods) it

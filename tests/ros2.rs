@@ -80,6 +80,20 @@ fn drive(base: &mut Ros2Base, twist: [f64; 3], seconds: f64) -> Option<moca_msgs
     last
 }
 
+/// The count after `what` in the driver's counters line (`cmd_vel taken 12, refused 3, ...`).
+fn counted(line: &str, what: &str) -> u64 {
+    let at = line
+        .find(&format!("{what} "))
+        .unwrap_or_else(|| panic!("no `{what}` in {line}"))
+        + what.len()
+        + 1;
+    line[at..]
+        .split(|c: char| !c.is_ascii_digit())
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no count after `{what}` in {line}"))
+}
+
 fn cyclone(mode: &str, seconds: f64) -> Value {
     let py = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/venv-cyclone/bin/python");
     assert!(
@@ -216,13 +230,7 @@ fn the_simulated_driver_refuses_nan_and_absurd_twists() {
         let driver = driver(4.0);
         cyclone("bad-twists", 2.0);
         let out = driver.finish();
-        let refused: u64 = out
-            .split("refused ")
-            .nth(1)
-            .and_then(|s| s.split(';').next())
-            .and_then(|s| s.trim().parse().ok())
-            .unwrap_or_else(|| panic!("{out}"));
-        assert_eq!(refused, 49, "{out}");
+        assert_eq!(counted(&out, "refused"), 49, "{out}");
         assert!(!out.contains("taken 0,"), "{out}");
     });
 }
@@ -252,7 +260,7 @@ fn bad_twists_and_jumping_odometry_from_a_peer_are_refused() {
             std::thread::sleep(Duration::from_millis(10));
         }
         let out = driver.finish();
-        assert!(out.contains("refused 20;"), "{out}");
+        assert_eq!(counted(&out, "refused"), 20, "{out}");
         assert!(out.contains("taken 0,"), "{out}");
         // And odometry that jumps 5 m between two messages, to the base backend.
         let mut base = backend();
@@ -275,11 +283,109 @@ fn bad_twists_and_jumping_odometry_from_a_peer_are_refused() {
         std::thread::sleep(Duration::from_millis(50));
         assert!(!seen.is_empty());
         assert!(seen.iter().all(|x| *x < 1.0), "a jump was taken: {seen:?}");
-        let [_, taken, refused, _] = base.counters();
-        assert!(taken >= 50, "{taken} taken");
+        let c = base.counters();
+        assert!(c.odometry >= 50, "{c:?}");
         // The jump out, the jump back, and the NaN.
-        assert_eq!(refused, 3, "{refused} refused");
+        assert_eq!(c.refused, 3, "{c:?}");
     });
+}
+
+/// Reads `base`'s odometry every 10 ms for `seconds`; how many readings it gave.
+fn odometry_readings(base: &mut Ros2Base, seconds: f64) -> usize {
+    let end = Instant::now() + Duration::from_secs_f64(seconds);
+    let mut n = 0;
+    while Instant::now() < end {
+        if let Ok(Some(_)) = base.read_odometry() {
+            n += 1;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    n
+}
+
+#[test]
+fn cyclone_peers_of_another_type_are_named_and_never_taken() {
+    in_own_netns("cyclone_peers_of_another_type_are_named_and_never_taken", || {
+        // Cyclone publishes TwistStamped on cmd_vel and an Odometry named without its trailing
+        // underscore on odom: DDS matches neither, and each side says so.
+        let driver = driver(4.0);
+        let peer = std::thread::spawn(|| cyclone("wrong-types", 2.5));
+        let sent = peer.join().unwrap()["sent"].as_u64().unwrap();
+        assert!(sent > 100, "{sent}");
+        let (out, log) = driver.finish_with_log();
+        assert!(out.contains("taken 0,"), "{out}");
+        assert!(counted(&out, "peers of another type") >= 1, "{out}");
+        assert!(
+            log.contains(
+                "writer on rt/robotnik_base_control/cmd_vel announces the type \
+                 geometry_msgs::msg::dds_::TwistStamped_, not geometry_msgs::msg::dds_::Twist_"
+            ),
+            "{log}"
+        );
+        let mut base = backend();
+        let peer = std::thread::spawn(|| cyclone("wrong-types", 2.5));
+        let readings = odometry_readings(&mut base, 3.0);
+        peer.join().unwrap();
+        assert_eq!(readings, 0, "odometry of another type was taken");
+        let c = base.counters();
+        // Its odometry writer, and its TwistStamped writer on our cmd_vel.
+        assert!(c.wrong_type_peers >= 2, "{c:?}");
+        assert_eq!(c.odometry, 0, "{c:?}");
+    });
+}
+
+#[test]
+fn cdr_that_does_not_decode_is_refused_with_a_log_line() {
+    in_own_netns("cdr_that_does_not_decode_is_refused_with_a_log_line", || {
+        // Types of the right names with other fields (a peer built from another IDL): the
+        // bytes do not decode as the messages.
+        let driver = driver(4.0);
+        let peer = std::thread::spawn(|| cyclone("short-types", 2.5));
+        peer.join().unwrap();
+        let (out, log) = driver.finish_with_log();
+        assert!(out.contains("taken 0,"), "{out}");
+        assert!(counted(&out, "malformed") > 100, "{out}");
+        assert!(
+            log.contains("cmd_vel refused: a sample that does not decode as geometry_msgs::msg::dds_::Twist_"),
+            "{log}"
+        );
+        let mut base = backend();
+        let peer = std::thread::spawn(|| cyclone("short-types", 2.5));
+        let readings = odometry_readings(&mut base, 3.0);
+        peer.join().unwrap();
+        assert_eq!(readings, 0, "odometry that did not decode was taken");
+        let c = base.counters();
+        assert!(c.malformed > 100, "{c:?}");
+        assert_eq!(c.odometry, 0, "{c:?}");
+    });
+}
+
+/// The round trip over DDS the report gives: every latency ordered p50 <= p99 <= max, each
+/// named by its key; the command-to-odometry one as (p50, max) in ms.
+fn dds_round_trip(report: &Value) -> (f64, f64) {
+    let r = &report["run_report"]["ros2"];
+    assert!(r.is_object(), "the report has no round trip over DDS: {report}");
+    for key in ["command_us", "odometry_us", "command_to_odometry_us"] {
+        let v: Vec<f64> = r[key]
+            .as_array()
+            .unwrap_or_else(|| panic!("{key}: {r}"))
+            .iter()
+            .map(|x| x.as_f64().unwrap_or(f64::INFINITY))
+            .collect();
+        assert!(
+            v[0] > 0.0 && v[0] <= v[1] && v[1] <= v[2] && v[2].is_finite(),
+            "{key}: {v:?}"
+        );
+    }
+    let odometry = r["odometry"].as_u64().unwrap();
+    assert!(
+        r["odometry_seen"].as_u64().unwrap() as f64 >= 0.99 * odometry as f64,
+        "{r}"
+    );
+    assert_eq!(r["refused"], 0, "{r}");
+    assert_eq!(r["malformed"], 0, "{r}");
+    let c = &r["command_to_odometry_us"];
+    (c[0].as_f64().unwrap() * 1e-3, c[2].as_f64().unwrap() * 1e-3)
 }
 
 #[test]
@@ -289,7 +395,7 @@ fn the_papers_experiment_meets_its_checks_with_the_base_behind_dds() {
         || {
             let pid = std::process::id();
             let dir = std::env::temp_dir().join(format!("moca-ros2-sim-{pid}"));
-            let (stdout, _) = common::sim(
+            let (stdout, report) = common::sim(
                 &dir,
                 &[
                     "--seed",
@@ -303,7 +409,54 @@ fn the_papers_experiment_meets_its_checks_with_the_base_behind_dds() {
             let failed: Vec<&str> = stdout.lines().filter(|l| l.trim_end().ends_with("FAILED")).collect();
             assert!(failed.is_empty(), "{stdout}");
             assert!(stdout.contains("on_carriage"), "{stdout}");
+            // A command reaches odometry within the odometry's period and a few DDS hops.
+            let (median, _) = dds_round_trip(&report);
+            assert!(median < 20.0, "command to odometry median {median} ms");
+            let r = &report["run_report"]["ros2"];
+            assert!(r["round_trips"].as_u64().unwrap() > 150_000, "{r}");
+            let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+            assert!(md.contains("## The base over ROS 2"), "{md}");
             let _ = std::fs::remove_dir_all(&dir);
         },
     );
+}
+
+#[test]
+fn a_mixed_run_drives_the_arm_over_fci_and_the_base_over_dds() {
+    in_own_netns("a_mixed_run_drives_the_arm_over_fci_and_the_base_over_dds", || {
+        let pid = std::process::id();
+        let dir = std::env::temp_dir().join(format!("moca-mixed-sim-{pid}"));
+        let (_, report) = common::sim(
+            &dir,
+            &[
+                "--seed",
+                "1",
+                "--duration",
+                "30",
+                "--devices",
+                "arm=franka,base=ros2",
+                "--instance",
+                &format!("mixed{pid}"),
+            ],
+        );
+        let run = &report["run_report"];
+        let fci = &run["fci"];
+        let states = fci["motion_states"]
+            .as_u64()
+            .expect("the report has the FCI's round trips");
+        assert!(states > 25_000, "{fci}");
+        assert!(
+            fci["answered"].as_u64().unwrap() as f64 >= 0.99 * states as f64,
+            "{fci}"
+        );
+        assert_eq!(fci["reflexes"], 0, "{fci}");
+        dds_round_trip(&report);
+        let r = &run["ros2"];
+        assert!(r["twists"].as_u64().unwrap() > 20_000, "{r}");
+        assert_eq!(r["watchdog_stops"], 0, "{r}");
+        // The base followed the commands through the driver: it went somewhere.
+        let travelled = run["base_travel_m"].as_f64().unwrap();
+        assert!(travelled > 0.5, "the base travelled {travelled} m");
+        let _ = std::fs::remove_dir_all(&dir);
+    });
 }

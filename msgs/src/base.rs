@@ -7,14 +7,18 @@ use moca_runtime::msg::{Header, ZeroCopySend};
 /// The base's odometry (what a `Base` device reports; ROS `nav_msgs/Odometry`, planar).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("moca.Odometry.v1")]
+#[type_name("moca.Odometry.v2")]
 pub struct Odometry {
-    /// Message header; `stamp_ns` is the reading's time.
+    /// Message header; `stamp_ns` is the reading's time (for a device over a network, when it
+    /// arrived).
     pub header: Header,
     /// Pose in the odometry frame: x (m), y (m), yaw (rad).
     pub pose: [f64; BASE_DOF],
     /// Velocity in the base frame: vx (m/s), vy (m/s), wz (rad/s).
     pub twist: [f64; BASE_DOF],
+    /// The device's own stamp of the reading, ns on its clock (a ROS driver's `header.stamp`,
+    /// ROS time); 0 for a device with no clock of its own.
+    pub device_stamp_ns: u64,
 }
 
 /// A velocity command to the base's drive (ROS `geometry_msgs/Twist`, planar).
@@ -72,4 +76,38 @@ pub struct BaseVirtualTorque {
     pub reserved: u32,
 }
 
-moca_runtime::message!(Odometry, BaseTwist, BaseCommand, BaseVirtualTorque);
+moca_runtime::message!(Odometry, BaseTwist, BaseCommand, BaseVirtualTorque, Ros2Stats);
+
+/// What a simulated Robotnik driver counted and measured of the base's round trip over DDS
+/// (published once a second, over the whole session so far). Latencies are in us: the median
+/// and the 99th percentile as whole microseconds (infinite when past the measured range), the
+/// largest exact; all zero before the first sample.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.Ros2Stats.v1")]
+pub struct Ros2Stats {
+    /// Message header.
+    pub header: Header,
+    /// Twists taken.
+    pub twists: u64,
+    /// Twists refused (not finite, or absurd).
+    pub refused: u64,
+    /// Twist samples that did not decode.
+    pub malformed: u64,
+    /// Peers on the driver's topics announcing another type.
+    pub wrong_type_peers: u64,
+    /// Times the driver's watchdog stopped the base.
+    pub watchdog_stops: u64,
+    /// Odometry messages sent.
+    pub odometry: u64,
+    /// Of those, seen to reach the base.
+    pub odometry_seen: u64,
+    /// Commands whose command-to-odometry latency was measured.
+    pub round_trips: u64,
+    /// A twist's delivery, base loop to driver: p50, p99, max (us).
+    pub command_us: [f64; 3],
+    /// An odometry message's delivery, driver to base: p50, p99, max (us).
+    pub odometry_us: [f64; 3],
+    /// Command to odometry, base loop to base: p50, p99, max (us).
+    pub command_to_odometry_us: [f64; 3],
+}

@@ -87,7 +87,8 @@ mod tests {
         assert_eq!(size_of::<HandCommand>(), h + 8);
         assert_eq!(size_of::<FciStats>(), h + 8 * 7);
         assert_eq!(size_of::<ArmStatus>(), h + 8 * (6 + 6 + 7 + 3) + 24);
-        assert_eq!(size_of::<Odometry>(), h + 8 * 6);
+        assert_eq!(size_of::<Odometry>(), h + 8 * 7);
+        assert_eq!(size_of::<Ros2Stats>(), h + 8 * (8 + 9));
         assert_eq!(size_of::<BaseTwist>(), h + 8 * 3);
         assert_eq!(size_of::<BaseCommand>(), h + 8 * 3 + 8);
         assert_eq!(size_of::<BaseVirtualTorque>(), h + 8 * 3 + 8);

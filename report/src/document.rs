@@ -281,6 +281,41 @@ pub fn markdown(
             f.success_rate[1]
         );
     }
+    if let Some(r) = &report.ros2 {
+        let ms = |v: &[f64; 3]| {
+            let one = |x: f64| {
+                if x.is_finite() {
+                    format!("{:.3}", x * 1e-3)
+                } else {
+                    ">200".to_string()
+                }
+            };
+            format!("{} / {} / {} ms", one(v[0]), one(v[1]), one(v[2]))
+        };
+        let _ = writeln!(
+            s,
+            "\n## The base over ROS 2\n\nThe base node drove the world's base through a simulated \
+             Robotnik driver over DDS (`geometry_msgs/Twist` in, `nav_msgs/Odometry` out at 100 Hz). \
+             The driver took {} twist(s) and refused {} ({} that did not decode; {} peer endpoint(s) \
+             of another type); its watchdog stopped the base {} time(s). Of {} odometry messages, {} \
+             were seen to reach the base.\n\n\
+             | Over DDS (p50 / p99 / max) | |\n|---|---|\n\
+             | a twist's delivery, base loop to driver | {} |\n\
+             | an odometry message's delivery, driver to base | {} |\n\
+             | command to odometry: base loop to the base holding odometry measured after the driver took the command ({} commands) | {} |",
+            r.twists,
+            r.refused,
+            r.malformed,
+            r.wrong_type_peers,
+            r.watchdog_stops,
+            r.odometry,
+            r.odometry_seen,
+            ms(&r.command_us),
+            ms(&r.odometry_us),
+            r.round_trips,
+            ms(&r.command_to_odometry_us)
+        );
+    }
     let _ = writeln!(
         s,
         "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); neck error (in the odometry frame the robot believes, so its drift counts) \

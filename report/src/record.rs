@@ -157,6 +157,9 @@ pub struct RunReport {
     /// The arm's round trips over FCI, as the virtual Panda serving the world's arm counted
     /// them; none when the arm is not behind the protocol.
     pub fci: Option<FciReport>,
+    /// The base's round trip over DDS, as the simulated driver serving the world's base
+    /// measured it; none when the base is not behind ROS 2.
+    pub ros2: Option<Ros2Report>,
     /// Collisions of the footprint: when, where, what.
     pub hits: Vec<HitReport>,
     /// Sampled signals for the plots (every `trace_every` ticks; not serialised).
@@ -275,6 +278,53 @@ impl FciReport {
             0.0
         } else {
             self.answered as f64 / self.motion_states as f64
+        }
+    }
+}
+
+/// The base's round trip over DDS, as the simulated Robotnik driver measured it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Ros2Report {
+    /// Twists the driver took.
+    pub twists: u64,
+    /// Twists it refused (not finite, or absurd).
+    pub refused: u64,
+    /// Twist samples that did not decode.
+    pub malformed: u64,
+    /// Peers on the driver's topics that announced another type.
+    pub wrong_type_peers: u64,
+    /// Times the driver's watchdog stopped the base.
+    pub watchdog_stops: u64,
+    /// Odometry messages sent.
+    pub odometry: u64,
+    /// Of those, seen to reach the base.
+    pub odometry_seen: u64,
+    /// Commands whose command-to-odometry latency was measured.
+    pub round_trips: u64,
+    /// A twist's delivery, base loop to driver: p50, p99, max (us).
+    pub command_us: [f64; 3],
+    /// An odometry message's delivery, driver to base: p50, p99, max (us).
+    pub odometry_us: [f64; 3],
+    /// Command to odometry, base loop to the base holding odometry measured after the driver
+    /// took the command: p50, p99, max (us).
+    pub command_to_odometry_us: [f64; 3],
+}
+
+impl Ros2Report {
+    /// The report of the driver's counts and latencies.
+    pub fn of(m: &moca_msgs::Ros2Stats) -> Self {
+        Self {
+            twists: m.twists,
+            refused: m.refused,
+            malformed: m.malformed,
+            wrong_type_peers: m.wrong_type_peers,
+            watchdog_stops: m.watchdog_stops,
+            odometry: m.odometry,
+            odometry_seen: m.odometry_seen,
+            round_trips: m.round_trips,
+            command_us: m.command_us,
+            odometry_us: m.odometry_us,
+            command_to_odometry_us: m.command_to_odometry_us,
         }
     }
 }
@@ -414,6 +464,7 @@ impl RunObserver {
                 compute: Vec::new(),
                 loops: Vec::new(),
                 fci: None,
+                ros2: None,
                 hits: Vec::new(),
                 trace: Vec::new(),
             },

@@ -24,6 +24,27 @@ pub fn monotonic_now_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// Reads CLOCK_REALTIME in ns since the epoch: the clock of ROS time and of DDS source
+/// timestamps.
+pub fn realtime_now_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: `ts` is a valid out-pointer; CLOCK_REALTIME always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_REALTIME, &mut ts) };
+    ts.tv_sec.max(0) as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// A CLOCK_MONOTONIC time as CLOCK_REALTIME, by the two clocks' offset now.
+pub fn monotonic_to_realtime_ns(monotonic_ns: u64) -> u64 {
+    let (real, mono) = (realtime_now_ns(), monotonic_now_ns());
+    (real + monotonic_ns).saturating_sub(mono)
+}
+
+/// A CLOCK_REALTIME time as CLOCK_MONOTONIC, by the two clocks' offset now.
+pub fn realtime_to_monotonic_ns(realtime_ns: u64) -> u64 {
+    let (mono, real) = (monotonic_now_ns(), realtime_now_ns());
+    (mono + realtime_ns).saturating_sub(real)
+}
+
 impl Clock for MonotonicClock {
     fn now_ns(&self) -> u64 {
         monotonic_now_ns()

@@ -167,6 +167,12 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
         .simulated_franka()
         .then(|| ctx.reader(&graph::FCI_STATS))
         .transpose()?;
+    let mut ros2_stats = run
+        .config
+        .devices
+        .simulated_ros2()
+        .then(|| ctx.reader(&graph::ROS2_STATS))
+        .transpose()?;
     let mut loops = graph::NODES
         .iter()
         .filter(|n| specs.iter().any(|s| s.name == n.name))
@@ -280,6 +286,9 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     report.fci = fci_stats
         .as_mut()
         .and_then(|r| r.read(0).sample().map(|s| moca_report::record::FciReport::of(&s.msg)));
+    report.ros2 = ros2_stats
+        .as_mut()
+        .and_then(|r| r.read(0).sample().map(|s| moca_report::record::Ros2Report::of(&s.msg)));
     let ended = match (failed.is_empty(), truth.finished != 0) {
         (false, _) => Ended::Failed(failed),
         (true, true) => Ended::Completed,

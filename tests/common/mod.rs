@@ -80,11 +80,15 @@ pub fn write_openpose_view(dir: &Path, k: usize, people: &[[[f64; 3]; 25]]) {
 
 /// A `moca` process serving something (a virtual Panda, a simulated driver), killed when
 /// dropped.
-pub struct Served(pub std::process::Child);
+pub struct Served {
+    child: std::process::Child,
+    log: Option<std::thread::JoinHandle<String>>,
+}
 
 impl Served {
-    /// `moca args`, once its standard error says `ready`; its further standard error is drained
-    /// so that it never blocks on a full pipe, its standard output kept for [`Served::finish`].
+    /// `moca args`, once its standard error says `ready`; its further standard error is kept
+    /// (drained, so that it never blocks on a full pipe) for [`Served::finish_with_log`], its
+    /// standard output for [`Served::finish`].
     pub fn start(args: &[&str], ready: &str) -> Served {
         use std::io::{BufRead, BufReader};
         let mut child = Command::new(MOCA)
@@ -103,22 +107,40 @@ impl Served {
                 break;
             }
         }
-        std::thread::spawn(move || for _ in lines.by_ref() {});
-        Served(child)
+        let log = std::thread::spawn(move || {
+            let mut log = String::new();
+            for line in lines.map_while(Result::ok) {
+                log.push_str(&line);
+                log.push('\n');
+            }
+            log
+        });
+        Served { child, log: Some(log) }
     }
 
     /// Waits for its end; what it printed on standard output.
-    pub fn finish(mut self) -> String {
+    pub fn finish(self) -> String {
+        self.finish_with_log().0
+    }
+
+    /// Waits for its end; what it printed on standard output, and on standard error after it
+    /// was ready.
+    pub fn finish_with_log(mut self) -> (String, String) {
         let mut out = String::new();
-        std::io::Read::read_to_string(self.0.stdout.as_mut().unwrap(), &mut out).unwrap();
-        let _ = self.0.wait();
-        out
+        std::io::Read::read_to_string(self.child.stdout.as_mut().unwrap(), &mut out).unwrap();
+        let _ = self.child.wait();
+        let log = self
+            .log
+            .take()
+            .map(|t| t.join().unwrap_or_default())
+            .unwrap_or_default();
+        (out, log)
     }
 }
 
 impl Drop for Served {
     fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
+        let _ = self.child.kill();
+        let _ = self.child.wait();
     }
 }

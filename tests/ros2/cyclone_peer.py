@@ -7,6 +7,11 @@ usage: cyclone_peer.py MODE OUT.json [SECONDS]
   odometry         publish odometry of a base moving at 0.3 m/s along x at 100 Hz for SECONDS,
                    then stop publishing; take cmd_vel meanwhile
   bad-twists       publish NaN and 1e6 twists, then good ones, for SECONDS
+  wrong-types      publish, for SECONDS, on the driver's topics under other type names:
+                   TwistStamped on cmd_vel (as some ROS 2 controllers do) and Odometry
+                   named without its trailing underscore on odom
+  short-types      publish, for SECONDS, types of the right names whose fields are not the
+                   messages' (a peer with another IDL): their CDR does not decode as them
 """
 import json
 import math
@@ -90,17 +95,49 @@ class Odometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
     twist: TwistWithCovariance = field(default_factory=TwistWithCovariance)
 
 
+@dataclass
+class TwistStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TwistStamped_"):
+    header: Header = field(default_factory=Header)
+    twist: Twist = field(default_factory=Twist)
+
+
+@dataclass
+class MisnamedOdometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry"):
+    header: Header = field(default_factory=Header)
+    child_frame_id: str = ""
+    pose: PoseWithCovariance = field(default_factory=PoseWithCovariance)
+    twist: TwistWithCovariance = field(default_factory=TwistWithCovariance)
+
+
+@dataclass
+class ShortTwist(IdlStruct, typename="geometry_msgs::msg::dds_::Twist_"):
+    x: int32 = 0
+
+
+@dataclass
+class ShortOdometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
+    frame: int32 = 0
+
+
 QOS = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(10))
 
 mode, out_path = sys.argv[1], sys.argv[2]
 seconds = float(sys.argv[3]) if len(sys.argv) > 3 else 3.0
 dp = DomainParticipant(0)
-cmd_topic = Topic(dp, "rt/robotnik_base_control/cmd_vel", Twist, qos=QOS)
-odom_topic = Topic(dp, "rt/robotnik_base_control/odom", Odometry, qos=QOS)
+CMD_VEL = "rt/robotnik_base_control/cmd_vel"
+ODOM = "rt/robotnik_base_control/odom"
+if mode == "wrong-types":
+    twist_type, odometry_type = TwistStamped, MisnamedOdometry
+elif mode == "short-types":
+    twist_type, odometry_type = ShortTwist, ShortOdometry
+else:
+    twist_type, odometry_type = Twist, Odometry
+cmd_topic = Topic(dp, CMD_VEL, twist_type, qos=QOS)
+odom_topic = Topic(dp, ODOM, odometry_type, qos=QOS)
 # Let discovery match the peers before anything is sent (a volatile writer's samples before
 # the match are not delivered).
 DISCOVERY_S = 1.0
-out = {"mode": mode, "twist_type": Twist.__idl_typename__, "odometry_type": Odometry.__idl_typename__}
+out = {"mode": mode, "twist_type": twist_type.__idl_typename__, "odometry_type": odometry_type.__idl_typename__}
 
 if mode == "listen-cmd-vel":
     reader = DataReader(dp, cmd_topic, qos=QOS)
@@ -155,6 +192,25 @@ elif mode == "bad-twists":
             writer.write(Twist(linear=Vector3(x=v)))
         else:
             writer.write(Twist(linear=Vector3(x=0.2)))
+        time.sleep(0.01)
+    out["sent"] = k
+
+elif mode in ("wrong-types", "short-types"):
+    twists = DataWriter(dp, cmd_topic, qos=QOS)
+    odometry = DataWriter(dp, odom_topic, qos=QOS)
+    time.sleep(DISCOVERY_S)
+    end = time.monotonic() + seconds
+    k = 0
+    while time.monotonic() < end:
+        k += 1
+        if mode == "wrong-types":
+            twists.write(TwistStamped(twist=Twist(linear=Vector3(x=0.3))))
+            m = MisnamedOdometry(header=Header(frame_id="odom"))
+            m.pose.pose.position.x = 0.01 * k
+            odometry.write(m)
+        else:
+            twists.write(ShortTwist(x=k))
+            odometry.write(ShortOdometry(frame=k))
         time.sleep(0.01)
     out["sent"] = k
 

@@ -1,8 +1,12 @@
 //! The DDS side of the Summit's ROS 2 interface, shared by the base backend and the simulated
 //! driver: a participant on a domain, a topic with ROS 2's name (`rt/` + the ROS name) and DDS
 //! type name, a writer or a reader with the QoS the Robotnik driver uses (reliable, volatile,
-//! keep-last), on the transport's interface when one is named.
+//! keep-last), on the transport's interface when one is named; a take that names the samples
+//! that did not decode, and a watch that names peers announcing another type on our topics.
 
+use dust_dds::builtin_topics::{
+    PublicationBuiltinTopicData, SubscriptionBuiltinTopicData, DCPS_PUBLICATION, DCPS_SUBSCRIPTION,
+};
 use dust_dds::configuration::DustDdsConfigurationBuilder;
 use dust_dds::domain::domain_participant::DomainParticipant;
 use dust_dds::domain::domain_participant_factory::DomainParticipantFactory;
@@ -11,8 +15,9 @@ use dust_dds::infrastructure::qos::{DataReaderQos, DataWriterQos, QosKind};
 use dust_dds::infrastructure::qos_policy::{
     HistoryQosPolicy, HistoryQosPolicyKind, ReliabilityQosPolicy, ReliabilityQosPolicyKind,
 };
+use dust_dds::infrastructure::sample_info::{SampleStateKind, ANY_INSTANCE_STATE, ANY_SAMPLE_STATE, ANY_VIEW_STATE};
 use dust_dds::infrastructure::status::NO_STATUS;
-use dust_dds::infrastructure::time::{Duration, DurationKind};
+use dust_dds::infrastructure::time::{Duration, DurationKind, Time};
 use dust_dds::publication::data_writer::DataWriter;
 use dust_dds::subscription::data_reader::DataReader;
 use dust_dds::topic_definition::topic::Topic;
@@ -141,4 +146,141 @@ where
         .map_err(dds("subscriber"))?
         .create_datareader::<T>(&topic, QosKind::Specific(qos), NO_LISTENER, NO_STATUS)
         .map_err(dds(format!("reader on {name}")))
+}
+
+/// A DDS time (seconds and nanoseconds since the epoch, as DDS source timestamps are) in ns.
+pub fn time_ns(t: &Time) -> u64 {
+    (t.sec().max(0) as u64) * 1_000_000_000 + t.nanosec() as u64
+}
+
+/// A time in ns since the epoch as a DDS time.
+pub fn ns_time(ns: u64) -> Time {
+    Time::new((ns / 1_000_000_000) as i32, (ns % 1_000_000_000) as u32)
+}
+
+/// What one take gave.
+#[derive(Debug)]
+pub struct Taken<T> {
+    /// The samples that decoded, each with its source timestamp (ns since the epoch on the
+    /// writer's clock; 0 when the writer sent none).
+    pub samples: Vec<(T, u64)>,
+    /// Samples that carried data that does not decode as `T` (malformed CDR, or a peer's type
+    /// of the same name with other fields).
+    pub malformed: u64,
+}
+
+/// Takes up to `max` samples from `reader`.
+pub fn take<T: TypeSupport + Send + 'static>(reader: &DataReader<T>, max: i32) -> Result<Taken<T>, DdsError> {
+    let got = reader
+        .take(max, ANY_SAMPLE_STATE, ANY_VIEW_STATE, ANY_INSTANCE_STATE)
+        .or_else(|e| match e {
+            dust_dds::infrastructure::error::DdsError::NoData => Ok(Vec::new()),
+            e => Err(e),
+        })
+        .map_err(dds("take"))?;
+    let mut taken = Taken {
+        samples: Vec::with_capacity(got.len()),
+        malformed: 0,
+    };
+    for s in got {
+        match s.data {
+            Some(d) => taken
+                .samples
+                .push((d, s.sample_info.source_timestamp.as_ref().map_or(0, time_ns))),
+            // A sample that said it had data: its bytes did not decode.
+            None if s.sample_info.valid_data => taken.malformed += 1,
+            None => {}
+        }
+    }
+    Ok(taken)
+}
+
+/// A peer's endpoint on one of our topics that announces another type: DDS never matches it, so
+/// without this its data would simply not arrive.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TypeMismatch {
+    /// `"writer"` or `"reader"`.
+    pub endpoint: &'static str,
+    /// The DDS topic.
+    pub topic: String,
+    /// The type it announces.
+    pub announced: String,
+    /// The type we use.
+    pub expected: &'static str,
+}
+
+impl std::fmt::Display for TypeMismatch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "a peer's {} on {} announces the type {}, not {}: it is not matched",
+            self.endpoint, self.topic, self.announced, self.expected
+        )
+    }
+}
+
+/// Watches discovery for peers whose endpoints on our topics announce another type name.
+pub struct PeerTypeWatch {
+    publications: DataReader<PublicationBuiltinTopicData>,
+    subscriptions: DataReader<SubscriptionBuiltinTopicData>,
+    topics: Vec<(String, &'static str)>,
+}
+
+impl PeerTypeWatch {
+    /// A watch on `p`'s discovery for the ROS topics `topics`, each with its type name.
+    pub fn new(p: &DomainParticipant, topics: &[(&str, &'static str)]) -> Result<Self, DdsError> {
+        let builtin = p.get_builtin_subscriber();
+        let publications = builtin
+            .lookup_datareader::<PublicationBuiltinTopicData>(DCPS_PUBLICATION)
+            .map_err(dds("the discovered publications"))?
+            .ok_or_else(|| DdsError {
+                what: "the discovered publications".into(),
+                reason: "no built-in reader".into(),
+            })?;
+        let subscriptions = builtin
+            .lookup_datareader::<SubscriptionBuiltinTopicData>(DCPS_SUBSCRIPTION)
+            .map_err(dds("the discovered subscriptions"))?
+            .ok_or_else(|| DdsError {
+                what: "the discovered subscriptions".into(),
+                reason: "no built-in reader".into(),
+            })?;
+        Ok(Self {
+            publications,
+            subscriptions,
+            topics: topics.iter().map(|(t, ty)| (dds_topic_name(t), *ty)).collect(),
+        })
+    }
+
+    fn judge(&self, endpoint: &'static str, topic: &str, announced: &str) -> Option<TypeMismatch> {
+        let (_, expected) = self.topics.iter().find(|(t, _)| t == topic)?;
+        (announced != *expected).then(|| TypeMismatch {
+            endpoint,
+            topic: topic.to_string(),
+            announced: announced.to_string(),
+            expected,
+        })
+    }
+
+    /// The endpoints discovered since the last call that announce another type on our topics.
+    pub fn poll(&self) -> Vec<TypeMismatch> {
+        let new = [SampleStateKind::NotRead];
+        let mut found = Vec::new();
+        if let Ok(samples) = self.publications.read(64, &new, ANY_VIEW_STATE, ANY_INSTANCE_STATE) {
+            found.extend(
+                samples
+                    .into_iter()
+                    .filter_map(|s| s.data)
+                    .filter_map(|d| self.judge("writer", d.topic_name(), d.get_type_name())),
+            );
+        }
+        if let Ok(samples) = self.subscriptions.read(64, &new, ANY_VIEW_STATE, ANY_INSTANCE_STATE) {
+            found.extend(
+                samples
+                    .into_iter()
+                    .filter_map(|s| s.data)
+                    .filter_map(|d| self.judge("reader", d.topic_name(), d.get_type_name())),
+            );
+        }
+        found
+    }
 }

@@ -6,17 +6,20 @@
 //! DDS stall shows in the loop as odometry growing old (the base's safe output), never as an
 //! overrun.
 //!
-//! Odometry that is not a finite planar pose and twist, or whose pose jumps farther than the
-//! base can move between two messages, is not taken: it is counted and logged, and the loop
-//! sees the odometry age. Odometry older than `odometry_timeout_ms` is a
-//! [`HalError::Stale`]; the base node then commands zero.
+//! Odometry whose bytes do not decode, that is not a finite planar pose and twist, or whose
+//! pose jumps farther than the base can move between two messages, is not taken: it is counted
+//! and logged, and the loop sees the odometry age. A peer that announces another type on our
+//! topics (DDS never matches it) is named in the log. Odometry older than
+//! `odometry_timeout_ms` is a [`HalError::Stale`]; the base node then commands zero.
+//!
+//! Each twist's DDS source timestamp is when the loop commanded it, and each odometry reading
+//! keeps the driver's `header.stamp`: a driver can measure the round trip from them.
 
 use crate::devices::{Base, HalError};
-use crate::summit::dds::{self, DdsError, Ros2Config};
+use crate::summit::dds::{self, DdsError, PeerTypeWatch, Ros2Config};
 use crate::summit::ros2_msgs::{self, Twist, Vector3};
-use dust_dds::infrastructure::sample_info::{ANY_INSTANCE_STATE, ANY_SAMPLE_STATE, ANY_VIEW_STATE};
 use moca_msgs::Odometry;
-use moca_runtime::clock::{monotonic_now_ns, Clock};
+use moca_runtime::clock::{monotonic_now_ns, monotonic_to_realtime_ns, Clock};
 use moca_runtime::slot::{f64_words, words_f64, LatestSlot, SlotRead};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -54,20 +57,36 @@ impl Default for Ros2BaseConfig {
 
 /// What the DDS side counted.
 #[derive(Debug, Default)]
-pub struct Ros2Counters {
+struct Ros2Counters {
+    twists: AtomicU64,
+    odometry: AtomicU64,
+    refused: AtomicU64,
+    malformed: AtomicU64,
+    wrong_type_peers: AtomicU64,
+    errors: AtomicU64,
+}
+
+/// What the DDS side counted, read at once.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Ros2Counts {
     /// Twists published.
-    pub twists: AtomicU64,
+    pub twists: u64,
     /// Odometry messages taken.
-    pub odometry: AtomicU64,
-    /// Odometry messages refused (not finite, or a jump).
-    pub refused: AtomicU64,
+    pub odometry: u64,
+    /// Odometry messages refused (not finite, not a unit quaternion, or a jump).
+    pub refused: u64,
+    /// Odometry samples whose bytes did not decode (malformed CDR).
+    pub malformed: u64,
+    /// Peers' endpoints on our topics that announce another type (never matched).
+    pub wrong_type_peers: u64,
     /// DDS calls that failed.
-    pub errors: AtomicU64,
+    pub errors: u64,
 }
 
 struct Shared {
     twist: LatestSlot<3>,
-    odometry: LatestSlot<6>,
+    /// pose, twist, and the driver's stamp (ns of ROS time) as its bits.
+    odometry: LatestSlot<7>,
     stop: AtomicBool,
     counters: Ros2Counters,
 }
@@ -123,6 +142,47 @@ fn warn_now_and_then(counter: &AtomicU64, what: &str) {
     }
 }
 
+/// How often (in DDS periods) discovery is looked at for peers of another type.
+const WATCH_EVERY: u64 = 250;
+
+fn twist_of(v: &[f64; 3]) -> Twist {
+    Twist {
+        linear: Vector3 {
+            x: v[0],
+            y: v[1],
+            z: 0.0,
+        },
+        angular: Vector3 {
+            x: 0.0,
+            y: 0.0,
+            z: v[2],
+        },
+    }
+}
+
+/// Judges one odometry message and hands it to the loop when it is good.
+fn take_odometry(s: &Shared, o: &ros2_msgs::Odometry, last_pose: &mut Option<[f64; 2]>, max_jump: f64) {
+    let v = match planar(o) {
+        Ok(v) => v,
+        Err(why) => return warn_now_and_then(&s.counters.refused, &format!("odometry refused: {why}")),
+    };
+    let jump = last_pose.map_or(0.0, |p| (v[0] - p[0]).hypot(v[1] - p[1]));
+    // The next message is judged against this one either way: a driver that reset its odometry
+    // is followed again.
+    *last_pose = Some([v[0], v[1]]);
+    if jump > max_jump {
+        return warn_now_and_then(
+            &s.counters.refused,
+            &format!("odometry refused: its pose jumped {jump:.2} m"),
+        );
+    }
+    let mut words = [0u64; 7];
+    words[..6].copy_from_slice(&f64_words(&v));
+    words[6] = ros2_msgs::stamp_ns(&o.header.stamp);
+    s.odometry.write(&words, monotonic_now_ns());
+    s.counters.odometry.fetch_add(1, Ordering::Relaxed);
+}
+
 impl Ros2Base {
     /// Joins the ROS 2 graph of `cfg` and starts the DDS thread; `clock` judges the odometry's
     /// age.
@@ -153,32 +213,32 @@ impl Ros2Base {
         let s = shared.clone();
         let period = std::time::Duration::from_micros(cfg.period_us);
         let max_jump = cfg.max_jump_m;
+        let watch = PeerTypeWatch::new(
+            &participant,
+            &[
+                (&cfg.ros.cmd_vel, ros2_msgs::TWIST_TYPE),
+                (&cfg.ros.odom, ros2_msgs::ODOMETRY_TYPE),
+            ],
+        )
+        .map_err(fault)?;
         let thread = std::thread::Builder::new()
             .name("ros2 base dds".into())
             .spawn(move || {
                 let _participant = participant;
                 let mut sent = 0u64;
                 let mut last_pose: Option<[f64; 2]> = None;
-                loop {
+                for period_count in 0u64.. {
                     let stopping = s.stop.load(Ordering::Relaxed);
-                    if let SlotRead::Value { words, count, .. } = s.twist.read() {
+                    if let SlotRead::Value { words, count, stamp_ns } = s.twist.read() {
                         if count != sent || stopping {
                             sent = count;
                             // Stopping, the last word is zero: the robot is left still.
                             let v = if stopping { [0.0; 3] } else { words_f64(&words) };
-                            let twist = Twist {
-                                linear: Vector3 {
-                                    x: v[0],
-                                    y: v[1],
-                                    z: 0.0,
-                                },
-                                angular: Vector3 {
-                                    x: 0.0,
-                                    y: 0.0,
-                                    z: v[2],
-                                },
-                            };
-                            match writer.write(twist, None) {
+                            // The source timestamp is when the loop commanded it, on the
+                            // clock DDS timestamps are on.
+                            let commanded = if stopping { monotonic_now_ns() } else { stamp_ns };
+                            let at = dds::ns_time(monotonic_to_realtime_ns(commanded));
+                            match writer.write_w_timestamp(twist_of(&v), None, at) {
                                 Ok(()) => {
                                     s.counters.twists.fetch_add(1, Ordering::Relaxed);
                                 }
@@ -189,28 +249,28 @@ impl Ros2Base {
                     if stopping {
                         return;
                     }
-                    if let Ok(samples) = reader.take(16, ANY_SAMPLE_STATE, ANY_VIEW_STATE, ANY_INSTANCE_STATE) {
-                        for o in samples.into_iter().filter_map(|x| x.data) {
-                            match planar(&o) {
-                                Ok(v) => {
-                                    let jump = last_pose.map_or(0.0, |p| (v[0] - p[0]).hypot(v[1] - p[1]));
-                                    if jump > max_jump {
-                                        warn_now_and_then(
-                                            &s.counters.refused,
-                                            &format!("odometry refused: its pose jumped {jump:.2} m"),
-                                        );
-                                        // The next message is judged against this one: a
-                                        // driver that reset its odometry is followed again.
-                                        last_pose = Some([v[0], v[1]]);
-                                        continue;
-                                    }
-                                    last_pose = Some([v[0], v[1]]);
-                                    s.odometry.write(&f64_words(&v), monotonic_now_ns());
-                                    s.counters.odometry.fetch_add(1, Ordering::Relaxed);
-                                }
-                                Err(why) => warn_now_and_then(&s.counters.refused, &format!("odometry refused: {why}")),
+                    if period_count.is_multiple_of(WATCH_EVERY) {
+                        for m in watch.poll() {
+                            s.counters.wrong_type_peers.fetch_add(1, Ordering::Relaxed);
+                            tracing::warn!("{DEVICE}: {m}");
+                        }
+                    }
+                    match dds::take(&reader, 16) {
+                        Ok(taken) => {
+                            for _ in 0..taken.malformed {
+                                warn_now_and_then(
+                                    &s.counters.malformed,
+                                    &format!(
+                                        "odometry refused: a sample that does not decode as {} (malformed CDR)",
+                                        ros2_msgs::ODOMETRY_TYPE
+                                    ),
+                                );
+                            }
+                            for (o, _) in taken.samples {
+                                take_odometry(&s, &o, &mut last_pose, max_jump);
                             }
                         }
+                        Err(e) => warn_now_and_then(&s.counters.errors, &format!("odometry not taken: {e}")),
                     }
                     std::thread::sleep(period);
                 }
@@ -227,15 +287,18 @@ impl Ros2Base {
         })
     }
 
-    /// What the DDS side counted: twists sent, odometry taken and refused, DDS errors.
-    pub fn counters(&self) -> [u64; 4] {
+    /// What the DDS side counted.
+    pub fn counters(&self) -> Ros2Counts {
         let c = &self.shared.counters;
-        [
-            c.twists.load(Ordering::Relaxed),
-            c.odometry.load(Ordering::Relaxed),
-            c.refused.load(Ordering::Relaxed),
-            c.errors.load(Ordering::Relaxed),
-        ]
+        let n = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        Ros2Counts {
+            twists: n(&c.twists),
+            odometry: n(&c.odometry),
+            refused: n(&c.refused),
+            malformed: n(&c.malformed),
+            wrong_type_peers: n(&c.wrong_type_peers),
+            errors: n(&c.errors),
+        }
     }
 }
 
@@ -264,10 +327,13 @@ impl Base for Ros2Base {
                         age_ms: age / 1_000_000,
                     });
                 }
-                let v = words_f64(&words);
+                let mut v = [0u64; 6];
+                v.copy_from_slice(&words[..6]);
+                let v = words_f64(&v);
                 let mut o = Odometry {
                     pose: [v[0], v[1], v[2]],
                     twist: [v[3], v[4], v[5]],
+                    device_stamp_ns: words[6],
                     ..Odometry::default()
                 };
                 o.header.seq = count;

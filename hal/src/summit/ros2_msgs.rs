@@ -154,3 +154,16 @@ pub fn quaternion_of_yaw(yaw: f64) -> Quaternion {
         w: (yaw / 2.0).cos(),
     }
 }
+
+/// A ROS time in ns (a time before the epoch reads as 0).
+pub fn stamp_ns(t: &Time) -> u64 {
+    (t.sec.max(0) as u64) * 1_000_000_000 + t.nanosec.min(999_999_999) as u64
+}
+
+/// ns since the epoch as a ROS time.
+pub fn time_of_ns(ns: u64) -> Time {
+    Time {
+        sec: (ns / 1_000_000_000) as i32,
+        nanosec: (ns % 1_000_000_000) as u32,
+    }
+}

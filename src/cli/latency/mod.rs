@@ -6,7 +6,7 @@
 mod control;
 mod cyclictest;
 mod fci;
-mod hist;
+pub(crate) mod hist;
 mod ipc;
 mod load;
 mod plot;
