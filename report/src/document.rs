@@ -234,6 +234,14 @@ pub fn markdown(
              p99.9 / max | compute min / p50 / p99 / p99.9 / max |\n| --- | --- | --- | --- | --- | --- | --- |\n",
         );
         for l in &report.loops {
+            // A loop whose process died: its figures end where it did.
+            let died = report
+                .processes
+                .iter()
+                .find(|p| p.name == l.name)
+                .and_then(|p| p.first_failure())
+                .map(|e| format!(" (died at {:.1} s: {})", e.at_s, e.how))
+                .unwrap_or_default();
             let d = |x: &moca_runtime::msg::Distribution| {
                 format!(
                     "{} / {} / {} / {} / {}",
@@ -246,8 +254,9 @@ pub fn markdown(
             };
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} ({:.3} %) | {} | {} |",
+                "| {}{} | {} | {} | {} | {} ({:.3} %) | {} | {} |",
                 l.name,
+                died,
                 l.rate_hz,
                 if l.priority > 0 {
                     format!("FIFO {}", l.priority)
@@ -259,6 +268,36 @@ pub fn markdown(
                 100.0 * l.overrun_share(),
                 d(&l.wakeup),
                 d(&l.compute)
+            );
+        }
+    }
+    if !report.processes.is_empty() {
+        s.push_str(
+            "\n## Processes\n\nEvery process of the run and each of its exits (seconds since the \
+             processes started).\n\n| process | restarts | exits |\n| --- | --- | --- |\n",
+        );
+        for p in &report.processes {
+            let exits = p
+                .exits
+                .iter()
+                .map(|e| {
+                    format!(
+                        "{:.1} s: pid {} {}{}",
+                        e.at_s,
+                        e.pid,
+                        e.how,
+                        if e.restarted { ", restarted" } else { "" }
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; ");
+            let _ = writeln!(
+                s,
+                "| {}{} | {} | {} |",
+                p.name,
+                if p.failed() { " (failed)" } else { "" },
+                p.restarts,
+                if exits.is_empty() { "none".to_string() } else { exits }
             );
         }
     }

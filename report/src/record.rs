@@ -154,6 +154,8 @@ pub struct RunReport {
     pub compute: Vec<TaskTiming>,
     /// Every process's loop statistics, on the multi-process runtime; empty in the lockstep.
     pub loops: Vec<LoopReport>,
+    /// Every process of the multi-process runtime and its exits; empty in the lockstep.
+    pub processes: Vec<ProcessReport>,
     /// The arm's round trips over FCI, as the virtual Panda serving the world's arm counted
     /// them; none when the arm is not behind the protocol.
     pub fci: Option<FciReport>,
@@ -329,6 +331,46 @@ impl Ros2Report {
     }
 }
 
+/// One exit of a process of the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProcessExitReport {
+    /// When, in seconds since the processes started.
+    pub at_s: f64,
+    /// The pid that exited.
+    pub pid: u32,
+    /// Its exit code, if it exited.
+    pub code: Option<i32>,
+    /// The signal that killed it, if one did.
+    pub signal: Option<i32>,
+    /// How, in words (`exited with code 1`, `killed by signal 9 (SIGKILL)`).
+    pub how: String,
+    /// The supervisor started it again.
+    pub restarted: bool,
+}
+
+/// One process of the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProcessReport {
+    /// Its name (the node's, or the device server's).
+    pub name: String,
+    /// Times it was restarted.
+    pub restarts: u32,
+    /// Its exits in order; the last is how it ended.
+    pub exits: Vec<ProcessExitReport>,
+}
+
+impl ProcessReport {
+    /// It ended with anything but exit code 0 (a restart did not bring it back to a clean end).
+    pub fn failed(&self) -> bool {
+        self.exits.last().is_none_or(|e| e.code != Some(0))
+    }
+
+    /// Its first exit that was not a clean one, if any.
+    pub fn first_failure(&self) -> Option<&ProcessExitReport> {
+        self.exits.iter().find(|e| e.code != Some(0))
+    }
+}
+
 /// One loop's statistics on the runtime.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LoopReport {
@@ -463,6 +505,7 @@ impl RunObserver {
                 by_hand_impulse_ns: 0.0,
                 compute: Vec::new(),
                 loops: Vec::new(),
+                processes: Vec::new(),
                 fci: None,
                 ros2: None,
                 hits: Vec::new(),

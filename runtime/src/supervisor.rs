@@ -1,7 +1,9 @@
 //! The process supervisor: starts the configured processes (the `moca` binary re-executing
 //! itself, one subcommand per process), prefixes their output, forwards SIGINT/SIGTERM,
-//! reports each exit, removes the iceoryx2 resources of processes that died, and restarts
-//! the ones whose policy says so.
+//! reports each exit with its time, removes the iceoryx2 resources of processes that died, and
+//! restarts the ones whose policy says so. Its children end with it: each is sent SIGTERM when
+//! the supervisor's thread that started it dies (`PR_SET_PDEATHSIG`), and one whose
+//! supervisor is already gone when it starts does not run.
 
 use crate::signals;
 use crate::topic::cleanup_dead_nodes;
@@ -99,6 +101,33 @@ pub fn validate(specs: &[ProcessSpec]) -> Result<(), SupervisorError> {
     Ok(())
 }
 
+/// One exit of a process.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ProcessExit {
+    /// The pid that exited.
+    pub pid: u32,
+    /// When, since the supervisor started its processes.
+    pub after: Duration,
+    /// Exit code, if it exited.
+    pub code: Option<i32>,
+    /// Signal, if a signal killed it.
+    pub signal: Option<i32>,
+    /// The supervisor started the process again after this exit.
+    pub restarted: bool,
+}
+
+impl ProcessExit {
+    /// True for exit code 0.
+    pub fn success(&self) -> bool {
+        self.code == Some(0)
+    }
+
+    /// How it ended: `exited with code 1`, `killed by signal 9 (SIGKILL)`.
+    pub fn how(&self) -> String {
+        describe(self.code, self.signal)
+    }
+}
+
 /// How one process ended.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ExitReport {
@@ -112,6 +141,8 @@ pub struct ExitReport {
     pub signal: Option<i32>,
     /// Times it was restarted.
     pub restarts: u32,
+    /// Every exit, in order (the last is how it ended).
+    pub exits: Vec<ProcessExit>,
 }
 
 impl ExitReport {
@@ -121,15 +152,16 @@ impl ExitReport {
     }
 }
 
-fn describe(status: &ExitStatus) -> String {
-    match (status.code(), status.signal()) {
+fn describe(code: Option<i32>, signal: Option<i32>) -> String {
+    match (code, signal) {
         (Some(c), _) => format!("exited with code {c}"),
         (None, Some(s)) => format!("killed by signal {s} ({})", signal_name(s)),
         _ => "ended".to_owned(),
     }
 }
 
-fn signal_name(sig: i32) -> &'static str {
+/// A signal's name.
+pub fn signal_name(sig: i32) -> &'static str {
     match sig {
         libc::SIGINT => "SIGINT",
         libc::SIGTERM => "SIGTERM",
@@ -137,6 +169,12 @@ fn signal_name(sig: i32) -> &'static str {
         libc::SIGSEGV => "SIGSEGV",
         libc::SIGABRT => "SIGABRT",
         libc::SIGBUS => "SIGBUS",
+        libc::SIGHUP => "SIGHUP",
+        libc::SIGQUIT => "SIGQUIT",
+        libc::SIGFPE => "SIGFPE",
+        libc::SIGILL => "SIGILL",
+        libc::SIGPIPE => "SIGPIPE",
+        libc::SIGSTOP => "SIGSTOP",
         _ => "?",
     }
 }
@@ -147,6 +185,7 @@ struct Running {
     pid: u32,
     restarts: u32,
     exit: Option<ExitStatus>,
+    exits: Vec<ProcessExit>,
     restart_at: Option<Instant>,
 }
 
@@ -167,6 +206,7 @@ pub struct SupervisorOptions {
 /// goes to every child, then SIGKILL after the grace period. Each child runs in its own process
 /// group, so a terminal's Ctrl-C reaches the children once, through the supervisor.
 pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<Vec<ExitReport>> {
+    let started = Instant::now();
     let mut procs: Vec<Running> = Vec::new();
     for spec in specs {
         let (child, pid) = spawn(spec, opts)?;
@@ -176,6 +216,7 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
             pid,
             restarts: 0,
             exit: None,
+            exits: Vec::new(),
             restart_at: None,
         });
     }
@@ -217,6 +258,9 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
                             p.child = Some(c);
                             p.pid = pid;
                             p.exit = None;
+                            if let Some(e) = p.exits.last_mut() {
+                                e.restarted = true;
+                            }
                         }
                         Err(e) => tracing::error!(process = %p.spec.name, "restart failed: {e}"),
                     }
@@ -229,7 +273,14 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
             };
             p.child = None;
             p.exit = Some(status);
-            tracing::info!(process = %p.spec.name, pid = p.pid, "{}", describe(&status));
+            p.exits.push(ProcessExit {
+                pid: p.pid,
+                after: started.elapsed(),
+                code: status.code(),
+                signal: status.signal(),
+                restarted: false,
+            });
+            tracing::info!(process = %p.spec.name, pid = p.pid, "{}", describe(status.code(), status.signal()));
             if !status.success() {
                 let (cleaned, failed) = cleanup_dead_nodes();
                 if cleaned + failed > 0 {
@@ -272,6 +323,7 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
                 code: status.code(),
                 signal: status.signal(),
                 restarts: p.restarts,
+                exits: p.exits,
             }
         })
         .collect())
@@ -295,6 +347,21 @@ fn spawn(spec: &ProcessSpec, opts: &SupervisorOptions) -> std::io::Result<(Child
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .process_group(0);
+    let supervisor = std::process::id() as libc::pid_t;
+    // SAFETY: the hook runs in the child between fork and exec and calls only prctl(2) and
+    // getppid(2), both async-signal-safe; it touches no memory of the parent's.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The supervisor died before the death signal was armed: the child is an orphan.
+            if libc::getppid() != supervisor {
+                return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+            }
+            Ok(())
+        });
+    }
     let mut child = cmd.spawn()?;
     let pid = child.id();
     tracing::info!(process = %spec.name, pid, "started: {}", spec.args.join(" "));

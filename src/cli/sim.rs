@@ -9,6 +9,7 @@ use moca::exec::lockstep::{self, LockstepOptions};
 use moca::exec::{processes, Run};
 use moca_hal::sim::world::Scenario;
 use moca_report::document as run_report;
+use moca_runtime::supervisor::RestartPolicy;
 use std::path::{Path, PathBuf};
 
 /// The project's scenario of the paper's experiment, built in.
@@ -106,6 +107,18 @@ pub struct SimArgs {
     /// where permitted).
     #[arg(long)]
     no_rt: bool,
+    /// What the supervisor does when a soft process (vision, follow-me, planner) fails:
+    /// `never` (the run ends, failed) or `on-failure` (started again after 0.5 s, up to 3
+    /// times; the run fails only if it stays down).
+    #[arg(long, value_enum, default_value = "never", conflicts_with = "lockstep")]
+    restart: Restart,
+}
+
+/// `--restart`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Restart {
+    Never,
+    OnFailure,
 }
 
 /// `runs/<UTC date-time>`, e.g. `runs/20261215-013000`.
@@ -156,6 +169,7 @@ pub fn run(args: SimArgs) -> Result<()> {
     let duration_s = run.duration_s;
     let started = std::time::Instant::now();
     let mut bytes = Vec::new();
+    let recording = dir.join("recording.bin");
     let (report, ended) = if args.lockstep {
         let opts = LockstepOptions {
             run,
@@ -163,7 +177,9 @@ pub fn run(args: SimArgs) -> Result<()> {
             trace_every: TRACE_EVERY,
             faults: args.faults.clone(),
         };
-        (lockstep::run(&opts, Some(&mut bytes))?, processes::Ended::Completed)
+        let report = lockstep::run(&opts, Some(&mut bytes))?;
+        std::fs::write(&recording, &bytes).with_context(|| format!("cannot write {}", recording.display()))?;
+        (report, processes::Ended::Completed)
     } else {
         processes::run(
             &processes::Options {
@@ -173,13 +189,16 @@ pub fn run(args: SimArgs) -> Result<()> {
                 realtime: !args.no_rt,
                 record_every_ms: args.record_every_ms,
                 trace_every_ms: TRACE_EVERY,
+                restart: match args.restart {
+                    Restart::Never => RestartPolicy::Never,
+                    Restart::OnFailure => RestartPolicy::OnFailure,
+                },
+                stream_to: Some(&recording),
             },
             &mut bytes,
         )?
     };
     let wall = started.elapsed().as_secs_f64();
-    let recording = dir.join("recording.bin");
-    std::fs::write(&recording, &bytes).with_context(|| format!("cannot write {}", recording.display()))?;
     let mcap_path = dir.join("recording.mcap");
     let file = std::fs::File::create(&mcap_path).with_context(|| format!("cannot create {}", mcap_path.display()))?;
     moca_report::mcap::write(std::io::BufWriter::new(file), &moca_report::mcap::rows_of(&bytes)?)

@@ -7,7 +7,9 @@ use super::recorder::Recorder;
 use super::Run;
 use crate::graph;
 use anyhow::{Context as _, Result};
-use moca_report::record::{LoopReport, RunCounters, RunObserver, RunReport, RECORDING_MAGIC, RECORD_COLUMNS};
+use moca_report::record::{
+    LoopReport, ProcessExitReport, ProcessReport, RunCounters, RunObserver, RunReport, RECORDING_MAGIC, RECORD_COLUMNS,
+};
 use moca_runtime::msg::LoopStatsMsg;
 use moca_runtime::port::{Bus, LatestRead};
 use moca_runtime::process::loop_stats_topic;
@@ -33,7 +35,21 @@ pub struct Options<'a> {
     pub record_every_ms: u64,
     /// The plots' period (ms).
     pub trace_every_ms: u64,
+    /// What the supervisor does when a soft process (vision, follow-me, planner) fails.
+    pub restart: RestartPolicy,
+    /// The file the recording streams to as it is recorded (flushed once a second), if any.
+    pub stream_to: Option<&'a Path>,
 }
+
+/// The soft processes: their readers take a gap in their outputs as staleness, so the
+/// supervisor may start them again.
+const SOFT: [&str; 3] = [graph::VISION.name, graph::FOLLOWME.name, graph::PLANNER.name];
+
+/// Restarts of a soft process before the run gives up on it.
+const MAX_RESTARTS: u32 = 3;
+/// The wait before a restart (ms): the survivors see the gap as staleness and take their safe
+/// outputs first.
+const RESTART_DELAY_MS: u64 = 500;
 
 /// A server of a device's protocol on the world's plant (`moca <subcommand> --world`), at the
 /// world's real-time placement; its failure ends the run.
@@ -89,13 +105,22 @@ fn specs(o: &Options) -> Vec<ProcessSpec> {
                     p.cpu.to_string(),
                 ]);
             }
+            let restart = if SOFT.contains(&n.name) {
+                o.restart
+            } else {
+                RestartPolicy::Never
+            };
             ProcessSpec {
                 name: n.name.into(),
                 args,
-                restart: RestartPolicy::Never,
-                max_restarts: 0,
-                restart_delay_ms: 0,
-                // The world ends the run; any node that fails ends it too.
+                restart,
+                max_restarts: if restart == RestartPolicy::Never {
+                    0
+                } else {
+                    MAX_RESTARTS
+                },
+                restart_delay_ms: RESTART_DELAY_MS,
+                // The world ends the run; any node that fails for good ends it too.
                 stops_all: n.name == graph::WORLD.name,
                 stops_all_on_failure: true,
             }
@@ -109,6 +134,26 @@ pub const ROS2_PROCESS: &str = "ros2";
 
 /// The process of the virtual Panda that serves the world's arm (`devices.franka.simulate`).
 pub const FCI_PROCESS: &str = "fci";
+
+/// The report of one process's exits.
+fn process_report(r: &supervisor::ExitReport) -> ProcessReport {
+    ProcessReport {
+        name: r.name.clone(),
+        restarts: r.restarts,
+        exits: r
+            .exits
+            .iter()
+            .map(|e| ProcessExitReport {
+                at_s: e.after.as_secs_f64(),
+                pid: e.pid,
+                code: e.code,
+                signal: e.signal,
+                how: e.how(),
+                restarted: e.restarted,
+            })
+            .collect(),
+    }
+}
 
 /// The last statistics node `name`'s loop published, whatever their age.
 fn stats_of<R: LatestRead<LoopStatsMsg>>(loops: &mut [(&str, R)], name: &str) -> Option<LoopStatsMsg> {
@@ -142,8 +187,20 @@ pub enum Ended {
     Failed(Vec<String>),
 }
 
-/// Runs the processes and records them into `bytes` (the recording's format); returns the
-/// report, and how the run ended.
+/// Appends what `bytes` gained since `flushed` to `file`: once written, it outlives this
+/// process (the kernel's page cache has it if the process is killed).
+fn stream(file: &mut Option<std::fs::File>, bytes: &[u8], flushed: &mut usize) -> Result<()> {
+    use std::io::Write as _;
+    if let Some(f) = file {
+        f.write_all(&bytes[*flushed..]).context("streaming the recording")?;
+        f.flush().context("streaming the recording")?;
+        *flushed = bytes.len();
+    }
+    Ok(())
+}
+
+/// Runs the processes and records them into `bytes` (the recording's format, streamed to
+/// `stream_to` as it grows); returns the report, and how the run ended.
 pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     let run = o.run;
     let instance = o
@@ -199,6 +256,12 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
 
     bytes.extend_from_slice(RECORDING_MAGIC);
     bytes.extend_from_slice(&(RECORD_COLUMNS.len() as u32).to_le_bytes());
+    let mut streamed = o
+        .stream_to
+        .map(|p| std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display())))
+        .transpose()?;
+    let mut flushed = 0;
+    let mut next_flush = Instant::now();
     let mut observer = RunObserver::new(&run.scenario, run.seed, &run.config.followme);
     let mut counters = RunCounters::default();
     let period = Duration::from_millis(o.record_every_ms);
@@ -250,6 +313,10 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
                 }
             }
         }
+        if Instant::now() >= next_flush {
+            next_flush += Duration::from_secs(1);
+            stream(&mut streamed, bytes, &mut flushed)?;
+        }
         if done {
             break;
         }
@@ -275,6 +342,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
         .iter_mut()
         .filter_map(|(_, r)| r.read(0).sample().map(|s| LoopReport::of(&s.msg)))
         .collect();
+    stream(&mut streamed, bytes, &mut flushed)?;
     let failed: Vec<String> = reports
         .iter()
         .filter(|r| !r.success())
@@ -283,6 +351,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     let truth = last_truth.unwrap_or_default();
     let mut report = observer.finish(&truth, &counters, rec.hits().to_vec());
     report.loops = loop_reports;
+    report.processes = reports.iter().map(process_report).collect();
     report.fci = fci_stats
         .as_mut()
         .and_then(|r| r.read(0).sample().map(|s| moca_report::record::FciReport::of(&s.msg)));
