@@ -545,6 +545,50 @@ impl MocaConfig {
         Self::parse(DEFAULT_MOCA_CONFIG).context("config/moca.toml (built in)")
     }
 
+    /// The numbers the robot's own checks above do not bound: each within what it can mean.
+    fn ranges(&self) -> Result<(), moca_model::values::OutOfRange> {
+        use moca_model::values::{within, Low::Closed, Low::Open};
+        let m = &self.base.monitor;
+        let t = &self.vision.tracking;
+        let p = &self.planning.planner;
+        let checks: [(&str, f64, moca_model::values::Low, f64, &str); 12] = [
+            ("base.haptic_margin", self.base.haptic_margin, Closed(0.0), 1.0, "m"),
+            ("base.monitor.margin", m.margin, Closed(0.0), 1.0, "m"),
+            ("base.monitor.horizon", m.horizon, Closed(0.01), 10.0, "s"),
+            ("base.monitor.steps", m.steps as f64, Closed(1.0), 1000.0, ""),
+            ("vision.tracking.gate", t.gate, Open(0.0), 10.0, "m"),
+            ("vision.tracking.max_speed", t.max_speed, Closed(0.01), 10.0, "m/s"),
+            (
+                "vision.tracking.confirm_hits",
+                t.confirm_hits as f64,
+                Closed(1.0),
+                1000.0,
+                "frames",
+            ),
+            ("vision.tracking.lost_after", t.lost_after, Open(0.0), 3600.0, "s"),
+            (
+                "vision.tracking.velocity_gain",
+                t.velocity_gain,
+                Closed(0.0),
+                1.0,
+                "a filter gain",
+            ),
+            ("planning.planner.padding", p.padding, Closed(0.0), 1.0, "m"),
+            (
+                "planning.planner.rotation_cost",
+                p.rotation_cost,
+                Closed(0.0),
+                1000.0,
+                "",
+            ),
+            ("arm.damping_ratio", self.arm.damping_ratio, Open(0.0), 10.0, ""),
+        ];
+        for (key, value, low, hi, why) in checks {
+            within(key, value, low, hi, why)?;
+        }
+        Ok(())
+    }
+
     /// Parses a config text whose relative paths are the built-in config's.
     pub fn parse(text: &str) -> Result<Self> {
         Self::parse_in(text, &Dir::Builtin)
@@ -552,8 +596,12 @@ impl MocaConfig {
 
     fn parse_in(text: &str, dir: &Dir) -> Result<Self> {
         let mut cfg: MocaConfig = toml::from_str(text)?;
-        cfg.base.haptic.validate().context("base.haptic")?;
-        cfg.base.whole_body.validate().context("base.whole_body")?;
+        if let Some(e) = moca_model::values::first_not_finite(text) {
+            return Err(e.into());
+        }
+        cfg.ranges()?;
+        cfg.base.haptic.validate("base.haptic")?;
+        cfg.base.whole_body.validate("base.whole_body")?;
         cfg.followme.validate()?;
         cfg.planning.validate()?;
         cfg.realtime.validate()?;

@@ -51,8 +51,11 @@ pub struct Body {
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// Not TOML, or not this shape.
-    #[error("{0}")]
+    #[error(transparent)]
     Parse(#[from] toml::de::Error),
+    /// A number that is not finite (`nan`, `inf`).
+    #[error(transparent)]
+    NotFinite(#[from] crate::values::NotFinite),
     /// A value out of its range.
     #[error("`{key}` = {value}: {reason}")]
     Range {
@@ -69,6 +72,9 @@ impl MobileBaseConfig {
     /// Parses and validates a description.
     pub fn parse(text: &str) -> Result<MobileBaseConfig, ConfigError> {
         let cfg: MobileBaseConfig = toml::from_str(text)?;
+        if let Some(e) = crate::values::first_not_finite(text) {
+            return Err(e.into());
+        }
         cfg.validate()?;
         Ok(cfg)
     }

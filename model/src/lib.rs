@@ -8,6 +8,7 @@ pub mod friction;
 pub mod model;
 pub mod spatial;
 pub mod terms;
+pub mod values;
 
 pub use algorithms::Data;
 pub use model::{MobileBase, Model, ModelError};

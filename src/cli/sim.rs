@@ -57,8 +57,8 @@ impl RunArgs {
             config.devices.validate()?;
         }
         let duration_s = self.duration.unwrap_or(scenario.duration);
-        if !(duration_s.is_finite() && duration_s > 0.0) {
-            bail!("--duration {duration_s}: must be a positive number of seconds");
+        if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 86_400.0) {
+            bail!("--duration {duration_s}: must be a positive number of seconds, at most a day (86400)");
         }
         Ok(Run {
             seed: self.seed.unwrap_or(scenario.seed),

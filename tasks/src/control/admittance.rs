@@ -99,16 +99,19 @@ pub enum AdmittanceError {
     /// A parameter that must be finite and positive is not.
     #[error("{0} must be finite and > 0")]
     NotPositive(&'static str),
+    /// A mass or damping outside what a base's admittance can be.
+    #[error(transparent)]
+    OutOfRange(#[from] moca_model::values::OutOfRange),
 }
 
 impl AdmittanceGains {
-    /// Checks that every mass and damping is finite and > 0.
-    pub fn validate(&self) -> Result<(), AdmittanceError> {
-        if !self.mass.iter().all(|m| m.is_finite() && *m > 0.0) {
-            return Err(AdmittanceError::NotPositive("admittance mass"));
-        }
-        if !self.damping.iter().all(|d| d.is_finite() && *d > 0.0) {
-            return Err(AdmittanceError::NotPositive("admittance damping"));
+    /// Checks that every mass is within 0.1 to 10^4 (kg, or kg m^2 for yaw) and every damping
+    /// within 0 to 10^5 (N s/m, N m s); an error names the key under `key` (`base.haptic`).
+    pub fn validate(&self, key: &str) -> Result<(), AdmittanceError> {
+        use moca_model::values::{within, Low::Closed, Low::Open};
+        for (i, (m, d)) in self.mass.iter().zip(&self.damping).enumerate() {
+            within(&format!("{key}.mass[{i}]"), *m, Closed(0.1), 1e4, "kg, kg m^2")?;
+            within(&format!("{key}.damping[{i}]"), *d, Open(0.0), 1e5, "N s/m, N m s")?;
         }
         Ok(())
     }
@@ -267,6 +270,6 @@ mod tests {
             mass: [20.0, 0.0, 4.0],
             damping: [1.0; 3],
         };
-        assert!(g.validate().unwrap_err().to_string().contains("mass"));
+        assert!(g.validate("g").unwrap_err().to_string().contains("mass"));
     }
 }

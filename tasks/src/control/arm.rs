@@ -387,7 +387,7 @@ impl ArmController {
         if !(cfg.singularity_damping.is_finite() && cfg.singularity_damping >= 0.0) {
             return range("singularity_damping", "must be finite and >= 0");
         }
-        if whole_body_admittance.validate().is_err() {
+        if whole_body_admittance.validate("whole_body").is_err() {
             return range("whole-body admittance", "mass and damping must be finite and > 0");
         }
         let wrench = WrenchEstimator::new(cfg.wrench_damping, cfg.wrench_filter).ok_or(ArmControlError::Range {

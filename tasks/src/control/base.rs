@@ -46,8 +46,8 @@ pub struct BaseController {
 impl BaseController {
     /// With `config`'s gains, limits and monitors, at sampling time `ts` (s).
     pub fn new(config: &BaseControlConfig, ts: f64) -> Result<Self, AdmittanceError> {
-        config.haptic.validate()?;
-        config.whole_body.validate()?;
+        config.haptic.validate("haptic")?;
+        config.whole_body.validate("whole_body")?;
         Ok(Self {
             admittance: BaseAdmittance::new(ts, config.limits)?,
             haptic: config.haptic,

@@ -182,12 +182,23 @@ pub struct ToolboxConfig {
     pub mass: f64,
 }
 
+/// The slowest and the fastest a person of a scenario may walk or turn (m/s, rad/s), and why.
+const MIN_WALKING: f64 = 0.01;
+const MAX_WALKING: f64 = 3.0;
+const WALKING: &str = "m/s; a person runs at 3 m/s";
+
 /// A scenario file that cannot be used, naming what is wrong.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
     /// Not TOML, an unknown or missing key (toml's message names it).
-    #[error("{0}")]
+    #[error(transparent)]
     Parse(#[from] toml::de::Error),
+    /// A number that is not finite (`nan`, `inf`).
+    #[error(transparent)]
+    NotFinite(#[from] moca_model::values::NotFinite),
+    /// A number outside its key's physical range.
+    #[error(transparent)]
+    OutOfRange(#[from] moca_model::values::OutOfRange),
     /// A value out of range.
     #[error("scenario `{key}`: {reason}")]
     Range {
@@ -208,11 +219,160 @@ impl Scenario {
     /// Parses and validates a scenario.
     pub fn parse(text: &str) -> Result<Scenario, ScenarioError> {
         let s: Scenario = toml::from_str(text)?;
+        if let Some(e) = moca_model::values::first_not_finite(text) {
+            return Err(e.into());
+        }
         s.validate()?;
         Ok(s)
     }
 
+    /// Every number within what the world it describes can be: the plants', the sensors', the
+    /// people's (a bound's reason is given where it is not plain physics).
+    fn ranges(&self) -> Result<(), moca_model::values::OutOfRange> {
+        use moca_model::values::{within, Low::Closed, Low::Open};
+        let b = &self.base;
+        let c = &self.camera;
+        let l = &self.laser;
+        let g = &self.gripper;
+        let a = &self.arm;
+        let checks: [(&str, f64, moca_model::values::Low, f64, &str); 34] = [
+            (
+                "duration",
+                self.duration,
+                Closed(1e-3),
+                86_400.0,
+                "s: a tick at least, a day at most",
+            ),
+            ("base.initial_pose[0]", b.initial_pose[0], Closed(-1000.0), 1000.0, "m"),
+            ("base.initial_pose[1]", b.initial_pose[1], Closed(-1000.0), 1000.0, "m"),
+            ("base.initial_pose[2]", b.initial_pose[2], Closed(-100.0), 100.0, "rad"),
+            ("base.lag", b.lag, Closed(0.0), 2.0, "s"),
+            ("base.linear_speed", b.linear_speed, Open(0.0), 5.0, "m/s"),
+            (
+                "base.linear_acceleration",
+                b.linear_acceleration,
+                Open(0.0),
+                50.0,
+                "m/s^2",
+            ),
+            ("base.angular_speed", b.angular_speed, Open(0.0), 10.0, "rad/s"),
+            (
+                "base.angular_acceleration",
+                b.angular_acceleration,
+                Open(0.0),
+                50.0,
+                "rad/s^2",
+            ),
+            ("base.wheel_base", b.wheel_base, Open(0.0), 5.0, "m"),
+            ("base.track_width", b.track_width, Open(0.0), 5.0, "m"),
+            ("base.wheel_diameter", b.wheel_diameter, Open(0.0), 2.0, "m"),
+            ("base.wheel_speed_max", b.wheel_speed_max, Open(0.0), 1000.0, "rad/s"),
+            ("base.watchdog", b.watchdog, Open(0.0), 10.0, "s"),
+            ("base.footprint[0]", b.footprint[0], Open(0.0), 5.0, "m"),
+            ("base.footprint[1]", b.footprint[1], Open(0.0), 5.0, "m"),
+            (
+                "base.odometry_scale_error",
+                b.odometry_scale_error,
+                Closed(-0.5),
+                0.5,
+                "a share of the speed",
+            ),
+            (
+                "base.odometry_yaw_drift",
+                b.odometry_yaw_drift,
+                Closed(-1.0),
+                1.0,
+                "rad/m",
+            ),
+            ("base.odometry_noise", b.odometry_noise, Closed(0.0), 1.0, "m/s, rad/s"),
+            ("camera.pixel_noise", c.pixel_noise, Closed(0.0), 100.0, "px"),
+            ("camera.dropout", c.dropout, Closed(0.0), 1.0, "a probability"),
+            (
+                "camera.false_positive_rate",
+                c.false_positive_rate,
+                Closed(0.0),
+                1.0,
+                "a probability",
+            ),
+            (
+                "camera.min_distance",
+                c.min_distance,
+                Closed(0.0),
+                c.max_distance,
+                "m, at most max_distance",
+            ),
+            ("camera.max_distance", c.max_distance, Open(0.0), 100.0, "m"),
+            (
+                "camera.confidence[0]",
+                c.confidence[0],
+                Closed(0.0),
+                c.confidence[1],
+                "at most confidence[1]",
+            ),
+            ("camera.confidence[1]", c.confidence[1], Closed(0.0), 1.0, ""),
+            ("laser.fov", l.fov, Open(0.0), std::f64::consts::TAU, "rad"),
+            ("laser.range_max", l.range_max, Open(0.0), 100.0, "m"),
+            ("laser.noise", l.noise, Closed(0.0), 1.0, "m"),
+            ("gripper.close_time", g.close_time, Open(0.0), 60.0, "s"),
+            ("gripper.open_time", g.open_time, Open(0.0), 60.0, "s"),
+            (
+                "gripper.grasp_tolerance",
+                g.grasp_tolerance,
+                Open(0.0),
+                0.08,
+                "m, the hand's stroke",
+            ),
+            ("arm.estimate_noise", a.estimate_noise, Closed(0.0), 10.0, "Nm"),
+            ("partner.heading", self.partner.heading, Closed(-100.0), 100.0, "rad"),
+        ];
+        for (key, value, low, hi, why) in checks {
+            within(key, value, low, hi, why)?;
+        }
+        for (i, w) in self.walker.iter().enumerate() {
+            within(
+                &format!("walker[{i}].speed"),
+                w.speed,
+                Closed(MIN_WALKING),
+                MAX_WALKING,
+                WALKING,
+            )?;
+        }
+        for (i, step) in self.partner.step.iter().enumerate() {
+            let speed = match step {
+                PartnerStep::Walk { speed, .. }
+                | PartnerStep::WaitRobot { speed, .. }
+                | PartnerStep::Turn { speed, .. } => *speed,
+                _ => continue,
+            };
+            let (max, why) = if matches!(step, PartnerStep::Turn { .. }) {
+                (10.0, "rad/s")
+            } else {
+                (MAX_WALKING, WALKING)
+            };
+            within(
+                &format!("partner.step[{i}].speed"),
+                speed,
+                Closed(MIN_WALKING),
+                max,
+                why,
+            )?;
+        }
+        for (i, step) in self.partner.step.iter().enumerate() {
+            if let PartnerStep::Pause { seconds } | PartnerStep::Unseen { seconds } = step {
+                within(
+                    &format!("partner.step[{i}].seconds"),
+                    *seconds,
+                    Closed(0.0),
+                    86_400.0,
+                    "at most a day",
+                )?;
+            }
+        }
+        Ok(())
+    }
+
     fn validate(&self) -> Result<(), ScenarioError> {
+        self.ranges()?;
         let range = |key: String, reason: &str| {
             Err(ScenarioError::Range {
                 key,
