@@ -41,7 +41,32 @@ pub fn parse_ros_camera_info(text: &str, path: &Path) -> Result<[[f64; 4]; 3], F
             .ok_or_else(|| format_error(path, format!("`projection_matrix.data[{k}]` is not a finite number")))?;
         m[k / 4][k % 4] = x;
     }
+    check_projection(&m, path, "projection_matrix")?;
     Ok(m)
+}
+
+/// A rectified camera's projection `m` (named `key` in `path`): focal lengths in (0, 1e5] px
+/// and the last row [0, 0, 1, 0].
+fn check_projection(m: &[[f64; 4]; 3], path: &Path, key: &str) -> Result<(), FileError> {
+    for (k, name) in [(0, "fx"), (1, "fy")] {
+        let f = m[k][k];
+        if !(f > 0.0 && f <= 1e5) {
+            return Err(format_error(
+                path,
+                format!("`{key}` {name} = {f}: a focal length in (0, 1e5] px"),
+            ));
+        }
+    }
+    if m[2] != [0.0, 0.0, 1.0, 0.0] {
+        return Err(format_error(
+            path,
+            format!(
+                "`{key}`'s last row is {:?}, not [0, 0, 1, 0] (a rectified camera's)",
+                m[2]
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The two 3x4 matrices `left_key` and `right_key` (e.g. `P_rect_00`, `P_rect_01`) of a
@@ -191,6 +216,18 @@ pub fn mounted(left: (&str, &Path), right: (&str, &Path), mount: &CameraMount) -
         ));
     }
     let (p_left, p_right) = (parse_ros_camera_info(l, left)?, parse_ros_camera_info(r, right)?);
+    for (p, path) in [(&p_left, left), (&p_right, right)] {
+        let (cx, cy) = (p[0][2], p[1][2]);
+        if !((0.0..=size[0] as f64).contains(&cx) && (0.0..=size[1] as f64).contains(&cy)) {
+            return Err(format_error(
+                path,
+                format!(
+                    "the principal point ({cx}, {cy}) px is outside the {} x {} image",
+                    size[0], size[1]
+                ),
+            ));
+        }
+    }
     if !mount.xyz.iter().chain(&mount.rpy).all(|v| v.is_finite()) {
         return Err(format_error(left, "the camera's mount is not finite"));
     }
@@ -283,5 +320,42 @@ mod tests {
         // 2 m to the base's left of the camera is straight ahead of it.
         let [u, v] = project(&cal.p_left, [0.3, 2.1, 1.2]);
         assert!((u - 640.0).abs() < 1e-9 && (v - 480.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn impossible_projections_are_refused_naming_what_is_wrong() {
+        const LEFT: &str = include_str!("../../config/cameras/rc_visard_160_left.yaml");
+        const RIGHT: &str = include_str!("../../config/cameras/rc_visard_160_right.yaml");
+        let p = "data: [1085.0, 0.0, 640.0, 0.0, 0.0, 1085.0, 480.0, 0.0, 0.0, 0.0, 1.0, 0.0]";
+        assert!(LEFT.contains(p));
+        let mount = CameraMount {
+            xyz: [0.3, 0.1, 1.1],
+            rpy: [0.0; 3],
+        };
+        let read = |left: &str| {
+            mounted((left, Path::new("l.yaml")), (RIGHT, Path::new("r.yaml")), &mount).map_err(|e| e.to_string())
+        };
+        assert!(read(LEFT).is_ok());
+        for (bad, why) in [
+            (
+                "data: [-1085.0, 0.0, 640.0, 0.0, 0.0, 1085.0, 480.0, 0.0, 0.0, 0.0, 1.0, 0.0]",
+                "fx = -1085",
+            ),
+            (
+                "data: [1085.0, 0.0, 640.0, 0.0, 0.0, 0.0, 480.0, 0.0, 0.0, 0.0, 1.0, 0.0]",
+                "fy = 0",
+            ),
+            (
+                "data: [1085.0, 0.0, 640.0, 0.0, 0.0, 1085.0, 480.0, 0.0, 0.0, 0.0, 2.0, 0.0]",
+                "last row",
+            ),
+            (
+                "data: [1085.0, 0.0, 9640.0, 0.0, 0.0, 1085.0, 480.0, 0.0, 0.0, 0.0, 1.0, 0.0]",
+                "principal point",
+            ),
+        ] {
+            let e = read(&LEFT.replace(p, bad)).expect_err(bad);
+            assert!(e.contains("l.yaml") && e.contains(why), "{bad}: {e}");
+        }
     }
 }

@@ -149,8 +149,25 @@ impl Model {
         })
     }
 
-    /// Builds the model from URDF text.
+    /// Builds the model from URDF text. Text larger than 16 MB or nested deeper than 64
+    /// elements is refused before it is parsed (a URDF nests 3 deep).
     pub fn from_urdf_str(text: &str) -> Result<Model, ModelError> {
+        let read = |reason: String| ModelError::Read {
+            path: "<string>".into(),
+            reason,
+        };
+        if text.len() > MAX_URDF_BYTES {
+            return Err(read(format!(
+                "{} bytes: larger than a URDF's {MAX_URDF_BYTES}",
+                text.len()
+            )));
+        }
+        let depth = element_depth(text);
+        if depth > MAX_URDF_DEPTH {
+            return Err(read(format!(
+                "elements nested {depth} deep: a URDF nests at most {MAX_URDF_DEPTH}"
+            )));
+        }
         let robot = urdf_rs::read_from_string(text).map_err(|e| ModelError::Read {
             path: "<string>".into(),
             reason: e.to_string(),
@@ -247,6 +264,50 @@ impl Model {
     }
 }
 
+/// The largest URDF text read (bytes).
+const MAX_URDF_BYTES: usize = 16 << 20;
+/// The deepest element nesting read.
+const MAX_URDF_DEPTH: usize = 64;
+/// The heaviest link (kg).
+const MAX_LINK_MASS: f64 = 1e4;
+/// The farthest an origin may place a frame from its parent's (m).
+const MAX_OFFSET: f64 = 100.0;
+
+/// How deeply the XML elements of `text` nest, by its tags alone (comments, declarations and
+/// processing instructions skipped; an unclosed tag counts to the end).
+fn element_depth(text: &str) -> usize {
+    let (mut depth, mut deepest) = (0usize, 0usize);
+    let mut rest = text;
+    while let Some(i) = rest.find('<') {
+        rest = &rest[i + 1..];
+        let end = rest.find('>').map_or(rest.len(), |e| e + 1);
+        let tag = &rest[..end];
+        if tag.starts_with("!--") {
+            rest = rest.find("-->").map_or("", |e| &rest[e + 3..]);
+            continue;
+        }
+        if tag.starts_with('/') {
+            depth = depth.saturating_sub(1);
+        } else if !(tag.starts_with('?') || tag.starts_with('!') || tag.ends_with("/>")) {
+            depth += 1;
+            deepest = deepest.max(depth);
+        }
+        rest = &rest[end..];
+    }
+    deepest
+}
+
+/// An origin's numbers finite and within [`MAX_OFFSET`], or why not.
+fn check_pose(p: &urdf_rs::Pose) -> Result<(), String> {
+    if !p.xyz.0.iter().chain(&p.rpy.0).all(|v| v.is_finite()) {
+        return Err(format!("origin xyz {:?} rpy {:?} is not finite", p.xyz.0, p.rpy.0));
+    }
+    if p.xyz.0.iter().any(|v| v.abs() > MAX_OFFSET) {
+        return Err(format!("origin xyz {:?} is farther than {MAX_OFFSET} m", p.xyz.0));
+    }
+    Ok(())
+}
+
 fn pose_to_se3(p: &urdf_rs::Pose) -> Se3 {
     Se3::from_xyz_rpy(p.xyz.0, p.rpy.0)
 }
@@ -259,13 +320,36 @@ fn link_inertia(link: &urdf_rs::Link) -> Result<Inertia, ModelError> {
         name: link.name.clone(),
         reason,
     };
-    if !m.is_finite() || m < 0.0 {
-        return Err(bad(format!("mass {m} is not a finite non-negative number")));
-    }
     let t = &i.inertia;
     let local = Matrix3::new(t.ixx, t.ixy, t.ixz, t.ixy, t.iyy, t.iyz, t.ixz, t.iyz, t.izz);
     if local.iter().any(|v| !v.is_finite()) {
         return Err(bad("inertia has a non-finite entry".into()));
+    }
+    check_pose(&i.origin).map_err(|r| bad(format!("inertial {r}")))?;
+    // A link without an <inertial> reads as mass 0 and inertia 0: a massless frame.
+    let massless = m == 0.0 && local.iter().all(|v| *v == 0.0);
+    if !massless {
+        if !(m.is_finite() && m > 0.0 && m <= MAX_LINK_MASS) {
+            return Err(bad(format!(
+                "mass {}: a link with an inertia needs a mass in (0, {MAX_LINK_MASS}] kg",
+                crate::values::show(m)
+            )));
+        }
+        // Principal moments: non-negative, and each at most the sum of the others (a body's
+        // moments satisfy the triangle inequality).
+        let e = local.symmetric_eigen().eigenvalues;
+        let (a, b, c) = (e[0], e[1], e[2]);
+        let tol = 1e-9 * (a.abs() + b.abs() + c.abs()).max(1e-12);
+        if a < -tol || b < -tol || c < -tol {
+            return Err(bad(format!(
+                "inertia's principal moments {a:.3e}, {b:.3e}, {c:.3e}: not positive semi-definite"
+            )));
+        }
+        if a > b + c + tol || b > a + c + tol || c > a + b + tol {
+            return Err(bad(format!(
+                "inertia's principal moments {a:.3e}, {b:.3e}, {c:.3e} break the triangle inequality"
+            )));
+        }
     }
     // The inertial origin places the COM frame in the link frame; its axes may be rotated.
     let origin = pose_to_se3(&i.origin);
@@ -347,6 +431,12 @@ fn build(robot: &urdf_rs::Robot) -> Result<Model, ModelError> {
         let mut kids = children.get(link_name).cloned().unwrap_or_default();
         kids.reverse(); // pop in URDF order
         for j in kids {
+            let bad_joint = |reason: String| ModelError::BadValue {
+                what: "joint",
+                name: j.name.clone(),
+                reason,
+            };
+            check_pose(&j.origin).map_err(&bad_joint)?;
             let origin = placement.compose(&pose_to_se3(&j.origin));
             let axis = || -> Result<Unit<Vector3<f64>>, ModelError> {
                 let a = Vector3::from(j.axis.xyz.0);
@@ -374,6 +464,20 @@ fn build(robot: &urdf_rs::Robot) -> Result<Model, ModelError> {
                     })
                 }
             };
+            let l = &j.limit;
+            let continuous = matches!(j.joint_type, urdf_rs::JointType::Continuous);
+            if !(continuous || l.lower.is_finite() && l.upper.is_finite() && l.lower <= l.upper) {
+                return Err(bad_joint(format!(
+                    "limits lower {} and upper {}: must be finite, lower <= upper",
+                    l.lower, l.upper
+                )));
+            }
+            if !(l.velocity.is_finite() && l.velocity > 0.0 && l.effort.is_finite() && l.effort > 0.0) {
+                return Err(bad_joint(format!(
+                    "velocity limit {} and effort limit {}: must be finite and > 0",
+                    l.velocity, l.effort
+                )));
+            }
             model.joints.push(Joint {
                 name: j.name.clone(),
                 kind,
@@ -422,6 +526,71 @@ mod tests {
 
     fn urdf(joints: &str, links: &str) -> String {
         format!("<robot name=\"t\">{links}{joints}</robot>")
+    }
+
+    /// The Panda's URDF with its first occurrence of `from` replaced by `to`.
+    fn panda_with(from: &str, to: &str) -> Result<Model, String> {
+        assert!(PANDA.contains(from), "{from}");
+        Model::from_urdf_str(&PANDA.replacen(from, to, 1)).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn physically_impossible_numbers_are_refused_naming_the_link_or_joint() {
+        let mass = r#"<mass value="4.970684"/>"#;
+        let origin = r#"<origin xyz="0.0 0.0 0.333" rpy="0.0 0 0"/>"#;
+        let cases = [
+            (mass, r#"<mass value="0"/>"#, "panda_link1", "mass 0"),
+            (mass, r#"<mass value="1e300"/>"#, "panda_link1", "mass 1e300"),
+            (mass, r#"<mass value="nan"/>"#, "panda_link1", "mass NaN"),
+            (r#"ixx="0.70337""#, r#"ixx="-1""#, "panda_link1", "semi-definite"),
+            (r#"ixx="0.70337""#, r#"ixx="5""#, "panda_link1", "triangle"),
+            (
+                origin,
+                r#"<origin xyz="0 nan 0.333" rpy="0 0 0"/>"#,
+                "panda_joint1",
+                "not finite",
+            ),
+            (
+                origin,
+                r#"<origin xyz="0 0 1e400" rpy="0 0 0"/>"#,
+                "panda_joint1",
+                "not finite",
+            ),
+            (
+                origin,
+                r#"<origin xyz="0 0 333" rpy="0 0 0"/>"#,
+                "panda_joint1",
+                "farther",
+            ),
+            (r#"lower="-2.8973""#, r#"lower="3""#, "panda_joint1", "lower <= upper"),
+            (
+                r#"velocity="2.175""#,
+                r#"velocity="-2.175""#,
+                "panda_joint1",
+                "velocity limit",
+            ),
+            (r#"effort="87.0""#, r#"effort="0""#, "panda_joint1", "effort limit"),
+        ];
+        for (from, to, name, why) in cases {
+            let e = panda_with(from, to).expect_err(to);
+            assert!(e.contains(&format!("`{name}`")) && e.contains(why), "{to}: {e}");
+        }
+    }
+
+    #[test]
+    fn deep_nesting_is_refused_before_it_is_parsed() {
+        let deep = format!(
+            "<robot name=\"t\">{}{}</robot>",
+            "<a>".repeat(100_000),
+            "</a>".repeat(100_000)
+        );
+        let e = Model::from_urdf_str(&deep).unwrap_err().to_string();
+        assert!(e.contains("nested 100001 deep"), "{e}");
+        assert_eq!(element_depth(PANDA), 3);
+        assert_eq!(
+            element_depth("<?xml version=\"1.0\"?><!-- <a><b> --><r><s/><t></t></r>"),
+            2
+        );
     }
 
     #[test]
