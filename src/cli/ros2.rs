@@ -161,6 +161,9 @@ fn base_sim(args: BaseSimArgs) -> Result<()> {
         Box::new(ClockedBase::new(BasePlant::new(run.scenario.base, run.seed)))
     };
     let mut driver = SimDriver::open(&graph, plant)?;
+    if instrument.is_some() {
+        driver.measure_round_trips();
+    }
     signals::install_stop_handler();
     rt::warn_once_if_not_preempt_rt();
     rt::apply(&RtSettings::for_loop(args.priority, args.cpu)).log("ros2 base-sim");

@@ -177,9 +177,7 @@ pub fn run(args: SimArgs) -> Result<()> {
             trace_every: TRACE_EVERY,
             faults: args.faults.clone(),
         };
-        let report = lockstep::run(&opts, Some(&mut bytes))?;
-        std::fs::write(&recording, &bytes).with_context(|| format!("cannot write {}", recording.display()))?;
-        (report, processes::Ended::Completed)
+        (lockstep::run(&opts, Some(&mut bytes))?, processes::Ended::Completed)
     } else {
         processes::run(
             &processes::Options {
@@ -199,6 +197,8 @@ pub fn run(args: SimArgs) -> Result<()> {
         )?
     };
     let wall = started.elapsed().as_secs_f64();
+    // Whole, whatever the stream managed while the processes ran.
+    std::fs::write(&recording, &bytes).with_context(|| format!("cannot write {}", recording.display()))?;
     let mcap_path = dir.join("recording.mcap");
     let file = std::fs::File::create(&mcap_path).with_context(|| format!("cannot create {}", mcap_path.display()))?;
     moca_report::mcap::write(std::io::BufWriter::new(file), &moca_report::mcap::rows_of(&bytes)?)

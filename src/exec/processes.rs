@@ -37,7 +37,7 @@ pub struct Options<'a> {
     pub trace_every_ms: u64,
     /// What the supervisor does when a soft process (vision, follow-me, planner) fails.
     pub restart: RestartPolicy,
-    /// The file the recording streams to as it is recorded (flushed once a second), if any.
+    /// The file the recording streams to as it is recorded (once a second), if any.
     pub stream_to: Option<&'a Path>,
 }
 
@@ -188,19 +188,26 @@ pub enum Ended {
 }
 
 /// Appends what `bytes` gained since `flushed` to `file`: once written, it outlives this
-/// process (the kernel's page cache has it if the process is killed).
-fn stream(file: &mut Option<std::fs::File>, bytes: &[u8], flushed: &mut usize) -> Result<()> {
+/// process (the kernel's page cache has it if the process is killed). A write that fails
+/// (a full disk) is named once and streaming stops; the run keeps its recording in memory.
+fn stream(file: &mut Option<(std::fs::File, &Path)>, bytes: &[u8], flushed: &mut usize) {
     use std::io::Write as _;
-    if let Some(f) = file {
-        f.write_all(&bytes[*flushed..]).context("streaming the recording")?;
-        f.flush().context("streaming the recording")?;
+    if let Some((f, path)) = file {
+        if let Err(e) = f.write_all(&bytes[*flushed..]) {
+            tracing::warn!(
+                "cannot stream the recording to {}: {e}; it is written at the end",
+                path.display()
+            );
+            *file = None;
+            return;
+        }
         *flushed = bytes.len();
     }
-    Ok(())
 }
 
 /// Runs the processes and records them into `bytes` (the recording's format, streamed to
-/// `stream_to` as it grows); returns the report, and how the run ended.
+/// `stream_to` as it grows; the caller writes it whole at the end); returns the report, and
+/// how the run ended.
 pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     let run = o.run;
     let instance = o
@@ -258,7 +265,11 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     bytes.extend_from_slice(&(RECORD_COLUMNS.len() as u32).to_le_bytes());
     let mut streamed = o
         .stream_to
-        .map(|p| std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display())))
+        .map(|p| {
+            std::fs::File::create(p)
+                .map(|f| (f, p))
+                .with_context(|| format!("cannot create {}", p.display()))
+        })
         .transpose()?;
     let mut flushed = 0;
     let mut next_flush = Instant::now();
@@ -315,7 +326,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
         }
         if Instant::now() >= next_flush {
             next_flush += Duration::from_secs(1);
-            stream(&mut streamed, bytes, &mut flushed)?;
+            stream(&mut streamed, bytes, &mut flushed);
         }
         if done {
             break;
@@ -342,7 +353,6 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
         .iter_mut()
         .filter_map(|(_, r)| r.read(0).sample().map(|s| LoopReport::of(&s.msg)))
         .collect();
-    stream(&mut streamed, bytes, &mut flushed)?;
     let failed: Vec<String> = reports
         .iter()
         .filter(|r| !r.success())

@@ -40,6 +40,8 @@ const ABSURD: f64 = 10.0;
 const WATCH_EVERY: u64 = 250;
 /// Odometry messages remembered for their arrival (2 s at 100 Hz); older ones count as unseen.
 const REMEMBERED: usize = 200;
+/// Twists remembered until an odometry reflects them (1 s at 1 kHz); older ones go unmeasured.
+const UNREFLECTED: usize = 1000;
 
 /// The base a simulated driver drives, one 1 ms cycle at a time.
 pub trait DriverPlant {
@@ -170,7 +172,8 @@ pub struct SimDriver {
     /// Twists taken and not yet reflected in odometry: (taken, commanded), CLOCK_MONOTONIC.
     unreflected: VecDeque<(u64, u64)>,
     sent: VecDeque<Sent>,
-    round_trips: RoundTrips,
+    /// Kept only when asked for: a driver serving for days keeps nothing.
+    round_trips: Option<RoundTrips>,
     _participant: dust_dds::domain::domain_participant::DomainParticipant,
 }
 
@@ -211,7 +214,7 @@ impl SimDriver {
             counters: DriverCounters::default(),
             unreflected: VecDeque::with_capacity(64),
             sent: VecDeque::with_capacity(REMEMBERED),
-            round_trips: RoundTrips::default(),
+            round_trips: None,
             _participant: participant,
         })
     }
@@ -221,9 +224,15 @@ impl SimDriver {
         self.counters
     }
 
-    /// The latency samples kept since the last call, taken out.
+    /// Keeps the round trip's latency samples from now on, for [`SimDriver::take_round_trips`]
+    /// (whoever asks takes them regularly).
+    pub fn measure_round_trips(&mut self) {
+        self.round_trips.get_or_insert_with(RoundTrips::default);
+    }
+
+    /// The latency samples kept since the last call, taken out (none unless measured).
     pub fn take_round_trips(&mut self) -> RoundTrips {
-        std::mem::take(&mut self.round_trips)
+        self.round_trips.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     /// The base took the odometry message stamped `ros_stamp_ns` (ROS time, as sent) at
@@ -236,10 +245,11 @@ impl SimDriver {
         self.sent.drain(..k);
         if let Some(s) = self.sent.pop_front() {
             self.counters.odometry_seen += 1;
-            let r = &mut self.round_trips;
-            r.odometry_ns.push(arrived_ns.saturating_sub(s.sent_ns));
-            r.command_to_odometry_ns
-                .extend(s.commands.iter().map(|c| arrived_ns.saturating_sub(*c)));
+            if let Some(r) = &mut self.round_trips {
+                r.odometry_ns.push(arrived_ns.saturating_sub(s.sent_ns));
+                r.command_to_odometry_ns
+                    .extend(s.commands.iter().map(|c| arrived_ns.saturating_sub(*c)));
+            }
         }
     }
 
@@ -292,9 +302,12 @@ impl SimDriver {
                 self.counters.twists += 1;
                 self.stopped = false;
                 // A writer that stamps its samples: the round trip starts when it commanded.
-                if source_ns > 0 {
+                if let (Some(r), true) = (&mut self.round_trips, source_ns > 0) {
                     let commanded = realtime_to_monotonic_ns(source_ns).min(now);
-                    self.round_trips.command_ns.push(now - commanded);
+                    r.command_ns.push(now - commanded);
+                    if self.unreflected.len() == UNREFLECTED {
+                        self.unreflected.pop_front();
+                    }
                     self.unreflected.push_back((now, commanded));
                 }
             }
