@@ -7,7 +7,7 @@
 
 use moca_hal::devices::{Base, HalError};
 use moca_hal::summit::dds::Ros2Config;
-use moca_hal::summit::ros2_base::{Ros2Base, Ros2BaseConfig};
+use moca_hal::summit::ros2_base::{Ros2Base, Ros2BaseConfig, Ros2Counts};
 use moca_runtime::clock::MonotonicClock;
 use serde_json::Value;
 use std::path::PathBuf;
@@ -303,16 +303,27 @@ fn odometry_readings(base: &mut Ros2Base, seconds: f64) -> usize {
     n
 }
 
+/// Cyclone's peer in `mode` for 2.5 s, first against the simulated driver, then against the
+/// base backend: the driver's counters line and its log, the backend's counters and how many
+/// odometry readings it gave.
+fn against_driver_then_backend(mode: &'static str) -> (String, String, Ros2Counts, usize) {
+    let driver = driver(4.0);
+    let sent = cyclone(mode, 2.5)["sent"].as_u64().unwrap();
+    assert!(sent > 100, "{mode}: Cyclone sent {sent}");
+    let (out, log) = driver.finish_with_log();
+    let mut base = backend();
+    let peer = std::thread::spawn(move || cyclone(mode, 2.5));
+    let readings = odometry_readings(&mut base, 3.0);
+    peer.join().unwrap();
+    (out, log, base.counters(), readings)
+}
+
 #[test]
 fn cyclone_peers_of_another_type_are_named_and_never_taken() {
     in_own_netns("cyclone_peers_of_another_type_are_named_and_never_taken", || {
         // Cyclone publishes TwistStamped on cmd_vel and an Odometry named without its trailing
         // underscore on odom: DDS matches neither, and each side says so.
-        let driver = driver(4.0);
-        let peer = std::thread::spawn(|| cyclone("wrong-types", 2.5));
-        let sent = peer.join().unwrap()["sent"].as_u64().unwrap();
-        assert!(sent > 100, "{sent}");
-        let (out, log) = driver.finish_with_log();
+        let (out, log, c, readings) = against_driver_then_backend("wrong-types");
         assert!(out.contains("taken 0,"), "{out}");
         assert!(counted(&out, "peers of another type") >= 1, "{out}");
         assert!(
@@ -322,12 +333,7 @@ fn cyclone_peers_of_another_type_are_named_and_never_taken() {
             ),
             "{log}"
         );
-        let mut base = backend();
-        let peer = std::thread::spawn(|| cyclone("wrong-types", 2.5));
-        let readings = odometry_readings(&mut base, 3.0);
-        peer.join().unwrap();
         assert_eq!(readings, 0, "odometry of another type was taken");
-        let c = base.counters();
         // Its odometry writer, and its TwistStamped writer on our cmd_vel.
         assert!(c.wrong_type_peers >= 2, "{c:?}");
         assert_eq!(c.odometry, 0, "{c:?}");
@@ -339,22 +345,14 @@ fn cdr_that_does_not_decode_is_refused_with_a_log_line() {
     in_own_netns("cdr_that_does_not_decode_is_refused_with_a_log_line", || {
         // Types of the right names with other fields (a peer built from another IDL): the
         // bytes do not decode as the messages.
-        let driver = driver(4.0);
-        let peer = std::thread::spawn(|| cyclone("short-types", 2.5));
-        peer.join().unwrap();
-        let (out, log) = driver.finish_with_log();
+        let (out, log, c, readings) = against_driver_then_backend("short-types");
         assert!(out.contains("taken 0,"), "{out}");
         assert!(counted(&out, "malformed") > 100, "{out}");
         assert!(
             log.contains("cmd_vel refused: a sample that does not decode as geometry_msgs::msg::dds_::Twist_"),
             "{log}"
         );
-        let mut base = backend();
-        let peer = std::thread::spawn(|| cyclone("short-types", 2.5));
-        let readings = odometry_readings(&mut base, 3.0);
-        peer.join().unwrap();
         assert_eq!(readings, 0, "odometry that did not decode was taken");
-        let c = base.counters();
         assert!(c.malformed > 100, "{c:?}");
         assert_eq!(c.odometry, 0, "{c:?}");
     });

@@ -219,6 +219,26 @@ impl std::fmt::Display for TypeMismatch {
     }
 }
 
+/// Whether the `n`th occurrence of a repeated warning is logged: the first, then every
+/// hundredth, so a peer that sends nothing but garbage is named without flooding the log.
+pub fn log_now_and_then(n: u64) -> bool {
+    n == 1 || n.is_multiple_of(100)
+}
+
+/// The participant's built-in reader of discovery topic `name`.
+fn builtin_reader<T: TypeSupport + Send + 'static>(
+    p: &DomainParticipant,
+    name: &str,
+) -> Result<DataReader<T>, DdsError> {
+    p.get_builtin_subscriber()
+        .lookup_datareader::<T>(name)
+        .map_err(dds(format!("the built-in reader of {name}")))?
+        .ok_or_else(|| DdsError {
+            what: format!("the built-in reader of {name}"),
+            reason: "none".into(),
+        })
+}
+
 /// Watches discovery for peers whose endpoints on our topics announce another type name.
 pub struct PeerTypeWatch {
     publications: DataReader<PublicationBuiltinTopicData>,
@@ -229,24 +249,9 @@ pub struct PeerTypeWatch {
 impl PeerTypeWatch {
     /// A watch on `p`'s discovery for the ROS topics `topics`, each with its type name.
     pub fn new(p: &DomainParticipant, topics: &[(&str, &'static str)]) -> Result<Self, DdsError> {
-        let builtin = p.get_builtin_subscriber();
-        let publications = builtin
-            .lookup_datareader::<PublicationBuiltinTopicData>(DCPS_PUBLICATION)
-            .map_err(dds("the discovered publications"))?
-            .ok_or_else(|| DdsError {
-                what: "the discovered publications".into(),
-                reason: "no built-in reader".into(),
-            })?;
-        let subscriptions = builtin
-            .lookup_datareader::<SubscriptionBuiltinTopicData>(DCPS_SUBSCRIPTION)
-            .map_err(dds("the discovered subscriptions"))?
-            .ok_or_else(|| DdsError {
-                what: "the discovered subscriptions".into(),
-                reason: "no built-in reader".into(),
-            })?;
         Ok(Self {
-            publications,
-            subscriptions,
+            publications: builtin_reader(p, DCPS_PUBLICATION)?,
+            subscriptions: builtin_reader(p, DCPS_SUBSCRIPTION)?,
             topics: topics.iter().map(|(t, ty)| (dds_topic_name(t), *ty)).collect(),
         })
     }

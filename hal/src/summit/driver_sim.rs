@@ -265,8 +265,9 @@ impl SimDriver {
         }
         match dds::take(&self.cmd_vel, 16) {
             Ok(taken) => {
-                if taken.malformed > 0 {
-                    self.counters.malformed += taken.malformed;
+                let before = self.counters.malformed;
+                self.counters.malformed += taken.malformed;
+                if (before + 1..=self.counters.malformed).any(dds::log_now_and_then) {
                     tracing::warn!(
                         malformed = self.counters.malformed,
                         "cmd_vel refused: a sample that does not decode as {} (malformed CDR)",
@@ -313,7 +314,9 @@ impl SimDriver {
             }
             Err(why) => {
                 self.counters.refused += 1;
-                tracing::warn!(refused = self.counters.refused, "cmd_vel refused: {why}: {t:?}");
+                if dds::log_now_and_then(self.counters.refused) {
+                    tracing::warn!(refused = self.counters.refused, "cmd_vel refused: {why}: {t:?}");
+                }
             }
         }
     }

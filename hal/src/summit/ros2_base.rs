@@ -135,9 +135,7 @@ pub fn planar(o: &ros2_msgs::Odometry) -> Result<[f64; 6], &'static str> {
 
 fn warn_now_and_then(counter: &AtomicU64, what: &str) {
     let n = counter.fetch_add(1, Ordering::Relaxed) + 1;
-    // The first, then every hundredth: a peer that sends nothing but garbage is named without
-    // flooding the log.
-    if n == 1 || n.is_multiple_of(100) {
+    if dds::log_now_and_then(n) {
         tracing::warn!(count = n, "{DEVICE}: {what}");
     }
 }
