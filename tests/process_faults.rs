@@ -165,19 +165,26 @@ fn a_killed_vision_is_restarted_and_finds_the_partner_again() {
         before.iter().any(|r| r[tracked] == 1.0),
         "the partner was tracked before the kill"
     );
-    let lost = after
-        .iter()
-        .find(|r| r[tracked] == 0.0)
-        .map(|r| r[0])
-        .expect("the partner was never lost");
-    let found = after
-        .iter()
-        .find(|r| r[0] > lost && r[tracked] == 1.0)
-        .map(|r| r[0])
-        .expect("the restarted vision never found the partner again");
-    // Lost 0.3 s after the kill (the estimate's staleness), found again by the new process
-    // after the supervisor's 0.5 s restart delay and its start. (The kill's own time is known
-    // only to the recording's flush, about a second.)
+    // The longest stretch without the partner after the kill is the restart's: lost 0.3 s
+    // after the kill (the estimate's staleness), found again by the new process after the
+    // supervisor's 0.5 s restart delay and its start. (The kill's own time is known only to
+    // the recording's flush, about a second, so a shorter gap may come before it.)
+    let mut gaps: Vec<(f64, f64)> = Vec::new();
+    let mut since = None;
+    for r in &after {
+        match (r[tracked] == 0.0, since) {
+            (true, None) => since = Some(r[0]),
+            (false, Some(s)) => {
+                gaps.push((s, r[0]));
+                since = None;
+            }
+            _ => {}
+        }
+    }
+    let (lost, found) = gaps
+        .into_iter()
+        .max_by(|a, b| (a.1 - a.0).total_cmp(&(b.1 - b.0)))
+        .expect("the partner was never lost and found again after the kill");
     assert!(found - lost >= 0.2, "lost at {lost} s, found at {found} s");
     let _ = std::fs::remove_dir_all(&dir);
 }
