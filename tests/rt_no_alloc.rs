@@ -192,11 +192,11 @@ fn twelve_thousand_arm_and_base_node_cycles_allocate_nothing() {
     }
     assert_eq!(arm_allocs, 0, "allocations in 10,000 arm node cycles");
     assert_eq!(base_allocs, 0, "allocations in 10,000 base node cycles");
-    // They did their work: a command answered every state but two (the first, before the base
-    // node had published an odometry; the second, where the arm learns where its hand is),
-    // the whole-body law ran, the base moved, the brake was served, and the arm's status went
-    // out.
-    assert_eq!(commands, 11_998);
+    // They did their work: a command answered every state (the first two with the safe
+    // command: before the base node had published an odometry, and where the arm learns where
+    // its hand is), the whole-body law ran, the base moved, the brake was served, and the arm's
+    // status went out.
+    assert_eq!(commands, 12_000);
     assert!(whole_body > 6000, "{whole_body} whole-body cycles");
     assert!(moving > 0, "the base never moved");
     assert!(braking > 0, "the brake was not served");

@@ -61,7 +61,8 @@ pub struct ArmIn {
 /// What the arm node decides each cycle.
 #[derive(Debug, Clone, Default)]
 pub struct ArmOut {
-    /// The torque for the arm (none on the first state, or when there is no odometry).
+    /// The torque for the arm (the safety stage's safe command on the first state, or before
+    /// the first odometry).
     pub torque: Option<[f64; 7]>,
     /// Close (true) or open the hand.
     pub hand: Option<bool>,
@@ -147,10 +148,13 @@ impl Node for ArmNode {
             hand: input.hand,
             ..ArmOut::default()
         };
+        let state = &input.state;
+        // The arm's device wants every state answered (the Panda stops after 20 missed): with
+        // no state of the base yet, the safe command.
         let Some(odometry) = input.odometry else {
+            out.torque = Some(self.controller.safe_command(&state.dq));
             return;
         };
-        let state = &input.state;
         let now = super::seconds(now_ns);
         if input.new_primitive {
             self.primitive = wire::trajectory_from_msg(&input.primitive);
@@ -173,7 +177,7 @@ impl Node for ArmNode {
             nullspace_scale,
         };
         let Some(hold) = self.hold else {
-            // The first state: where is the hand? Hold it there; send nothing this cycle.
+            // The first state: where is the hand? Hold it there; the safe command this cycle.
             let probe = ArmTarget::at(&[0.0; 6], &[0.0; 6], TargetFrame::World);
             let c = self.controller.step(&Self::input(
                 state,
@@ -191,6 +195,7 @@ impl Node for ArmNode {
             ));
             self.visual_hold = Some(ArmTarget::at(&ee, &[0.0; 6], TargetFrame::World));
             self.last_ee = Some(ee);
+            out.torque = Some(self.controller.safe_command(&state.dq));
             return;
         };
         let degraded = input.odometry_stale || (mode == FollowMode::Visual && input.planner.is_none());

@@ -421,6 +421,12 @@ impl ArmController {
         &self.model
     }
 
+    /// The safety stage's safe command at joint velocities `dq` (see [`TorqueSafety::safe`]),
+    /// for a cycle whose law cannot run.
+    pub fn safe_command(&mut self, dq: &[f64; ARM_DOF]) -> [f64; ARM_DOF] {
+        self.safety.safe(dq)
+    }
+
     /// One control cycle.
     pub fn step(&mut self, input: &ArmInput) -> ArmOutput {
         let mut out = ArmOutput {

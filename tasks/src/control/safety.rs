@@ -331,6 +331,22 @@ impl TorqueSafety {
         &self.last
     }
 
+    /// The safe command for joint velocities `dq`, within the rate and torque limits: damping
+    /// of the joints, the robot holding its own weight (zero where `dq` is not finite). For a
+    /// cycle with no law to run (no state of the base yet); not a fault.
+    pub fn safe(&mut self, dq: &[f64; N]) -> [f64; N] {
+        let mut cmd = [0.0; N];
+        for i in 0..N {
+            if dq[i].is_finite() {
+                cmd[i] = -self.cfg.safe_damping[i] * dq[i];
+            }
+        }
+        let mut status = SafetyStatus::default();
+        self.limit_torques(&mut cmd, &mut status);
+        self.last = cmd;
+        cmd
+    }
+
     /// The command to send for the desired torque `tau` at state `q`, `dq`, the arm's dynamics
     /// there being `dynamics`.
     pub fn step(
