@@ -1,11 +1,11 @@
 //! One run per instance: a supervisor holds its instance's lock for as long as it runs, and a
 //! second one on the same instance is refused before it starts anything, told which process
-//! holds it. The lock is an `flock` on a file in a directory of the user's own (mode 0700), so
+//! holds it. The lock is an `flock` on a file in moca's own directory ([`crate::home`]), so
 //! it goes with the process that held it, however that process ended.
 
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, Write};
-use std::os::unix::fs::{DirBuilderExt, MetadataExt, OpenOptionsExt, PermissionsExt};
+use std::os::unix::fs::OpenOptionsExt;
 use std::os::unix::io::AsRawFd;
 use std::path::{Path, PathBuf};
 
@@ -26,13 +26,8 @@ pub enum InstanceError {
     #[error("instance `{0}`: a name of letters, digits, `_` and `-` only")]
     BadName(String),
     /// The lock directory is not the user's own.
-    #[error("{path}: {reason}; moca keeps its instance locks in a directory only its user can write")]
-    UnsafeDirectory {
-        /// The directory.
-        path: PathBuf,
-        /// What is wrong with it.
-        reason: String,
-    },
+    #[error(transparent)]
+    Directory(#[from] crate::home::HomeError),
     /// The lock file could not be made or locked.
     #[error("{path}: {source}")]
     Io {
@@ -50,46 +45,9 @@ pub struct InstanceLock {
     _file: File,
 }
 
-/// The directory of this user's instance locks: `$XDG_RUNTIME_DIR/moca`, else
-/// `/tmp/moca-<uid>`.
+/// The directory of this user's instance locks: moca's own ([`crate::home`]).
 pub fn lock_dir() -> PathBuf {
-    match std::env::var_os("XDG_RUNTIME_DIR") {
-        Some(d) if !d.is_empty() => PathBuf::from(d).join("moca"),
-        // SAFETY: getuid cannot fail.
-        _ => std::env::temp_dir().join(format!("moca-{}", unsafe { libc::getuid() })),
-    }
-}
-
-/// Makes `dir` (mode 0700) or checks that it is a directory of this user's that no one else can
-/// write.
-fn own_directory(dir: &Path) -> Result<(), InstanceError> {
-    let io = |source| InstanceError::Io {
-        path: dir.to_path_buf(),
-        source,
-    };
-    match std::fs::DirBuilder::new().mode(0o700).create(dir) {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
-        Err(e) => return Err(io(e)),
-    }
-    let meta = std::fs::symlink_metadata(dir).map_err(io)?;
-    let unsafe_dir = |reason: String| InstanceError::UnsafeDirectory {
-        path: dir.to_path_buf(),
-        reason,
-    };
-    if !meta.file_type().is_dir() {
-        return Err(unsafe_dir("not a directory".into()));
-    }
-    // SAFETY: getuid cannot fail.
-    let uid = unsafe { libc::getuid() };
-    if meta.uid() != uid {
-        return Err(unsafe_dir(format!("owned by uid {}, not {uid}", meta.uid())));
-    }
-    let mode = meta.permissions().mode() & 0o777;
-    if mode & 0o077 != 0 {
-        return Err(unsafe_dir(format!("mode {mode:o}: others can reach it")));
-    }
-    Ok(())
+    crate::home::dir()
 }
 
 impl InstanceLock {
@@ -107,7 +65,7 @@ impl InstanceLock {
         if !name_ok {
             return Err(InstanceError::BadName(instance.to_string()));
         }
-        own_directory(dir)?;
+        crate::home::own_directory(dir)?;
         let path = dir.join(format!("{instance}.lock"));
         let io = |source| InstanceError::Io {
             path: path.clone(),
@@ -146,6 +104,7 @@ impl InstanceLock {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::os::unix::fs::PermissionsExt;
 
     fn dir(tag: &str) -> PathBuf {
         std::env::temp_dir().join(format!("moca-lock-test-{tag}-{}", std::process::id()))

@@ -13,12 +13,14 @@
 //! - [`signals`]: SIGINT/SIGTERM as a stop flag;
 //! - [`slot`]: a lock-free latest-value slot between two threads of one process;
 //! - [`supervisor`]: starts, watches, stops and restarts processes;
+//! - [`home`]: moca's own directory of this user's, for its locks and the bus's files;
 //! - [`instance`]: one run per instance, the supervisor holding its lock;
 //! - [`check`]: `moca check-rt`.
 #![warn(missing_docs)]
 
 pub mod check;
 pub mod clock;
+pub mod home;
 pub mod instance;
 pub mod memory;
 pub mod msg;

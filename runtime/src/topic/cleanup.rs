@@ -1,6 +1,6 @@
 //! What processes leave behind: the resources of dead nodes, and which nodes are alive.
 
-use super::{quiet_iceoryx2, Ipc};
+use super::{files, quiet_iceoryx2, Ipc};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
@@ -10,7 +10,14 @@ pub fn cleanup_dead_nodes() -> (usize, usize) {
     quiet_iceoryx2();
     let mut cleaned = 0;
     let mut failed = 0;
-    let _ = Node::<Ipc>::list(Config::global_config(), |state| {
+    let config = match files::checked_config() {
+        Ok(c) => c,
+        Err(e) => {
+            tracing::warn!("cannot list the bus's nodes: {e}");
+            return (0, 0);
+        }
+    };
+    let _ = Node::<Ipc>::list(config, |state| {
         if let NodeState::Dead(view) = state {
             match view.try_remove_stale_resources() {
                 Ok(()) => cleaned += 1,
@@ -29,7 +36,10 @@ pub fn cleanup_dead_nodes() -> (usize, usize) {
 pub fn live_nodes(instance: &str) -> Vec<String> {
     let prefix = format!("{instance}/");
     let mut out = Vec::new();
-    let _ = Node::<Ipc>::list(Config::global_config(), |state| {
+    let Ok(config) = files::checked_config() else {
+        return out;
+    };
+    let _ = Node::<Ipc>::list(config, |state| {
         if let NodeState::Alive(view) = state {
             if let Some(details) = view.details().as_ref() {
                 let name = details.name().to_string();

@@ -4,7 +4,8 @@
 //! - [`latest`]: latest-value topics on the iceoryx2 *blackboard* pattern;
 //! - [`queue`]: queued topics on publish-subscribe with a history;
 //! - [`event`]: event topics (notifier and listener);
-//! - [`cleanup`]: the resources of dead nodes, and the live nodes of an instance.
+//! - [`cleanup`]: the resources of dead nodes, and the live nodes of an instance;
+//! - [`files`]: where the bus's files live, this user's alone.
 //!
 //! A process opens its ports through a [`Context`] (its iceoryx2 node), the [`Bus`] of this
 //! transport. The instance name comes from the config or the command line, so two instances,
@@ -12,6 +13,7 @@
 
 pub mod cleanup;
 pub mod event;
+pub mod files;
 pub mod latest;
 pub mod name;
 pub mod queue;
@@ -41,6 +43,14 @@ pub enum TopicError {
         /// The name given.
         name: String,
         /// Why.
+        reason: String,
+    },
+    /// The bus's files or their directory are not this user's alone, or cannot be made.
+    #[error("{path}: {reason}")]
+    BusFiles {
+        /// The file or directory.
+        path: std::path::PathBuf,
+        /// What is wrong.
         reason: String,
     },
     /// The iceoryx2 node could not be created.
@@ -127,11 +137,14 @@ impl Context {
             source: e,
         };
         let name = NodeName::new(&node_name).map_err(|e| node_error(Box::new(e)))?;
+        let config = files::checked_config()?;
         let node = NodeBuilder::new()
             .name(&name)
+            .config(config)
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| node_error(Box::new(e)))?;
+        files::secure_after_create()?;
         Ok(Self {
             node,
             instance: instance.to_owned(),
