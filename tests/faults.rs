@@ -4,7 +4,8 @@
 //! guidance; either way the base comes to rest and the arm stays within its limits.
 
 use moca::config::MocaConfig;
-use moca::exec::lockstep::{run, Fault, LockstepOptions};
+use moca::exec::fault::Fault;
+use moca::exec::lockstep::{run, LockstepOptions};
 use moca::exec::Run;
 use moca_hal::sim::world::Scenario;
 use moca_report::record::RECORD_COLUMNS;

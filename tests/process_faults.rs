@@ -2,7 +2,8 @@
 //! experiment is in the outcome (the report's processes and loop table, the exit code), a soft
 //! one comes back under `--restart on-failure`, and the supervisor's own death ends its
 //! children and leaves the recording it streamed. The runs are timed by the recording the run
-//! streams to its directory, so a kill lands at a simulated time, not a wall-clock guess.
+//! streams to its directory, so a kill lands at a simulated time, not a wall-clock guess. The
+//! suite of `moca faults` kills and freezes each robot node in turn and checks its bounds.
 
 use moca_report::record::RECORD_COLUMNS;
 use serde_json::Value;
@@ -224,5 +225,46 @@ fn the_supervisors_death_ends_its_children_and_leaves_the_recording() {
     );
     // The children's nodes died with them; their resources are ours to remove.
     moca_runtime::topic::cleanup_dead_nodes();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn every_robot_node_killed_or_frozen_leaves_the_robot_at_rest_within_its_bounds() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = run_dir("suite");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = Command::new(MOCA).args(["faults", "--out"]).arg(&dir).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let outcomes: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("faults.json")).unwrap()).unwrap();
+    let outcomes = outcomes.as_array().unwrap();
+    assert_eq!(outcomes.len(), 10, "five nodes, killed and frozen: {stdout}");
+    for o in outcomes {
+        // The base was moving when the fault came: the rest is the robot's reaction.
+        assert!(o["base_speed"].as_f64().unwrap() > 0.1, "{o}");
+        let (rest, bound) = (o["rest_after_s"].as_f64().unwrap(), o["rest_bound_s"].as_f64().unwrap());
+        assert!(rest <= bound, "{o}");
+        assert!(o["fastest_joint"].as_f64().unwrap() <= 1.0, "{o}");
+        assert_eq!(o["past_position_limit"], false, "{o}");
+        assert_eq!(o["told"], true, "{o}");
+        assert_eq!(o["recording_whole"], true, "{o}");
+    }
+    // An actuator's death fails the run; a soft process's is healed by its restart.
+    let exit = |node: &str, kind: &str| {
+        outcomes
+            .iter()
+            .find(|o| o["node"] == node && o["kind"] == kind)
+            .unwrap()["exit_code"]
+            .as_i64()
+            .unwrap()
+    };
+    assert_ne!(exit("arm", "kill"), 0);
+    assert_ne!(exit("base", "kill"), 0);
+    assert_eq!(exit("vision", "kill"), 0);
+    assert_eq!(exit("planner", "freeze"), 0);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -271,6 +271,21 @@ pub fn markdown(
             );
         }
     }
+    if !report.faults.is_empty() {
+        s.push_str("\n## Faults injected\n\n| node | fault | asked at | injected at | process |\n| --- | --- | --- | --- | --- |\n");
+        for f in &report.faults {
+            let _ = writeln!(
+                s,
+                "| {} | {}{} | {:.2} s | {:.3} s | {} |",
+                f.node,
+                f.kind,
+                f.for_s.map_or(String::new(), |d| format!(" for {d:.1} s")),
+                f.at_s,
+                f.injected_at_s,
+                f.pid.map_or("-".to_string(), |p| format!("pid {p}"))
+            );
+        }
+    }
     if !report.processes.is_empty() {
         s.push_str(
             "\n## Processes\n\nEvery process of the run and each of its exits (seconds since the \

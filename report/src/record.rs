@@ -156,6 +156,8 @@ pub struct RunReport {
     pub loops: Vec<LoopReport>,
     /// Every process of the multi-process runtime and its exits; empty in the lockstep.
     pub processes: Vec<ProcessReport>,
+    /// The faults injected into the run (`moca sim --fault`).
+    pub faults: Vec<FaultReport>,
     /// The arm's round trips over FCI, as the virtual Panda serving the world's arm counted
     /// them; none when the arm is not behind the protocol.
     pub fci: Option<FciReport>,
@@ -348,6 +350,24 @@ pub struct ProcessExitReport {
     pub restarted: bool,
 }
 
+/// A fault injected into the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultReport {
+    /// The node.
+    pub node: String,
+    /// `killed` or `frozen`.
+    pub kind: String,
+    /// When it was asked for (simulated s).
+    pub at_s: f64,
+    /// How long a freeze lasts (s).
+    pub for_s: Option<f64>,
+    /// When it was injected (simulated s): `at_s` in the lockstep; in the processes, the
+    /// recorder's newest sample when it signalled the node's process.
+    pub injected_at_s: f64,
+    /// The process signalled (none in the lockstep).
+    pub pid: Option<u32>,
+}
+
 /// One process of the run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ProcessReport {
@@ -506,6 +526,7 @@ impl RunObserver {
                 compute: Vec::new(),
                 loops: Vec::new(),
                 processes: Vec::new(),
+                faults: Vec::new(),
                 fci: None,
                 ros2: None,
                 hits: Vec::new(),

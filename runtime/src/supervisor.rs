@@ -50,6 +50,10 @@ pub struct ProcessSpec {
     /// on without it).
     #[serde(default)]
     pub stops_all_on_failure: bool,
+    /// Milliseconds after the others that a stop reaches this process (a simulated world's
+    /// physics runs on while the robot comes to rest, on the record).
+    #[serde(default)]
+    pub stop_delay_ms: u64,
 }
 
 fn default_max_restarts() -> u32 {
@@ -187,6 +191,8 @@ struct Running {
     exit: Option<ExitStatus>,
     exits: Vec<ProcessExit>,
     restart_at: Option<Instant>,
+    /// When the stop's signal is due, once a stop began, and whether it was sent.
+    stop_at: Option<(Instant, bool)>,
 }
 
 /// Options of a supervised run.
@@ -218,22 +224,28 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
             exit: None,
             exits: Vec::new(),
             restart_at: None,
+            stop_at: None,
         });
     }
 
-    let mut stop_sent_at: Option<Instant> = None;
+    // The stop's signal, once a stop began, and when the last process's turn came.
+    let mut stopping: Option<i32> = None;
+    let mut last_turn: Option<Instant> = None;
     let mut killed = false;
     loop {
-        if signals::stop_requested() && stop_sent_at.is_none() {
+        if signals::stop_requested() && stopping.is_none() {
             let sig = match signals::last_signal() {
                 0 => libc::SIGTERM,
                 s => s,
             };
             tracing::info!("stopping: sending {} to every process", signal_name(sig));
-            signal_all(&procs, sig);
-            stop_sent_at = Some(Instant::now());
+            last_turn = Some(begin_stop(&mut procs));
+            stopping = Some(sig);
         }
-        if let Some(t) = stop_sent_at {
+        if let Some(sig) = stopping {
+            send_due_stops(&mut procs, sig);
+        }
+        if let Some(t) = last_turn {
             if !killed && t.elapsed() > opts.grace {
                 tracing::warn!(
                     "processes still running {:?} after the stop request: SIGKILL",
@@ -247,7 +259,7 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
         let mut stop_all = false;
         for p in procs.iter_mut() {
             if let Some(at) = p.restart_at {
-                if stop_sent_at.is_some() {
+                if stopping.is_some() {
                     p.restart_at = None;
                 } else if Instant::now() >= at {
                     p.restart_at = None;
@@ -288,7 +300,7 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
                 }
             }
             let wants_restart = p.spec.restart == RestartPolicy::OnFailure && !status.success();
-            if stop_sent_at.is_none() && wants_restart {
+            if stopping.is_none() && wants_restart {
                 if p.restarts < p.spec.max_restarts {
                     p.restart_at = Some(Instant::now() + Duration::from_millis(p.spec.restart_delay_ms));
                 } else {
@@ -301,10 +313,11 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
                 stop_all |= p.spec.stops_all_on_failure;
             }
         }
-        if stop_all && stop_sent_at.is_none() {
+        if stop_all && stopping.is_none() {
             tracing::info!("a process that ends the run ended: stopping the others");
-            signal_all(&procs, libc::SIGTERM);
-            stop_sent_at = Some(Instant::now());
+            last_turn = Some(begin_stop(&mut procs));
+            stopping = Some(libc::SIGTERM);
+            send_due_stops(&mut procs, libc::SIGTERM);
         }
         if procs.iter().all(|p| p.child.is_none() && p.restart_at.is_none()) {
             break;
@@ -327,6 +340,36 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
             }
         })
         .collect())
+}
+
+/// Sets when each process's stop is due (now, or its `stop_delay_ms` later); returns the
+/// latest of those times.
+fn begin_stop(procs: &mut [Running]) -> Instant {
+    let now = Instant::now();
+    let mut last = now;
+    for p in procs.iter_mut() {
+        let at = now + Duration::from_millis(p.spec.stop_delay_ms);
+        last = last.max(at);
+        p.stop_at = Some((at, false));
+    }
+    last
+}
+
+/// Sends `sig` to each live process whose stop is due and not yet sent.
+fn send_due_stops(procs: &mut [Running], sig: i32) {
+    let now = Instant::now();
+    for p in procs.iter_mut() {
+        if let Some((at, sent @ false)) = p.stop_at.as_mut() {
+            if now >= *at {
+                *sent = true;
+                if p.child.is_some() {
+                    // SAFETY: kill has no memory-safety preconditions; the pid is our own live
+                    // child.
+                    unsafe { libc::kill(p.pid as libc::pid_t, sig) };
+                }
+            }
+        }
+    }
 }
 
 fn signal_all(procs: &[Running], sig: i32) {
@@ -400,6 +443,7 @@ mod tests {
             restart_delay_ms: 500,
             stops_all: false,
             stops_all_on_failure: false,
+            stop_delay_ms: 0,
         }
     }
 

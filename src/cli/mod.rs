@@ -2,6 +2,7 @@
 //! each process (`moca process <node>`, or a `moca up` config's commands).
 
 mod demo;
+mod faults;
 mod fci;
 mod latency;
 mod model;
@@ -42,6 +43,9 @@ enum Command {
     Sim(sim::SimArgs),
     /// One node of the graph in this process (world, arm, base, vision, followme, planner).
     Process(process::ProcessArgs),
+    /// The fault-injection suite: each robot node's process killed and frozen in turn in the
+    /// paper's experiment, and how the robot came to rest, measured.
+    Faults(faults::FaultsArgs),
     /// The base planner on a scenario's map: path, length, clearance, time, result code.
     Plan(plan::PlanArgs),
     /// The vision pipeline's tools.
@@ -84,6 +88,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Vision(cmd) => vision::run(cmd),
         Command::Recording(cmd) => recording::run(cmd),
         Command::Plan(args) => plan::run(args),
+        Command::Faults(args) => faults::run(args),
         Command::Process(args) => process::run(args),
         Command::Latency(cmd) => latency::run(cmd),
         Command::Fci(cmd) => fci::run(cmd),

@@ -87,10 +87,11 @@ pub struct SimArgs {
     /// All tasks in one process on a virtual clock, in a fixed order per 1 ms tick.
     #[arg(long)]
     lockstep: bool,
-    /// With --lockstep: kill a node at a simulated time, NODE@SECONDS (e.g. vision@60), or
-    /// freeze it, NODE@SECONDS+SECONDS (e.g. planner@60+5). Repeatable.
-    #[arg(long = "fault", value_name = "NODE@S[+S]", requires = "lockstep")]
-    faults: Vec<moca::exec::lockstep::Fault>,
+    /// Kill a node at a simulated time, NODE@SECONDS (e.g. vision@60), or freeze it,
+    /// NODE@SECONDS+SECONDS (e.g. planner@60+5). In the processes, SIGKILL to the node's
+    /// process, or SIGSTOP and SIGCONT. Repeatable.
+    #[arg(long = "fault", value_name = "NODE@S[+S]")]
+    faults: Vec<moca::exec::fault::Fault>,
     #[command(flatten)]
     run: RunArgs,
     /// The run's directory: report.md, report.json, paths.svg, signals.svg, recording.bin,
@@ -122,7 +123,7 @@ enum Restart {
 }
 
 /// `runs/<UTC date-time>`, e.g. `runs/20261215-013000`.
-fn default_run_dir() -> PathBuf {
+pub(super) fn default_run_dir() -> PathBuf {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
@@ -192,6 +193,7 @@ pub fn run(args: SimArgs) -> Result<()> {
                     Restart::OnFailure => RestartPolicy::OnFailure,
                 },
                 stream_to: Some(&recording),
+                faults: &args.faults,
             },
             &mut bytes,
         )?

@@ -6,6 +6,7 @@
 //! frozen at a simulated time stops being stepped, and the others see its outputs go stale,
 //! as they would in the processes.
 
+use super::fault::Fault;
 use super::recorder::Recorder;
 use super::{open_node, Run};
 use crate::graph::{self, NodeSpec};
@@ -30,67 +31,6 @@ pub struct LockstepOptions {
     pub trace_every: u64,
     /// Faults to inject.
     pub faults: Vec<Fault>,
-}
-
-/// A node that stops being stepped at `at_s` of simulated time: for good (killed: it sends
-/// nothing more, not even its actuators' safe command) or for `for_s` (frozen).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Fault {
-    /// The node.
-    pub node: &'static str,
-    /// When (simulated s).
-    pub at_s: f64,
-    /// How long (s); `None`: killed.
-    pub for_s: Option<f64>,
-}
-
-impl Fault {
-    /// Whether the node is down at simulated time `t_ns`.
-    fn down_at(&self, t_ns: u64) -> bool {
-        let t = t_ns as f64 * 1e-9;
-        t >= self.at_s && self.for_s.is_none_or(|d| t < self.at_s + d)
-    }
-}
-
-impl std::str::FromStr for Fault {
-    type Err = anyhow::Error;
-
-    /// `NODE@SECONDS` (killed) or `NODE@SECONDS+SECONDS` (frozen), e.g. `vision@60`,
-    /// `planner@60+5`.
-    fn from_str(s: &str) -> Result<Self> {
-        let (node, when) = s
-            .split_once('@')
-            .with_context(|| format!("fault `{s}`: NODE@SECONDS or NODE@SECONDS+SECONDS"))?;
-        let spec = graph::NODES.iter().find(|n| n.name == node).with_context(|| {
-            let names: Vec<_> = graph::NODES.iter().map(|n| n.name).collect();
-            format!("fault `{s}`: no node `{node}` (the nodes: {})", names.join(", "))
-        })?;
-        if spec.name == graph::WORLD.name {
-            bail!("fault `{s}`: the world is the simulation itself; a fault is injected into a robot's node");
-        }
-        let (at, duration) = match when.split_once('+') {
-            Some((a, d)) => (a, Some(d)),
-            None => (when, None),
-        };
-        let seconds = |v: &str, what: &str| -> Result<f64> {
-            let x: f64 = v
-                .parse()
-                .with_context(|| format!("fault `{s}`: {what} `{v}` is not a number"))?;
-            if !(x.is_finite() && x >= 0.0) {
-                bail!("fault `{s}`: {what} {v} must be finite and >= 0");
-            }
-            Ok(x)
-        };
-        let for_s = duration.map(|d| seconds(d, "the duration")).transpose()?;
-        if for_s == Some(0.0) {
-            bail!("fault `{s}`: a freeze of 0 s is no fault");
-        }
-        Ok(Fault {
-            node: spec.name,
-            at_s: seconds(at, "the time")?,
-            for_s,
-        })
-    }
 }
 
 /// One node in the lockstep: when it is due, and its compute time.
@@ -200,6 +140,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
         bail!("the scenario did not finish within {max_ticks} ticks");
     }
     let mut report = observer.finish(&truth, &counters, recorder.hits().to_vec());
+    report.faults = opts.faults.iter().map(|f| f.report(f.at_s, None)).collect();
     report.compute = nodes
         .iter()
         .map(|n| {

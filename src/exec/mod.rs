@@ -6,8 +6,9 @@
 //!   clock or by its device); [`processes`] starts them all under the supervisor and records
 //!   the run.
 //!
-//! [`recorder`] is how both see a run.
+//! [`recorder`] is how both see a run; [`fault`] is what can be injected into one.
 
+pub mod fault;
 pub mod lockstep;
 pub mod process;
 pub mod processes;

@@ -3,16 +3,19 @@
 //! process as the recorder: it samples the topics off every node's path into the run's
 //! observer, shows progress, and collects each loop's statistics at the end.
 
+use super::fault::Fault;
 use super::recorder::Recorder;
 use super::Run;
 use crate::graph;
 use anyhow::{Context as _, Result};
 use moca_report::record::{
-    LoopReport, ProcessExitReport, ProcessReport, RunCounters, RunObserver, RunReport, RECORDING_MAGIC, RECORD_COLUMNS,
+    FaultReport, LoopReport, ProcessExitReport, ProcessReport, RunCounters, RunObserver, RunReport, RECORDING_MAGIC,
+    RECORD_COLUMNS,
 };
 use moca_runtime::msg::LoopStatsMsg;
 use moca_runtime::port::{Bus, LatestRead};
 use moca_runtime::process::loop_stats_topic;
+use moca_runtime::signals;
 use moca_runtime::supervisor::{self, ProcessSpec, RestartPolicy, SupervisorOptions};
 use moca_runtime::topic::{self, Context};
 use moca_tasks::vision::tracker::PartnerState;
@@ -39,6 +42,103 @@ pub struct Options<'a> {
     pub restart: RestartPolicy,
     /// The file the recording streams to as it is recorded (once a second), if any.
     pub stream_to: Option<&'a Path>,
+    /// Faults to inject into the nodes' processes.
+    pub faults: &'a [Fault],
+}
+
+/// Where a fault is: waiting for its time, or a freeze waiting for its end.
+enum Injection {
+    Due,
+    Frozen { pid: i32, until: Instant },
+    Done,
+}
+
+/// Injects the run's faults into the nodes' processes: at a fault's simulated time, SIGKILL, or
+/// SIGSTOP and, its duration later (wall time, as the others' staleness is), SIGCONT.
+struct Injector<'a> {
+    faults: Vec<(&'a Fault, Injection)>,
+    /// What was injected, for the report.
+    injected: Vec<FaultReport>,
+}
+
+impl<'a> Injector<'a> {
+    fn new(faults: &'a [Fault]) -> Self {
+        Self {
+            faults: faults.iter().map(|f| (f, Injection::Due)).collect(),
+            injected: Vec::new(),
+        }
+    }
+
+    /// At simulated time `sim_ns`: the faults that are due, and the freezes that end.
+    fn at(&mut self, sim_ns: u64) {
+        let now = Instant::now();
+        for (fault, state) in &mut self.faults {
+            match state {
+                Injection::Due if fault.down_at(sim_ns) => {
+                    let Some(pid) = node_process(fault.node) else {
+                        tracing::warn!("fault {}: no process of node `{}` to signal", fault.kind(), fault.node);
+                        *state = Injection::Done;
+                        continue;
+                    };
+                    let sig = if fault.for_s.is_some() {
+                        libc::SIGSTOP
+                    } else {
+                        libc::SIGKILL
+                    };
+                    // SAFETY: kill(2) has no memory-safety preconditions; the pid is our child.
+                    unsafe { libc::kill(pid, sig) };
+                    tracing::info!(
+                        "fault: {} {} (pid {pid}) at {:.3} s",
+                        fault.kind(),
+                        fault.node,
+                        sim_ns as f64 * 1e-9
+                    );
+                    self.injected.push(fault.report(sim_ns as f64 * 1e-9, Some(pid as u32)));
+                    *state = match fault.for_s {
+                        Some(d) => Injection::Frozen {
+                            pid,
+                            until: now + Duration::from_secs_f64(d),
+                        },
+                        None => Injection::Done,
+                    };
+                }
+                Injection::Frozen { pid, until } if now >= *until => {
+                    // SAFETY: as above.
+                    unsafe { libc::kill(*pid, libc::SIGCONT) };
+                    *state = Injection::Done;
+                }
+                _ => {}
+            }
+        }
+    }
+
+    /// Every frozen process thawed (the run is ending).
+    fn thaw_all(&mut self) {
+        for (_, state) in &mut self.faults {
+            if let Injection::Frozen { pid, .. } = state {
+                // SAFETY: as above.
+                unsafe { libc::kill(*pid, libc::SIGCONT) };
+                *state = Injection::Done;
+            }
+        }
+    }
+}
+
+/// The pid of this process's child that runs node `node` (`moca process NODE ...`).
+fn node_process(node: &str) -> Option<i32> {
+    let me = std::process::id().to_string();
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
+        let pid: i32 = e.file_name().to_str()?.parse().ok()?;
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        // The parent is the fourth field, after the command's `(...)`.
+        let ppid = stat.rsplit_once(')')?.1.split_whitespace().nth(1)?;
+        if ppid != me {
+            return None;
+        }
+        let cmdline = std::fs::read(format!("/proc/{pid}/cmdline")).ok()?;
+        let args: Vec<&[u8]> = cmdline.split(|b| *b == 0).collect();
+        (args.get(1) == Some(&b"process".as_slice()) && args.get(2) == Some(&node.as_bytes())).then_some(pid)
+    })
 }
 
 /// The soft processes: their readers take a gap in their outputs as staleness, so the
@@ -50,6 +150,11 @@ const MAX_RESTARTS: u32 = 3;
 /// The wait before a restart (ms): the survivors see the gap as staleness and take their safe
 /// outputs first.
 const RESTART_DELAY_MS: u64 = 500;
+
+/// How long the world and the device servers on its plants run on after the robot's processes
+/// were stopped (ms): the physics does not stop with the software, and the recording shows how
+/// the robot came to rest.
+const WORLD_RUNS_ON_MS: u64 = 1000;
 
 /// A server of a device's protocol on the world's plant (`moca <subcommand> --world`), at the
 /// world's real-time placement; its failure ends the run.
@@ -74,6 +179,7 @@ fn device_server(o: &Options, name: &str, subcommand: [&str; 2]) -> ProcessSpec 
         restart_delay_ms: 0,
         stops_all: false,
         stops_all_on_failure: true,
+        stop_delay_ms: WORLD_RUNS_ON_MS,
     }
 }
 
@@ -123,6 +229,11 @@ fn specs(o: &Options) -> Vec<ProcessSpec> {
                 // The world ends the run; any node that fails for good ends it too.
                 stops_all: n.name == graph::WORLD.name,
                 stops_all_on_failure: true,
+                stop_delay_ms: if n.name == graph::WORLD.name {
+                    WORLD_RUNS_ON_MS
+                } else {
+                    0
+                },
             }
         });
     fci.into_iter().chain(ros2).chain(nodes).collect()
@@ -283,8 +394,10 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     let interactive = std::io::stderr().is_terminal();
     let mut next_progress = Instant::now();
     let mut next = Instant::now();
+    let mut injector = Injector::new(o.faults);
     loop {
         let done = supervisor.is_finished();
+        injector.at(last_time);
         if let Some(t) = rec.truth_after(last_time) {
             let dt = (t.sim_time_ns - last_time) as f64 * 1e-9;
             last_time = t.sim_time_ns;
@@ -331,6 +444,9 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
         if done {
             break;
         }
+        if signals::stop_requested() {
+            injector.thaw_all();
+        }
         next += period;
         let now = Instant::now();
         if next > now {
@@ -362,6 +478,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     let mut report = observer.finish(&truth, &counters, rec.hits().to_vec());
     report.loops = loop_reports;
     report.processes = reports.iter().map(process_report).collect();
+    report.faults = injector.injected;
     report.fci = fci_stats
         .as_mut()
         .and_then(|r| r.read(0).sample().map(|s| moca_report::record::FciReport::of(&s.msg)));

@@ -3,8 +3,9 @@
 //! window, the velocity to the base's drive. It owns the base and the laser, and publishes
 //! what they report (the odometry, the scans). No fresh torque brings the base to rest within
 //! its limits, as no fresh odometry does (the monitor cannot tell where the base is) and no
-//! fresh obstacle window does (it cannot tell what is around it); a brake from the follow-me
-//! machine brings it to rest at its deceleration limit first.
+//! fresh obstacle window does (it cannot tell what is around it), and no fresh output of the
+//! follow-me machine does (nothing says which law may move it); a brake from the machine brings
+//! it to rest at its deceleration limit first.
 
 use super::{devices::Devices, wire, Edge, Node, Read};
 use crate::config::MocaConfig;
@@ -12,8 +13,8 @@ use crate::graph;
 use anyhow::Result;
 use moca_hal::devices::{Base, Laser};
 use moca_msgs::{
-    base_status, followme_event, BaseCommand, BaseVirtualTorque, FollowMeEvent, LaserScan, ObstacleWindowMsg, Odometry,
-    OBSTACLE_WINDOW_CELLS,
+    base_status, followme_event, BaseCommand, BaseVirtualTorque, FollowMeEvent, FollowMeMsg, LaserScan,
+    ObstacleWindowMsg, Odometry, OBSTACLE_WINDOW_CELLS,
 };
 use moca_runtime::port::{Bus, LatestRead, LatestWrite, QueueReceive};
 use moca_tasks::control::base::{BaseController, BaseTorque};
@@ -34,6 +35,8 @@ pub struct BaseIn {
     pub obstacles_stale: bool,
     /// The follow-me machine asked for a brake.
     pub brake: bool,
+    /// No fresh output of the follow-me machine: nothing says which law may move the base.
+    pub followme_stale: bool,
 }
 
 /// What the base node decides each cycle.
@@ -75,7 +78,8 @@ impl Node for BaseNode {
         if input.brake {
             self.controller.brake();
         }
-        let torque = input.torque.map(|t| BaseTorque {
+        // Without the machine the base follows no law: it comes to rest within its limits.
+        let torque = input.torque.filter(|_| !input.followme_stale).map(|t| BaseTorque {
             tau: t.tau,
             whole_body: t.active != 0,
         });
@@ -101,7 +105,7 @@ impl Node for BaseNode {
             }
         };
         for (on, bit) in [
-            (c.stale_input, base_status::STALE_INPUT),
+            (c.stale_input || input.followme_stale, base_status::STALE_INPUT),
             (c.limited, base_status::LIMITED),
             (c.braking, base_status::BRAKING),
         ] {
@@ -125,6 +129,7 @@ pub struct BaseEdge<B: Bus> {
     torque: B::Reader<BaseVirtualTorque>,
     obstacles: B::Reader<ObstacleWindowMsg>,
     events: B::Receiver<FollowMeEvent>,
+    followme: B::Reader<FollowMeMsg>,
     odometry_out: B::Writer<Odometry>,
     scan_out: B::Writer<LaserScan>,
     command_out: B::Writer<BaseCommand>,
@@ -144,6 +149,7 @@ impl<B: Bus + 'static> BaseEdge<B> {
             torque: bus.reader(&graph::BASE_TORQUE)?,
             obstacles: bus.reader(&graph::OBSTACLES)?,
             events: bus.receiver(&graph::FOLLOWME_EVENTS)?,
+            followme: bus.reader(&graph::FOLLOWME_STATE)?,
             odometry_out: bus.writer(&graph::ODOMETRY)?,
             scan_out: bus.writer(&graph::SCAN)?,
             command_out: bus.writer(&graph::BASE_COMMAND)?,
@@ -192,6 +198,7 @@ impl<B: Bus> Edge for BaseEdge<B> {
                 *input.obstacles = s.msg;
             }
         }
+        input.followme_stale = self.followme.read(now_ns).fresh().is_none();
         input.brake = false;
         while let Ok(Some(e)) = self.events.receive() {
             input.brake |= e.kind == followme_event::BRAKE;

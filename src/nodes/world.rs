@@ -33,6 +33,8 @@ pub struct WorldIn {
     pub torque_stale: bool,
     /// The base's newest velocity command, if a fresh one came since the last cycle.
     pub twist: Option<[f64; 3]>,
+    /// No fresh velocity command: the drive's watchdog stops the base.
+    pub twist_stale: bool,
     /// What the hand was asked to do since the last cycle (close: true), if anything.
     pub hand: Option<bool>,
     /// Every node has answered: the scenario may start.
@@ -146,8 +148,16 @@ impl Node for WorldNode {
                 None if input.torque_stale => w.arm.stop(),
                 None => {}
             }
-            if let Some(twist) = input.twist {
-                let _ = w.base.command(&twist);
+            match input.twist {
+                Some(twist) => {
+                    let _ = w.base.command(&twist);
+                }
+                // The drive's watchdog at the command topic's limit: the base decelerates to
+                // rest within its limits.
+                None if input.twist_stale => {
+                    let _ = w.base.command(&[0.0; 3]);
+                }
+                None => {}
             }
             self.hand_request = input.hand.or(self.hand_request);
             match self.hand_request {
@@ -316,12 +326,9 @@ impl<B: Bus> Edge for WorldEdge<B> {
         let torque = self.torque.read(now_ns);
         input.torque_stale = !matches!(torque, Input::Fresh(_));
         input.torque = torque.sample().filter(|s| s.is_new).map(|s| s.msg.tau);
-        input.twist = self
-            .twist
-            .read(now_ns)
-            .fresh()
-            .filter(|s| s.is_new)
-            .map(|s| s.msg.twist);
+        let twist = self.twist.read(now_ns);
+        input.twist_stale = twist.fresh().is_none();
+        input.twist = twist.fresh().filter(|s| s.is_new).map(|s| s.msg.twist);
         input.hand = self
             .hand
             .read(now_ns)

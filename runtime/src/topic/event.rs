@@ -2,6 +2,7 @@
 
 use super::{port_error, transfer_error, Ipc, TopicError};
 use crate::port::{Notify, Wait};
+use iceoryx2::port::listener::ListenerWaitError;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::event::PortFactory;
 use std::time::Duration;
@@ -66,6 +67,12 @@ impl Wait for Listener {
         } else {
             self.listener.timed_wait(|_| {}, Duration::from_nanos(timeout_ns))
         };
-        woken.map(|n| n > 0).map_err(|e| transfer_error(&self.topic, "wait", e))
+        match woken {
+            Ok(n) => Ok(n > 0),
+            // A signal cut the wait short (SIGCONT after a stop, a profiler's): not woken; the
+            // caller's next wait sees any notification.
+            Err(ListenerWaitError::InterruptSignal) => Ok(false),
+            Err(e) => Err(transfer_error(&self.topic, "wait", e)),
+        }
     }
 }
