@@ -110,6 +110,11 @@ fn the_papers_experiment_runs_end_to_end_in_lockstep() {
     for c in checks(&report, &followme, true) {
         assert!(c.ok, "{}: {} (target {}); {report:#?}", c.what, c.value, c.target);
     }
+    assert_eq!(
+        (report.safety_faults, report.base_limit_faults),
+        (0, 0),
+        "neither the arm nor the base went past its limits"
+    );
     let phases = phase_starts(&report.timeline).unwrap();
     assert!(phases[0] < phases[1] && phases[1] < phases[2]);
     assert!(report.min_visual_partner_distance_m > followme.delta_human);

@@ -44,12 +44,15 @@ pub mod base_status {
     pub const SLOWED: u32 = 1 << 5;
     /// The drive refused the command or reported a fault.
     pub const DEVICE_FAULT: u32 = 1 << 6;
+    /// The base's measured velocity, or the command before the last check, was past a speed
+    /// limit: a fault (the command sent is within them).
+    pub const PAST_LIMITS: u32 = 1 << 7;
 }
 
 /// What the base node sent its drive, and why.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("moca.BaseCommand.v3")]
+#[type_name("moca.BaseCommand.v4")]
 pub struct BaseCommand {
     /// Message header.
     pub header: Header,
@@ -59,6 +62,9 @@ pub struct BaseCommand {
     pub status: u32,
     /// Cycles the collision monitor slowed since the base node started.
     pub slowed_cycles: u32,
+    /// Cycles past the base's speed limits since the base node started (see
+    /// [`base_status::PAST_LIMITS`]).
+    pub limit_faults: u32,
 }
 
 /// The whole-body controller's torque on the base's virtual joints (input of eq. 7).

@@ -374,7 +374,7 @@ pub fn markdown(
         s,
         "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); neck error (in the odometry frame the robot believes, so its drift counts) \
          against the truth: {}.\n\n## Arm and base\n\n{} law failure(s), {} safety \
-         fault(s); largest push on the hand {:.1} N.",
+         fault(s) of the arm, {} base cycle(s) past its speed limits; largest push on the hand {:.1} N.",
         report.vision_estimates,
         report.partner_tracked,
         report.partner_switches,
@@ -388,6 +388,7 @@ pub fn markdown(
         },
         report.law_failures,
         report.safety_faults,
+        report.base_limit_faults,
         report.max_push_n
     );
     s

@@ -123,6 +123,9 @@ pub struct RunReport {
     pub plan_failures: u64,
     /// Base cycles the collision monitor slowed.
     pub monitor_stops: u64,
+    /// Base cycles past the base's speed limits (measured, or the command before its last
+    /// check).
+    pub base_limit_faults: u64,
     /// Where the toolbox ended (resting, in_hand, on_carriage).
     pub toolbox: String,
     /// Every mode the follow-me machine entered, with when (s).
@@ -512,6 +515,7 @@ impl RunObserver {
                 goals_sent: Vec::new(),
                 plan_failures: 0,
                 monitor_stops: 0,
+                base_limit_faults: 0,
                 toolbox: String::new(),
                 timeline: Vec::new(),
                 min_obstacle_clearance_m: f64::INFINITY,
@@ -701,6 +705,7 @@ impl RunObserver {
         r.safety_faults = counters.safety_faults;
         r.plan_failures = counters.plan_failures;
         r.monitor_stops = counters.monitor_stops;
+        r.base_limit_faults = counters.base_limit_faults;
         r.toolbox = match truth.toolbox {
             1 => "in_hand",
             2 => "on_carriage",
@@ -729,6 +734,8 @@ pub struct RunCounters {
     pub plan_failures: u64,
     /// Base cycles the collision monitor slowed.
     pub monitor_stops: u64,
+    /// Base cycles past the base's speed limits.
+    pub base_limit_faults: u64,
 }
 
 fn norm(v: &[f64]) -> f64 {

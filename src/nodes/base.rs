@@ -17,7 +17,8 @@ use moca_msgs::{
     ObstacleWindowMsg, Odometry, OBSTACLE_WINDOW_CELLS,
 };
 use moca_runtime::port::{Bus, LatestRead, LatestWrite, QueueReceive};
-use moca_tasks::control::base::{BaseController, BaseTorque};
+use moca_tasks::control::admittance::BaseLimits;
+use moca_tasks::control::base::{past_limits, BaseController, BaseTorque};
 use moca_tasks::planning::obstacles::ObstacleWindow;
 
 /// What the base node reads each cycle.
@@ -27,6 +28,8 @@ pub struct BaseIn {
     pub torque: Option<BaseVirtualTorque>,
     /// The base's pose (odometry), when fresh.
     pub pose: Option<[f64; 3]>,
+    /// The base's measured velocity in its frame (odometry), when fresh.
+    pub velocity: Option<[f64; 3]>,
     /// The planner's newest obstacle window ...
     pub obstacles: Box<ObstacleWindowMsg>,
     /// ... which arrived this cycle.
@@ -51,6 +54,8 @@ pub struct BaseNode {
     controller: BaseController,
     window: ObstacleWindow,
     slowed: u32,
+    limit_faults: u32,
+    limits: BaseLimits,
     bad_windows: u32,
 }
 
@@ -61,6 +66,8 @@ impl BaseNode {
             controller: BaseController::new(&config.base, 1.0 / graph::BASE.rate_hz)?,
             window: ObstacleWindow::new(OBSTACLE_WINDOW_CELLS),
             slowed: 0,
+            limit_faults: 0,
+            limits: config.base.limits,
             bad_windows: 0,
         })
     }
@@ -104,6 +111,10 @@ impl Node for BaseNode {
                 self.controller.step_unmonitored(None, 0.0)
             }
         };
+        if c.past_limits || input.velocity.is_some_and(|v| past_limits(&self.limits, &v)) {
+            self.limit_faults += 1;
+            status |= base_status::PAST_LIMITS;
+        }
         for (on, bit) in [
             (c.stale_input || input.followme_stale, base_status::STALE_INPUT),
             (c.limited, base_status::LIMITED),
@@ -117,6 +128,7 @@ impl Node for BaseNode {
             twist: c.twist,
             status,
             slowed_cycles: self.slowed,
+            limit_faults: self.limit_faults,
             ..BaseCommand::default()
         };
     }
@@ -167,6 +179,7 @@ impl<B: Bus> Edge for BaseEdge<B> {
     fn read(&mut self, now_ns: u64, input: &mut BaseIn) -> Read {
         input.torque = self.torque.read(now_ns).fresh().map(|s| s.msg);
         // The devices' data goes out as the device stamped it.
+        input.velocity = None;
         input.pose = match self.base.read_odometry() {
             Ok(Some(mut o)) => {
                 let stamp = o.header.stamp_ns;
@@ -174,7 +187,9 @@ impl<B: Bus> Edge for BaseEdge<B> {
                     self.odometry_seq = o.header.seq;
                     self.odometry_out.publish(stamp, &mut o);
                 }
-                (now_ns.saturating_sub(stamp) <= graph::ODOMETRY.stale_ns()).then_some(o.pose)
+                let fresh = now_ns.saturating_sub(stamp) <= graph::ODOMETRY.stale_ns();
+                input.velocity = fresh.then_some(o.twist);
+                fresh.then_some(o.pose)
             }
             Ok(None) => None,
             Err(_) => {

@@ -4,7 +4,9 @@
 //! ended); the collision monitor of that law, so the base never drives into what the robot
 //! sees. No torque (stale, never written) brings the base to rest within its limits.
 
-use crate::control::admittance::{world_to_body, AdmittanceError, AdmittanceGains, BaseAdmittance, BaseControlConfig};
+use crate::control::admittance::{
+    world_to_body, AdmittanceError, AdmittanceGains, BaseAdmittance, BaseControlConfig, BaseLimits,
+};
 use crate::planning::monitor::{CollisionMonitor, MonitorConfig};
 use crate::planning::obstacles::ObstacleField;
 
@@ -30,6 +32,37 @@ pub struct BaseControlOutput {
     pub braking: bool,
     /// The share of the admittance's velocity the collision monitor kept (1: all).
     pub kept: f64,
+    /// The command was past a speed limit before the last check, which brought it within.
+    pub past_limits: bool,
+}
+
+/// How far past a speed limit a velocity may read before it counts as past it (a share of the
+/// limit): the odometry's rounding and noise.
+const LIMIT_TOLERANCE: f64 = 0.01;
+
+/// Whether the base-frame velocity `twist` is past `limits`' planar speed or yaw rate (a
+/// velocity's magnitude is the same in every frame).
+pub fn past_limits(limits: &BaseLimits, twist: &[f64; 3]) -> bool {
+    let over = |v: f64, max: f64| v.is_nan() || v > max * (1.0 + LIMIT_TOLERANCE);
+    over(twist[0].hypot(twist[1]), limits.linear_speed) || over(twist[2].abs(), limits.angular_speed)
+}
+
+/// The last check of a command: `twist` within `limits`' speeds (the planar part scaled, the yaw
+/// rate clamped; a non-finite one zero); whether it was past them.
+fn within_limits(limits: &BaseLimits, twist: &mut [f64; 3]) -> bool {
+    if !twist.iter().all(|v| v.is_finite()) {
+        *twist = [0.0; 3];
+        return true;
+    }
+    let past = past_limits(limits, twist);
+    let speed = twist[0].hypot(twist[1]);
+    if speed > limits.linear_speed {
+        let k = limits.linear_speed / speed;
+        twist[0] *= k;
+        twist[1] *= k;
+    }
+    twist[2] = twist[2].clamp(-limits.angular_speed, limits.angular_speed);
+    past
 }
 
 /// The base controller.
@@ -40,6 +73,7 @@ pub struct BaseController {
     whole_body: AdmittanceGains,
     whole_body_monitor: CollisionMonitor,
     haptic_monitor: CollisionMonitor,
+    limits: BaseLimits,
     braking: bool,
 }
 
@@ -57,6 +91,7 @@ impl BaseController {
                 margin: config.haptic_margin,
                 ..config.monitor
             }),
+            limits: config.limits,
             braking: false,
         })
     }
@@ -86,6 +121,7 @@ impl BaseController {
         self.admittance.set_velocity(limited.velocity);
         out.twist = world_to_body(&limited.velocity, pose[2]);
         out.kept = limited.scale;
+        out.past_limits = within_limits(&self.limits, &mut out.twist);
         out
     }
 
@@ -94,6 +130,7 @@ impl BaseController {
     pub fn step_unmonitored(&mut self, torque: Option<&BaseTorque>, yaw: f64) -> BaseControlOutput {
         let mut out = self.law(torque);
         out.twist = world_to_body(&self.admittance.velocity(), yaw);
+        out.past_limits = within_limits(&self.limits, &mut out.twist);
         out
     }
 
@@ -194,5 +231,30 @@ mod tests {
             out = base.step_unmonitored(None, 0.0);
         }
         assert!(out.twist.iter().all(|v| v.abs() < 1e-9), "{:?}", out.twist);
+    }
+
+    #[test]
+    fn a_velocity_past_the_speed_limits_is_a_fault_and_the_command_is_brought_within() {
+        let limits = BaseLimits::default();
+        // At the limits, in any direction, is not past them; 2 % over is.
+        let diagonal = limits.linear_speed / 2f64.sqrt();
+        assert!(!past_limits(&limits, &[diagonal, -diagonal, limits.angular_speed]));
+        assert!(past_limits(&limits, &[1.02 * limits.linear_speed, 0.0, 0.0]));
+        assert!(past_limits(&limits, &[0.0, 0.0, -1.02 * limits.angular_speed]));
+        assert!(past_limits(&limits, &[f64::NAN, 0.0, 0.0]));
+        let mut twist = [3.0, 4.0, -9.0];
+        assert!(within_limits(&limits, &mut twist));
+        assert!((twist[0].hypot(twist[1]) - limits.linear_speed).abs() < 1e-12);
+        assert!(
+            (twist[1] / twist[0] - 4.0 / 3.0).abs() < 1e-12,
+            "the direction kept: {twist:?}"
+        );
+        assert_eq!(twist[2], -limits.angular_speed);
+        let mut bad = [f64::INFINITY, 0.0, 0.0];
+        assert!(within_limits(&limits, &mut bad));
+        assert_eq!(bad, [0.0; 3]);
+        let mut fine = [0.5, 0.1, 0.2];
+        assert!(!within_limits(&limits, &mut fine));
+        assert_eq!(fine, [0.5, 0.1, 0.2]);
     }
 }
