@@ -151,9 +151,10 @@ const MAX_RESTARTS: u32 = 3;
 /// outputs first.
 const RESTART_DELAY_MS: u64 = 500;
 
-/// How long the world and the device servers on its plants run on after the robot's processes
-/// were stopped (ms): the physics does not stop with the software, and the recording shows how
-/// the robot came to rest.
+/// How long the world runs on after the robot's processes (the device servers on its plants
+/// among them) were stopped (ms): the physics does not stop with the software, and the
+/// recording shows how the robot came to rest, its plants told to stop by their commands'
+/// staleness.
 const WORLD_RUNS_ON_MS: u64 = 1000;
 
 /// A server of a device's protocol on the world's plant (`moca <subcommand> --world`), at the
@@ -179,7 +180,7 @@ fn device_server(o: &Options, name: &str, subcommand: [&str; 2]) -> ProcessSpec 
         restart_delay_ms: 0,
         stops_all: false,
         stops_all_on_failure: true,
-        stop_delay_ms: WORLD_RUNS_ON_MS,
+        stop_delay_ms: 0,
     }
 }
 
