@@ -45,7 +45,8 @@ pub mod base_status {
     /// The drive refused the command or reported a fault.
     pub const DEVICE_FAULT: u32 = 1 << 6;
     /// The base's measured velocity, or the command before the last check, was past a speed
-    /// limit: a fault (the command sent is within them).
+    /// limit, or the command sped up faster than the acceleration limits: a fault (the command
+    /// sent is within the speed limits).
     pub const PAST_LIMITS: u32 = 1 << 7;
 }
 

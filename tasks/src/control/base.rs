@@ -32,7 +32,8 @@ pub struct BaseControlOutput {
     pub braking: bool,
     /// The share of the admittance's velocity the collision monitor kept (1: all).
     pub kept: f64,
-    /// The command was past a speed limit before the last check, which brought it within.
+    /// The command was past a speed limit before the last check, which brought it within, or
+    /// sped up faster than the acceleration limits allow.
     pub past_limits: bool,
 }
 
@@ -45,6 +46,17 @@ const LIMIT_TOLERANCE: f64 = 0.01;
 pub fn past_limits(limits: &BaseLimits, twist: &[f64; 3]) -> bool {
     let over = |v: f64, max: f64| v.is_nan() || v > max * (1.0 + LIMIT_TOLERANCE);
     over(twist[0].hypot(twist[1]), limits.linear_speed) || over(twist[2].abs(), limits.angular_speed)
+}
+
+/// Whether the world-frame velocity went from `before` to `after` in `ts` speeding up faster
+/// than `limits`' accelerations allow (planar speed or yaw rate). Slowing down faster is the
+/// collision monitor's stop, which the drive takes at its deceleration limit.
+fn sped_up_past_limits(limits: &BaseLimits, before: &[f64; 3], after: &[f64; 3], ts: f64) -> bool {
+    let over = |gain: f64, max: f64| gain > max * ts * (1.0 + LIMIT_TOLERANCE);
+    over(
+        after[0].hypot(after[1]) - before[0].hypot(before[1]),
+        limits.linear_acceleration,
+    ) || over(after[2].abs() - before[2].abs(), limits.angular_acceleration)
 }
 
 /// The last check of a command: `twist` within `limits`' speeds (the planar part scaled, the yaw
@@ -74,6 +86,7 @@ pub struct BaseController {
     whole_body_monitor: CollisionMonitor,
     haptic_monitor: CollisionMonitor,
     limits: BaseLimits,
+    ts: f64,
     braking: bool,
 }
 
@@ -92,6 +105,7 @@ impl BaseController {
                 ..config.monitor
             }),
             limits: config.limits,
+            ts,
             braking: false,
         })
     }
@@ -111,6 +125,7 @@ impl BaseController {
         pose: &[f64; 3],
         map: &impl ObstacleField,
     ) -> BaseControlOutput {
+        let before = self.admittance.velocity();
         let mut out = self.law(torque);
         let monitor = match torque {
             Some(t) if t.whole_body => &self.whole_body_monitor,
@@ -121,16 +136,20 @@ impl BaseController {
         self.admittance.set_velocity(limited.velocity);
         out.twist = world_to_body(&limited.velocity, pose[2]);
         out.kept = limited.scale;
-        out.past_limits = within_limits(&self.limits, &mut out.twist);
+        out.past_limits = sped_up_past_limits(&self.limits, &before, &limited.velocity, self.ts)
+            | within_limits(&self.limits, &mut out.twist);
         out
     }
 
     /// One cycle without a map (nothing to avoid): the command in the base frame for a base at
     /// heading `yaw`. Allocates nothing.
     pub fn step_unmonitored(&mut self, torque: Option<&BaseTorque>, yaw: f64) -> BaseControlOutput {
+        let before = self.admittance.velocity();
         let mut out = self.law(torque);
-        out.twist = world_to_body(&self.admittance.velocity(), yaw);
-        out.past_limits = within_limits(&self.limits, &mut out.twist);
+        let after = self.admittance.velocity();
+        out.twist = world_to_body(&after, yaw);
+        out.past_limits =
+            sped_up_past_limits(&self.limits, &before, &after, self.ts) | within_limits(&self.limits, &mut out.twist);
         out
     }
 
@@ -256,5 +275,27 @@ mod tests {
         let mut fine = [0.5, 0.1, 0.2];
         assert!(!within_limits(&limits, &mut fine));
         assert_eq!(fine, [0.5, 0.1, 0.2]);
+        // Speeding up at the acceleration limits is within them, faster is not; any stop is.
+        let ts = 1e-3;
+        let step = limits.linear_acceleration * ts;
+        assert!(!sped_up_past_limits(
+            &limits,
+            &[0.3, 0.0, 0.0],
+            &[0.0, 0.3 + step, 0.0],
+            ts
+        ));
+        assert!(sped_up_past_limits(
+            &limits,
+            &[0.3, 0.0, 0.0],
+            &[0.3 + 1.1 * step, 0.0, 0.0],
+            ts
+        ));
+        assert!(sped_up_past_limits(
+            &limits,
+            &[0.0; 3],
+            &[0.0, 0.0, -1.1 * limits.angular_acceleration * ts],
+            ts
+        ));
+        assert!(!sped_up_past_limits(&limits, &[1.0, 0.0, 1.0], &[0.0; 3], ts));
     }
 }
