@@ -107,9 +107,6 @@ fn target(case: Case, k: usize, ee: &[f64; 6], rng: &mut Rng, state: &mut ([f64;
 }
 
 #[test]
-#[ignore = "not yet met (issue 23): 22 of 24 runs keep every joint within dq_max; two feed-forward \
-            twists reach 1.05x and 1.11x, when several joints near their ceilings at once and their \
-            accelerations' take-backs share the torque-rate limit; run with --ignored"]
 fn no_target_drives_a_joint_past_its_limits() {
     let cfg = MocaConfig::builtin().unwrap();
     let limits = SafetyConfig::default();

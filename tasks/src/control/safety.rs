@@ -6,12 +6,13 @@
 //!
 //! Each joint has a velocity ceiling each way: `velocity_share` of its limit `dq_max`, and
 //! toward a position limit of the speed from which `ddq_brake` stops it 5 mrad inside,
-//! `sqrt(2 ddq_brake d)`, and past that point a speed back, `velocity_gain d`. The stage predicts the joints' accelerations from the command with
-//! the arm's dynamics (`M ddq = tau - C dq`, the robot compensating gravity) and bounds each
-//! joint's: with room `r` to its ceiling, at most `velocity_gain r` (it closes the gap with that
-//! time constant) and `sqrt(2 r dtau_max / max_k |M_ki|)` (the acceleration that rate-limited
-//! torques can take back before the ceiling); past the ceiling, the excess decays at
-//! `velocity_gain`. The command sent is the one nearest the law's, within the rate and torque
+//! `sqrt(2 ddq_brake d)`, and past that point a speed back, `velocity_gain d`. The stage
+//! predicts the joints' accelerations from the command with the arm's dynamics
+//! (`M ddq = tau - C dq`, the robot compensating gravity) and bounds each joint's: with room `r`
+//! to its ceiling, at most `velocity_gain r` (it closes the gap with that time constant) and
+//! `sqrt(2 r dtau_max / (n max_k |M_ki|))` (the acceleration that rate-limited torques can take
+//! back before the ceiling, when the law's command has `n` joints past their bounds at once,
+//! sharing the rate limit); past the ceiling, the excess decays at `velocity_gain`. The command sent is the one nearest the law's, within the rate and torque
 //! limits, that meets these bounds (or misses them least, when the limits leave none that
 //! meets them all). Inside the position margin a spring pushes the joint back. A joint past a
 //! position or velocity limit is a limit violation, reported (the Panda's own reflex would stop
@@ -221,37 +222,51 @@ impl TorqueSafety {
             return false;
         };
         let minv = chol.inverse();
-        // Each joint's bounds on its acceleration: lo <= (M^-1 (tau - C dq))_i <= hi.
-        let mut lo = [0.0; N];
-        let mut hi = [0.0; N];
-        for i in 0..N {
-            // Past the point where it should stop, a joint is to move back, at velocity_gain
-            // times how far past it is (a load the model does not know would push it on).
-            let ceiling = |room: f64| {
-                if room >= 0.0 {
-                    c.dq_max[i].min((2.0 * c.ddq_brake[i] * room).sqrt())
-                } else {
-                    c.velocity_gain * room
+        // Each joint's bounds on its acceleration, lo <= (M^-1 (tau - C dq))_i <= hi, when
+        // `sharing` joints need theirs taken back at once.
+        let bounds = |sharing: f64| {
+            let mut lo = [0.0; N];
+            let mut hi = [0.0; N];
+            for i in 0..N {
+                // Past the point where it should stop, a joint is to move back, at
+                // velocity_gain times how far past it is (a load the model does not know would
+                // push it on).
+                let ceiling = |room: f64| {
+                    if room >= 0.0 {
+                        c.dq_max[i].min((2.0 * c.ddq_brake[i] * room).sqrt())
+                    } else {
+                        c.velocity_gain * room
+                    }
+                };
+                let room_up = c.velocity_share * ceiling(c.q_max[i] - STOP_INSIDE - q[i]) - dq[i];
+                let room_down = dq[i] + c.velocity_share * ceiling(q[i] - c.q_min[i] - STOP_INSIDE);
+                // Taking back an acceleration of joint i takes the torques `M e_i` per rad/s^2;
+                // at the rate limit, the largest of them sets how fast, and joints taking theirs
+                // back at once share the limit.
+                let stiffest = m.column(i).iter().fold(0.0_f64, |a, v| a.max(v.abs())) * sharing;
+                // The most acceleration that `room` (rad/s, negative past the ceiling) allows.
+                let allowed = |room: f64| {
+                    if room > 0.0 {
+                        (c.velocity_gain * room).min((2.0 * room * c.dtau_max / stiffest).sqrt())
+                    } else {
+                        c.velocity_gain * room
+                    }
+                };
+                (lo[i], hi[i]) = (-allowed(room_down), allowed(room_up));
+                if lo[i] > hi[i] {
+                    let mid = 0.5 * (lo[i] + hi[i]);
+                    (lo[i], hi[i]) = (mid, mid);
                 }
-            };
-            let room_up = c.velocity_share * ceiling(c.q_max[i] - STOP_INSIDE - q[i]) - dq[i];
-            let room_down = dq[i] + c.velocity_share * ceiling(q[i] - c.q_min[i] - STOP_INSIDE);
-            // Taking back an acceleration of joint i alone takes the torques `M e_i` per rad/s^2:
-            // at the rate limit, the largest of them sets how fast.
-            let stiffest = m.column(i).iter().fold(0.0_f64, |a, v| a.max(v.abs()));
-            // The most acceleration that `room` (rad/s, negative past the ceiling) allows.
-            let allowed = |room: f64| {
-                if room > 0.0 {
-                    (c.velocity_gain * room).min((2.0 * room * c.dtau_max / stiffest).sqrt())
-                } else {
-                    c.velocity_gain * room
-                }
-            };
-            (lo[i], hi[i]) = (-allowed(room_down), allowed(room_up));
-            if lo[i] > hi[i] {
-                let mid = 0.5 * (lo[i] + hi[i]);
-                (lo[i], hi[i]) = (mid, mid);
             }
+            (lo, hi)
+        };
+        let (mut lo, mut hi) = bounds(1.0);
+        // The joints whose accelerations under `cmd` are past their bounds are the ones to take
+        // back: when several are, they share the rate limit.
+        let a0 = minv * (SVector::<f64, N>::from_column_slice(cmd) - coriolis);
+        let past = (0..N).filter(|&i| a0[i] < lo[i] || a0[i] > hi[i]).count();
+        if past > 1 {
+            (lo, hi) = bounds(past as f64);
         }
         let x0 = SVector::<f64, N>::from_column_slice(cmd);
         let within = |x: &SVector<f64, N>| {
