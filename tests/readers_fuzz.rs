@@ -3,18 +3,13 @@
 //! JSON, an arm replay CSV, and the FCI's TCP and UDP messages. Each mutant gets an answer, a
 //! value or an error, never a panic. The mutations are random (byte flips, cut and copied
 //! spans, and the tokens that break readers: `nan`, `inf`, `1e400`, huge and negative numbers,
-//! deep nesting, unbalanced brackets), seeded, so a failure reproduces; this is not coverage
-//! guided. `MOCA_FUZZ_ITERATIONS` sets the mutants per reader (default 2000).
+//! deep nesting, unbalanced brackets), seeded, so a failure reproduces; the coverage-guided
+//! fuzzers of the same readers (`moca::readers`) are in `fuzz/`. `MOCA_FUZZ_ITERATIONS` sets
+//! the mutants per reader (default 2000).
 
-use moca::config::MocaConfig;
-use moca_hal::franka::protocol::{self, Header, Request, Response, RobotCommand, RobotState};
-use moca_hal::franka::wire::Wire;
-use moca_hal::sim::world::Scenario;
-use moca_model::config::MobileBaseConfig;
-use moca_model::Model;
+use moca::readers::READERS;
 use moca_testkit::SplitMix64;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::path::Path;
 
 const TOKENS: &[&str] = &[
     "nan",
@@ -103,7 +98,7 @@ fn mutate(rng: &mut SplitMix64, seed: &[u8]) -> Vec<u8> {
 }
 
 /// Feeds `reader` mutants of `seed` and fails on the first panic, showing the mutant.
-fn fuzz(name: &str, seed: &[u8], reader: impl Fn(&[u8])) {
+fn fuzz(name: &str, seed: &[u8], reader: fn(&[u8])) {
     let mut rng = SplitMix64(name.bytes().fold(7, |h, c| h.wrapping_mul(31).wrapping_add(c as u64)));
     for i in 0..iterations() {
         let input = mutate(&mut rng, seed);
@@ -116,97 +111,26 @@ fn fuzz(name: &str, seed: &[u8], reader: impl Fn(&[u8])) {
     }
 }
 
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
-
-fn repo(path: &str) -> Vec<u8> {
-    std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join(path)).unwrap()
-}
-
 #[test]
-fn the_toml_readers_answer_every_mutant() {
-    fuzz("scenario", &repo("config/scenarios/follow_me.toml"), |b| {
-        let _ = Scenario::parse(&text(b));
-    });
-    fuzz("config", &repo("config/moca.toml"), |b| {
-        let _ = MocaConfig::parse(&text(b));
-    });
-    fuzz("mobile base", &repo("config/robots/mobile_base.toml"), |b| {
-        let _ = MobileBaseConfig::parse(&text(b));
-    });
-}
-
-#[test]
-fn the_urdf_reader_answers_every_mutant() {
-    fuzz("urdf", &repo("config/robots/panda.urdf"), |b| {
-        let _ = Model::from_urdf_str(&text(b));
-    });
-}
-
-#[test]
-fn the_calibration_and_replay_readers_answer_every_mutant() {
-    let left = repo("config/cameras/rc_visard_160_left.yaml");
-    let right = text(&repo("config/cameras/rc_visard_160_right.yaml"));
-    let mount = moca_hal::calibration::CameraMount {
-        xyz: [0.3, 0.1, 1.1],
-        rpy: [0.0; 3],
-    };
-    fuzz("camera_info", &left, |b| {
-        let _ = moca_hal::calibration::mounted((&text(b), Path::new("l.yaml")), (&right, Path::new("r.yaml")), &mount);
-    });
-    let kitti = "P_rect_00: 7.215377e+02 0.000000e+00 6.095593e+02 0.000000e+00 0.000000e+00 7.215377e+02 \
-                 1.728540e+02 0.000000e+00 0.000000e+00 0.000000e+00 1.000000e+00 0.000000e+00\n\
-                 P_rect_01: 7.215377e+02 0.000000e+00 6.095593e+02 -3.875744e+02 0.000000e+00 \
-                 7.215377e+02 1.728540e+02 0.000000e+00 0.000000e+00 0.000000e+00 1.000000e+00 0.000000e+00\n";
-    fuzz("kitti", kitti.as_bytes(), |b| {
-        let _ = moca_hal::calibration::parse_kitti(&text(b), Path::new("calib.txt"), "P_rect_00", "P_rect_01");
-    });
-    fuzz(
-        "openpose",
-        &repo("hal/tests/fixtures/openpose/kabeposter_000000000000_keypoints.json"),
-        |b| {
-            let _ = moca_hal::replay::openpose::parse_openpose(&text(b), Path::new("k.json"));
-        },
-    );
-    let mut csv = String::from("t,q1,q2,q3,q4,q5,q6,q7,dq1,dq2,dq3,dq4,dq5,dq6,dq7\n");
-    for k in 0..5 {
-        csv.push_str(&format!(
-            "{},0,-0.785,0,-2.356,0,1.571,0.785,0,0,0,0,0,0,0\n",
-            0.001 * k as f64
-        ));
+fn every_reader_answers_every_mutant() {
+    for r in &READERS {
+        fuzz(r.name, &(r.seed)(), r.read);
     }
-    fuzz("arm replay", csv.as_bytes(), |b| {
-        let _ = moca_hal::replay::arm::ArmReplay::parse(
-            &text(b),
-            Path::new("states.csv"),
-            Box::new(moca_runtime::clock::MonotonicClock),
-            moca_hal::replay::arm::ArmReplayPacing::PerRead,
-        );
-    });
 }
 
 #[test]
-fn the_fci_decoders_answer_every_mutant() {
-    let mut state = vec![0; RobotState::SIZE];
-    RobotState::zero().encode(&mut state).unwrap();
-    fuzz("robot state", &state, |b| {
-        let _ = RobotState::decode(b, "state");
-    });
-    let mut command = vec![0; RobotCommand::SIZE];
-    RobotCommand::zero().encode(&mut command).unwrap();
-    fuzz("robot command", &command, |b| {
-        let _ = RobotCommand::decode(b, "command");
-    });
-    let connect = Request::Connect(protocol::ConnectRequest {
-        version: protocol::VERSION,
-        udp_port: 1338,
-    })
-    .encode(1);
-    fuzz("request", &connect, |b| {
-        if let Ok(h) = Header::decode(&b[..b.len().min(Header::SIZE)], "header") {
-            let _ = Request::decode(&h, b.get(Header::SIZE..).unwrap_or(&[]));
-            let _ = Response::decode(&h, b.get(Header::SIZE..).unwrap_or(&[]));
-        }
-    });
+fn every_reader_has_its_libfuzzer_target_and_every_target_a_reader() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/fuzz_targets");
+    for r in &READERS {
+        let target = std::fs::read_to_string(dir.join(format!("{}.rs", r.name)))
+            .unwrap_or_else(|e| panic!("no fuzz target for the reader `{}`: {e}", r.name));
+        assert!(target.contains(&format!("reader(\"{}\")", r.name)), "{}", r.name);
+    }
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let name = e.unwrap().path().file_stem().unwrap().to_string_lossy().into_owned();
+        assert!(
+            moca::readers::reader(&name).is_some(),
+            "fuzz target `{name}` reads nothing"
+        );
+    }
 }
