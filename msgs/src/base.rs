@@ -65,7 +65,7 @@ pub struct BaseCommand {
     pub slowed_cycles: u32,
     /// Cycles past the base's speed limits since the base node started (see
     /// [`base_status::PAST_LIMITS`]).
-    pub limit_faults: u32,
+    pub limit_faults: u64,
 }
 
 /// The whole-body controller's torque on the base's virtual joints (input of eq. 7).

@@ -90,7 +90,7 @@ mod tests {
         assert_eq!(size_of::<Odometry>(), h + 8 * 7);
         assert_eq!(size_of::<Ros2Stats>(), h + 8 * (8 + 9));
         assert_eq!(size_of::<BaseTwist>(), h + 8 * 3);
-        assert_eq!(size_of::<BaseCommand>(), h + 8 * 3 + 8);
+        assert_eq!(size_of::<BaseCommand>(), h + 8 * 3 + 8 + 8);
         assert_eq!(size_of::<BaseVirtualTorque>(), h + 8 * 3 + 8);
         assert_eq!(size_of::<LaserScan>(), h + 8 * 3 + 8 + 8 * MAX_BEAMS);
         assert_eq!(

@@ -144,7 +144,7 @@ impl<B: Bus> Recorder<B> {
             safety_faults: u64::from(arm_last.safety_faults),
             plan_failures: u64::from(planner_last.plan_failures),
             monitor_stops: u64::from(base_last.slowed_cycles),
-            base_limit_faults: u64::from(base_last.limit_faults),
+            base_limit_faults: base_last.limit_faults,
         };
         // The vision's first message says it is up (its edge publishes it when it opens), not
         // what it saw.

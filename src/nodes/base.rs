@@ -54,7 +54,7 @@ pub struct BaseNode {
     controller: BaseController,
     window: ObstacleWindow,
     slowed: u32,
-    limit_faults: u32,
+    limit_faults: u64,
     limits: BaseLimits,
     bad_windows: u32,
 }
