@@ -136,24 +136,13 @@ fn config() -> Result<&'static (Config, String), TopicError> {
     made.as_ref().map_err(|(path, reason)| refusal(path, reason.clone()))
 }
 
-/// The bus's configuration, with the files of its prefix checked (see the module); for a node
-/// about to be made, or the nodes listed.
+/// The bus's configuration, with the files of its prefix checked (see the module): before a
+/// node is made or the nodes are listed, and after a node is made (iceoryx2's global
+/// management segment, new, is open to others until then).
 pub(crate) fn checked_config() -> Result<&'static Config, TopicError> {
     let (cfg, prefix) = config()?;
     secure(FsPath::new(SHM_DIR), prefix)?;
     Ok(cfg)
-}
-
-/// Makes the files a new node left open to others (iceoryx2's global management segment)
-/// this user's alone.
-pub(crate) fn secure_after_create() -> Result<(), TopicError> {
-    let (_, prefix) = config()?;
-    secure(FsPath::new(SHM_DIR), prefix)
-}
-
-/// This user's prefix of the bus's files in [`SHM_DIR`] (for tests and diagnostics).
-pub fn prefix() -> Result<String, TopicError> {
-    config().map(|(_, p)| p.clone())
 }
 
 #[cfg(test)]

@@ -144,7 +144,7 @@ impl Context {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| node_error(Box::new(e)))?;
-        files::secure_after_create()?;
+        files::checked_config()?;
         Ok(Self {
             node,
             instance: instance.to_owned(),

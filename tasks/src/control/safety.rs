@@ -262,19 +262,14 @@ impl TorqueSafety {
         };
         let (mut lo, mut hi) = bounds(1.0);
         // The joints whose accelerations under `cmd` are past their bounds are the ones to take
-        // back: when several are, they share the rate limit.
-        let a0 = minv * (SVector::<f64, N>::from_column_slice(cmd) - coriolis);
-        let past = (0..N).filter(|&i| a0[i] < lo[i] || a0[i] > hi[i]).count();
-        if past > 1 {
-            (lo, hi) = bounds(past as f64);
-        }
+        // back: when several are, they share the rate limit (which only tightens the bounds).
         let x0 = SVector::<f64, N>::from_column_slice(cmd);
-        let within = |x: &SVector<f64, N>| {
-            let a = minv * (x - coriolis);
-            (0..N).all(|i| a[i] >= lo[i] - 1e-9 && a[i] <= hi[i] + 1e-9)
-        };
-        if within(&x0) {
-            return false;
+        let a0 = minv * (x0 - coriolis);
+        let past = (0..N).filter(|&i| a0[i] < lo[i] - 1e-9 || a0[i] > hi[i] + 1e-9).count();
+        match past {
+            0 => return false,
+            1 => {}
+            n => (lo, hi) = bounds(n as f64),
         }
         // The box: the rate limit around the last command, within the torque limits.
         let (box_lo, box_hi): (SVector<f64, N>, SVector<f64, N>) = (
