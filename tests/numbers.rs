@@ -62,11 +62,23 @@ fn with(t: &toml::Table, key: &str, v: f64) -> String {
     toml::to_string(&t).unwrap()
 }
 
+/// Refused with an error that names the key and the value, and, for a value out of range,
+/// the range.
 fn refused_naming(result: Result<(), String>, key: &str, what: &str) {
     let e = result.expect_err(&format!("{key} = {what} was accepted"));
+    let named = format!("`{key}` = ");
+    let shown = e
+        .find(&named)
+        .and_then(|at| e[at + named.len()..].split(':').next())
+        .and_then(|v| v.parse::<f64>().ok());
+    let value = what.parse::<f64>().unwrap();
     assert!(
-        e.contains(&format!("`{key}`")),
-        "{key} = {what}: the error does not name it: {e}"
+        shown.is_some_and(|v| v == value || (v.is_nan() && value.is_nan())),
+        "{key} = {what}: the error does not name the key and the value: {e}"
+    );
+    assert!(
+        !value.is_finite() || e.contains("must be in [") || e.contains("must be in ("),
+        "{key} = {what}: the error does not give the range: {e}"
     );
 }
 
@@ -103,6 +115,29 @@ const SCENARIO_BOUNDS: &[(&str, f64, f64)] = &[
     ("base.odometry_noise", 0.0, 1.0),
     ("partner.step[1].speed", 0.01, 3.0),
 ];
+
+/// Keys whose range is open below: the bound itself, and past the top, are refused.
+const SCENARIO_OPEN_BOUNDS: &[(&str, f64, f64)] = &[
+    ("partner.step[3].tolerance", 0.0, 1.0),
+    ("partner.step[3].max_force", 0.0, 50.0),
+    ("partner.step[8].within", 0.0, 100.0),
+    ("partner.height", 1.0, 2.5),
+    ("toolbox.mass", 0.0, 10.0),
+    ("obstacle[0].size[1]", 0.0, 1000.0),
+];
+
+#[test]
+fn open_ranges_refuse_their_bound_naming_the_key_the_value_and_the_range() {
+    let t: toml::Table = toml::from_str(SCENARIO).unwrap();
+    for &(key, lo, hi) in SCENARIO_OPEN_BOUNDS {
+        for ok in [lo + (hi - lo) * 1e-6, hi] {
+            assert!(scenario(&with(&t, key, ok)).is_ok(), "{key} = {ok} was refused");
+        }
+        for bad in [lo, lo - 1.0, hi + hi * 1e-3] {
+            refused_naming(scenario(&with(&t, key, bad)), key, &bad.to_string());
+        }
+    }
+}
 
 const CONFIG_BOUNDS: &[(&str, f64, f64)] = &[
     ("base.haptic_margin", 0.0, 1.0),

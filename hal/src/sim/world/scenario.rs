@@ -200,7 +200,7 @@ pub enum ScenarioError {
     #[error(transparent)]
     OutOfRange(#[from] moca_model::values::OutOfRange),
     /// A value out of range.
-    #[error("scenario `{key}`: {reason}")]
+    #[error("`{key}` {reason}")]
     Range {
         /// Dotted key.
         key: String,
@@ -372,6 +372,7 @@ impl Scenario {
     }
 
     fn validate(&self) -> Result<(), ScenarioError> {
+        use moca_model::values::{within, Low::Closed, Low::Open};
         self.ranges()?;
         let range = |key: String, reason: &str| {
             Err(ScenarioError::Range {
@@ -379,70 +380,49 @@ impl Scenario {
                 reason: reason.to_string(),
             })
         };
-        if !(self.duration.is_finite() && self.duration > 0.0) {
-            return range("duration".into(), "must be finite and > 0");
-        }
         for (i, o) in self.obstacle.iter().enumerate() {
-            if !(o.size[0] > 0.0 && o.size[1] > 0.0 && o.center.iter().chain([&o.yaw]).all(|v| v.is_finite())) {
-                return range(
-                    format!("obstacle[{i}]"),
-                    "needs a finite centre and yaw and a positive size",
-                );
+            for (k, side) in o.size.iter().enumerate() {
+                within(&format!("obstacle[{i}].size[{k}]"), *side, Open(0.0), 1000.0, "m")?;
             }
         }
         for (i, w) in self.walker.iter().enumerate() {
-            if w.path.len() < 2 || !(w.speed.is_finite() && w.speed > 0.0) {
-                return range(format!("walker[{i}]"), "needs at least 2 waypoints and a speed > 0");
-            }
-        }
-        if !(self.partner.height > 1.0 && self.partner.height < 2.5) {
-            return range("partner.height".into(), "must be between 1 and 2.5 m");
-        }
-        for (i, step) in self.partner.step.iter().enumerate() {
-            let ok = match step {
-                PartnerStep::Walk { speed, to } => {
-                    *speed > 0.0 && speed.is_finite() && to.iter().all(|v| v.is_finite())
-                }
-                PartnerStep::Pause { seconds } => *seconds >= 0.0 && seconds.is_finite(),
-                PartnerStep::Guide {
-                    target,
-                    tolerance,
-                    max_force,
-                } => target.iter().all(|v| v.is_finite()) && *tolerance > 0.0 && *max_force > 0.0 && *max_force <= 50.0,
-                PartnerStep::WaitRobot {
-                    within,
-                    patience,
-                    speed,
-                } => {
-                    *within > 0.0
-                        && within.is_finite()
-                        && *patience >= 0.0
-                        && patience.is_finite()
-                        && *speed > 0.0
-                        && speed.is_finite()
-                }
-                PartnerStep::Turn { heading, speed } => heading.is_finite() && *speed > 0.0 && speed.is_finite(),
-                PartnerStep::Unseen { seconds } => *seconds >= 0.0 && seconds.is_finite(),
-                PartnerStep::WaitFor { .. } => true,
-            };
-            if !ok {
+            if w.path.len() < 2 {
                 return range(
-                    format!("partner.step[{i}]"),
-                    "speeds and tolerances > 0, durations >= 0, forces in (0, 50] N, finite targets",
+                    format!("walker[{i}].path"),
+                    &format!("= {} waypoint(s): must be at least 2", w.path.len()),
                 );
             }
         }
-        if !(self.toolbox.mass > 0.0 && self.toolbox.mass < 10.0) {
-            return range("toolbox.mass".into(), "must be in (0, 10) kg (the Panda carries 3 kg)");
+        within("partner.height", self.partner.height, Open(1.0), 2.5, "m")?;
+        for (i, step) in self.partner.step.iter().enumerate() {
+            let key = |field: &str| format!("partner.step[{i}].{field}");
+            match step {
+                PartnerStep::Guide {
+                    tolerance, max_force, ..
+                } => {
+                    within(&key("tolerance"), *tolerance, Open(0.0), 1.0, "m")?;
+                    within(&key("max_force"), *max_force, Open(0.0), 50.0, "N")?;
+                }
+                PartnerStep::WaitRobot { within: w, patience, .. } => {
+                    within(&key("within"), *w, Open(0.0), 100.0, "m")?;
+                    within(&key("patience"), *patience, Closed(0.0), 86_400.0, "s, at most a day")?;
+                }
+                _ => {}
+            }
         }
+        within(
+            "toolbox.mass",
+            self.toolbox.mass,
+            Open(0.0),
+            10.0,
+            "kg; the Panda carries 3 kg",
+        )?;
         for (key, rate) in [
             ("camera.rate_hz", self.camera.rate_hz),
             ("laser.rate_hz", self.laser.rate_hz),
             ("base.odometry_rate_hz", self.base.odometry_rate_hz),
         ] {
-            if !(rate.is_finite() && rate > 0.0 && rate <= 1000.0) {
-                return range(key.into(), "must be in (0, 1000] Hz (the world steps at 1 kHz)");
-            }
+            within(key, rate, Open(0.0), 1000.0, "Hz; the world steps at 1 kHz")?;
         }
         // Three samples within their topics' staleness limits: one late sample is not a loss.
         for (key, rate, stale_ns) in [
@@ -456,7 +436,8 @@ impl Scenario {
             let min_hz = 3e9 / stale_ns as f64;
             if rate < min_hz {
                 let reason = format!(
-                    "must be at least {min_hz} Hz: its readers take data older than {} ms as stale",
+                    "= {rate}: must be at least {min_hz} Hz, as its readers take data older than {} ms as \
+                     stale",
                     stale_ns / 1_000_000
                 );
                 return range(key.into(), &reason);
@@ -465,7 +446,11 @@ impl Scenario {
         if self.laser.beams == 0 || self.laser.beams > moca_msgs::MAX_BEAMS {
             return range(
                 "laser.beams".into(),
-                "must be between 1 and 1081 (what a scan message holds)",
+                &format!(
+                    "= {}: must be in [1, {}] (what a scan message holds)",
+                    self.laser.beams,
+                    moca_msgs::MAX_BEAMS
+                ),
             );
         }
         Ok(())
