@@ -19,9 +19,21 @@ fn init_tracing() {
 fn main() {
     init_tracing();
     let cli = <cli::Cli as clap::Parser>::parse();
+    if cli.ends_on_a_closed_pipe() {
+        // SAFETY: setting a signal's disposition to its default has no preconditions.
+        unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+    }
     signals::install_stop_handler();
     if let Err(e) = cli::run(cli) {
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
+        match e.downcast_ref::<cli::Failed>() {
+            Some(failed) => {
+                eprintln!("{failed}");
+                std::process::exit(failed.code);
+            }
+            None => {
+                eprintln!("error: {e:#}");
+                std::process::exit(cli::EXIT_ERROR);
+            }
+        }
     }
 }

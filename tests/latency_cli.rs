@@ -70,9 +70,31 @@ fn loop_beside_cyclictest_writes_the_table_json_and_plot() {
     ] {
         assert!(stdout.contains(row), "no `{row}` in\n{stdout}");
     }
+    // The table's overflows are the printed histogram's, column by column.
+    let table: Vec<u64> = stdout
+        .lines()
+        .filter(|l| l.matches(" | ").count() == 2 && !l.starts_with("wake-up"))
+        .map(|l| l.rsplit('|').next().unwrap().trim().parse().unwrap())
+        .collect();
+    let dumped: Vec<u64> = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("# Histogram Overflows:"))
+        .unwrap()
+        .split_whitespace()
+        .map(|c| c.parse().unwrap())
+        .collect();
+    assert_eq!(table.len(), 3, "{stdout}");
+    assert_eq!(table, dumped, "{stdout}");
+    // Every real-time step says what it did, or why it was not asked for.
+    let rt = stderr.lines().find(|l| l.starts_with("thread 0: ")).unwrap();
+    assert!(
+        rt.contains("priority ") && rt.contains("affinity not asked: no cpu set") && !rt.contains("skipped"),
+        "{rt}"
+    );
     let v = json(&j);
     let threads = v["threads"].as_array().unwrap();
     assert_eq!(threads.len(), 3);
+    assert!(stdout.contains(" >= 50 us\n"), "{stdout}");
     for t in threads {
         assert_eq!(t["wakeup"]["count"], 300, "{t}");
         ordered(&t["wakeup"]);

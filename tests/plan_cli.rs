@@ -42,3 +42,35 @@ fn moca_plan_goes_around_the_narrow_gap_and_reports_codes() {
         .unwrap();
     assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--from"));
 }
+
+#[test]
+fn open_space_has_no_clearance_figure_and_a_closed_pipe_ends_quietly() {
+    let scenario = concat!(env!("CARGO_MANIFEST_DIR"), "/config/scenarios/turn_on_the_spot.toml");
+    let out = Command::new(MOCA)
+        .args(["plan", "--scenario", scenario, "--from", "0,0,0", "--to", "3,0,0"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        stdout.contains("no obstacle on the map") && !stdout.contains("inf"),
+        "{stdout}"
+    );
+    // `moca plan ... | head -1`: the reader gone before the path is written.
+    let mut child = Command::new(MOCA)
+        .args(["plan", "--from", "0,0,0", "--to", "11,4,0"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    use std::os::unix::process::ExitStatusExt as _;
+    assert!(
+        out.status.success() || out.status.signal() == Some(libc::SIGPIPE),
+        "{:?}: {stderr}",
+        out.status
+    );
+}

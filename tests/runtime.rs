@@ -281,7 +281,9 @@ fn moca(args: &[&str]) -> (i32, String) {
 #[test]
 fn check_rt_prints_every_item() {
     let (code, out) = moca(&["check-rt"]);
-    assert_eq!(code, 0, "{out}");
+    let warned = out.lines().any(|l| l.starts_with("warn"));
+    assert_eq!(code, if warned { 2 } else { 0 }, "a warning is not a success: {out}");
+    assert_eq!(moca(&["check-rt", "--warn-ok"]).0, 0);
     for item in [
         "PREEMPT_RT kernel",
         "SCHED_FIFO permission",
@@ -296,9 +298,12 @@ fn check_rt_prints_every_item() {
             .unwrap_or_else(|| panic!("{item} missing:\n{out}"));
         assert!(line.starts_with("ok") || line.starts_with("warn"), "{line}");
     }
-    let (code, json) = moca(&["check-rt", "--json"]);
-    assert_eq!(code, 0);
-    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let out = Command::new(MOCA)
+        .args(["check-rt", "--json", "--warn-ok"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v.as_array().unwrap().len() >= 6);
 }
 

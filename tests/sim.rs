@@ -95,7 +95,54 @@ fn moca_sim_runs_and_refuses_what_it_cannot_do() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(!out.status.success() && err.contains("speed"), "{err}");
+    assert_eq!(
+        err.matches("unknown field `speed`").count(),
+        1,
+        "each error once: {err}"
+    );
     std::fs::remove_file(&bad).unwrap();
+}
+
+#[test]
+fn moca_sim_exits_2_when_a_check_fails_and_does_not_judge_a_run_cut_short() {
+    let pid = std::process::id();
+    // The paper's scenario, over after 2 s: it ended without its phases, at 4 m from the
+    // partner.
+    let short = std::env::temp_dir().join(format!("moca-sim-short-{pid}.toml"));
+    let text = include_str!("../config/scenarios/follow_me.toml").replace("duration = 180.0", "duration = 2.0");
+    std::fs::write(&short, text).unwrap();
+    let dir = std::env::temp_dir().join(format!("moca-sim-failed-{pid}"));
+    let out = Command::new(MOCA)
+        .args(["sim", "--lockstep", "--scenario"])
+        .arg(&short)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert_eq!(out.status.code(), Some(2), "{stdout}{stderr}");
+    assert!(
+        stdout.contains("FAILED") && stderr.contains("checks failed: the three phases"),
+        "{stderr}"
+    );
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("**FAILED**"), "{md}");
+    // The same 2 s of the whole scenario: cut short, its end not judged; no collision.
+    let out = Command::new(MOCA)
+        .args(["sim", "--lockstep", "--duration", "2", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("not judged") && !stdout.contains("FAILED"), "{stdout}");
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("The run ended at 2.0 s of the scenario's 180.0 s"), "{md}");
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_file(&short).unwrap();
 }
 
 #[test]
@@ -107,8 +154,8 @@ fn the_papers_experiment_runs_end_to_end_in_lockstep() {
     let opts = options(1, 180.0);
     let report = run(&opts, None).unwrap();
     let followme = opts.run.config.followme;
-    for c in checks(&report, &followme, true) {
-        assert!(c.ok, "{}: {} (target {}); {report:#?}", c.what, c.value, c.target);
+    for c in checks(&report, &followme, &opts.run.scenario) {
+        assert!(c.ok(), "{}: {} (target {}); {report:#?}", c.what, c.value, c.target);
     }
     assert_eq!(
         (report.safety_faults, report.base_limit_faults),

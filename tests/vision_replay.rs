@@ -89,5 +89,41 @@ fn replay_writes_the_partners_track() {
         necks += 1;
     }
     assert!(necks >= 25, "{necks} published necks");
+    assert!(
+        stdout.contains("partner tracked;") && !stdout.contains("Some("),
+        "{stdout}"
+    );
+
+    let replay = |calib: &std::path::Path| {
+        let out = Command::new(MOCA)
+            .args(["vision", "replay", "--calib"])
+            .arg(calib)
+            .arg("--left")
+            .arg(&l)
+            .arg("--right")
+            .arg(&r)
+            .output()
+            .unwrap();
+        (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    // Left and right swapped: it reads, and it is said to be wrong.
+    let swapped = root.join("swapped.txt");
+    std::fs::write(
+        &swapped,
+        format!("P_rect_00: {}\nP_rect_01: {}\n", row(&cal.p_right), row(&cal.p_left)),
+    )
+    .unwrap();
+    let (code, stderr) = replay(&swapped);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("warning: calibration") && stderr.contains("swapped") && stderr.contains("-0."),
+        "{stderr}"
+    );
+    // A frame that does not read.
+    std::fs::write(l.join(format!("rec_{:012}_keypoints.json", frames)), "{\"people\": [").unwrap();
+    std::fs::write(r.join(format!("rec_{:012}_keypoints.json", frames)), "{\"people\": []}").unwrap();
+    let (code, stderr) = replay(&calib);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("1 frame(s) unreadable"), "{stderr}");
     std::fs::remove_dir_all(&root).unwrap();
 }

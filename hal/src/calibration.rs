@@ -199,55 +199,86 @@ pub fn optical_centre(p: &[[f64; 4]; 3]) -> Option<[f64; 3]> {
     Some([c.x, c.y, c.z])
 }
 
+/// The left camera's image x axis in the frame its projection maps from: the first row of `R`
+/// in `P = K [R | t]`, by Gram-Schmidt on the rows of `K R` from the last (`K` upper
+/// triangular with positive focal lengths).
+fn image_x_axis(p: &[[f64; 4]; 3]) -> Option<Vector3<f64>> {
+    let row = |i: usize| Vector3::new(p[i][0], p[i][1], p[i][2]);
+    let r3 = row(2).try_normalize(1e-12)?;
+    let m2 = row(1);
+    let r2 = (m2 - r3 * m2.dot(&r3)).try_normalize(1e-12)?;
+    let m1 = row(0);
+    (m1 - r2 * m1.dot(&r2) - r3 * m1.dot(&r3)).try_normalize(1e-12)
+}
+
+/// The stereo baseline (m): how far the right camera's optical centre lies along the left
+/// camera's image x axis. Positive for a pair given in order; negative for left and right
+/// swapped, near zero for one camera given twice; `None` for a projection with no centre.
+pub fn stereo_baseline(cal: &StereoCalibration) -> Option<f64> {
+    let (cl, cr) = (optical_centre(&cal.p_left)?, optical_centre(&cal.p_right)?);
+    Some((Vector3::from(cr) - Vector3::from(cl)).dot(&image_x_axis(&cal.p_left)?))
+}
+
+/// The shortest baseline taken as two cameras (m): below it, one camera given twice.
+pub const MIN_BASELINE: f64 = 1e-3;
+
+/// What makes a stereo calibration unusable although it reads: its baseline (`None` when it
+/// is usable).
+pub fn implausible_baseline(cal: &StereoCalibration) -> Option<String> {
+    match stereo_baseline(cal) {
+        Some(b) if b >= MIN_BASELINE => None,
+        Some(b) if b <= -MIN_BASELINE => Some(format!(
+            "the baseline is {b:.3} m: the right camera is to the left camera's left (left and right swapped?)"
+        )),
+        Some(b) => Some(format!("the baseline is {b:.4} m: the same camera given twice?")),
+        None => Some("a projection matrix with no optical centre".into()),
+    }
+}
+
 /// The stereo calibration in the base frame from a ROS `camera_info` YAML per camera and the
 /// mount; the image size from the left camera's file (both must agree).
 pub fn read_mounted(left: &Path, right: &Path, mount: &CameraMount) -> Result<StereoCalibration, FileError> {
     mounted((&read(left)?, left), (&read(right)?, right), mount)
 }
 
+/// One camera's ROS `camera_info` text: its projection (checked as [`parse_ros_camera_info`]
+/// does) and its image size, the principal point inside the image.
+pub fn camera_info(text: &str, path: &Path) -> Result<([[f64; 4]; 3], [u32; 2]), FileError> {
+    let size = parse_ros_image_size(text, path)?;
+    let p = parse_ros_camera_info(text, path)?;
+    let (cx, cy) = (p[0][2], p[1][2]);
+    if !((0.0..=size[0] as f64).contains(&cx) && (0.0..=size[1] as f64).contains(&cy)) {
+        return Err(format_error(
+            path,
+            format!(
+                "the principal point ({cx}, {cy}) px is outside the {} x {} image",
+                size[0], size[1]
+            ),
+        ));
+    }
+    Ok((p, size))
+}
+
 /// [`read_mounted`] on the files' texts (each with the path that names it in errors).
 pub fn mounted(left: (&str, &Path), right: (&str, &Path), mount: &CameraMount) -> Result<StereoCalibration, FileError> {
     let ((l, left), (r, right)) = (left, right);
-    let size = parse_ros_image_size(l, left)?;
-    if parse_ros_image_size(r, right)? != size {
+    let (p_left, size) = camera_info(l, left)?;
+    let (p_right, right_size) = camera_info(r, right)?;
+    if right_size != size {
         return Err(format_error(
             right,
             format!("its image size differs from {}'s", left.display()),
         ));
-    }
-    let (p_left, p_right) = (parse_ros_camera_info(l, left)?, parse_ros_camera_info(r, right)?);
-    for (p, path) in [(&p_left, left), (&p_right, right)] {
-        let (cx, cy) = (p[0][2], p[1][2]);
-        if !((0.0..=size[0] as f64).contains(&cx) && (0.0..=size[1] as f64).contains(&cy)) {
-            return Err(format_error(
-                path,
-                format!(
-                    "the principal point ({cx}, {cy}) px is outside the {} x {} image",
-                    size[0], size[1]
-                ),
-            ));
-        }
     }
     if !mount.xyz.iter().chain(&mount.rpy).all(|v| v.is_finite()) {
         return Err(format_error(left, "the camera's mount is not finite"));
     }
     let cal = in_base_frame(&p_left, &p_right, size, mount);
     // Left and right swapped (or one camera given twice) is a calibration the vision cannot
-    // use: the right camera's centre must lie to the left camera's right.
-    let (cl, cr) = (optical_centre(&cal.p_left), optical_centre(&cal.p_right));
-    let baseline = cl.zip(cr).map(|(cl, cr)| {
-        let right = optical_from_base(&mount.rpy).transpose() * Vector3::x();
-        (Vector3::from(cr) - Vector3::from(cl)).dot(&right)
-    });
-    match baseline {
-        Some(b) if b > 0.0 => Ok(cal),
-        Some(b) => Err(format_error(
-            right,
-            format!(
-                "the right camera is {b:.3} m to the left camera's right: left and right swapped, or the same camera twice?"
-            ),
-        )),
-        None => Err(format_error(left, "a projection matrix with no optical centre")),
+    // use.
+    match implausible_baseline(&cal) {
+        None => Ok(cal),
+        Some(why) => Err(format_error(right, why)),
     }
 }
 
@@ -312,6 +343,27 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("s.yaml") && e.contains("size"), "{e}");
+    }
+
+    #[test]
+    fn the_baseline_is_found_whatever_the_mount_and_its_sign_tells_a_swap() {
+        for rpy in [[0.0; 3], [0.1, -0.2, 0.7], [0.0, 0.0, std::f64::consts::PI]] {
+            let cal = rig(rpy);
+            assert!((stereo_baseline(&cal).unwrap() - B).abs() < 1e-9, "{rpy:?}");
+            assert_eq!(implausible_baseline(&cal), None);
+            let swapped = StereoCalibration {
+                p_left: cal.p_right,
+                p_right: cal.p_left,
+                ..cal
+            };
+            assert!((stereo_baseline(&swapped).unwrap() + B).abs() < 1e-9, "{rpy:?}");
+            assert!(implausible_baseline(&swapped).unwrap().contains("swapped"));
+            let twice = StereoCalibration {
+                p_right: cal.p_left,
+                ..cal
+            };
+            assert!(implausible_baseline(&twice).unwrap().contains("twice"));
+        }
     }
 
     #[test]

@@ -26,6 +26,37 @@ pub fn phase_starts(timeline: &[ModeChange]) -> Option<[f64; 3]> {
     Some([timeline[p1].t, timeline[p2].t, timeline[p3].t])
 }
 
+/// A check's verdict.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Met.
+    Met,
+    /// Not met: `moca sim` exits 2.
+    Failed,
+    /// Not judged: the run ended before the scenario did (`--duration`, a stop), and what it
+    /// checks is the scenario's end.
+    NotJudged,
+}
+
+impl Verdict {
+    fn of(ok: bool) -> Self {
+        if ok {
+            Verdict::Met
+        } else {
+            Verdict::Failed
+        }
+    }
+
+    /// How the report and the command line show it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Verdict::Met => "ok",
+            Verdict::Failed => "FAILED",
+            Verdict::NotJudged => "not judged",
+        }
+    }
+}
+
 /// What the end-to-end checks of the paper's experiment found, each with its verdict.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Check {
@@ -36,7 +67,14 @@ pub struct Check {
     /// What it must be.
     pub target: String,
     /// Whether it is.
-    pub ok: bool,
+    pub verdict: Verdict,
+}
+
+impl Check {
+    /// Whether it was met.
+    pub fn ok(&self) -> bool {
+        self.verdict == Verdict::Met
+    }
 }
 
 /// Whether the scenario has the paper's manipulation (the partner guides the hand to an
@@ -49,9 +87,19 @@ pub fn has_manipulation(scenario: &Scenario) -> bool {
         .any(|s| matches!(s, PartnerStep::Guide { .. }))
 }
 
-/// The checks of the follow-me experiment on `report` (those of the manipulation only with
-/// `manipulation`).
-pub fn checks(report: &RunReport, followme: &FollowMeConfig, manipulation: bool) -> Vec<Check> {
+/// Whether the run went to the scenario's end (within a tick).
+pub fn ran_to_the_end(report: &RunReport, scenario: &Scenario) -> bool {
+    report.simulated_s >= scenario.duration - 1e-3
+}
+
+/// The checks of the follow-me experiment on `report` (those of the manipulation only where
+/// the scenario has one). On a run that ended before the scenario did, the checks of what
+/// holds throughout (collisions, the interaction zone where there was visual guidance) are
+/// judged and those of the scenario's end are not.
+pub fn checks(report: &RunReport, followme: &FollowMeConfig, scenario: &Scenario) -> Vec<Check> {
+    let manipulation = has_manipulation(scenario);
+    let complete = ran_to_the_end(report, scenario);
+    let at_the_end = |ok: bool| if complete { Verdict::of(ok) } else { Verdict::NotJudged };
     let phases = phase_starts(&report.timeline);
     let arrive = followme.delta_safety + crate::record::ARRIVAL_SLACK;
     let mut checks = Vec::with_capacity(6);
@@ -62,20 +110,24 @@ pub fn checks(report: &RunReport, followme: &FollowMeConfig, manipulation: bool)
                 format!("visual {:.1} s, haptic {:.1} s, visual {:.1} s", p[0], p[1], p[2])
             }),
             target: "1, 2, 3".into(),
-            ok: phases.is_some(),
+            verdict: if phases.is_some() {
+                Verdict::Met
+            } else {
+                at_the_end(false)
+            },
         });
         checks.push(Check {
             what: "the toolbox",
             value: report.toolbox.clone(),
             target: "on_carriage".into(),
-            ok: report.toolbox == "on_carriage",
+            verdict: at_the_end(report.toolbox == "on_carriage"),
         });
     }
     checks.push(Check {
         what: "collisions of the base",
         value: format!("{} ({:.2} s)", report.collisions, report.collision_s),
         target: "0".into(),
-        ok: report.collisions == 0,
+        verdict: Verdict::of(report.collisions == 0),
     });
     // A distance never measured (no visual guidance, no end) is no data, and meets no target.
     let closest = report.min_visual_partner_distance_m;
@@ -83,21 +135,25 @@ pub fn checks(report: &RunReport, followme: &FollowMeConfig, manipulation: bool)
         what: "closest end effector to partner in visual guidance",
         value: metres(closest, "no data: no visual guidance"),
         target: format!("> delta_human = {:.2} m", followme.delta_human),
-        ok: closest.is_finite() && closest > followme.delta_human,
+        verdict: if closest.is_finite() {
+            Verdict::of(closest > followme.delta_human)
+        } else {
+            at_the_end(false)
+        },
     });
     let last = report.final_partner_distance_m;
     checks.push(Check {
         what: "end effector to partner at the end",
         value: metres(last, "no data"),
         target: format!("<= delta_safety + 0.3 = {arrive:.2} m"),
-        ok: last.is_finite() && last <= arrive,
+        verdict: at_the_end(last.is_finite() && last <= arrive),
     });
     if manipulation {
         checks.push(Check {
             what: "partner's impulse in haptic guidance",
             value: format!("{:.1} N s", report.haptic_impulse_ns),
             target: format!("< by hand {:.1} N s", report.by_hand_impulse_ns),
-            ok: report.grasp_s.is_some() && report.haptic_impulse_ns < report.by_hand_impulse_ns,
+            verdict: at_the_end(report.grasp_s.is_some() && report.haptic_impulse_ns < report.by_hand_impulse_ns),
         });
     }
     checks
@@ -150,14 +206,24 @@ pub fn markdown(
         }
     );
     s.push_str("## Outcome\n\n| check | measured | target | |\n| --- | --- | --- | --- |\n");
-    for c in checks(report, followme, has_manipulation(scenario)) {
+    for c in checks(report, followme, scenario) {
         let _ = writeln!(
             s,
             "| {} | {} | {} | {} |",
             c.what,
             c.value,
             c.target,
-            if c.ok { "ok" } else { "**FAILED**" }
+            match c.verdict {
+                Verdict::Failed => "**FAILED**",
+                v => v.label(),
+            }
+        );
+    }
+    if !ran_to_the_end(report, scenario) {
+        let _ = writeln!(
+            s,
+            "\nThe run ended at {:.1} s of the scenario's {:.1} s: the checks of its end are not judged.",
+            report.simulated_s, scenario.duration
         );
     }
     let _ = writeln!(
@@ -718,9 +784,18 @@ mod tests {
         let observer = crate::record::RunObserver::new(&scenario, 1, &followme);
         // A run that never observed anything: no visual guidance, no distance.
         let report = observer.finish(&Default::default(), &Default::default(), Vec::new());
-        let all = checks(&report, &followme, false);
+        let all = checks(&report, &followme, &scenario);
         let closest = all.iter().find(|c| c.what.starts_with("closest")).unwrap();
-        assert!(!closest.ok, "{closest:?}");
+        assert_eq!(
+            closest.verdict,
+            Verdict::NotJudged,
+            "a run that ended at once: {closest:?}"
+        );
+        let mut whole = report.clone();
+        whole.simulated_s = scenario.duration;
+        let all = checks(&whole, &followme, &scenario);
+        let closest = all.iter().find(|c| c.what.starts_with("closest")).unwrap();
+        assert_eq!(closest.verdict, Verdict::Failed, "{closest:?}");
         assert!(closest.value.contains("no data"), "{closest:?}");
     }
 }

@@ -115,8 +115,8 @@ pub enum StepOutcome {
     Ok(String),
     /// Not done; the loop runs without it. The text says why and how to fix it.
     Warn(String),
-    /// Not asked for.
-    Skipped,
+    /// Not asked for; the text says what the settings left out.
+    Skipped(&'static str),
 }
 
 /// What [`apply`] did, step by step.
@@ -155,9 +155,27 @@ impl RtReport {
             match outcome {
                 StepOutcome::Ok(m) => tracing::info!(thread, step, "{m}"),
                 StepOutcome::Warn(m) => tracing::warn!(thread, step, "{m}"),
-                StepOutcome::Skipped => {}
+                StepOutcome::Skipped(_) => {}
             }
         }
+    }
+}
+
+/// Each step by name, `; `-separated: `priority ok: SCHED_FIFO priority 80; affinity not
+/// asked: no cpu set; ...`.
+impl fmt::Display for RtReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let steps = [
+            ("priority", &self.priority),
+            ("affinity", &self.affinity),
+            ("memory lock", &self.memory_lock),
+            ("stack prefault", &self.stack),
+        ];
+        for (k, (step, outcome)) in steps.iter().enumerate() {
+            let sep = if k == 0 { "" } else { "; " };
+            write!(f, "{sep}{step} {outcome}")?;
+        }
+        Ok(())
     }
 }
 
@@ -166,7 +184,7 @@ impl fmt::Display for StepOutcome {
         match self {
             StepOutcome::Ok(m) => write!(f, "ok: {m}"),
             StepOutcome::Warn(m) => write!(f, "warn: {m}"),
-            StepOutcome::Skipped => write!(f, "skipped"),
+            StepOutcome::Skipped(why) => write!(f, "not asked: {why}"),
         }
     }
 }
@@ -256,10 +274,10 @@ fn errno_text() -> String {
 pub fn apply(settings: &RtSettings) -> RtReport {
     warn_once_if_not_preempt_rt();
     let mut report = RtReport {
-        priority: StepOutcome::Skipped,
-        affinity: StepOutcome::Skipped,
-        memory_lock: StepOutcome::Skipped,
-        stack: StepOutcome::Skipped,
+        priority: StepOutcome::Skipped("no priority set, SCHED_OTHER"),
+        affinity: StepOutcome::Skipped("no cpu set"),
+        memory_lock: StepOutcome::Skipped("memory locking off"),
+        stack: StepOutcome::Skipped("no stack to prefault"),
         effective_priority: 0,
         effective_cpu: None,
     };
@@ -417,7 +435,14 @@ mod tests {
         .unwrap();
         assert!(matches!(report.affinity, StepOutcome::Ok(_) | StepOutcome::Warn(_)));
         assert!(matches!(report.stack, StepOutcome::Ok(_)));
-        assert_eq!(report.priority, StepOutcome::Skipped);
+        assert_eq!(report.priority, StepOutcome::Skipped("no priority set, SCHED_OTHER"));
+        let text = report.to_string();
+        assert!(
+            text.contains("priority not asked: no priority set")
+                && text.contains("memory lock not asked: memory locking off")
+                && text.contains("stack prefault ok: 64 KiB"),
+            "{text}"
+        );
         assert_eq!(report.effective_priority, 0);
     }
 }

@@ -426,11 +426,15 @@ pub fn run(args: FaultsArgs) -> Result<()> {
     std::fs::write(out.join("faults.json"), serde_json::to_string_pretty(&outcomes)?)?;
     let failed = outcomes.iter().filter(|o| !o.ok()).count();
     if failed > 0 {
-        bail!(
-            "{failed} of {} faults missed a bound (see {})",
-            outcomes.len(),
-            out.display()
-        );
+        return Err(super::Failed {
+            code: super::EXIT_CHECK_FAILED,
+            message: format!(
+                "{failed} of {} faults missed a bound (see {})",
+                outcomes.len(),
+                out.display()
+            ),
+        }
+        .into());
     }
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! The command line: one module per subcommand. The supervisor re-executes this binary for
 //! each process (`moca process <node>`, or a `moca up` config's commands).
 
+mod check_files;
 mod demo;
 mod faults;
 mod fci;
@@ -18,6 +19,25 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 use moca_runtime::check;
 
+/// A command that ran but whose outcome is not a success: a check failed, a warning was found,
+/// no path exists. `main` prints the message and exits with the code.
+#[derive(Debug, thiserror::Error)]
+#[error("{message}")]
+pub struct Failed {
+    /// The exit code.
+    pub code: i32,
+    /// What failed.
+    pub message: String,
+}
+
+/// Exit code of an error: bad input, a run that could not go on.
+pub const EXIT_ERROR: i32 = 1;
+/// Exit code of a check that failed (`moca sim`, `moca check`), a warning (`moca check-rt`
+/// without `--warn-ok`), an input that reads but is implausible (`moca vision replay`).
+pub const EXIT_CHECK_FAILED: i32 = 2;
+/// Exit code of `moca plan` when no path was found.
+pub const EXIT_NO_PATH: i32 = 3;
+
 /// moca: a real-time runtime for the visuo-haptic Follow-Me interface of a mobile cobot.
 #[derive(Debug, Parser)]
 #[command(name = "moca", version, about)]
@@ -29,11 +49,18 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Check whether this machine is ready for hard-real-time loops.
+    /// Exits 2 when an item warns, unless `--warn-ok`.
     CheckRt {
         /// Print the items as JSON.
         #[arg(long)]
         json: bool,
+        /// Exit 0 with warnings (a development machine, known not to be real-time).
+        #[arg(long)]
+        warn_ok: bool,
     },
+    /// Check scenario, config, URDF and calibration files as the commands that use them
+    /// would, running nothing; exits 2 when one is refused.
+    Check(check_files::CheckArgs),
     /// Start the processes a config names and supervise them until they end or Ctrl-C.
     Up(up::UpArgs),
     /// The robot model's terms at one state: FK of a frame, its Jacobian, M, g, C(q, dq) dq
@@ -70,18 +97,53 @@ enum Command {
     DemoSoft(demo::DemoSoftArgs),
 }
 
+impl Cli {
+    /// Whether the command writes only to its output and its files, so that a closed pipe
+    /// (`moca plan ... | head -1`) may end it quietly, as it ends `cat`. The others (the
+    /// nodes, the device servers, the latency benches) talk over sockets, where a write to a
+    /// closed peer must be an error they handle, not a signal that kills them.
+    pub fn ends_on_a_closed_pipe(&self) -> bool {
+        !matches!(
+            self.command,
+            Command::Process(_)
+                | Command::Fci(_)
+                | Command::Ros2(_)
+                | Command::Latency(_)
+                | Command::DemoRt(_)
+                | Command::DemoSoft(_)
+        )
+    }
+}
+
 /// Runs the subcommand.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::CheckRt { json } => {
+        Command::CheckRt { json, warn_ok } => {
             let items = check::check_all();
             if json {
                 println!("{}", serde_json::to_string_pretty(&items)?);
             } else {
                 print!("{}", check::format_items(&items));
             }
-            Ok(())
+            let warned: Vec<&str> = items
+                .iter()
+                .filter(|i| i.level == check::Level::Warn)
+                .map(|i| i.item)
+                .collect();
+            if warned.is_empty() || warn_ok {
+                return Ok(());
+            }
+            Err(Failed {
+                code: EXIT_CHECK_FAILED,
+                message: format!(
+                    "{} warning(s): {}; not ready for hard-real-time loops (--warn-ok to accept)",
+                    warned.len(),
+                    warned.join(", ")
+                ),
+            }
+            .into())
         }
+        Command::Check(args) => check_files::run(args),
         Command::Up(args) => up::run(args),
         Command::Model(args) => model::run(args),
         Command::Sim(args) => sim::run(args),

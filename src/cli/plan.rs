@@ -88,17 +88,23 @@ pub fn run(args: PlanArgs) -> Result<()> {
     } else {
         println!("{}: {} in {ms:.2} ms", scenario.name, result.code());
         if let (Some(l), Some(c)) = (length, clearance) {
-            println!(
-                "length {l:.2} m, smallest footprint clearance {c:.3} m, {} poses",
-                path.len()
-            );
+            let clearance = if c.is_finite() {
+                format!("smallest footprint clearance {c:.3} m")
+            } else {
+                "no obstacle on the map".to_string()
+            };
+            println!("length {l:.2} m, {clearance}, {} poses", path.len());
             for p in &path {
                 println!("  {:8.3} {:8.3} {:7.3}", p[0], p[1], p[2]);
             }
         }
     }
     if !matches!(result, PlanResult::Found { .. }) {
-        std::process::exit(3);
+        return Err(super::Failed {
+            code: super::EXIT_NO_PATH,
+            message: format!("no path: {}", result.code()),
+        }
+        .into());
     }
     Ok(())
 }

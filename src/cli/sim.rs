@@ -228,14 +228,9 @@ pub fn run(args: SimArgs) -> Result<()> {
         report.seed,
         if args.lockstep { "lockstep" } else { "multi-process" }
     );
-    let checks = run_report::checks(&report, &followme, run_report::has_manipulation(&scenario));
+    let checks = run_report::checks(&report, &followme, &scenario);
     for c in &checks {
-        println!(
-            "  {:<52} {:>28}  {}",
-            c.what,
-            c.value,
-            if c.ok { "ok" } else { "FAILED" }
-        );
+        println!("  {:<52} {:>28}  {}", c.what, c.value, c.verdict.label());
     }
     for l in &report.loops {
         println!(
@@ -250,7 +245,27 @@ pub fn run(args: SimArgs) -> Result<()> {
     }
     println!("run directory: {}", dir.display());
     let why = match ended {
-        processes::Ended::Completed => return Ok(()),
+        processes::Ended::Completed => {
+            let failed: Vec<&str> = checks
+                .iter()
+                .filter(|c| c.verdict == run_report::Verdict::Failed)
+                .map(|c| c.what)
+                .collect();
+            if failed.is_empty() {
+                return Ok(());
+            }
+            return Err(super::Failed {
+                code: super::EXIT_CHECK_FAILED,
+                message: format!(
+                    "{} of {} checks failed: {}; see {}",
+                    failed.len(),
+                    checks.len(),
+                    failed.join(", "),
+                    dir.join("report.md").display()
+                ),
+            }
+            .into());
+        }
         processes::Ended::Stopped => "a stop was requested".to_owned(),
         processes::Ended::Failed(names) => format!("the {} process failed (see above)", names.join(", ")),
     };

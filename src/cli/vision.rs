@@ -48,6 +48,10 @@ pub fn run(cmd: VisionCommand) -> Result<()> {
         anyhow::bail!("--rate {}: must be a positive frame rate", args.rate);
     }
     let cal = read_calibration(&args.calib, args.calib_right.as_deref(), [0, 0])?;
+    let implausible = moca_hal::calibration::implausible_baseline(&cal);
+    if let Some(why) = &implausible {
+        eprintln!("warning: calibration {}: {why}", args.calib.display());
+    }
     let mut replay = OpenPoseReplay::new(cal, &args.left, &args.right, args.rate)?;
     let mut task = VisionTask::new(VisionConfig::default(), cal.p_left, cal.p_right)?;
     let mut csv = match &args.csv {
@@ -111,8 +115,25 @@ pub fn run(cmd: VisionCommand) -> Result<()> {
     let s = task.skips();
     println!(
         "{frames} frames read, {bad_frames} unreadable; {published} estimates published, {with_position} with a position; \
-         partner {:?}; skipped: {} non-finite, {} unpaired people, {} inconsistent keypoints",
-        last_state, s.non_finite, s.unpaired, s.inconsistent_keypoints
+         partner {}; skipped: {} non-finite, {} unpaired people, {} inconsistent keypoints",
+        last_state.map_or("never published", |s| s.label()),
+        s.non_finite,
+        s.unpaired,
+        s.inconsistent_keypoints
     );
-    Ok(())
+    let mut wrong = Vec::new();
+    if bad_frames > 0 {
+        wrong.push(format!("{bad_frames} frame(s) unreadable"));
+    }
+    if let Some(why) = implausible {
+        wrong.push(format!("an implausible calibration ({why})"));
+    }
+    if wrong.is_empty() {
+        return Ok(());
+    }
+    Err(super::Failed {
+        code: super::EXIT_CHECK_FAILED,
+        message: format!("moca vision replay: {}", wrong.join("; ")),
+    }
+    .into())
 }

@@ -113,14 +113,6 @@ impl LoopResult {
     }
 }
 
-fn rt_text(r: &rt::RtReport) -> String {
-    [&r.priority, &r.affinity, &r.memory_lock, &r.stack]
-        .iter()
-        .map(|o| o.to_string())
-        .collect::<Vec<_>>()
-        .join("; ")
-}
-
 fn settings(priority: u8, cpu: Option<usize>, mlockall: bool) -> RtSettings {
     RtSettings {
         priority: (priority > 0).then_some(priority),
@@ -208,7 +200,7 @@ fn arm_loop(a: &ControlArgs, instance: &str, cfg: &MocaConfig, stop: &AtomicBool
         input.state.header.stamp_ns = lp.clock().now_ns();
     }
     stop.store(true, Ordering::Relaxed);
-    Ok(LoopResult::new(lp.stats(), safe, rt_text(&report)))
+    Ok(LoopResult::new(lp.stats(), safe, report.to_string()))
 }
 
 /// The base loop: the arm's virtual torque, the node's step and its command; a kinematic base
@@ -251,7 +243,7 @@ fn base_loop(a: &ControlArgs, instance: &str, cfg: &MocaConfig, stop: &AtomicBoo
             break;
         }
     }
-    Ok(LoopResult::new(lp.stats(), safe, rt_text(&report)))
+    Ok(LoopResult::new(lp.stats(), safe, report.to_string()))
 }
 
 /// Runs `moca latency control`.

@@ -42,6 +42,13 @@ impl UsHistogram {
         &self.counts
     }
 
+    /// The first `buckets` buckets, the samples past them overflows (cyclictest's `-h`).
+    pub fn cut(&self, buckets: usize) -> UsHistogram {
+        let n = buckets.min(self.counts.len());
+        let past: u64 = self.counts[n..].iter().sum();
+        UsHistogram::from_counts(self.counts[..n].to_vec(), self.overflows + past)
+    }
+
     /// Samples past the last bucket.
     pub fn overflows(&self) -> u64 {
         self.overflows

@@ -149,11 +149,7 @@ pub fn measure_ours(s: &LoopSettings) -> Result<Vec<ThreadResult>> {
                     }
                     let d = lp.stats().wakeup.distribution();
                     let us = |ns: u64| ns as f64 / 1000.0;
-                    let rt_text = [&report.priority, &report.affinity, &report.memory_lock]
-                        .iter()
-                        .map(|o| o.to_string())
-                        .collect::<Vec<_>>()
-                        .join("; ");
+                    let rt_text = report.to_string();
                     Ok(ThreadResult {
                         tool: "moca".into(),
                         thread: t,
@@ -186,13 +182,24 @@ fn cyclictest_results(s: &LoopSettings, when: &str) -> Result<Vec<ThreadResult>>
         .collect())
 }
 
-fn table(rows: &[ThreadResult]) -> String {
+/// The summary of each row; its overflows are those past `histograms` (the one printed).
+fn table(rows: &[ThreadResult], histograms: &[UsHistogram]) -> String {
     use std::fmt::Write as _;
+    let limit = histograms.first().map_or(0, |h| h.counts().len());
     let mut s = format!(
         "{:<22} {:>3} {:>9} | {:>7} {:>8} {:>7} {:>7} {:>7} {:>9} | {:>9}\n",
-        "wake-up latency (us)", "T", "C", "Min", "Avg", "p50", "p99", "p99.9", "Max", "overflows"
+        "wake-up latency (us)",
+        "T",
+        "C",
+        "Min",
+        "Avg",
+        "p50",
+        "p99",
+        "p99.9",
+        "Max",
+        format!(">= {limit} us")
     );
-    for r in rows {
+    for (r, h) in rows.iter().zip(histograms) {
         let w = &r.wakeup;
         let _ = writeln!(
             s,
@@ -206,7 +213,7 @@ fn table(rows: &[ThreadResult]) -> String {
             w.cell(w.p99_us),
             w.cell(w.p999_us),
             w.max_us,
-            w.overflows
+            h.overflows()
         );
     }
     s
@@ -253,7 +260,15 @@ pub fn run(a: LoopArgs) -> Result<()> {
             eprintln!("thread {}: {rt}", r.thread);
         }
     }
-    print!("{}", table(&rows));
+    // With -h, the histogram printed below and the table's overflows past it.
+    let printed: Vec<UsHistogram> = rows
+        .iter()
+        .map(|r| match a.histogram {
+            Some(buckets) => r.histogram.cut(buckets),
+            None => r.histogram.clone(),
+        })
+        .collect();
+    print!("{}", table(&rows, &printed));
     let p99_ratio: Vec<Option<f64>> = (0..s.threads)
         .map(|t| {
             let ours = rows.iter().find(|r| r.tool == "moca" && r.thread == t)?.wakeup.p99_us?;
@@ -277,17 +292,7 @@ pub fn run(a: LoopArgs) -> Result<()> {
             }
         }
     }
-    if let Some(buckets) = a.histogram {
-        let cut: Vec<UsHistogram> = rows
-            .iter()
-            .map(|r| {
-                let c = r.histogram.counts();
-                let n = buckets.min(c.len());
-                let past: u64 = c[n..].iter().sum();
-                UsHistogram::from_counts(c[..n].to_vec(), r.histogram.overflows() + past)
-            })
-            .collect();
-        let cols: Vec<&UsHistogram> = cut.iter().collect();
+    if a.histogram.is_some() {
         println!(
             "# columns: {}",
             rows.iter()
@@ -295,7 +300,7 @@ pub fn run(a: LoopArgs) -> Result<()> {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
-        print!("{}", UsHistogram::dump(&cols));
+        print!("{}", UsHistogram::dump(&printed.iter().collect::<Vec<_>>()));
     }
     let report = LoopReport {
         machine,

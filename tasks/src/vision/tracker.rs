@@ -84,6 +84,18 @@ pub enum PartnerState {
     Lost,
 }
 
+impl PartnerState {
+    /// Its name, as reports print it.
+    pub fn label(self) -> &'static str {
+        match self {
+            PartnerState::Searching => "searching",
+            PartnerState::Tracked => "tracked",
+            PartnerState::Coasting => "coasting",
+            PartnerState::Lost => "lost",
+        }
+    }
+}
+
 /// The tracker.
 #[derive(Debug, Clone)]
 pub struct Tracker {

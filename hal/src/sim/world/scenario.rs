@@ -403,7 +403,9 @@ impl Scenario {
                     within(&key("tolerance"), *tolerance, Open(0.0), 1.0, "m")?;
                     within(&key("max_force"), *max_force, Open(0.0), 50.0, "N")?;
                 }
-                PartnerStep::WaitRobot { within: w, patience, .. } => {
+                PartnerStep::WaitRobot {
+                    within: w, patience, ..
+                } => {
                     within(&key("within"), *w, Open(0.0), 100.0, "m")?;
                     within(&key("patience"), *patience, Closed(0.0), 86_400.0, "s, at most a day")?;
                 }
