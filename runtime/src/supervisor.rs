@@ -248,8 +248,8 @@ pub fn run(specs: &[ProcessSpec], opts: &SupervisorOptions) -> std::io::Result<V
         if let Some(t) = last_turn {
             if !killed && t.elapsed() > opts.grace {
                 tracing::warn!(
-                    "processes still running {:?} after the stop request: SIGKILL",
-                    opts.grace
+                    "processes still running {} ms after the stop request: SIGKILL",
+                    opts.grace.as_millis()
                 );
                 signal_all(&procs, libc::SIGKILL);
                 killed = true;

@@ -44,6 +44,16 @@ pub enum Kind {
     Freeze,
 }
 
+impl Kind {
+    /// Its name, as the suite's table and directories give it.
+    fn name(self) -> &'static str {
+        match self {
+            Kind::Kill => "kill",
+            Kind::Freeze => "freeze",
+        }
+    }
+}
+
 /// Arguments of `moca faults`.
 #[derive(Debug, clap::Args)]
 pub struct FaultsArgs {
@@ -230,7 +240,7 @@ fn run_one(
     cmd.args(["sim", "--seed", &args.seed.to_string()])
         .args(["--duration", &(args.at + args.after).to_string()])
         .args(["--fault", &fault, "--restart", "on-failure"])
-        .args(["--instance", &format!("faults{}{node}{kind:?}", std::process::id())])
+        .args(["--instance", &format!("faults{}{node}{}", std::process::id(), kind.name())])
         .arg("--out")
         .arg(dir);
     for (flag, v) in [("--scenario", &args.scenario), ("--config", &args.config)] {
@@ -407,8 +417,8 @@ pub fn run(args: FaultsArgs) -> Result<()> {
     let mut outcomes = Vec::new();
     for node in &args.nodes {
         for kind in &args.kinds {
-            let dir = out.join(format!("{node}-{}", format!("{kind:?}").to_lowercase()));
-            eprintln!("{node} {kind:?} at {} s: {}", args.at, dir.display());
+            let dir = out.join(format!("{node}-{}", kind.name()));
+            eprintln!("{node} {} at {} s: {}", kind.name(), args.at, dir.display());
             let o = run_one(&args, &cfg, &scenario, node, *kind, &dir)?;
             eprintln!(
                 "  base at rest after {}, fastest joint {:.2} of its limit, exit {}: {}",
