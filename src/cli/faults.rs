@@ -240,7 +240,10 @@ fn run_one(
     cmd.args(["sim", "--seed", &args.seed.to_string()])
         .args(["--duration", &(args.at + args.after).to_string()])
         .args(["--fault", &fault, "--restart", "on-failure"])
-        .args(["--instance", &format!("faults{}{node}{}", std::process::id(), kind.name())])
+        .args([
+            "--instance",
+            &format!("faults{}{node}{}", std::process::id(), kind.name()),
+        ])
         .arg("--out")
         .arg(dir);
     for (flag, v) in [("--scenario", &args.scenario), ("--config", &args.config)] {

@@ -91,6 +91,12 @@ enum Command {
     /// The Summit over ROS 2: `base-sim`, a simulated Robotnik driver.
     #[command(subcommand)]
     Ros2(ros2::Ros2Command),
+    /// A shell's completions for moca, on stdout (e.g. `moca completions bash >
+    /// /etc/bash_completion.d/moca`).
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
     /// Demo hard-real-time process: 1 kHz state publisher that reads a command.
     DemoRt(demo::DemoRtArgs),
     /// Demo soft-real-time process: reads the state, checks it, answers with a command.
@@ -155,6 +161,11 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Latency(cmd) => latency::run(cmd),
         Command::Fci(cmd) => fci::run(cmd),
         Command::Ros2(cmd) => ros2::run(cmd),
+        Command::Completions { shell } => {
+            let mut cmd = <Cli as clap::CommandFactory>::command();
+            clap_complete::generate(shell, &mut cmd, "moca", &mut std::io::stdout());
+            Ok(())
+        }
         Command::DemoRt(args) => demo::run_rt(args),
         Command::DemoSoft(args) => demo::run_soft(args),
     }
