@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod document;
+pub mod foxglove;
 pub mod mcap;
 pub mod record;
 pub mod svg;

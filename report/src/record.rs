@@ -22,7 +22,7 @@ const GRAVITY: f64 = 9.80665;
 pub const RECORDING_MAGIC: &[u8; 8] = b"MOCASIM1";
 
 /// The recorded columns, in order (one f64 each, little-endian).
-pub const RECORD_COLUMNS: [&str; 55] = [
+pub const RECORD_COLUMNS: [&str; 59] = [
     "t",
     "base_x",
     "base_y",
@@ -67,12 +67,16 @@ pub const RECORD_COLUMNS: [&str; 55] = [
     "mode",
     "partner_x",
     "partner_y",
+    "partner_yaw",
     "tracked",
     "tracked_x",
     "tracked_y",
     "goal_x",
     "goal_y",
     "ee_force",
+    "ee_fx",
+    "ee_fy",
+    "ee_fz",
     "ee_des_x",
     "ee_des_y",
     "base_ref_x",
@@ -172,6 +176,35 @@ pub struct RunReport {
     /// Sampled signals for the plots (every `trace_every` ticks; not serialised).
     #[serde(skip)]
     pub trace: Vec<TracePoint>,
+    /// The 3D scene's samples (10 Hz; not serialised).
+    #[serde(skip)]
+    pub scene: Vec<SceneSample>,
+}
+
+/// What the 3D scene shows of one instant beyond the recording's rows (10 Hz): the laser's
+/// scan and the partner's skeleton as the vision tracked it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SceneSample {
+    /// Sim time (s).
+    pub t: f64,
+    /// The newest scan, in the laser's frame.
+    pub scan: Option<ScanSample>,
+    /// The tracked partner's keypoints in the world (m; NaN where not valid), when the
+    /// latest estimate saw them.
+    pub tracked: Option<[[f32; 3]; moca_tasks::vision::KEYPOINTS]>,
+}
+
+/// A laser scan, as [`SceneSample`] keeps it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ScanSample {
+    /// Angle of the first beam and between beams (rad).
+    pub angle_min: f64,
+    /// See `angle_min`.
+    pub angle_increment: f64,
+    /// Maximum range (m).
+    pub range_max: f64,
+    /// Ranges (m; infinite: nothing within range).
+    pub ranges: Vec<f32>,
 }
 
 /// A mode the follow-me machine entered.
@@ -238,6 +271,8 @@ pub struct TracePoint {
     pub joint_speed: f64,
     /// Norm of the estimated end-effector force (N).
     pub ee_force: f64,
+    /// The estimated end-effector force, world x, y, z (N).
+    pub ee_force_xyz: [f64; 3],
     /// The partner tracked in the latest estimate.
     pub partner_tracked: bool,
     /// The follow-me mode (its code, see `FollowMode::code`).
@@ -535,6 +570,7 @@ impl RunObserver {
                 ros2: None,
                 hits: Vec::new(),
                 trace: Vec::new(),
+                scene: Vec::new(),
             },
             delta_safety: followme.delta_safety,
             toolbox_mass: scenario.toolbox.mass,
@@ -622,6 +658,28 @@ impl RunObserver {
         }
     }
 
+    /// The 3D scene's sample at `t` (s): the newest `scan`, the latest `estimate`'s keypoints.
+    pub fn scene(&mut self, t: f64, scan: Option<&moca_msgs::LaserScan>, estimate: Option<&HumanEstimate>) {
+        let scan = scan.and_then(|s| {
+            Some(ScanSample {
+                angle_min: s.angle_min,
+                angle_increment: s.angle_increment,
+                range_max: s.range_max,
+                ranges: s.valid_ranges()?.iter().map(|r| *r as f32).collect(),
+            })
+        });
+        let tracked = estimate.filter(|e| e.state == PartnerState::Tracked).map(|e| {
+            let mut k = [[f32::NAN; 3]; moca_tasks::vision::KEYPOINTS];
+            for ((out, p), valid) in k.iter_mut().zip(&e.keypoints).zip(&e.valid) {
+                if *valid {
+                    *out = p.map(|v| v as f32);
+                }
+            }
+            k
+        });
+        self.report.scene.push(SceneSample { t, scan, tracked });
+    }
+
     /// The plots' signals at this tick.
     pub fn trace(&mut self, o: &Observation) {
         let t = &o.truth;
@@ -641,6 +699,7 @@ impl RunObserver {
             distance: partner_distance(t),
             joint_speed: norm(&t.dq),
             ee_force: norm3(&o.ee_wrench),
+            ee_force_xyz: [o.ee_wrench[0], o.ee_wrench[1], o.ee_wrench[2]],
             partner_tracked: seen.is_some(),
             mode: f64::from(o.mode.code()),
             partner_step: t.partner_step as usize,
@@ -669,8 +728,7 @@ impl RunObserver {
         put(f64::from(t.toolbox));
         put(f64::from(o.gripper.code()));
         put(f64::from(o.mode.code()));
-        put(t.partner[0]);
-        put(t.partner[1]);
+        t.partner.iter().for_each(|v| put(*v));
         put(f64::from(u8::from(tracked(o.estimate).is_some())));
         let shown = o.estimate.and_then(|e| e.position).unwrap_or([f64::NAN; 3]);
         put(shown[0]);
@@ -679,6 +737,7 @@ impl RunObserver {
         put(goal.map_or(f64::NAN, |g| g[0]));
         put(goal.map_or(f64::NAN, |g| g[1]));
         put(norm3(&o.ee_wrench));
+        o.ee_wrench[..3].iter().for_each(|v| put(*v));
         put(o.target_world.map_or(f64::NAN, |p| p[0]));
         put(o.target_world.map_or(f64::NAN, |p| p[1]));
         o.base_reference.unwrap_or([f64::NAN; 3]).iter().for_each(|v| put(*v));

@@ -169,6 +169,10 @@ pub fn run(args: SimArgs) -> Result<()> {
     let scenario = run.scenario.clone();
     let duration_s = run.duration_s;
     let started = std::time::Instant::now();
+    let epoch_ns = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64);
+    let config = run.config.clone();
     let mut bytes = Vec::new();
     let recording = dir.join("recording.bin");
     let (report, ended) = if args.lockstep {
@@ -201,11 +205,54 @@ pub fn run(args: SimArgs) -> Result<()> {
     let wall = started.elapsed().as_secs_f64();
     // Whole, whatever the stream managed while the processes ran.
     std::fs::write(&recording, &bytes).with_context(|| format!("cannot write {}", recording.display()))?;
+    let kernel = moca_runtime::rt::kernel_release();
     let mcap_path = dir.join("recording.mcap");
     let file = std::fs::File::create(&mcap_path).with_context(|| format!("cannot create {}", mcap_path.display()))?;
-    moca_report::mcap::write(std::io::BufWriter::new(file), &moca_report::mcap::rows_of(&bytes)?)
-        .with_context(|| format!("writing {}", mcap_path.display()))?;
-    let kernel = moca_runtime::rt::kernel_release();
+    let texts = [
+        ("scenario", &args.run.scenario, FOLLOW_ME),
+        ("config", &args.run.config, moca::config::DEFAULT_MOCA_CONFIG),
+    ];
+    let mut metadata = std::collections::BTreeMap::from([
+        ("scenario".to_string(), report.scenario.clone()),
+        ("seed".to_string(), report.seed.to_string()),
+        ("moca".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("kernel".to_string(), kernel.clone()),
+        (
+            "executor".to_string(),
+            if args.lockstep { "lockstep" } else { "processes" }.to_string(),
+        ),
+    ]);
+    for (key, path, builtin) in texts {
+        let text = match path {
+            Some(p) => std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?,
+            None => builtin.to_string(),
+        };
+        metadata.insert(format!("{key}.toml"), text);
+    }
+    let arm = moca_model::Model::from_urdf_str(moca_model::config::PANDA_URDF)?;
+    let base = moca_model::config::MobileBaseConfig::parse(moca_model::config::DEFAULT_MOBILE_BASE)?;
+    let costmap = moca::nodes::planner::scenario_map(&config, &scenario).ok();
+    let se3 = moca_model::spatial::Se3::from_xyz_rpy;
+    let laser = config.laser.mount;
+    let ctx = moca_report::mcap::SceneContext {
+        scenario: &scenario,
+        followme: &followme,
+        arm: &arm,
+        arm_mount: se3(base.mount.xyz, base.mount.rpy),
+        camera_mount: se3(config.camera.mount_xyz, config.camera.mount_rpy),
+        laser_mount: se3([laser[0], laser[1], 0.3], [0.0, 0.0, laser[2]]),
+        footprint: scenario.base.footprint,
+        costmap: costmap.as_ref(),
+        epoch_ns,
+        metadata,
+    };
+    moca_report::mcap::write(
+        std::io::BufWriter::new(file),
+        &moca_report::mcap::rows_of(&bytes)?,
+        &report.scene,
+        &ctx,
+    )
+    .with_context(|| format!("writing {}", mcap_path.display()))?;
     let rt = moca_runtime::rt::kernel_is_preempt_rt();
     let write = |name: &str, text: String| {
         let path = dir.join(name);

@@ -118,6 +118,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
                 observer.estimate(&e, &truth);
             }
             observer.observe(&s.observation, dt);
+            recorder.scene(&s.observation, &mut observer);
             if opts.trace_every > 0 && samples.is_multiple_of(opts.trace_every) {
                 observer.trace(&s.observation);
             }

@@ -410,6 +410,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
             }
             let obs = s.observation;
             observer.observe(&obs, dt);
+            rec.scene(&obs, &mut observer);
             if samples.is_multiple_of(trace_every) {
                 observer.trace(&obs);
             }

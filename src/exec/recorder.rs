@@ -10,10 +10,10 @@ use moca_hal::devices::GripState;
 use moca_hal::sim::link;
 use moca_hal::sim::world::Scenario;
 use moca_msgs::{
-    followme_event, ArmStatus, BaseCommand, BaseVirtualTorque, FollowMeEvent, FollowMeMsg, Hit, HumanPose, Odometry,
-    PlannerStatus, SimHand, SimTruth,
+    followme_event, ArmStatus, BaseCommand, BaseVirtualTorque, FollowMeEvent, FollowMeMsg, Hit, HumanPose, LaserScan,
+    Odometry, PlannerStatus, SimHand, SimTruth,
 };
-use moca_report::record::{FollowMeView, HitReport, Observation, RunCounters};
+use moca_report::record::{FollowMeView, HitReport, Observation, RunCounters, RunObserver};
 use moca_runtime::port::{Bus, Input, LatestRead, QueueReceive};
 use moca_runtime::topic::TopicError;
 use moca_tasks::followme::FollowMode;
@@ -29,6 +29,9 @@ pub struct Sample {
     /// The vision's estimate, when it is one the recorder had not seen.
     pub new_estimate: Option<HumanEstimate>,
 }
+
+/// The 3D scene is sampled every this many ns of simulated time (10 Hz).
+pub const SCENE_EVERY_NS: u64 = 100_000_000;
 
 /// The last message of `input`, whatever its age (the default if there was none).
 fn last<T: Copy + Default>(input: &Input<T>) -> T {
@@ -48,6 +51,8 @@ pub struct Recorder<B: Bus> {
     planner: B::Reader<PlannerStatus>,
     hand: B::Reader<SimHand>,
     hits_in: B::Receiver<Hit>,
+    scan: B::Reader<LaserScan>,
+    next_scene_ns: u64,
     walkers: usize,
     goals: u32,
     refaces: u32,
@@ -69,6 +74,8 @@ impl<B: Bus> Recorder<B> {
             planner: bus.reader(&graph::PLANNER_STATUS)?,
             hand: bus.reader(&link::HAND)?,
             hits_in: bus.receiver(&link::HITS)?,
+            scan: bus.reader(&link::SCAN)?,
+            next_scene_ns: 0,
             walkers: scenario.walker.len(),
             goals: 0,
             refaces: 0,
@@ -154,6 +161,18 @@ impl<B: Bus> Recorder<B> {
             counters,
             new_estimate,
         }
+    }
+
+    /// Gives `observer` the 3D scene's sample when one is due (every [`SCENE_EVERY_NS`] of
+    /// simulated time): the newest fresh scan and `observation`'s estimate.
+    pub fn scene(&mut self, observation: &Observation, observer: &mut RunObserver) {
+        let now = observation.truth.sim_time_ns;
+        if now < self.next_scene_ns {
+            return;
+        }
+        self.next_scene_ns = now - now % SCENE_EVERY_NS + SCENE_EVERY_NS;
+        let scan = self.scan.read(observation.truth.header.stamp_ns).fresh().map(|s| s.msg);
+        observer.scene(now as f64 * 1e-9, scan.as_ref(), observation.estimate.as_ref());
     }
 
     /// The footprint's collisions the world reported.
