@@ -5,7 +5,7 @@
 //! joint speed, end-effector force, tracked, mode over time).
 
 use crate::record::{ModeChange, RunReport, TracePoint};
-use crate::svg::{document, escape, nice_step, COLOURS};
+use crate::svg::{document, escape, nice_step, polylines, COLOURS};
 use moca_hal::sim::world::{PartnerStep, Scenario};
 use moca_tasks::followme::FollowMeConfig;
 use std::fmt::Write as _;
@@ -479,26 +479,30 @@ impl Frame {
 }
 
 fn polyline(s: &mut String, f: &Frame, pts: impl Iterator<Item = [f64; 2]>, style: &str) {
-    // NaN breaks the line.
-    let mut run = String::new();
-    let flush = |run: &mut String, s: &mut String| {
-        if run.matches(' ').count() > 1 {
-            let _ = writeln!(s, "<polyline fill=\"none\" {style} points=\"{}\"/>", run.trim());
-        }
-        run.clear();
-    };
-    for p in pts {
-        if p.iter().all(|v| v.is_finite()) {
-            let (x, y) = f.px(p);
-            let _ = write!(run, "{x:.1},{y:.1} ");
-        } else {
-            flush(&mut run, s);
-        }
-    }
-    flush(&mut run, s);
+    s.push_str(&polylines(
+        pts.map(|p| {
+            if p.iter().all(|v| v.is_finite()) {
+                f.px(p)
+            } else {
+                (f64::NAN, f64::NAN)
+            }
+        }),
+        style,
+    ));
 }
 
-/// `paths.svg`: the x-y plane as the paper's Fig. 4 draws it.
+/// A walker's path as the scenario scripts it (looped back to its start when it loops).
+fn walker_path(w: &moca_hal::sim::world::WalkerConfig) -> Vec<[f64; 2]> {
+    let mut p = w.path.clone();
+    if w.looped {
+        p.extend(w.path.first().copied());
+    }
+    p
+}
+
+/// `paths.svg`: the x-y plane as the paper's Fig. 4 draws it: the obstacles (labelled), the
+/// toolbox, the robot's start and the partner's final place, the partner's true path and as
+/// tracked, the goals sent, the planned and executed end effector, the base, the walkers.
 pub fn paths_svg(report: &RunReport, scenario: &Scenario) -> String {
     let trace = &report.trace;
     let mut lo = [f64::INFINITY; 2];
@@ -516,6 +520,9 @@ pub fn paths_svg(report: &RunReport, scenario: &Scenario) -> String {
     for o in &scenario.obstacle {
         grow(o.center);
     }
+    for w in &scenario.walker {
+        w.path.iter().for_each(|p| grow(*p));
+    }
     if !lo[0].is_finite() {
         lo = [0.0; 2];
         hi = [1.0; 2];
@@ -523,7 +530,7 @@ pub fn paths_svg(report: &RunReport, scenario: &Scenario) -> String {
     let margin = 1.0;
     lo = [lo[0] - margin, lo[1] - margin];
     hi = [hi[0] + margin, hi[1] + margin];
-    let (width, left, right, top, bottom) = (1000.0, 60.0, 20.0, 40.0, 110.0);
+    let (width, left, right, top, bottom) = (1000.0, 70.0, 20.0, 40.0, 130.0);
     let scale = (width - left - right) / (hi[0] - lo[0]);
     let height = (hi[1] - lo[1]) * scale;
     let f = Frame {
@@ -542,13 +549,13 @@ pub fn paths_svg(report: &RunReport, scenario: &Scenario) -> String {
             report.scenario, report.seed
         ),
     );
-    // A 1 m grid.
+    // A 1 m grid, labelled on both axes.
     let mut x = lo[0].ceil();
     while x <= hi[0] {
         let (px, _) = f.px([x, lo[1]]);
         let _ = writeln!(
             s,
-            "<line x1=\"{px:.1}\" y1=\"{top}\" x2=\"{px:.1}\" y2=\"{:.1}\" stroke=\"#eee\"/><text x=\"{px:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{x}</text>",
+            "<line x1=\"{px:.1}\" y1=\"{top}\" x2=\"{px:.1}\" y2=\"{:.1}\" stroke=\"#eee\"/><text class=\"x-tick\" x=\"{px:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{x}</text>",
             top + height,
             top + height + 16.0
         );
@@ -559,14 +566,23 @@ pub fn paths_svg(report: &RunReport, scenario: &Scenario) -> String {
         let (_, py) = f.px([lo[0], y]);
         let _ = writeln!(
             s,
-            "<line x1=\"{left}\" y1=\"{py:.1}\" x2=\"{:.1}\" y2=\"{py:.1}\" stroke=\"#eee\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{y}</text>",
+            "<line x1=\"{left}\" y1=\"{py:.1}\" x2=\"{:.1}\" y2=\"{py:.1}\" stroke=\"#eee\"/><text class=\"y-tick\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{y}</text>",
             width - right,
             left - 6.0,
             py + 4.0
         );
         y += 1.0;
     }
-    for o in &scenario.obstacle {
+    let _ = writeln!(
+        s,
+        "<text class=\"x-label\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">x (m), world frame</text>\
+         <text class=\"y-label\" x=\"18\" y=\"{:.1}\" text-anchor=\"middle\" transform=\"rotate(-90 18 {:.1})\">y (m)</text>",
+        left + (width - left - right) / 2.0,
+        top + height + 34.0,
+        top + height / 2.0,
+        top + height / 2.0
+    );
+    for (i, o) in scenario.obstacle.iter().enumerate() {
         let (sn, cs) = o.yaw.sin_cos();
         let (hx, hy) = (o.size[0] / 2.0, o.size[1] / 2.0);
         let pts: Vec<String> = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
@@ -576,38 +592,64 @@ pub fn paths_svg(report: &RunReport, scenario: &Scenario) -> String {
                 format!("{px:.1},{py:.1}")
             })
             .collect();
-        let _ = writeln!(s, "<polygon points=\"{}\" fill=\"#888\"/>", pts.join(" "));
+        let (cx, cy) = f.px(o.center);
+        let _ = writeln!(
+            s,
+            "<polygon class=\"obstacle\" points=\"{}\" fill=\"#888\"/><text class=\"obstacle-label\" x=\"{cx:.1}\" y=\"{:.1}\" text-anchor=\"middle\" font-size=\"11\">obstacle[{i}]</text>",
+            pts.join(" "),
+            cy - hy.max(hx) * scale - 4.0
+        );
     }
+    for w in &scenario.walker {
+        polyline(
+            &mut s,
+            &f,
+            walker_path(w).into_iter(),
+            "class=\"walker\" stroke=\"#9c6ade\" stroke-width=\"1.5\" stroke-dasharray=\"2,3\"",
+        );
+    }
+    let styles = [
+        ("partner", "stroke=\"#bbb\" stroke-width=\"1.5\""),
+        ("base", "stroke=\"#9467bd\" stroke-width=\"1\""),
+        (
+            "planned",
+            "stroke=\"#ff7f0e\" stroke-width=\"2\" stroke-dasharray=\"6,4\"",
+        ),
+        ("executed", "stroke=\"#d62728\" stroke-width=\"1.3\""),
+    ];
     polyline(
         &mut s,
         &f,
         trace.iter().map(|t| t.partner),
-        "stroke=\"#bbb\" stroke-width=\"1.5\"",
+        &format!("class=\"partner\" {}", styles[0].1),
     );
     polyline(
         &mut s,
         &f,
         trace.iter().map(|t| [t.base[0], t.base[1]]),
-        "stroke=\"#9467bd\" stroke-width=\"1\"",
+        &format!("class=\"base\" {}", styles[1].1),
     );
     polyline(
         &mut s,
         &f,
         trace.iter().map(|t| t.ee_planned),
-        &format!("stroke=\"{}\" stroke-width=\"2\" stroke-dasharray=\"6,4\"", COLOURS[3]),
+        &format!("class=\"planned\" {}", styles[2].1),
     );
     polyline(
         &mut s,
         &f,
         trace.iter().map(|t| t.ee),
-        &format!("stroke=\"{}\" stroke-width=\"1.3\"", COLOURS[1]),
+        &format!("class=\"executed\" {}", styles[3].1),
     );
-    for (k, t) in trace.iter().enumerate().filter(|(_, t)| t.partner_tracked) {
-        if k % 5 == 0 {
+    // The partner as tracked, a circle where it moved by 0.25 m at least.
+    let mut last = [f64::INFINITY; 2];
+    for t in trace.iter().filter(|t| t.partner_tracked) {
+        if (t.tracked[0] - last[0]).hypot(t.tracked[1] - last[1]) >= 0.25 {
+            last = t.tracked;
             let (px, py) = f.px(t.tracked);
             let _ = writeln!(
                 s,
-                "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"3\" fill=\"none\" stroke=\"{}\"/>",
+                "<circle class=\"tracked\" cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"3\" fill=\"none\" stroke=\"{}\"/>",
                 COLOURS[0]
             );
         }
@@ -616,55 +658,178 @@ pub fn paths_svg(report: &RunReport, scenario: &Scenario) -> String {
         let (px, py) = f.px([g[1], g[2]]);
         let _ = writeln!(
             s,
-            "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"5\" fill=\"{}\"/>",
+            "<circle class=\"goal\" cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"5\" fill=\"{}\"/>",
             COLOURS[2]
         );
     }
-    let legend = [
-        (COLOURS[0].to_string(), "partner as tracked (circles)"),
-        ("#bbb".into(), "partner's true path"),
-        (COLOURS[2].to_string(), "goals sent"),
-        (COLOURS[3].to_string(), "planned end effector (dashed)"),
-        (COLOURS[1].to_string(), "executed end effector"),
-        ("#9467bd".into(), "base"),
-        ("#888".into(), "obstacles"),
-    ];
-    for (i, (colour, label)) in legend.iter().enumerate() {
-        let (col, row) = (i % 4, i / 4);
-        let (lx, ly) = (left + col as f64 * 230.0, top + height + 56.0 + row as f64 * 22.0);
+    // The toolbox, the start and the end, marked and named.
+    let tb = scenario.toolbox.position;
+    let start = scenario.base.initial_pose;
+    let end = scenario
+        .partner
+        .step
+        .iter()
+        .rev()
+        .find_map(|st| match st {
+            PartnerStep::Walk { to, .. } => Some(*to),
+            _ => None,
+        })
+        .unwrap_or(scenario.partner.start);
+    // Each label on its own side: the toolbox's below left (its stand's label is above), the
+    // end's above right.
+    for (class, at, shape, label, (dx, dy, anchor)) in [
+        ("toolbox", [tb[0], tb[1]], "rect", "toolbox", (-8.0, 16.0, "end")),
+        ("start", [start[0], start[1]], "triangle", "start", (8.0, -8.0, "start")),
+        ("end", end, "star", "partner's end", (8.0, -10.0, "start")),
+    ] {
+        let (px, py) = f.px(at);
+        let mark = match shape {
+            "rect" => format!(
+                "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"10\" height=\"8\" fill=\"#d62728\"/>",
+                px - 5.0,
+                py - 4.0
+            ),
+            "triangle" => format!(
+                "<polygon points=\"{:.1},{:.1} {:.1},{:.1} {:.1},{:.1}\" fill=\"#2ca02c\"/>",
+                px,
+                py - 7.0,
+                px - 6.0,
+                py + 5.0,
+                px + 6.0,
+                py + 5.0
+            ),
+            _ => format!(
+                "<circle cx=\"{px:.1}\" cy=\"{py:.1}\" r=\"6\" fill=\"none\" stroke=\"#e377c2\" stroke-width=\"2.5\"/>"
+            ),
+        };
         let _ = writeln!(
             s,
-            "<rect x=\"{lx}\" y=\"{:.1}\" width=\"14\" height=\"10\" fill=\"{colour}\"/><text x=\"{:.1}\" y=\"{ly:.1}\">{}</text>",
-            ly - 9.0,
-            lx + 20.0,
+            "<g class=\"{class}\">{mark}<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"{anchor}\" font-size=\"11\">{}</text></g>",
+            px + dx,
+            py + dy,
             escape(label)
         );
     }
-    let _ = writeln!(
-        s,
-        "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"middle\">x (m), y (m), world frame</text>",
-        width / 2.0,
-        top + height + 32.0
-    );
+    // The carriage is on the robot: where it was at the end.
+    if let Some(t) = trace.last() {
+        let (sn, cs) = t.base[2].sin_cos();
+        let k = scenario.carriage;
+        let (px, py) = f.px([t.base[0] + cs * k[0] - sn * k[1], t.base[1] + sn * k[0] + cs * k[1]]);
+        let _ = writeln!(
+            s,
+            "<g class=\"carriage\"><rect x=\"{:.1}\" y=\"{:.1}\" width=\"8\" height=\"8\" fill=\"#8c564b\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\" font-size=\"11\">carriage (end)</text></g>",
+            px - 4.0,
+            py - 4.0,
+            px - 8.0,
+            py - 8.0
+        );
+    }
+    // The legend: each swatch drawn as what it stands for.
+    let mut legend: Vec<(String, &str)> = vec![
+        (
+            format!(
+                "<circle cx=\"7\" cy=\"-4\" r=\"3\" fill=\"none\" stroke=\"{}\"/>",
+                COLOURS[0]
+            ),
+            "partner as tracked",
+        ),
+        (
+            format!("<line x1=\"0\" y1=\"-4\" x2=\"24\" y2=\"-4\" {}/>", styles[0].1),
+            "partner's true path",
+        ),
+        (
+            format!("<circle cx=\"7\" cy=\"-4\" r=\"5\" fill=\"{}\"/>", COLOURS[2]),
+            "goals sent",
+        ),
+        (
+            format!("<line x1=\"0\" y1=\"-4\" x2=\"24\" y2=\"-4\" {}/>", styles[2].1),
+            "planned end effector",
+        ),
+        (
+            format!("<line x1=\"0\" y1=\"-4\" x2=\"24\" y2=\"-4\" {}/>", styles[3].1),
+            "executed end effector",
+        ),
+        (
+            format!("<line x1=\"0\" y1=\"-4\" x2=\"24\" y2=\"-4\" {}/>", styles[1].1),
+            "base",
+        ),
+        (
+            "<rect x=\"0\" y=\"-9\" width=\"14\" height=\"10\" fill=\"#888\"/>".into(),
+            "obstacles",
+        ),
+    ];
+    if !scenario.walker.is_empty() {
+        legend.push((
+            "<line x1=\"0\" y1=\"-4\" x2=\"24\" y2=\"-4\" stroke=\"#9c6ade\" stroke-width=\"1.5\" stroke-dasharray=\"2,3\"/>".into(),
+            "walkers' scripted paths",
+        ));
+    }
+    for (i, (swatch, label)) in legend.iter().enumerate() {
+        let (col, row) = (i % 4, i / 4);
+        let (lx, ly) = (left + col as f64 * 225.0, top + height + 70.0 + row as f64 * 22.0);
+        let _ = writeln!(
+            s,
+            "<g class=\"legend\" transform=\"translate({lx:.1} {ly:.1})\">{swatch}<text x=\"30\" y=\"0\">{}</text></g>",
+            escape(label)
+        );
+    }
     s.push_str("</svg>\n");
     s
 }
 
-/// `signals.svg`: the paper's Fig. 5 signals over time, one panel each.
-pub fn signals_svg(report: &RunReport, followme: &FollowMeConfig) -> String {
-    type Signal = (&'static str, fn(&TracePoint) -> f64);
-    let panels: [Signal; 5] = [
-        ("distance to partner (m)", |t| t.distance),
-        ("joint speed norm (rad/s)", |t| t.joint_speed),
-        ("end-effector force (N)", |t| t.ee_force),
-        ("partner tracked", |t| f64::from(u8::from(t.partner_tracked))),
-        ("mode (0 visual, 1 haptic, 2-6 primitive)", |t| t.mode),
-    ];
+/// The phases of the paper's Fig. 5 in `timeline`, each with its letter, start and end (s):
+/// A the approach in visual guidance, B the haptic guidance to the object, C the manipulation
+/// primitive, D the haptic guidance after it, E the visual guidance that follows the partner.
+/// Those the run did not reach are left out.
+pub fn phase_spans(timeline: &[ModeChange], t_end: f64) -> Vec<(char, f64, f64)> {
+    let from = |start: usize, mode: &str| timeline[start..].iter().position(|m| m.mode == mode).map(|i| start + i);
+    let mut spans = Vec::new();
+    let Some(a) = from(0, "visual") else {
+        return spans;
+    };
+    let grasp = from(a, "grasp");
+    let b = grasp.and_then(|g| timeline[a..g].iter().rposition(|m| m.mode == "haptic").map(|i| a + i));
+    let d = grasp.and_then(|g| from(g, "haptic"));
+    let e = d.and_then(|d| from(d, "visual"));
+    let t = |k: Option<usize>| k.map(|k| timeline[k].t);
+    // E lasts to the end of the last visual guidance.
+    let last_visual = timeline.iter().rposition(|m| m.mode == "visual");
+    let e_end = match (e, last_visual) {
+        (Some(e), Some(v)) if v >= e => timeline.get(v + 1).map_or(t_end, |m| m.t),
+        _ => t_end,
+    };
+    let bounds = [t(Some(a)), t(b), t(grasp), t(d), t(e), Some(e_end)];
+    for (k, letter) in ['A', 'B', 'C', 'D', 'E'].into_iter().enumerate() {
+        if let (Some(lo), Some(hi)) = (bounds[k], bounds[k + 1..].iter().flatten().next().copied()) {
+            if hi > lo {
+                spans.push((letter, lo, hi));
+            }
+        }
+    }
+    spans
+}
+
+/// `signals.svg`: the paper's Fig. 5, the signals that switch the modes over time: the end
+/// effector's distance to the partner with `delta_human` and `delta_safety`, the joint speed,
+/// the end-effector force's components within the partner's bound, whether the partner is
+/// tracked and the mode by name, under the phases A-E.
+pub fn signals_svg(report: &RunReport, followme: &FollowMeConfig, scenario: &Scenario) -> String {
     let trace = &report.trace;
-    let (width, left, right, top, panel_h, gap) = (1000.0, 70.0, 20.0, 40.0, 110.0, 30.0);
+    let bound = scenario
+        .partner
+        .step
+        .iter()
+        .find_map(|s| match s {
+            PartnerStep::Guide { max_force, .. } => Some(*max_force),
+            _ => None,
+        })
+        .unwrap_or(10.0);
+    let modes: Vec<&str> = moca_tasks::followme::FollowMode::ALL.iter().map(|m| m.name()).collect();
+    let (width, left, right, top, panel_h, gap) = (1000.0, 120.0, 150.0, 76.0, 100.0, 52.0);
     let t_end = trace.last().map_or(1.0, |t| t.t).max(1e-3);
     let plot_w = width - left - right;
-    let total_h = top + panels.len() as f64 * (panel_h + gap) + 30.0;
+    let panels = 5;
+    let total_h = top + panels as f64 * (panel_h + gap) + 10.0;
     let mut s = document(
         width,
         total_h,
@@ -674,77 +839,213 @@ pub fn signals_svg(report: &RunReport, followme: &FollowMeConfig) -> String {
         ),
     );
     let x_of = |t: f64| left + t / t_end * plot_w;
-    for (k, (label, value)) in panels.iter().enumerate() {
-        let y0 = top + k as f64 * (panel_h + gap);
-        let hi = trace
-            .iter()
-            .map(value)
-            .filter(|v| v.is_finite())
-            .fold(if k == 0 { followme.delta_human } else { 1.0 }, f64::max);
-        let step = nice_step(hi / 4.0);
-        // Headroom, so a signal at its largest value is not drawn on the frame.
-        let hi = (hi * 1.05 / step).ceil() * step;
-        let y_of = |v: f64| y0 + panel_h - v / hi * panel_h;
+    let spans = phase_spans(&report.timeline, t_end);
+    let bottom = top + panels as f64 * (panel_h + gap) - gap;
+    // The phases, shaded across every panel, their letters above the first.
+    for (k, (letter, lo, hi)) in spans.iter().enumerate() {
+        let (x0, x1) = (x_of(*lo), x_of(*hi));
         let _ = writeln!(
             s,
-            "<rect x=\"{left}\" y=\"{y0}\" width=\"{plot_w}\" height=\"{panel_h}\" fill=\"none\" stroke=\"#999\"/><text x=\"{left}\" y=\"{:.1}\">{}</text>",
-            y0 - 6.0,
-            escape(label)
+            "<rect class=\"phase\" x=\"{x0:.1}\" y=\"{top}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"{}\" fill-opacity=\"0.07\"/>\
+             <text class=\"phase-label\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\" font-weight=\"bold\">{letter}</text>",
+            x1 - x0,
+            bottom - top,
+            if k % 2 == 0 { "#1f77b4" } else { "#ff7f0e" },
+            (x0 + x1) / 2.0,
+            top - 26.0
         );
-        let mut v = 0.0;
+    }
+    let ticks = nice_step(t_end / 10.0);
+    type Series<'a> = (&'a str, &'a str, Box<dyn Fn(&TracePoint) -> f64 + 'a>);
+    // Each panel: its title, its y range, labelled y ticks, reference lines, its series.
+    struct Panel<'a> {
+        title: &'a str,
+        lo: f64,
+        hi: f64,
+        ticks: Vec<(f64, String)>,
+        lines: Vec<(f64, String, &'a str)>,
+        series: Vec<Series<'a>>,
+        band: Option<(f64, f64)>,
+    }
+    let largest = |f: &dyn Fn(&TracePoint) -> f64, floor: f64| {
+        trace.iter().map(f).filter(|v| v.is_finite()).fold(floor, f64::max)
+    };
+    let numeric = |lo: f64, hi: f64| {
+        let step = nice_step((hi - lo) / 4.0);
+        let hi = (hi / step).ceil() * step;
+        let mut v = (lo / step).ceil() * step;
+        let mut t = Vec::new();
         while v <= hi + 1e-9 {
-            let _ = writeln!(
-                s,
-                "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>",
-                left - 6.0,
-                y_of(v) + 4.0,
-                (v * 1000.0).round() / 1000.0
-            );
+            t.push((v, format!("{}", (v * 1000.0).round() / 1000.0)));
             v += step;
         }
-        if k == 0 {
-            let y = y_of(followme.delta_human);
+        (hi, t)
+    };
+    let d_hi = largest(&|t| t.distance, followme.delta_safety) * 1.05;
+    let (d_hi, d_ticks) = numeric(0.0, d_hi);
+    let j_hi = largest(&|t| t.joint_speed, 0.1) * 1.05;
+    let (j_hi, j_ticks) = numeric(0.0, j_hi);
+    let f_hi = (bound * 1.5).max(5.0);
+    let (_, f_ticks) = numeric(-f_hi, f_hi);
+    let mode_of = |t: &TracePoint| t.mode;
+    let panels_def = [
+        Panel {
+            title: "end effector to partner (m)",
+            lo: 0.0,
+            hi: d_hi,
+            ticks: d_ticks,
+            lines: vec![
+                (
+                    followme.delta_human,
+                    format!("delta_human {:.2} m", followme.delta_human),
+                    COLOURS[1],
+                ),
+                (
+                    followme.delta_safety,
+                    format!("delta_safety {:.2} m", followme.delta_safety),
+                    COLOURS[3],
+                ),
+            ],
+            series: vec![("distance", COLOURS[0], Box::new(|t: &TracePoint| t.distance))],
+            band: None,
+        },
+        Panel {
+            title: "joint speed, norm (rad/s)",
+            lo: 0.0,
+            hi: j_hi,
+            ticks: j_ticks,
+            lines: vec![],
+            series: vec![("|dq|", COLOURS[4], Box::new(|t: &TracePoint| t.joint_speed))],
+            band: None,
+        },
+        Panel {
+            title: "end-effector force, world frame (N)",
+            lo: -f_hi,
+            hi: f_hi,
+            ticks: f_ticks,
+            lines: vec![
+                (bound, format!("+{bound} N"), "#777"),
+                (-bound, format!("-{bound} N"), "#777"),
+            ],
+            series: vec![
+                ("F x", COLOURS[0], Box::new(|t: &TracePoint| t.ee_force_xyz[0])),
+                ("F y", COLOURS[1], Box::new(|t: &TracePoint| t.ee_force_xyz[1])),
+                ("F z", COLOURS[2], Box::new(|t: &TracePoint| t.ee_force_xyz[2])),
+            ],
+            band: Some((-bound, bound)),
+        },
+        Panel {
+            title: "partner tracked",
+            lo: -0.2,
+            hi: 1.2,
+            ticks: vec![(0.0, "no".into()), (1.0, "yes".into())],
+            lines: vec![],
+            series: vec![(
+                "tracked",
+                COLOURS[5],
+                Box::new(|t: &TracePoint| f64::from(u8::from(t.partner_tracked))),
+            )],
+            band: None,
+        },
+        Panel {
+            title: "follow-me mode",
+            lo: -0.5,
+            hi: modes.len() as f64 - 0.5,
+            ticks: modes
+                .iter()
+                .enumerate()
+                .map(|(k, m)| (k as f64, (*m).to_string()))
+                .collect(),
+            lines: vec![],
+            series: vec![("mode", COLOURS[6], Box::new(mode_of))],
+            band: None,
+        },
+    ];
+    for (k, p) in panels_def.iter().enumerate() {
+        let y0 = top + k as f64 * (panel_h + gap);
+        let y_of = |v: f64| y0 + panel_h - (v.clamp(p.lo, p.hi) - p.lo) / (p.hi - p.lo) * panel_h;
+        let _ = writeln!(
+            s,
+            "<g class=\"panel\"><rect x=\"{left}\" y=\"{y0}\" width=\"{plot_w}\" height=\"{panel_h}\" fill=\"none\" stroke=\"#999\"/>\
+             <text class=\"panel-title\" x=\"{left}\" y=\"{:.1}\">{}</text>",
+            y0 - 6.0,
+            escape(p.title)
+        );
+        if let Some((lo, hi)) = p.band {
             let _ = writeln!(
                 s,
-                "<line x1=\"{left}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"{}\" stroke-dasharray=\"4,3\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">delta_human</text>",
-                left + plot_w,
-                COLOURS[1],
-                left + plot_w - 4.0,
-                y - 4.0
+                "<rect class=\"band\" x=\"{left}\" y=\"{:.1}\" width=\"{plot_w}\" height=\"{:.1}\" fill=\"#999\" fill-opacity=\"0.12\"/>",
+                y_of(hi),
+                y_of(lo) - y_of(hi)
             );
         }
-        let mut pts = String::new();
-        for t in trace {
-            let v = value(t);
-            if v.is_finite() {
-                let _ = write!(pts, "{:.1},{:.1} ", x_of(t.t), y_of(v.min(hi)));
+        for (v, label) in &p.ticks {
+            let _ = writeln!(
+                s,
+                "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text><line x1=\"{:.1}\" y1=\"{y:.1}\" x2=\"{left}\" y2=\"{y:.1}\" stroke=\"#999\"/>",
+                left - 7.0,
+                y_of(*v) + 4.0,
+                escape(label),
+                left - 4.0,
+                y = y_of(*v)
+            );
+        }
+        // Reference lines, labelled in the right margin (apart when close).
+        let mut last_label_y = f64::NEG_INFINITY;
+        let mut refs: Vec<&(f64, String, &str)> = p.lines.iter().collect();
+        refs.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for (v, label, colour) in refs {
+            let y = y_of(*v);
+            let ly = (y + 4.0).max(last_label_y + 13.0);
+            last_label_y = ly;
+            // Labels in the right margin, where no curve is.
+            let _ = writeln!(
+                s,
+                "<line class=\"reference\" x1=\"{left}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"{colour}\" stroke-dasharray=\"5,3\"/>\
+                 <text class=\"reference-label\" x=\"{:.1}\" y=\"{ly:.1}\" fill=\"{colour}\" font-size=\"11\">{}</text>",
+                left + plot_w,
+                left + plot_w + 6.0,
+                escape(label)
+            );
+        }
+        for (n, (name, colour, value)) in p.series.iter().enumerate() {
+            s.push_str(&polylines(
+                trace.iter().map(|t| (x_of(t.t), y_of(value(t)))),
+                &format!("class=\"series\" stroke=\"{colour}\" stroke-width=\"1.2\""),
+            ));
+            if p.series.len() > 1 {
+                // The legend in the margin's middle, between the reference labels.
+                let ly = y0 + panel_h / 2.0 + 4.0 + (n as f64 - (p.series.len() - 1) as f64 / 2.0) * 14.0;
+                let lx = left + plot_w + 6.0;
+                let _ = writeln!(
+                    s,
+                    "<line class=\"swatch\" x1=\"{lx:.1}\" y1=\"{:.1}\" x2=\"{:.1}\" y2=\"{:.1}\" stroke=\"{colour}\" stroke-width=\"2\"/><text x=\"{:.1}\" y=\"{ly:.1}\">{}</text>",
+                    ly - 4.0,
+                    lx + 18.0,
+                    ly - 4.0,
+                    lx + 22.0,
+                    escape(name)
+                );
             }
+        }
+        // Time ticks under every panel.
+        let mut t = 0.0;
+        while t <= t_end + 1e-9 {
+            let _ = writeln!(
+                s,
+                "<text class=\"x-tick\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{t}</text>",
+                x_of(t),
+                y0 + panel_h + 14.0
+            );
+            t += ticks;
         }
         let _ = writeln!(
             s,
-            "<polyline fill=\"none\" stroke=\"{}\" stroke-width=\"1.2\" points=\"{}\"/>",
-            COLOURS[k % COLOURS.len()],
-            pts.trim()
+            "<text class=\"x-label\" x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">time (s)</text></g>",
+            left + plot_w,
+            y0 + panel_h + 28.0
         );
     }
-    let bottom = top + panels.len() as f64 * (panel_h + gap) - gap;
-    let step = nice_step(t_end / 10.0);
-    let mut t = 0.0;
-    while t <= t_end + 1e-9 {
-        let _ = writeln!(
-            s,
-            "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{t}</text>",
-            x_of(t),
-            bottom + 16.0
-        );
-        t += step;
-    }
-    let _ = writeln!(
-        s,
-        "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"middle\">time (s)</text>",
-        left + plot_w / 2.0,
-        bottom + 30.0
-    );
     s.push_str("</svg>\n");
     s
 }
@@ -797,5 +1098,148 @@ mod tests {
         let closest = all.iter().find(|c| c.what.starts_with("closest")).unwrap();
         assert_eq!(closest.verdict, Verdict::Failed, "{closest:?}");
         assert!(closest.value.contains("no data"), "{closest:?}");
+    }
+
+    /// A report of 180 s traced every 20 ms: the partner walking away and back, the base
+    /// following, the modes of the paper's phases, forces within 10 N.
+    fn traced() -> (RunReport, Scenario) {
+        let scenario = Scenario::parse(include_str!("../../config/scenarios/follow_me.toml")).unwrap();
+        let followme = FollowMeConfig::default();
+        let observer = crate::record::RunObserver::new(&scenario, 1, &followme);
+        let mut report = observer.finish(&Default::default(), &Default::default(), Vec::new());
+        report.trace = (0..9000)
+            .map(|k| {
+                let t = k as f64 * 0.02;
+                let w = t / 180.0 * std::f64::consts::TAU;
+                TracePoint {
+                    t,
+                    base: [t / 15.0, 0.5 * w.sin(), 0.1],
+                    ee: [t / 15.0 + 0.4, 0.5 * w.sin()],
+                    ee_planned: if (10.0..40.0).contains(&t) {
+                        [f64::NAN; 2]
+                    } else {
+                        [t / 15.0 + 0.4, 0.5 * w.sin()]
+                    },
+                    base_planned: [f64::NAN; 2],
+                    partner: [t / 15.0 + 1.5, 0.5 * w.sin() + 0.2],
+                    tracked: [t / 15.0 + 1.5, 0.5 * w.sin() + 0.2],
+                    distance: 1.2 + 0.8 * (3.0 * w).sin(),
+                    joint_speed: 0.3 * (7.0 * w).sin().abs(),
+                    ee_force: 5.0,
+                    ee_force_xyz: [8.0 * (40.0 * w).sin(), -6.0 * (30.0 * w).cos(), 3.0],
+                    partner_tracked: (t % 20.0) < 12.0,
+                    mode: if (12.0..24.0).contains(&t) { 1.0 } else { 0.0 },
+                    partner_step: 0,
+                }
+            })
+            .collect();
+        report.timeline = [
+            (0.0, "haptic"),
+            (1.0, "visual"),
+            (12.0, "haptic"),
+            (24.0, "grasp"),
+            (27.0, "place"),
+            (33.0, "release"),
+            (35.0, "return"),
+            (43.0, "haptic"),
+            (52.0, "visual"),
+            (96.0, "haptic"),
+        ]
+        .into_iter()
+        .map(|(t, mode)| ModeChange { t, mode })
+        .collect();
+        report.goals_sent = vec![[1.0, 2.0, 0.1], [30.0, 4.0, 0.3]];
+        report.simulated_s = 180.0;
+        (report, scenario)
+    }
+
+    fn count(svg: &str, needle: &str) -> usize {
+        svg.matches(needle).count()
+    }
+
+    #[test]
+    fn the_phases_are_the_papers_a_to_e() {
+        let (report, _) = traced();
+        let spans = phase_spans(&report.timeline, 180.0);
+        let letters: String = spans.iter().map(|s| s.0).collect();
+        assert_eq!(letters, "ABCDE");
+        assert_eq!(spans[0].1, 1.0, "A from the first visual guidance");
+        assert_eq!(
+            (spans[1].1, spans[2].1),
+            (12.0, 24.0),
+            "B the haptic guidance, C from the grasp"
+        );
+        assert_eq!(
+            (spans[3].1, spans[4].1),
+            (43.0, 52.0),
+            "D the haptic after the primitive, E after"
+        );
+        assert_eq!(spans[4].2, 96.0, "E ends with the last visual guidance");
+        assert!(
+            phase_spans(&report.timeline[..3], 180.0).len() == 1,
+            "only A before the grasp"
+        );
+    }
+
+    #[test]
+    fn fig_5_has_its_phases_bands_names_and_axes_and_resolves_its_points() {
+        let (report, scenario) = traced();
+        let svg = signals_svg(&report, &FollowMeConfig::default(), &scenario);
+        assert!(svg.len() < 100_000, "{} bytes", svg.len());
+        assert_eq!(count(&svg, "class=\"phase\""), 5);
+        for letter in ["A", "B", "C", "D", "E"] {
+            assert!(
+                svg.contains(&format!("font-weight=\"bold\">{letter}</text>")),
+                "{letter}"
+            );
+        }
+        assert_eq!(count(&svg, "class=\"panel\""), 5);
+        assert_eq!(count(&svg, "class=\"x-label\""), 5, "time on every panel");
+        assert!(count(&svg, "class=\"x-tick\"") >= 5 * 9, "ticks under every panel");
+        assert!(svg.contains("class=\"band\""), "the +-10 N band");
+        for label in [
+            "delta_human 0.50 m",
+            "delta_safety",
+            "+10 N",
+            "-10 N",
+            ">F x<",
+            ">F y<",
+            ">F z<",
+        ] {
+            assert!(svg.contains(label), "{label}");
+        }
+        for mode in ["visual", "haptic", "grasp", "place", "stopped", "release", "return"] {
+            assert!(svg.contains(&format!(">{mode}</text>")), "the mode's name {mode}");
+        }
+        // Labels of reference lines sit in the right margin, clear of the curves.
+        let plot_right = 1000.0 - 150.0;
+        for part in svg.split("class=\"reference-label\" x=\"").skip(1) {
+            let x: f64 = part.split('"').next().unwrap().parse().unwrap();
+            assert!(x > plot_right, "a reference label at x {x}, inside the plot");
+        }
+    }
+
+    #[test]
+    fn fig_4_has_both_axes_a_true_legend_the_landmarks_and_resolves_its_points() {
+        let (report, scenario) = traced();
+        let svg = paths_svg(&report, &scenario);
+        assert!(svg.len() < 100_000, "{} bytes", svg.len());
+        assert!(svg.contains("class=\"x-label\"") && svg.contains(">y (m)</text>"));
+        for i in 0..scenario.obstacle.len() {
+            assert!(svg.contains(&format!(">obstacle[{i}]</text>")), "obstacle[{i}] named");
+        }
+        for class in ["toolbox", "start", "end", "carriage"] {
+            assert!(svg.contains(&format!("<g class=\"{class}\">")), "{class}");
+        }
+        assert_eq!(count(&svg, "class=\"walker\""), scenario.walker.len());
+        // The legend draws the dashed planned path dashed, and every path as a line.
+        let legend: Vec<&str> = svg.split("<g class=\"legend\"").skip(1).collect();
+        assert_eq!(legend.len(), 8);
+        assert!(legend
+            .iter()
+            .any(|g| g.contains("stroke-dasharray=\"6,4\"") && g.contains("planned end effector")));
+        assert!(legend.iter().filter(|g| g.contains("<line")).count() >= 5);
+        // The planned path breaks where there was none.
+        assert!(count(&svg, "class=\"planned\"") >= 2);
     }
 }

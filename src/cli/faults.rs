@@ -298,6 +298,9 @@ fn run_one(
         .cloned()
         .unwrap_or(Value::Null);
     let exits = process["exits"].as_array().cloned().unwrap_or_default();
+    // The processes ran to the end: the run exited 0, or 2 when a check of the experiment
+    // failed (a walker may walk into the robot at rest); 1 is a process that failed.
+    let ran_on = exit_code == 0 || exit_code == super::EXIT_CHECK_FAILED;
     let killed_exit = exits.iter().find(|e| e["signal"] == libc::SIGKILL);
     let (reported, told) = match kind {
         Kind::Kill => match killed_exit {
@@ -305,11 +308,11 @@ fn run_one(
             Some(e) if e["restarted"] == true => (
                 format!("killed at {:.1} s, restarted", e["at_s"].as_f64().unwrap_or(f64::NAN)),
                 // Brought back by its restart policy: the run may end well.
-                exit_code == 0 || is_actuator(node),
+                ran_on || is_actuator(node),
             ),
             Some(e) => (
                 format!("killed at {:.1} s", e["at_s"].as_f64().unwrap_or(f64::NAN)),
-                exit_code != 0,
+                exit_code == super::EXIT_ERROR,
             ),
         },
         Kind::Freeze => (
@@ -318,7 +321,7 @@ fn run_one(
             } else {
                 format!("{} exit(s)", exits.len())
             },
-            exit_code == 0 && exits.iter().all(|e| e["code"] == 0),
+            ran_on && exits.iter().all(|e| e["code"] == 0),
         ),
     };
     let largest_gap_s = rows.windows(2).map(|w| w[1][0] - w[0][0]).fold(0.0, f64::max);

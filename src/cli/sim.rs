@@ -263,7 +263,7 @@ pub fn run(args: SimArgs) -> Result<()> {
         run_report::markdown(&report, &scenario, &followme, wall, &kernel, rt),
     )?;
     write("paths.svg", run_report::paths_svg(&report, &scenario))?;
-    write("signals.svg", run_report::signals_svg(&report, &followme))?;
+    write("signals.svg", run_report::signals_svg(&report, &followme, &scenario))?;
     let json = serde_json::json!({ "run_report": report, "wall_s": wall, "kernel": kernel, "preempt_rt": rt });
     write("report.json", format!("{json:#}\n"))?;
     println!(
