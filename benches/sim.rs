@@ -20,6 +20,7 @@ fn benches(c: &mut Criterion) {
         record_every: 10,
         trace_every: 0,
         faults: Vec::new(),
+        progress: false,
     };
     let mut group = c.benchmark_group("lockstep");
     group.sample_size(20);

@@ -39,6 +39,7 @@ fn rows(faults: &[&str]) -> Vec<Row> {
         record_every: 10,
         trace_every: 0,
         faults: faults.iter().map(|f| f.parse().unwrap()).collect(),
+        progress: false,
     };
     let mut bytes = Vec::new();
     run(&opts, Some(&mut bytes)).unwrap();

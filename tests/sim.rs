@@ -24,6 +24,7 @@ fn options(seed: u64, duration_s: f64) -> LockstepOptions {
         record_every: 10,
         trace_every: 0,
         faults: Vec::new(),
+        progress: false,
     }
 }
 
@@ -195,6 +196,7 @@ fn scenario_run(file: &str) -> (LockstepOptions, RunReport) {
         record_every: 10,
         trace_every: 10,
         faults: Vec::new(),
+        progress: false,
     };
     let report = run(&opts, None).unwrap();
     (opts, report)

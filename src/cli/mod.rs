@@ -7,6 +7,7 @@ mod faults;
 mod fci;
 mod latency;
 mod model;
+mod monitor;
 mod plan;
 mod process;
 mod recording;
@@ -61,6 +62,13 @@ enum Command {
     /// Check scenario, config, URDF and calibration files as the commands that use them
     /// would, running nothing; exits 2 when one is refused.
     Check(check_files::CheckArgs),
+    /// A running instance's processes: pid, alive or dead, age, memory.
+    Ps(monitor::InstanceArg),
+    /// A running instance's topics: each one's newest sample's age against its staleness limit.
+    Topics(monitor::InstanceArg),
+    /// A live monitor of a running instance: every loop's rate, wake-up, compute and overruns,
+    /// the follow-me mode and phase, the partner, the base and the hand, the topics' ages.
+    Top(monitor::TopArgs),
     /// Start the processes a config names and supervise them until they end or Ctrl-C.
     Up(up::UpArgs),
     /// The robot model's terms at one state: FK of a frame, its Jacobian, M, g, C(q, dq) dq
@@ -150,6 +158,9 @@ pub fn run(cli: Cli) -> Result<()> {
             .into())
         }
         Command::Check(args) => check_files::run(args),
+        Command::Ps(args) => monitor::ps(args),
+        Command::Topics(args) => monitor::topics(args),
+        Command::Top(args) => monitor::top(args),
         Command::Up(args) => up::run(args),
         Command::Model(args) => model::run(args),
         Command::Sim(args) => sim::run(args),

@@ -181,6 +181,7 @@ pub fn run(args: SimArgs) -> Result<()> {
             record_every: args.record_every_ms,
             trace_every: TRACE_EVERY,
             faults: args.faults.clone(),
+            progress: true,
         };
         (lockstep::run(&opts, Some(&mut bytes))?, processes::Ended::Completed)
     } else {

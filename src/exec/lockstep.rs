@@ -31,6 +31,8 @@ pub struct LockstepOptions {
     pub trace_every: u64,
     /// Faults to inject.
     pub faults: Vec<Fault>,
+    /// Show the run's progress on stderr ([`super::progress`]).
+    pub progress: bool,
 }
 
 /// One node in the lockstep: when it is due, and its compute time.
@@ -87,6 +89,9 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
     let mut last_truth = None;
     let mut last_time = 0;
     let mut samples = 0u64;
+    let mut progress = opts
+        .progress
+        .then(|| super::progress::Progress::new("lockstep", run.duration_s));
     // The world starts once every node has answered, within its start timeout.
     let max_ticks = (run.duration_s * 1e9) as u64 / graph::TICK_NS + START_TIMEOUT_NS / graph::TICK_NS;
     for tick in 0..=max_ticks {
@@ -123,6 +128,20 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
                 observer.trace(&s.observation);
             }
             samples += 1;
+            if let Some(p) = progress
+                .as_mut()
+                .filter(|_| truth.sim_time_ns.is_multiple_of(1_000_000_000))
+            {
+                let o = &s.observation;
+                p.update(
+                    truth.sim_time_ns as f64 * 1e-9,
+                    &format!(
+                        "{:<8} partner {:4.2} m from the hand",
+                        o.followme.map_or("-", |f| f.mode.name()),
+                        (truth.tcp[0] - truth.partner[0]).hypot(truth.tcp[1] - truth.partner[1])
+                    ),
+                );
+            }
             if let Some(w) = out.as_deref_mut() {
                 if samples.is_multiple_of(opts.record_every) {
                     for v in &observer.row(&s.observation) {
@@ -135,6 +154,9 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
         if nodes.iter().any(|n| n.node.finished()) {
             break;
         }
+    }
+    if let Some(p) = &progress {
+        p.finish();
     }
     let truth = last_truth.context("the world never stepped")?;
     if truth.finished == 0 {

@@ -6,12 +6,14 @@
 //!   clock or by its device); [`processes`] starts them all under the supervisor and records
 //!   the run.
 //!
-//! [`recorder`] is how both see a run; [`fault`] is what can be injected into one.
+//! [`recorder`] is how both see a run; [`fault`] is what can be injected into one;
+//! [`progress`] how a run shows how far it is.
 
 pub mod fault;
 pub mod lockstep;
 pub mod process;
 pub mod processes;
+pub mod progress;
 pub mod recorder;
 
 use crate::config::MocaConfig;

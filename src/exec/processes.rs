@@ -19,7 +19,6 @@ use moca_runtime::signals;
 use moca_runtime::supervisor::{self, ProcessSpec, RestartPolicy, SupervisorOptions};
 use moca_runtime::topic::{self, Context};
 use moca_tasks::vision::tracker::PartnerState;
-use std::io::IsTerminal;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -392,7 +391,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
     let mut last_time = 0;
     let mut samples = 0u64;
     let mut last_truth = None;
-    let interactive = std::io::stderr().is_terminal();
+    let mut progress = super::progress::Progress::new("processes", run.duration_s);
     let mut next_progress = Instant::now();
     let mut next = Instant::now();
     let mut injector = Injector::new(o.faults);
@@ -419,12 +418,10 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
             }
             samples += 1;
             if Instant::now() >= next_progress {
-                next_progress += Duration::from_secs(if interactive { 1 } else { 10 });
+                next_progress += Duration::from_secs(1);
                 let tracked = obs.estimate.is_some_and(|e| e.state == PartnerState::Tracked);
                 let line = format!(
-                    "t {:6.1}/{:.0} s  {:<8} partner {:4.2} m {:<9} collisions {}  {}; {}",
-                    t.sim_time_ns as f64 * 1e-9,
-                    run.duration_s,
+                    "{:<8} partner {:4.2} m {:<9} collisions {}  {}; {}",
                     obs.followme.map_or("-", |f| f.mode.name()),
                     (t.tcp[0] - t.partner[0]).hypot(t.tcp[1] - t.partner[1]),
                     if tracked { "tracked" } else { "not seen" },
@@ -432,11 +429,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
                     health(stats_of(&mut loops, graph::ARM.name)),
                     health(stats_of(&mut loops, graph::BASE.name)),
                 );
-                if interactive {
-                    eprint!("\r{line}");
-                } else {
-                    eprintln!("{line}");
-                }
+                progress.update(t.sim_time_ns as f64 * 1e-9, &line);
             }
         }
         if Instant::now() >= next_flush {
@@ -457,9 +450,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
             next = now;
         }
     }
-    if interactive {
-        eprintln!();
-    }
+    progress.finish();
     let reports = supervisor
         .join()
         .map_err(|_| anyhow::anyhow!("the supervisor thread panicked"))??;

@@ -18,7 +18,7 @@ pub mod latest;
 pub mod name;
 pub mod queue;
 
-pub use cleanup::{cleanup_dead_nodes, live_nodes};
+pub use cleanup::{cleanup_dead_nodes, live_nodes, nodes, NodeInfo};
 pub use event::{Listener, Notifier};
 pub use latest::{LatestReader, LatestWriter, MAX_READERS, WRITER_SLOTS};
 pub use name::{source_id, topic_name};
