@@ -38,20 +38,22 @@ fn a_running_sim_is_listed_and_monitored_live() {
     let pid = std::process::id();
     let instance = format!("monitor{pid}");
     let dir = std::env::temp_dir().join(format!("moca-monitor-{pid}"));
-    let mut run = Run(
-        Command::new(MOCA)
-            .args(["sim", "--duration", "30", "--instance", &instance, "--out"])
-            .arg(&dir)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let mut run = Run(Command::new(MOCA)
+        .args(["sim", "--duration", "30", "--instance", &instance, "--out"])
+        .arg(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap());
     let nodes = ["arm", "base", "followme", "planner", "vision", "world"];
     let give_up = Instant::now() + Duration::from_secs(60);
     let ps = loop {
         let (ok, out) = moca(&["ps", "--instance", &instance]);
-        if ok && nodes.iter().all(|n| out.lines().any(|l| l.starts_with(n) && l.contains("alive"))) {
+        if ok
+            && nodes
+                .iter()
+                .all(|n| out.lines().any(|l| l.starts_with(n) && l.contains("alive")))
+        {
             break out;
         }
         assert!(run.0.try_wait().unwrap().is_none(), "the run ended early");
@@ -68,27 +70,38 @@ fn a_running_sim_is_listed_and_monitored_live() {
     let (ok, topics) = moca(&["topics", "--instance", &instance]);
     assert!(ok, "{topics}");
     for t in ["arm/state", "base/odometry", "followme/output", "world/truth"] {
-        let line = topics.lines().find(|l| l.starts_with(t)).unwrap_or_else(|| panic!("{t}: {topics}"));
+        let line = topics
+            .lines()
+            .find(|l| l.starts_with(t))
+            .unwrap_or_else(|| panic!("{t}: {topics}"));
         assert!(line.ends_with("fresh"), "{line}");
     }
 
     let socket = format!("moca-test-{pid}");
     let top = format!("{MOCA} top --instance {instance}");
-    let started = tmux(&socket, &["new-session", "-d", "-s", "top", "-x", "160", "-y", "50", &top]);
+    let started = tmux(
+        &socket,
+        &["new-session", "-d", "-s", "top", "-x", "160", "-y", "50", &top],
+    );
     assert!(started.status.success(), "{}", String::from_utf8_lossy(&started.stderr));
     std::thread::sleep(Duration::from_secs(4));
     let screen = String::from_utf8_lossy(&tmux(&socket, &["capture-pane", "-t", "top", "-p"]).stdout).into_owned();
     assert!(screen.contains("loops (us)") && screen.contains(" topics "), "{screen}");
     for n in ["arm", "base", "world"] {
         assert!(
-            screen.lines().any(|l| l.contains(&format!("│{n} ")) && l.contains("running") && l.contains("1000")),
+            screen
+                .lines()
+                .any(|l| l.contains(&format!("│{n} ")) && l.contains("running") && l.contains("1000")),
             "{n} at 1000 Hz: {screen}"
         );
     }
     let modes = ["visual", "haptic", "grasp", "place", "stopped", "release", "return"];
     let follow = screen.lines().find(|l| l.contains("follow-me")).unwrap_or("");
     assert!(modes.iter().any(|m| follow.contains(m)), "{screen}");
-    assert!(screen.contains("partner (sim truth)") && screen.contains("m from the hand"), "{screen}");
+    assert!(
+        screen.contains("partner (sim truth)") && screen.contains("m from the hand"),
+        "{screen}"
+    );
     // Two captures a second and more apart: it refreshes.
     std::thread::sleep(Duration::from_millis(1500));
     let later = String::from_utf8_lossy(&tmux(&socket, &["capture-pane", "-t", "top", "-p"]).stdout).into_owned();

@@ -126,3 +126,32 @@ fn the_other_scenarios_parse_and_their_new_steps_are_checked() {
         assert!(e.contains("partner.step["), "{file}: {e}");
     }
 }
+
+#[test]
+fn a_walker_is_where_its_script_puts_it() {
+    // A looped square and a path that stops, walked for 40 s.
+    let text = follow_me().replace(
+        "[[walker]]",
+        "[[walker]]\npath = [[0.0, 8.0], [3.0, 8.0], [3.0, 11.0], [0.0, 11.0]]\nspeed = 1.3\nlooped = true\n\n[[walker]]",
+    );
+    let s = Scenario::parse(&text).unwrap();
+    let walkers = s.walker.clone();
+    assert!(walkers.len() >= 2 && walkers[0].looped);
+    let mut world = World::new(s, robot(), 3).unwrap();
+    let dt = 1e-3;
+    for k in 1..=40_000u32 {
+        world.step(dt);
+        if k % 1000 != 0 {
+            continue;
+        }
+        let t = f64::from(k) * dt;
+        for (w, at) in walkers.iter().zip(world.walkers()) {
+            let want = w.position_at(t);
+            // The world loses at most a step's walk at each waypoint it reaches.
+            let waypoints = (w.speed * t / 3.0).ceil() + 1.0;
+            let bound = waypoints * w.speed * dt + 1e-9;
+            let off = (at[0] - want[0]).hypot(at[1] - want[1]);
+            assert!(off <= bound, "t {t}: {at:?} against {want:?} ({off} m, bound {bound})");
+        }
+    }
+}

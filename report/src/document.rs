@@ -664,17 +664,7 @@ pub fn paths_svg(report: &RunReport, scenario: &Scenario) -> String {
     }
     // The toolbox, the start and the end, marked and named.
     let tb = scenario.toolbox.position;
-    let start = scenario.base.initial_pose;
-    let end = scenario
-        .partner
-        .step
-        .iter()
-        .rev()
-        .find_map(|st| match st {
-            PartnerStep::Walk { to, .. } => Some(*to),
-            _ => None,
-        })
-        .unwrap_or(scenario.partner.start);
+    let (start, end) = (scenario.base.initial_pose, scenario.partner_end());
     // Each label on its own side: the toolbox's below left (its stand's label is above), the
     // end's above right.
     for (class, at, shape, label, (dx, dy, anchor)) in [
@@ -815,15 +805,8 @@ pub fn phase_spans(timeline: &[ModeChange], t_end: f64) -> Vec<(char, f64, f64)>
 /// tracked and the mode by name, under the phases A-E.
 pub fn signals_svg(report: &RunReport, followme: &FollowMeConfig, scenario: &Scenario) -> String {
     let trace = &report.trace;
-    let bound = scenario
-        .partner
-        .step
-        .iter()
-        .find_map(|s| match s {
-            PartnerStep::Guide { max_force, .. } => Some(*max_force),
-            _ => None,
-        })
-        .unwrap_or(10.0);
+    // The paper's band where the scenario's partner does not guide.
+    let bound = scenario.guide_max_force().unwrap_or(10.0);
     let modes: Vec<&str> = moca_tasks::followme::FollowMode::ALL.iter().map(|m| m.name()).collect();
     let (width, left, right, top, panel_h, gap) = (1000.0, 120.0, 150.0, 76.0, 100.0, 52.0);
     let t_end = trace.last().map_or(1.0, |t| t.t).max(1e-3);

@@ -12,7 +12,7 @@
 
 use crate::foxglove::{self as fg, colour};
 use crate::record::{SceneSample, RECORD_COLUMNS};
-use moca_hal::sim::world::{skeleton, PartnerStep, Scenario};
+use moca_hal::sim::world::{skeleton, Scenario};
 use moca_model::spatial::Se3;
 use moca_model::Model;
 use moca_tasks::followme::FollowMeConfig;
@@ -285,31 +285,6 @@ fn limbs(k: &[[f64; 3]]) -> Vec<[f64; 3]> {
         .collect()
 }
 
-/// Where a walker of the scenario is `t` s after the start: its path walked at its speed
-/// (looped or stopping at its end), as the world moves it.
-fn walker_at(w: &moca_hal::sim::world::WalkerConfig, t: f64) -> [f64; 2] {
-    let legs: Vec<([f64; 2], [f64; 2])> = w
-        .path
-        .windows(2)
-        .map(|p| (p[0], p[1]))
-        .chain(w.looped.then(|| (w.path[w.path.len() - 1], w.path[0])))
-        .collect();
-    let total: f64 = legs.iter().map(|(a, b)| (b[0] - a[0]).hypot(b[1] - a[1])).sum();
-    let mut d = w.speed * t;
-    if w.looped && total > 0.0 {
-        d %= total;
-    }
-    for (a, b) in &legs {
-        let l = (b[0] - a[0]).hypot(b[1] - a[1]);
-        if d <= l {
-            let f = if l > 0.0 { d / l } else { 0.0 };
-            return [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
-        }
-        d -= l;
-    }
-    *w.path.last().unwrap_or(&[0.0, 0.0])
-}
-
 struct Channels {
     ids: BTreeMap<&'static str, u16>,
     seq: u32,
@@ -401,21 +376,6 @@ pub fn write<W: Write + Seek>(
     }
     add(
         &mut w,
-        "/sim/partner/force_bound",
-        "moca.sim.partner.force_bound",
-        &schema(
-            "/sim/partner/force_bound",
-            &[
-                (
-                    "upper",
-                    n("N, the partner's push bound in guidance (the scenario's max_force)"),
-                ),
-                ("lower", n("N, its negative")),
-            ],
-        ),
-    )?;
-    add(
-        &mut w,
         "/robot_description",
         "std_msgs/String",
         &json!({
@@ -466,14 +426,10 @@ pub fn write<W: Write + Seek>(
         channels.write(&mut w, "/map", t0, &grid(t0, map))?;
     }
 
-    let bound = ctx.scenario.partner.step.iter().find_map(|st| match st {
-        PartnerStep::Guide { max_force, .. } => Some(*max_force),
-        _ => None,
-    });
     let t = col("t")?;
     let (base, odom, q0) = (col("base_x")?, col("odom_x")?, col("q1")?);
     let (partner, tracked, goal) = (col("partner_x")?, col("tracked_x")?, col("goal_x")?);
-    let (tcp, ee_des) = (col("tcp_x")?, col("ee_des_x")?);
+    let (tcp, ee_des, base_ref) = (col("tcp_x")?, col("ee_des_x")?, col("base_ref_x")?);
     let mut data = moca_model::Data::new(ctx.arm);
     let (mut next_tf, mut next_path, mut path_from) = (0u64, PATH_EVERY_NS, 0usize);
     let mut scene = samples.iter().peekable();
@@ -527,14 +483,6 @@ pub fn write<W: Write + Seek>(
                 channels.write(&mut w, "/laser", sns, &laser(sns, scan))?;
             }
         }
-        if let Some(b) = bound.filter(|_| sim_ns.is_multiple_of(PATH_EVERY_NS) || k + 1 == rows.len()) {
-            channels.write(
-                &mut w,
-                "/sim/partner/force_bound",
-                ns,
-                &json!({ "t": fg::num(row[t], 3), "upper": b, "lower": -b }),
-            )?;
-        }
         if sim_ns >= next_path || k + 1 == rows.len() {
             next_path = sim_ns - sim_ns % PATH_EVERY_NS + PATH_EVERY_NS;
             // Every tenth row (100 ms at the default period) from the last segment's end.
@@ -550,6 +498,7 @@ pub fn write<W: Write + Seek>(
             let segment = path_from;
             let entities: Vec<Value> = [
                 ("base", trail(base, 0.01), colour(0.2, 0.4, 0.9, 1.0)),
+                ("base_planned", trail(base_ref, 0.015), colour(0.6, 0.3, 0.8, 1.0)),
                 ("ee", trail(tcp, 0.02), colour(0.1, 0.7, 0.3, 1.0)),
                 ("ee_planned", trail(ee_des, 0.03), colour(0.95, 0.55, 0.1, 1.0)),
             ]
@@ -609,17 +558,7 @@ fn world_scene(ns: u64, ctx: &SceneContext) -> Value {
             "texts": [fg::text([tb[0], tb[1], tb[2] + 0.25], "toolbox", 0.12, label.clone())],
         }),
     ));
-    let start = s.base.initial_pose;
-    let end = s
-        .partner
-        .step
-        .iter()
-        .rev()
-        .find_map(|st| match st {
-            PartnerStep::Walk { to, .. } => Some(*to),
-            _ => None,
-        })
-        .unwrap_or(s.partner.start);
+    let (start, end) = (s.base.initial_pose, s.partner_end());
     for (id, at, c) in [
         ("start", [start[0], start[1]], colour(0.2, 0.8, 0.2, 0.8)),
         ("end", end, colour(0.9, 0.2, 0.6, 0.8)),
@@ -684,7 +623,7 @@ fn people_scene(
     }
     entities.push(fg::entity(ns, "world", "partner_tracked", tracked_prims));
     for (i, wk) in ctx.scenario.walker.iter().enumerate() {
-        let at = walker_at(wk, s.t);
+        let at = wk.position_at(s.t);
         entities.push(fg::entity(
             ns,
             "world",

@@ -152,6 +152,11 @@ named = []
 if layout is not None:
     for panel, config in layout["configById"].items():
         for path in config.get("paths", []):
+            try:
+                float(path["value"])  # a number is a reference line
+                continue
+            except ValueError:
+                pass
             topic, _, field = path["value"].partition(".")
             if field not in fields.get(topic, set()):
                 fail(f"the layout's {panel} plots {path['value']}, which the recording does not have")

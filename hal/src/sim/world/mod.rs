@@ -194,6 +194,11 @@ impl World {
         self.partner.pressing(self.time_ns)
     }
 
+    /// Where each walker is (m).
+    pub fn walkers(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
+        self.walkers.iter().map(|w| w.position)
+    }
+
     /// The ground truth after the last step (header left for its writer).
     pub fn truth(&self) -> &SimTruth {
         &self.truth

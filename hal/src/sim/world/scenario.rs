@@ -215,7 +215,53 @@ pub enum ScenarioError {
     Camera(#[from] crate::sim::camera::SingularCalibration),
 }
 
+impl WalkerConfig {
+    /// Where the walker is `t` s after the start: its path walked at its speed, looped or
+    /// standing at its end, as the world moves it.
+    pub fn position_at(&self, t: f64) -> [f64; 2] {
+        let back = self.looped.then(|| (self.path[self.path.len() - 1], self.path[0]));
+        let legs: Vec<([f64; 2], [f64; 2])> = self.path.windows(2).map(|p| (p[0], p[1])).chain(back).collect();
+        let length = |(a, b): &([f64; 2], [f64; 2])| (b[0] - a[0]).hypot(b[1] - a[1]);
+        let total: f64 = legs.iter().map(length).sum();
+        let mut d = self.speed * t.max(0.0);
+        if self.looped && total > 0.0 {
+            d %= total;
+        }
+        for leg in &legs {
+            let (a, b) = leg;
+            let l = length(leg);
+            if d <= l {
+                let f = if l > 0.0 { d / l } else { 0.0 };
+                return [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])];
+            }
+            d -= l;
+        }
+        self.path[self.path.len() - 1]
+    }
+}
+
 impl Scenario {
+    /// Where the partner's script last walks them (their start if it never walks).
+    pub fn partner_end(&self) -> [f64; 2] {
+        self.partner
+            .step
+            .iter()
+            .rev()
+            .find_map(|st| match st {
+                PartnerStep::Walk { to, .. } => Some(*to),
+                _ => None,
+            })
+            .unwrap_or(self.partner.start)
+    }
+
+    /// The bound of the partner's push in their first guidance (N), if they guide the hand.
+    pub fn guide_max_force(&self) -> Option<f64> {
+        self.partner.step.iter().find_map(|s| match s {
+            PartnerStep::Guide { max_force, .. } => Some(*max_force),
+            _ => None,
+        })
+    }
+
     /// Parses and validates a scenario.
     pub fn parse(text: &str) -> Result<Scenario, ScenarioError> {
         let s: Scenario = toml::from_str(text)?;
