@@ -253,7 +253,9 @@ fn every_robot_node_killed_or_frozen_leaves_the_robot_at_rest_within_its_bounds(
         assert_eq!(o["told"], true, "{o}");
         assert_eq!(o["recording_whole"], true, "{o}");
     }
-    // An actuator's death fails the run; a soft process's is healed by its restart.
+    // An actuator's death fails the run (1); a soft process's is healed by its restart, and the
+    // run ends as its checks say (0, or 2 when one failed: a walker may walk into the robot at
+    // rest).
     let exit = |node: &str, kind: &str| {
         outcomes
             .iter()
@@ -262,9 +264,9 @@ fn every_robot_node_killed_or_frozen_leaves_the_robot_at_rest_within_its_bounds(
             .as_i64()
             .unwrap()
     };
-    assert_ne!(exit("arm", "kill"), 0);
-    assert_ne!(exit("base", "kill"), 0);
-    assert_eq!(exit("vision", "kill"), 0);
-    assert_eq!(exit("planner", "freeze"), 0);
+    assert_eq!(exit("arm", "kill"), 1);
+    assert_eq!(exit("base", "kill"), 1);
+    assert!(matches!(exit("vision", "kill"), 0 | 2));
+    assert!(matches!(exit("planner", "freeze"), 0 | 2));
     let _ = std::fs::remove_dir_all(&dir);
 }

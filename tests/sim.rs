@@ -138,8 +138,11 @@ fn moca_sim_exits_2_when_a_check_fails_and_does_not_judge_a_run_cut_short() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stdout}{stderr}");
     assert!(stdout.contains("not judged") && !stdout.contains("FAILED"), "{stdout}");
+    // Not on a terminal: its progress as lines, while it runs.
+    assert!(stderr.contains("lockstep: t    1.0/2 s"), "{stderr}");
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("The run ended at 2.0 s of the scenario's 180.0 s"), "{md}");
     std::fs::remove_dir_all(&dir).unwrap();

@@ -177,6 +177,13 @@ pub enum McapLogError {
     Mcap(#[from] mcap::McapError),
 }
 
+/// The schema's name of a signal topic: `moca.` and its path, `/moca/base/odometry` ->
+/// `moca.base.odometry`, `/sim/world` -> `moca.sim.world`.
+fn schema_name(topic: &str) -> String {
+    let path = topic.strip_prefix("/moca").unwrap_or(topic);
+    format!("moca{}", path.replace('/', "."))
+}
+
 /// The strict JSON schema of a topic's message: `t` and its fields, all required, no others.
 fn schema(topic: &str, fields: &[(&str, Field)]) -> String {
     let mut props = serde_json::Map::new();
@@ -338,8 +345,8 @@ pub fn write<W: Write + Seek>(
         seq: 0,
     };
     let mut signal_topics = Vec::with_capacity(TOPICS.len());
-    let mut add = |w: &mut mcap::Writer<W>, topic: &'static str, schema_name: &str, schema: &str| {
-        let schema_id = w.add_schema(schema_name, "jsonschema", schema.as_bytes())?;
+    let mut add = |w: &mut mcap::Writer<W>, topic: &'static str, name: &str, schema: &str| {
+        let schema_id = w.add_schema(name, "jsonschema", schema.as_bytes())?;
         let id = w.add_channel(schema_id, topic, "json", &BTreeMap::new())?;
         channels.ids.insert(topic, id);
         Ok::<_, McapLogError>(())
@@ -355,12 +362,7 @@ pub fn write<W: Write + Seek>(
                 }
             })
             .collect::<Result<Vec<_>, _>>()?;
-        add(
-            &mut w,
-            topic,
-            &format!("moca{}", topic.replace('/', ".")),
-            &schema(topic, fields),
-        )?;
+        add(&mut w, topic, &schema_name(topic), &schema(topic, fields))?;
         signal_topics.push((topic, fields, cols));
     }
     for (topic, name, schema) in [
@@ -806,6 +808,8 @@ mod tests {
         for (topic, _) in TOPICS {
             assert_eq!(seen.get(topic), Some(&1), "{topic}");
         }
+        assert_eq!(schema_name("/moca/base/odometry"), "moca.base.odometry");
+        assert_eq!(schema_name("/sim/world"), "moca.sim.world");
         for topic in [
             "/tf",
             "/tf_static",
