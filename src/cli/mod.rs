@@ -13,6 +13,7 @@ mod process;
 mod recording;
 mod ros2;
 mod sim;
+mod suite;
 mod up;
 mod vision;
 
@@ -76,6 +77,9 @@ enum Command {
     Model(model::ModelArgs),
     /// The paper's experiment in simulation (`--lockstep`: one process, virtual clock).
     Sim(sim::SimArgs),
+    /// The follow-me experiment on a suite of worlds times seeds, in lockstep: one table of
+    /// every check of every run; exits 2 when a run fails one.
+    Suite(suite::SuiteArgs),
     /// One node of the graph in this process (world, arm, base, vision, followme, planner).
     Process(process::ProcessArgs),
     /// The fault-injection suite: each robot node's process killed and frozen in turn in the
@@ -164,6 +168,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Up(args) => up::run(args),
         Command::Model(args) => model::run(args),
         Command::Sim(args) => sim::run(args),
+        Command::Suite(args) => suite::run(args),
         Command::Vision(cmd) => vision::run(cmd),
         Command::Recording(cmd) => recording::run(cmd),
         Command::Plan(args) => plan::run(args),

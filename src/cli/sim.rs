@@ -265,7 +265,18 @@ pub fn run(args: SimArgs) -> Result<()> {
     )?;
     write("paths.svg", run_report::paths_svg(&report, &scenario))?;
     write("signals.svg", run_report::signals_svg(&report, &followme, &scenario))?;
-    let json = serde_json::json!({ "run_report": report, "wall_s": wall, "kernel": kernel, "preempt_rt": rt });
+    let checks = run_report::checks(&report, &followme, &scenario);
+    let verdicts: Vec<serde_json::Value> = checks
+        .iter()
+        .map(|c| serde_json::json!({ "what": c.what, "value": c.value, "target": c.target, "verdict": c.verdict.label() }))
+        .collect();
+    let json = serde_json::json!({
+        "run_report": report,
+        "checks": verdicts,
+        "wall_s": wall,
+        "kernel": kernel,
+        "preempt_rt": rt,
+    });
     write("report.json", format!("{json:#}\n"))?;
     println!(
         "{}: {:.1} s simulated in {:.2} s ({:.1}x real time), seed {}, {}",
@@ -276,7 +287,6 @@ pub fn run(args: SimArgs) -> Result<()> {
         report.seed,
         if args.lockstep { "lockstep" } else { "multi-process" }
     );
-    let checks = run_report::checks(&report, &followme, &scenario);
     for c in &checks {
         println!("  {:<52} {:>28}  {}", c.what, c.value, c.verdict.label());
     }
