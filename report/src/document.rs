@@ -417,8 +417,9 @@ pub fn markdown(
             "\n## The base over ROS 2\n\nThe base node drove the world's base through a simulated \
              Robotnik driver over DDS (`geometry_msgs/Twist` in, `nav_msgs/Odometry` out at 100 Hz). \
              The driver took {} twist(s) and refused {} ({} that did not decode; {} peer endpoint(s) \
-             of another type); its watchdog stopped the base {} time(s). Of {} odometry messages, {} \
-             were seen to reach the base.\n\n\
+             of another type); its watchdog stopped the base {} time(s). Of {} odometry messages sent \
+             from the first the base took (before it, DDS had not matched its reader), {} were \
+             seen to reach the base.\n\n\
              | Over DDS (p50 / p99 / max) | |\n|---|---|\n\
              | a twist's delivery, base loop to driver | {} |\n\
              | an odometry message's delivery, driver to base | {} |\n\

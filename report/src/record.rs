@@ -337,7 +337,8 @@ pub struct Ros2Report {
     pub wrong_type_peers: u64,
     /// Times the driver's watchdog stopped the base.
     pub watchdog_stops: u64,
-    /// Odometry messages sent.
+    /// Odometry messages sent from the first the base took (before it, DDS had not matched
+    /// the base's reader).
     pub odometry: u64,
     /// Of those, seen to reach the base.
     pub odometry_seen: u64,

@@ -132,7 +132,8 @@ pub struct DriverCounters {
     pub wrong_type_peers: u64,
     /// Times the watchdog stopped the base.
     pub watchdog_stops: u64,
-    /// Odometry messages sent.
+    /// Odometry messages sent from the first the base took (those before it went out before
+    /// DDS matched the base's reader).
     pub odometry: u64,
     /// Of those, known to have reached the base.
     pub odometry_seen: u64,
@@ -172,6 +173,9 @@ pub struct SimDriver {
     /// Twists taken and not yet reflected in odometry: (taken, commanded), CLOCK_MONOTONIC.
     unreflected: VecDeque<(u64, u64)>,
     sent: VecDeque<Sent>,
+    /// The base has taken an odometry message: from then on its reader is matched, and
+    /// every message sent counts.
+    seen_any: bool,
     /// Kept only when asked for: a driver serving for days keeps nothing.
     round_trips: Option<RoundTrips>,
     _participant: dust_dds::domain::domain_participant::DomainParticipant,
@@ -214,6 +218,7 @@ impl SimDriver {
             counters: DriverCounters::default(),
             unreflected: VecDeque::with_capacity(64),
             sent: VecDeque::with_capacity(REMEMBERED),
+            seen_any: false,
             round_trips: None,
             _participant: participant,
         })
@@ -243,6 +248,11 @@ impl SimDriver {
             return;
         };
         self.sent.drain(..k);
+        if !self.seen_any {
+            // The messages sent before went out before DDS matched the base's reader.
+            self.seen_any = true;
+            self.counters.odometry = self.sent.len() as u64;
+        }
         if let Some(s) = self.sent.pop_front() {
             self.counters.odometry_seen += 1;
             if let Some(r) = &mut self.round_trips {
@@ -324,7 +334,7 @@ impl SimDriver {
     fn send(&mut self, o: &Odometry) {
         let ros_stamp_ns = realtime_now_ns();
         match self.odom.write(ros_odometry(o, ros_stamp_ns), None) {
-            Ok(()) => self.counters.odometry += 1,
+            Ok(()) => self.counters.odometry += u64::from(self.seen_any),
             Err(e) => return tracing::warn!("odometry not sent: {e:?}"),
         }
         let measured = o.header.stamp_ns;
