@@ -37,38 +37,38 @@ def fmt(v):
     raise TypeError(v)
 
 
+def is_tables(v):
+    """Whether `v` is an array of tables."""
+    return isinstance(v, list) and bool(v) and isinstance(v[0], dict)
+
+
 def dump(doc, header):
     """A TOML text of `doc` (scalars, arrays, tables, arrays of tables two deep)."""
-    lines = [f"# {line}" if line else "#" for line in header] + [""]
-    scalars = {k: v for k, v in doc.items() if not isinstance(v, dict) and not (
-        isinstance(v, list) and v and isinstance(v[0], dict))}
-    for k, v in scalars.items():
-        lines.append(f"{k} = {fmt(v)}")
+    lines = [f"# {line}" if line else "#" for line in header]
 
-    def table(path, t):
-        inner = {k: v for k, v in t.items() if not isinstance(v, dict) and not (
-            isinstance(v, list) and v and isinstance(v[0], dict))}
-        lines.append("")
-        lines.append(f"[{path}]")
-        for k, v in inner.items():
-            lines.append(f"{k} = {fmt(v)}")
+    def keys(t):
         for k, v in t.items():
-            if isinstance(v, list) and v and isinstance(v[0], dict):
-                for item in v:
-                    lines.append("")
-                    lines.append(f"[[{path}.{k}]]")
-                    for kk, vv in item.items():
-                        lines.append(f"{kk} = {fmt(vv)}")
+            if not isinstance(v, dict) and not is_tables(v):
+                lines.append(f"{k} = {fmt(v)}")
 
+    def tables(path, items):
+        for item in items:
+            lines.append("")
+            lines.append(f"[[{path}]]")
+            keys(item)
+
+    lines.append("")
+    keys(doc)
     for k, v in doc.items():
         if isinstance(v, dict):
-            table(k, v)
-        elif isinstance(v, list) and v and isinstance(v[0], dict):
-            for item in v:
-                lines.append("")
-                lines.append(f"[[{k}]]")
-                for kk, vv in item.items():
-                    lines.append(f"{kk} = {fmt(vv)}")
+            lines.append("")
+            lines.append(f"[{k}]")
+            keys(v)
+            for kk, vv in v.items():
+                if is_tables(vv):
+                    tables(f"{k}.{kk}", vv)
+        elif is_tables(v):
+            tables(k, v)
     return "\n".join(lines) + "\n"
 
 

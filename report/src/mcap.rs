@@ -45,6 +45,9 @@ const fn n(unit: &'static str) -> Field {
     Field::Number(unit)
 }
 
+/// The field of `/moca/followme/distance`, derived from the recorded hand and partner.
+const HAND_TO_PARTNER: &str = "partner_distance";
+
 /// The robot's signals: each topic, and its fields (recorded columns) with what they are.
 pub const TOPICS: [(&str, &[(&str, Field)]); 12] = [
     (
@@ -150,7 +153,7 @@ pub const TOPICS: [(&str, &[(&str, Field)]); 12] = [
     ),
     (
         "/moca/followme/distance",
-        &[("partner_distance", n("m, end effector to partner, x-y"))],
+        &[(HAND_TO_PARTNER, n("m, end effector to partner, x-y"))],
     ),
 ];
 
@@ -355,10 +358,11 @@ pub fn write<W: Write + Seek>(
         let cols = fields
             .iter()
             .map(|(c, f)| {
-                if *c == "partner_distance" {
-                    Ok((usize::MAX, *f))
+                // The one field that is no column: derived from the hand's and the partner's.
+                if *c == HAND_TO_PARTNER {
+                    Ok((None, *f))
                 } else {
-                    index(topic, c).map(|k| (k, *f))
+                    index(topic, c).map(|k| (Some(k), *f))
                 }
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -442,11 +446,10 @@ pub fn write<W: Write + Seek>(
             let mut msg = serde_json::Map::new();
             msg.insert("t".into(), fg::num(row[t], 3));
             for ((name, _), &(c, field)) in fields.iter().zip(cols) {
-                let v = if c == usize::MAX {
-                    (row[tcp] - row[partner]).hypot(row[tcp + 1] - row[partner + 1])
-                } else {
-                    row[c]
-                };
+                let v = c.map_or_else(
+                    || (row[tcp] - row[partner]).hypot(row[tcp + 1] - row[partner + 1]),
+                    |k| row[k],
+                );
                 msg.insert((*name).into(), value(field, v));
             }
             channels.write(&mut w, topic, ns, &Value::Object(msg))?;
