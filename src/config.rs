@@ -551,7 +551,7 @@ impl MocaConfig {
         let m = &self.base.monitor;
         let t = &self.vision.tracking;
         let p = &self.planning.planner;
-        let checks: [(&str, f64, moca_model::values::Low, f64, &str); 12] = [
+        let checks: [(&str, f64, moca_model::values::Low, f64, &str); 14] = [
             ("base.haptic_margin", self.base.haptic_margin, Closed(0.0), 1.0, "m"),
             ("base.monitor.margin", m.margin, Closed(0.0), 1.0, "m"),
             ("base.monitor.horizon", m.horizon, Closed(0.01), 10.0, "s"),
@@ -567,11 +567,25 @@ impl MocaConfig {
             ),
             ("vision.tracking.lost_after", t.lost_after, Open(0.0), 3600.0, "s"),
             (
-                "vision.tracking.velocity_gain",
-                t.velocity_gain,
-                Closed(0.0),
+                "vision.tracking.gate_sigmas",
+                t.gate_sigmas,
+                Open(0.0),
+                100.0,
+                "standard deviations",
+            ),
+            (
+                "vision.tracking.acceleration_noise",
+                t.acceleration_noise,
+                Open(0.0),
+                100.0,
+                "m^2/s^3",
+            ),
+            (
+                "vision.tracking.appearance_sigma",
+                t.appearance_sigma,
+                Open(0.0),
                 1.0,
-                "a filter gain",
+                "m",
             ),
             ("planning.planner.padding", p.padding, Closed(0.0), 1.0, "m"),
             (

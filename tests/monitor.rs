@@ -95,7 +95,9 @@ fn a_running_sim_is_listed_and_monitored_live() {
             "{n} at 1000 Hz: {screen}"
         );
     }
-    let modes = ["visual", "haptic", "grasp", "place", "stopped", "release", "return"];
+    let modes = [
+        "visual", "haptic", "grasp", "place", "stopped", "release", "return", "search",
+    ];
     let follow = screen.lines().find(|l| l.contains("follow-me")).unwrap_or("");
     assert!(modes.iter().any(|m| follow.contains(m)), "{screen}");
     assert!(

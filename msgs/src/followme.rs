@@ -23,6 +23,13 @@ pub struct HumanPose {
     pub tracking: u32,
     /// People triangulated in the last frame.
     pub people_seen: u32,
+    /// Where the partner stands on the floor (world, m): their track at the stamp, also while
+    /// coasting and, the last known, when lost; NaN with no partner.
+    pub position: [f64; 2],
+    /// The position's standard deviation along its worst axis (m).
+    pub position_sigma: f64,
+    /// When the camera last saw the partner (ns; 0: never).
+    pub seen_ns: u64,
 }
 
 /// The partner-tracking states.

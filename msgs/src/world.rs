@@ -97,7 +97,7 @@ mod tests {
             size_of::<StereoFrame>(),
             h + 2 * 8 * MAX_VIEW_PEOPLE * KEYPOINTS * 3 + 8
         );
-        assert_eq!(size_of::<HumanPose>(), h + 8 * 77 + 16);
+        assert_eq!(size_of::<HumanPose>(), h + 8 * 81 + 16);
         assert_eq!(size_of::<FollowMeMsg>(), h + 8 + 8 * (6 + 2 + 1 + 7 + 7 + 2) + 8);
         assert_eq!(size_of::<FollowMeEvent>(), h + 8 + 8 * 6);
         assert_eq!(size_of::<BezierSegment>(), 8 + 8 * 36);

@@ -26,6 +26,15 @@ pub fn phase_starts(timeline: &[ModeChange]) -> Option<[f64; 3]> {
     Some([timeline[p1].t, timeline[p2].t, timeline[p3].t])
 }
 
+/// "median X m, p95 Y m" of an error's two figures.
+fn median_and_p95(e: [f64; 2]) -> String {
+    if e.iter().all(|v| v.is_finite()) {
+        format!("median {:.3} m, p95 {:.3} m", e[0], e[1])
+    } else {
+        "no estimate to compare".to_string()
+    }
+}
+
 /// A check's verdict.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Verdict {
@@ -439,20 +448,14 @@ pub fn markdown(
     }
     let _ = writeln!(
         s,
-        "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); neck error (in the odometry frame the robot believes, so its drift counts) \
-         against the truth: {}.\n\n## Arm and base\n\n{} law failure(s), {} safety \
+        "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); against the truth, in the odometry frame the robot believes (so its drift counts), \
+         the neck's error when seen: {}; where the partner stands (their track, seen or coasting): {}.\n\n## Arm and base\n\n{} law failure(s), {} safety \
          fault(s) of the arm, {} base cycle(s) past its speed limits; largest push on the hand {:.1} N.",
         report.vision_estimates,
         report.partner_tracked,
         report.partner_switches,
-        if report.neck_error_m.iter().all(|v| v.is_finite()) {
-            format!(
-                "median {:.3} m, p95 {:.3} m",
-                report.neck_error_m[0], report.neck_error_m[1]
-            )
-        } else {
-            "no estimate to compare".to_string()
-        },
+        median_and_p95(report.neck_error_m),
+        median_and_p95(report.position_error_m),
         report.law_failures,
         report.safety_faults,
         report.base_limit_faults,

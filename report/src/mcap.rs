@@ -37,7 +37,9 @@ pub enum Field {
     Name(&'static [&'static str]),
 }
 
-const MODES: &[&str] = &["visual", "haptic", "grasp", "place", "stopped", "release", "return"];
+const MODES: &[&str] = &[
+    "visual", "haptic", "grasp", "place", "stopped", "release", "return", "search",
+];
 const TOOLBOX: &[&str] = &["resting", "in_hand", "on_carriage"];
 const GRIPPER: &[&str] = &["open", "closing", "closed_empty", "holding", "opening"];
 

@@ -119,6 +119,9 @@ pub struct RunReport {
     pub partner_switches: u64,
     /// Median and 95th percentile of the tracked neck's error against the truth (m).
     pub neck_error_m: [f64; 2],
+    /// Median and 95th percentile of the partner's floor position's error against the truth,
+    /// tracked or coasting (m).
+    pub position_error_m: [f64; 2],
     /// Times a goal was turned to face the partner again.
     pub refaces: u64,
     /// The goals sent: when (s), x, y (the end effector's, m).
@@ -524,6 +527,7 @@ pub struct RunObserver {
     partner_id: u32,
     goals_seen: u32,
     neck_errors: Vec<f64>,
+    position_errors: Vec<f64>,
 }
 
 impl RunObserver {
@@ -547,6 +551,7 @@ impl RunObserver {
                 partner_tracked: 0,
                 partner_switches: 0,
                 neck_error_m: [f64::NAN; 2],
+                position_error_m: [f64::NAN; 2],
                 refaces: 0,
                 goals_sent: Vec::new(),
                 plan_failures: 0,
@@ -581,6 +586,7 @@ impl RunObserver {
             partner_id: 0,
             goals_seen: 0,
             neck_errors: Vec::new(),
+            position_errors: Vec::new(),
         }
     }
 
@@ -613,7 +619,9 @@ impl RunObserver {
             }
             r.refaces = u64::from(fm.refaces);
             match fm.mode {
-                FollowMode::Visual => r.min_visual_partner_distance_m = r.min_visual_partner_distance_m.min(distance),
+                FollowMode::Visual | FollowMode::Search => {
+                    r.min_visual_partner_distance_m = r.min_visual_partner_distance_m.min(distance)
+                }
                 FollowMode::Haptic => {
                     r.haptic_impulse_ns += norm3(&o.ee_wrench) * dt;
                     r.haptic_push_impulse_ns += push_n * dt;
@@ -647,7 +655,8 @@ impl RunObserver {
         }
         if est.state == PartnerState::Tracked {
             r.partner_tracked += 1;
-            if let Some(p) = est.position {
+            if est.valid[moca_tasks::vision::NECK] {
+                let p = est.keypoints[moca_tasks::vision::NECK];
                 let neck = moca_hal::sim::world::skeleton(
                     [truth.partner[0], truth.partner[1]],
                     truth.partner[2],
@@ -656,6 +665,10 @@ impl RunObserver {
                 self.neck_errors
                     .push(((p[0] - neck[0]).powi(2) + (p[1] - neck[1]).powi(2) + (p[2] - neck[2]).powi(2)).sqrt());
             }
+        }
+        if let (PartnerState::Tracked | PartnerState::Coasting, Some(p)) = (est.state, est.position) {
+            self.position_errors
+                .push((p[0] - truth.partner[0]).hypot(p[1] - truth.partner[1]));
         }
     }
 
@@ -684,7 +697,7 @@ impl RunObserver {
     /// The plots' signals at this tick.
     pub fn trace(&mut self, o: &Observation) {
         let t = &o.truth;
-        let visual = o.followme.is_some_and(|f| f.mode == FollowMode::Visual);
+        let visual = o.followme.is_some_and(|f| f.mode.follows_plan());
         let seen = tracked(o.estimate);
         self.report.trace.push(TracePoint {
             t: t.sim_time_ns as f64 * 1e-9,
@@ -731,7 +744,7 @@ impl RunObserver {
         put(f64::from(o.mode.code()));
         t.partner.iter().for_each(|v| put(*v));
         put(f64::from(u8::from(tracked(o.estimate).is_some())));
-        let shown = o.estimate.and_then(|e| e.position).unwrap_or([f64::NAN; 3]);
+        let shown = o.estimate.and_then(|e| e.position).unwrap_or([f64::NAN; 2]);
         put(shown[0]);
         put(shown[1]);
         let goal = o.followme.and_then(|f| f.goal);
@@ -773,12 +786,8 @@ impl RunObserver {
         }
         .into();
         r.hits = hits;
-        if !self.neck_errors.is_empty() {
-            self.neck_errors.sort_by(f64::total_cmp);
-            let e = &self.neck_errors;
-            let at = |q: f64| e[((e.len() - 1) as f64 * q).round() as usize];
-            r.neck_error_m = [at(0.5), at(0.95)];
-        }
+        r.neck_error_m = median_and_p95(&mut self.neck_errors);
+        r.position_error_m = median_and_p95(&mut self.position_errors);
         self.report
     }
 }
@@ -811,7 +820,17 @@ fn partner_distance(t: &SimTruth) -> f64 {
     (t.tcp[0] - t.partner[0]).hypot(t.tcp[1] - t.partner[1])
 }
 
+/// The median and the 95th percentile of `e` (NaN when empty).
+fn median_and_p95(e: &mut [f64]) -> [f64; 2] {
+    if e.is_empty() {
+        return [f64::NAN; 2];
+    }
+    e.sort_by(f64::total_cmp);
+    let at = |q: f64| e[((e.len() - 1) as f64 * q).round() as usize];
+    [at(0.5), at(0.95)]
+}
+
 /// The partner's position when seen in the estimate.
-fn tracked(e: Option<HumanEstimate>) -> Option<[f64; 3]> {
+fn tracked(e: Option<HumanEstimate>) -> Option<[f64; 2]> {
     e.filter(|e| e.state == PartnerState::Tracked).and_then(|e| e.position)
 }

@@ -76,7 +76,11 @@ fn open<B: Bus + 'static>(
         n if n == graph::ARM.name => Box::new(Running::new(ArmNode::new(cfg)?, ArmEdge::open(&devices)?)),
         n if n == graph::BASE.name => Box::new(Running::new(BaseNode::new(cfg)?, BaseEdge::open(&devices)?)),
         n if n == graph::VISION.name => {
-            Box::new(Running::new(VisionNode::new(cfg)?, VisionEdge::open(&devices, now_ns)?))
+            let known = crate::nodes::planner::scenario_boxes(&run.scenario);
+            Box::new(Running::new(
+                VisionNode::new(cfg, &known)?,
+                VisionEdge::open(&devices, now_ns)?,
+            ))
         }
         n if n == graph::FOLLOWME.name => Box::new(Running::new(
             FollowMeNode::new(cfg, run.scenario.carriage)?,

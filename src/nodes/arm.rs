@@ -198,7 +198,7 @@ impl Node for ArmNode {
             out.torque = Some(self.controller.safe_command(&state.dq));
             return;
         };
-        let degraded = input.odometry_stale || (mode == FollowMode::Visual && input.planner.is_none());
+        let degraded = input.odometry_stale || (mode.follows_plan() && input.planner.is_none());
         if !degraded {
             self.degraded_hold = None;
         } else if self.degraded_hold.is_none() {
@@ -223,7 +223,7 @@ impl Node for ArmNode {
         // The planner's base reference, carried forward from its stamp at its rate.
         let base_reference = input
             .planner
-            .filter(|p| mode == FollowMode::Visual && p.reference_valid != 0)
+            .filter(|p| mode.follows_plan() && p.reference_valid != 0)
             .map(|p| {
                 let dt = now_ns.saturating_sub(p.header.stamp_ns) as f64 * 1e-9;
                 let (pose, v) = (p.base_pose, p.base_velocity);

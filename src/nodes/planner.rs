@@ -20,6 +20,7 @@ use moca_tasks::planning::costmap::{Box2, Costmap};
 use moca_tasks::planning::obstacles::ObstacleWindow;
 use moca_tasks::planning::replan::ReplanStatus;
 use moca_tasks::planning::task::{known_map, MapTooLarge, PlannerTask, ScanInput};
+use moca_tasks::vision::tracker::PartnerState;
 
 /// What the planner node reads each step.
 #[derive(Debug, Clone, Default)]
@@ -138,6 +139,10 @@ impl Node for PlannerNode {
             return;
         };
         let now = super::seconds(now_ns);
+        if self.steps == 0 {
+            // The first pose is the start posture: the hand's nominal place on the base.
+            self.task.set_nominal_offset(&odometry.pose, &arm.ee_pose);
+        }
         self.steps += 1;
         let mode = FollowMode::from_code(fm.mode).unwrap_or(FollowMode::Haptic);
         if input.visual_begun {
@@ -167,12 +172,10 @@ impl Node for PlannerNode {
             wire::window_to_msg(&self.window, &mut out.window);
             out.new_window = true;
         }
-        if self.steps.is_multiple_of(self.replan_every) {
-            if let (FollowMode::Visual, true) = (mode, fm.has_goal != 0) {
-                let status = self.task.replan(now, &odometry.pose, &ee, &fm.goal, input.partner);
-                if matches!(status, ReplanStatus::Failed(_)) {
-                    self.plan_failures += 1;
-                }
+        if self.steps.is_multiple_of(self.replan_every) && mode.follows_plan() && fm.has_goal != 0 {
+            let status = self.task.replan(now, &odometry.pose, &ee, &fm.goal, input.partner);
+            if matches!(status, ReplanStatus::Failed(_)) {
+                self.plan_failures += 1;
             }
         }
         wire::trajectory_to_msg(self.task.active(), &mut out.trajectory);
@@ -180,7 +183,8 @@ impl Node for PlannerNode {
             *self.sent = *out.trajectory;
             out.new_trajectory = true;
         }
-        let reference = (mode == FollowMode::Visual)
+        let reference = mode
+            .follows_plan()
             .then(|| self.task.base_reference(now, input.partner))
             .flatten();
         out.status = PlannerStatus {
@@ -243,6 +247,7 @@ impl<B: Bus> Edge for PlannerEdge<B> {
             .read_ref(now_ns)
             .fresh()
             .and_then(|s| wire::estimate_of(s.msg))
+            .filter(|e| matches!(e.state, PartnerState::Tracked | PartnerState::Coasting))
             .and_then(|e| e.position)
             .map(|p| [p[0], p[1]]);
         input.new_scan = match self.scan.read_ref(now_ns) {

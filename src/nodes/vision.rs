@@ -2,18 +2,20 @@
 //! order: each frame counts), triangulation, filters and partner tracking
 //! (`moca_tasks::vision`), the partner's pose out at its publishing rate. A partner the
 //! follow-me machine releases is searched for again where it says. It owns the camera; its
-//! calibration is the camera's (`[camera]` of the config). A frame that comes without fresh
-//! odometry cannot be placed in the world and is skipped: the estimate goes stale, and the
-//! follow-me machine takes the partner as lost.
+//! calibration is the camera's (`[camera]` of the config). The base's laser scans (off the
+//! known map's obstacles) keep the people's tracks placed where the camera does not see them.
+//! A frame or a scan that comes without fresh odometry cannot be placed in the world and is
+//! skipped: the estimate goes stale, and the follow-me machine takes the partner as lost.
 
 use super::{devices::Devices, wire, Edge, Node, Read};
 use crate::config::MocaConfig;
 use crate::graph;
 use anyhow::Result;
 use moca_hal::devices::StereoCamera;
-use moca_msgs::{FollowMeMsg, HumanPose, Odometry, StereoFrame, View};
-use moca_runtime::port::{Bus, LatestRead, LatestWrite};
-use moca_tasks::vision::{VisionInput, VisionTask};
+use moca_msgs::{FollowMeMsg, HumanPose, LaserScan, Odometry, StereoFrame, View};
+use moca_runtime::port::{Bus, Input, LatestRead, LatestWrite};
+use moca_tasks::planning::costmap::Box2;
+use moca_tasks::vision::{laser, VisionInput, VisionTask};
 
 /// What the vision node reads each step.
 #[derive(Debug, Clone, Default)]
@@ -26,6 +28,10 @@ pub struct VisionIn {
     pub base_pose: Option<[f64; 3]>,
     /// Where the follow-me machine searches for a lost partner, if it does.
     pub release_near: Option<[f64; 2]>,
+    /// A laser scan ...
+    pub scan: Box<LaserScan>,
+    /// ... when a new one came.
+    pub new_scan: bool,
 }
 
 /// What the vision node decides each step.
@@ -43,6 +49,7 @@ pub struct VisionOut {
 pub struct VisionNode {
     task: VisionTask,
     reacquire_radius: f64,
+    laser_mount: [f64; 3],
     /// Frames skipped as malformed, since start.
     pub malformed: u64,
     /// Frames skipped for want of fresh odometry, since start.
@@ -50,12 +57,13 @@ pub struct VisionNode {
 }
 
 impl VisionNode {
-    /// With `config`'s parameters and its camera's calibration.
-    pub fn new(config: &MocaConfig) -> Result<Self> {
+    /// With `config`'s parameters and its camera's calibration, on a map of `known` obstacles.
+    pub fn new(config: &MocaConfig, known: &[Box2]) -> Result<Self> {
         let c = &config.calibration;
         Ok(Self {
-            task: VisionTask::new(config.vision, c.p_left, c.p_right)?,
+            task: VisionTask::new(config.vision, c.p_left, c.p_right)?.with_known_obstacles(known),
             reacquire_radius: config.followme.reacquire_radius,
+            laser_mount: config.laser.mount,
             malformed: 0,
             unplaced: 0,
         })
@@ -70,6 +78,21 @@ impl Node for VisionNode {
         *out = VisionOut::default();
         if let Some(p) = input.release_near.filter(|p| p.iter().all(|v| v.is_finite())) {
             self.task.release_partner_near(p, self.reacquire_radius);
+        }
+        if let (true, Some(pose), Some(ranges)) = (input.new_scan, input.base_pose, input.scan.valid_ranges()) {
+            let (m, (s, c)) = (self.laser_mount, pose[2].sin_cos());
+            let sensor = [
+                pose[0] + c * m[0] - s * m[1],
+                pose[1] + s * m[0] + c * m[1],
+                pose[2] + m[2],
+            ];
+            let scan = laser::Scan {
+                angle_min: input.scan.angle_min,
+                angle_increment: input.scan.angle_increment,
+                ranges,
+                range_max: input.scan.range_max,
+            };
+            self.task.range(input.scan.header.stamp_ns, &scan, sensor);
         }
         if !input.new_frame {
             return;
@@ -104,6 +127,7 @@ impl Node for VisionNode {
 pub struct VisionEdge<B: Bus> {
     camera: Box<dyn StereoCamera>,
     odometry: B::Reader<Odometry>,
+    scan: B::Reader<LaserScan>,
     followme: B::Reader<FollowMeMsg>,
     human_out: B::Writer<HumanPose>,
     /// Frames the camera could not deliver, since start.
@@ -120,6 +144,7 @@ impl<B: Bus + 'static> VisionEdge<B> {
         Ok(Self {
             camera: devices.camera()?,
             odometry: bus.reader(&graph::ODOMETRY)?,
+            scan: bus.reader(&graph::SCAN)?,
             followme: bus.reader(&graph::FOLLOWME_STATE)?,
             human_out,
             device_errors: 0,
@@ -139,6 +164,13 @@ impl<B: Bus> Edge for VisionEdge<B> {
             .filter(|s| s.msg.release != 0)
             .map(|s| s.msg.release_near);
         input.base_pose = self.odometry.read(now_ns).fresh().map(|s| s.msg.pose);
+        input.new_scan = match self.scan.read_ref(now_ns) {
+            Input::Fresh(s) if s.is_new => {
+                *input.scan = *s.msg;
+                true
+            }
+            _ => false,
+        };
         input.new_frame = self.camera.read_frame(&mut input.frame).unwrap_or_else(|_| {
             self.device_errors += 1;
             false

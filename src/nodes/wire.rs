@@ -44,6 +44,9 @@ pub fn human_pose_of(e: &HumanEstimate) -> msg::HumanPose {
         person_id: e.partner_id,
         tracking: tracking as u32,
         people_seen: e.people_seen as u32,
+        position: e.position.unwrap_or([f64::NAN; 2]),
+        position_sigma: e.position_sigma,
+        seen_ns: e.seen_ns,
         ..msg::HumanPose::default()
     }
 }
@@ -64,14 +67,15 @@ pub fn estimate_of(m: &msg::HumanPose) -> Option<HumanEstimate> {
             return None;
         }
     }
-    const NECK: usize = 1;
     Some(HumanEstimate {
         stamp_ns: m.header.stamp_ns,
         state,
         partner_id: m.person_id,
         keypoints: m.keypoints,
         valid,
-        position: valid[NECK].then_some(m.keypoints[NECK]),
+        position: (state != PartnerState::Searching && m.position.iter().all(|v| v.is_finite())).then_some(m.position),
+        position_sigma: m.position_sigma,
+        seen_ns: m.seen_ns,
         velocity: m.velocity,
         people_seen: m.people_seen as usize,
     })
@@ -151,13 +155,14 @@ mod tests {
             partner_id: 3,
             keypoints: [[0.5; 3]; msg::KEYPOINTS],
             valid: [false; msg::KEYPOINTS],
-            position: None,
+            position: Some([0.4, 0.6]),
+            position_sigma: 0.2,
+            seen_ns: 4,
             velocity: [0.1, -0.2],
             people_seen: 2,
         };
         e.valid[1] = true;
         e.valid[8] = true;
-        e.position = Some(e.keypoints[1]);
         let mut m = human_pose_of(&e);
         m.header.stamp_ns = 5;
         assert_eq!(estimate_of(&m), Some(e));

@@ -264,6 +264,14 @@ fn triangulation_agrees_with_opencv() {
     eprintln!("worst relative difference against OpenCV: exact {worst_exact:.2e}, noisy {worst_noisy:.2e}");
 }
 
+/// People seen at these floor positions, each within 5 cm.
+fn seen(points: &[[f64; 2]]) -> Vec<moca_tasks::vision::tracker::Observation> {
+    points
+        .iter()
+        .map(|p| moca_tasks::vision::tracker::Observation::at(*p, 0.05))
+        .collect()
+}
+
 #[test]
 fn a_lost_partner_is_not_inherited_by_whoever_appears_next() {
     use moca_tasks::vision::tracker::{Tracker, TrackerConfig};
@@ -271,7 +279,7 @@ fn a_lost_partner_is_not_inherited_by_whoever_appears_next() {
     let mut ids = [0u32; 1];
     let step = 40_000_000u64;
     for k in 0..10 {
-        t.update(k * step, &[[4.0, 0.0]], [0.0, 0.0], &mut ids);
+        t.update(k * step, &seen(&[[4.0, 0.0]]), [0.0, 0.0], &mut ids);
     }
     let partner = t.partner_id().unwrap();
     // The partner leaves the view; 3 s later someone appears 1 m from where they were.
@@ -280,7 +288,7 @@ fn a_lost_partner_is_not_inherited_by_whoever_appears_next() {
         state = t.update(k * step, &[], [0.0, 0.0], &mut ids);
     }
     assert_eq!(state, PartnerState::Lost);
-    let state = t.update(85 * step, &[[4.5, 0.8]], [0.0, 0.0], &mut ids);
+    let state = t.update(85 * step, &seen(&[[4.5, 0.8]]), [0.0, 0.0], &mut ids);
     assert_eq!(state, PartnerState::Lost, "still lost: the newcomer is not the partner");
     assert_ne!(ids[0], partner);
     assert_eq!(
@@ -290,7 +298,7 @@ fn a_lost_partner_is_not_inherited_by_whoever_appears_next() {
     );
     t.release_partner();
     for k in 86..90 {
-        t.update(k * step, &[[4.5, 0.8]], [0.0, 0.0], &mut ids);
+        t.update(k * step, &seen(&[[4.5, 0.8]]), [0.0, 0.0], &mut ids);
     }
     assert_eq!(t.partner_id(), Some(ids[0]), "after release, the next confirmed person");
 }
@@ -306,13 +314,13 @@ fn a_partner_released_near_the_hand_is_not_a_far_bystander() {
     // later, with a second bystander closer to the robot than the worker but farther from the
     // hand.
     for k in 0..5 {
-        t.update(k * 40_000_000, &[[3.0, -0.5]], [0.0, 0.0], &mut ids);
+        t.update(k * 40_000_000, &seen(&[[3.0, -0.5]]), [0.0, 0.0], &mut ids);
     }
     assert_eq!(t.partner_id(), None, "nobody within 2 m of the hand yet");
     for k in 5..10 {
         t.update(
             k * 40_000_000,
-            &[[3.0, -0.4], [1.8, 1.9], [0.9, -0.8]],
+            &seen(&[[3.0, -0.4], [1.8, 1.9], [0.9, -0.8]]),
             [0.0, 0.0],
             &mut ids,
         );
@@ -325,10 +333,10 @@ fn a_partner_released_near_the_hand_is_not_a_far_bystander() {
     for k in 10..40 {
         let bystander = [4.5 - 0.1 * (k - 10) as f64, 1.0];
         if k < 30 {
-            t.update(k * 40_000_000, &[bystander], [0.0, 0.0], &mut ids);
+            t.update(k * 40_000_000, &seen(&[bystander]), [0.0, 0.0], &mut ids);
         } else {
             let worker = [2.4 + 0.05 * (k - 30) as f64, 0.4];
-            t.update(k * 40_000_000, &[bystander, worker], [0.0, 0.0], &mut ids);
+            t.update(k * 40_000_000, &seen(&[bystander, worker]), [0.0, 0.0], &mut ids);
         }
     }
     let worker = t.partner_id().and_then(|id| t.track(id)).map(|tr| tr.position);

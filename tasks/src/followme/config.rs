@@ -42,6 +42,15 @@ pub struct FollowMeConfig {
     /// In visual guidance the goal turns to face the partner again when they are this far
     /// (rad) off its heading (the camera sees about +-30 degrees).
     pub reface_angle: f64,
+    /// A partner the camera has not seen for `arrival_unseen` in visual guidance, last placed
+    /// closer than this to the end effector (m, on the floor), has been reached: the camera
+    /// cannot see a worker within about 0.6 m of itself, 0.35 m ahead of the hand. Lost
+    /// farther off, the robot searches.
+    pub arrival_range: f64,
+    /// See `arrival_range` (s): longer than a frame or two the detector drops.
+    pub arrival_unseen: f64,
+    /// How long a search for a lost partner lasts before haptic guidance (s).
+    pub search_timeout: f64,
     /// A lost partner is re-acquired among the people who appear within this distance (m) of
     /// the hand (the worker who stood at it and stepped back into the camera's view) or of
     /// where they were last seen (the worker the camera lost while following them).
@@ -97,6 +106,9 @@ impl Default for FollowMeConfig {
             settle_goal_change: 0.3,
             reface_angle: 0.15,
             reacquire_radius: 1.7,
+            arrival_range: 1.2,
+            arrival_unseen: 0.3,
+            search_timeout: 10.0,
             primitive: PrimitiveConfig::default(),
         }
     }
@@ -138,6 +150,9 @@ impl FollowMeConfig {
         positive("settle_goal_change", self.settle_goal_change)?;
         positive("reface_angle", self.reface_angle)?;
         positive("reacquire_radius", self.reacquire_radius)?;
+        positive("arrival_range", self.arrival_range)?;
+        positive("arrival_unseen", self.arrival_unseen)?;
+        positive("search_timeout", self.search_timeout)?;
         let p = &self.primitive;
         positive("primitive.lift", p.lift)?;
         positive("primitive.release_height", p.release_height)?;

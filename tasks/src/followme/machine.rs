@@ -10,9 +10,17 @@
 //!   stiffness at 0 and the base follows the hand's force through its admittance. The
 //!   machine stays here while the robot moves (the paper's joint-velocity rule) or while the
 //!   partner is not tracked; it goes back to visual guidance only when the partner is tracked
-//!   farther than `delta_human` and the robot is still. Visual guidance needs the planner and
+//!   farther than `delta_human` and the robot is still. A partner the camera stops seeing in
+//!   visual guidance within `arrival_range` of the end effector (for `arrival_unseen`) has
+//!   been reached: the camera cannot see a worker that close to the hand. That is arrival,
+//!   and haptic guidance. Visual guidance needs the planner and
 //!   the vision: one that stopped answering ends it at once (the debounce is for the frames a
 //!   detector drops, not for a vision that is gone), and none begins until both answer.
+//! - **Search** for a partner lost farther off, or placed (by the laser) farther than
+//!   `arrival_range` where the camera does not see them while the robot stands still in
+//!   haptic guidance: the base turns on the spot to face where they are or were last placed
+//!   (the goal the follow-me task sets), for at most `search_timeout`; seen far off, visual
+//!   guidance resumes at once; seen near, or not found, haptic guidance.
 //! - **Manipulation** on the button, from haptic guidance: close the hand; follow a
 //!   trajectory to the carriage with the whole-body weight favouring the arm
 //!   (`eta_B^manip`) and K0 = 0, stopping the arm if the end-effector force exceeds `f_th`;
@@ -32,11 +40,13 @@ pub enum FollowMode {
     Haptic,
     /// The manipulation primitive runs.
     Manipulation(PrimitiveStep),
+    /// Turning to find a partner lost in visual guidance.
+    Search,
 }
 
 impl FollowMode {
     /// Every mode, in the order of their codes.
-    pub const ALL: [FollowMode; 7] = [
+    pub const ALL: [FollowMode; 8] = [
         FollowMode::Visual,
         FollowMode::Haptic,
         FollowMode::Manipulation(PrimitiveStep::Grasp),
@@ -44,10 +54,11 @@ impl FollowMode {
         FollowMode::Manipulation(PrimitiveStep::Stopped),
         FollowMode::Manipulation(PrimitiveStep::Release),
         FollowMode::Manipulation(PrimitiveStep::Return),
+        FollowMode::Search,
     ];
 
     /// The mode as a number (in messages and recordings): 0 visual, 1 haptic, 2-6 the
-    /// primitive's steps (grasp, place, stopped, release, return).
+    /// primitive's steps (grasp, place, stopped, release, return), 7 search.
     pub fn code(self) -> u32 {
         Self::ALL.iter().position(|m| *m == self).unwrap_or(0) as u32
     }
@@ -57,11 +68,19 @@ impl FollowMode {
         Self::ALL.get(code as usize).copied()
     }
 
-    /// The mode's name in reports: visual, haptic, grasp, place, stopped, release, return.
+    /// Whether the base follows the planner's trajectory with the whole-body law (visual
+    /// guidance and the search).
+    pub fn follows_plan(self) -> bool {
+        matches!(self, FollowMode::Visual | FollowMode::Search)
+    }
+
+    /// The mode's name in reports: visual, haptic, grasp, place, stopped, release, return,
+    /// search.
     pub fn name(self) -> &'static str {
         match self {
             FollowMode::Visual => "visual",
             FollowMode::Haptic => "haptic",
+            FollowMode::Search => "search",
             FollowMode::Manipulation(s) => match s {
                 PrimitiveStep::Grasp => "grasp",
                 PrimitiveStep::Place => "place",
@@ -91,8 +110,10 @@ pub enum PrimitiveStep {
 /// One step's input.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FollowMeInput {
-    /// The partner's neck in the world, when tracked in the latest estimate.
-    pub partner: Option<[f64; 3]>,
+    /// Where the partner stands (world, x, y), when tracked or coasting.
+    pub partner: Option<[f64; 2]>,
+    /// How long since the camera last saw the partner (s; 0 when it sees them now).
+    pub partner_unseen: f64,
     /// The end effector's position in the world.
     pub ee_position: [f64; 3],
     /// Arm joint speeds (rad/s).
@@ -120,6 +141,7 @@ impl Default for FollowMeInput {
     fn default() -> Self {
         Self {
             partner: None,
+            partner_unseen: f64::INFINITY,
             ee_position: [0.0; 3],
             joint_speeds: [0.0; 7],
             base_speed: [0.0; 2],
@@ -163,15 +185,19 @@ pub struct FollowMe {
     cfg: FollowMeConfig,
     mode: FollowMode,
     goal: Option<[f64; 3]>,
-    goal_partner: Option<[f64; 3]>,
+    goal_partner: Option<[f64; 2]>,
     button_was: bool,
     missing: u32,
     /// Where the partner has stood since `still_steps` steps ago.
-    still_anchor: Option<[f64; 3]>,
+    still_anchor: Option<[f64; 2]>,
     still_steps: u32,
+    /// Where the partner was last placed.
+    last_partner: Option<[f64; 2]>,
+    /// Steps in the current search.
+    search_steps: u32,
 }
 
-fn xy_distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+fn xy_distance(a: &[f64], b: &[f64]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
@@ -187,7 +213,14 @@ impl FollowMe {
             missing: 0,
             still_anchor: None,
             still_steps: 0,
+            last_partner: None,
+            search_steps: 0,
         }
+    }
+
+    /// Where the partner was last placed (world, x, y): what a search turns toward.
+    pub fn last_partner(&self) -> Option<[f64; 2]> {
+        self.last_partner
     }
 
     /// The current mode.
@@ -202,7 +235,7 @@ impl FollowMe {
 
     /// The visual goal for the partner at `p`, seen from the end effector at `ee`: on the
     /// circle of radius delta_safety around the partner, on the side of the robot.
-    pub fn goal_for(&self, p: &[f64; 3], ee: &[f64; 3]) -> [f64; 3] {
+    pub fn goal_for(&self, p: &[f64; 2], ee: &[f64; 3]) -> [f64; 3] {
         let (dx, dy) = (ee[0] - p[0], ee[1] - p[1]);
         let d = dx.hypot(dy).max(1e-9);
         [
@@ -230,13 +263,25 @@ impl FollowMe {
         };
         // A non-finite input is no partner and no force.
         let partner = input.partner.filter(|p| p.iter().all(|v| v.is_finite()));
-        let far = partner.is_some_and(|p| xy_distance(&p, &input.ee_position) > c.delta_human);
+        // Far enough to follow, and seen (not only predicted) there.
+        let far = partner.is_some_and(|p| xy_distance(&p, &input.ee_position) > c.delta_human)
+            && input.partner_unseen <= c.arrival_unseen;
         let near = partner.is_some_and(|p| xy_distance(&p, &input.ee_position) <= c.delta_human);
         self.missing = if partner.is_some() {
             0
         } else {
             self.missing.saturating_add(1)
         };
+        let lost_far = self
+            .last_partner
+            .is_some_and(|p| xy_distance(&p, &input.ee_position) > c.arrival_range);
+        let arrived = !lost_far && self.last_partner.is_some() && input.partner_unseen > c.arrival_unseen;
+        // Placed far off, but not by the camera: turn to look.
+        let out_of_view = partner.is_some_and(|p| xy_distance(&p, &input.ee_position) > c.arrival_range)
+            && input.partner_unseen > c.arrival_unseen;
+        self.last_partner = partner.or(self.last_partner);
+        let up = input.planner_up && input.vision_up;
+        let search_steps = (c.search_timeout * 100.0).round() as u32;
         match (partner, self.still_anchor) {
             (Some(p), Some(a)) if xy_distance(&p, &a) <= c.settle_radius => {
                 self.still_steps = self.still_steps.saturating_add(1);
@@ -248,17 +293,30 @@ impl FollowMe {
             (None, _) => {}
         }
         self.mode = match self.mode {
-            FollowMode::Visual
-                if near || self.missing > c.loss_debounce_steps || !input.planner_up || !input.vision_up =>
-            {
-                FollowMode::Haptic
+            FollowMode::Visual | FollowMode::Search if near || arrived || !up => FollowMode::Haptic,
+            FollowMode::Visual if self.missing > c.loss_debounce_steps && lost_far => {
+                self.search_steps = 0;
+                out.new_goal = Some(input.ee_position);
+                FollowMode::Search
             }
+            FollowMode::Visual if self.missing > c.loss_debounce_steps => FollowMode::Haptic,
             FollowMode::Visual => FollowMode::Visual,
+            FollowMode::Search if far => FollowMode::Visual,
+            FollowMode::Search if self.search_steps >= search_steps => FollowMode::Haptic,
+            FollowMode::Search => {
+                self.search_steps += 1;
+                FollowMode::Search
+            }
             FollowMode::Haptic if pressed => {
                 out.hand = Some(true);
                 FollowMode::Manipulation(PrimitiveStep::Grasp)
             }
-            FollowMode::Haptic if far && input.planner_up && input.vision_up && self.still(input) => FollowMode::Visual,
+            FollowMode::Haptic if far && up && self.still(input) => FollowMode::Visual,
+            FollowMode::Haptic if out_of_view && up && self.still(input) => {
+                self.search_steps = 0;
+                out.new_goal = Some(input.ee_position);
+                FollowMode::Search
+            }
             FollowMode::Haptic => FollowMode::Haptic,
             FollowMode::Manipulation(step) => match step {
                 PrimitiveStep::Grasp if input.hand_closed => {
@@ -299,6 +357,10 @@ impl FollowMe {
                     }
                 }
             }
+            FollowMode::Search => {
+                out.whole_body = true;
+                self.goal_partner = None;
+            }
             FollowMode::Haptic => {
                 out.hold_pose = true;
                 // A new visual phase starts from a fresh goal.
@@ -329,13 +391,15 @@ mod tests {
             assert_eq!(m.code(), c as u32);
             assert_eq!(FollowMode::from_code(c as u32), Some(*m));
         }
-        assert_eq!(FollowMode::from_code(7), None);
+        assert_eq!(FollowMode::from_code(8), None);
+        assert_eq!(FollowMode::from_code(7), Some(FollowMode::Search));
         assert_eq!(FollowMode::Manipulation(PrimitiveStep::Release).name(), "release");
     }
 
     fn input() -> FollowMeInput {
         FollowMeInput {
             ee_position: [0.5, 0.0, 0.9],
+            partner_unseen: 0.0,
             ..FollowMeInput::default()
         }
     }
@@ -345,7 +409,7 @@ mod tests {
         let mut m = FollowMe::new(FollowMeConfig::default());
         let mut i = input();
         assert_eq!(m.step(&i).mode, FollowMode::Haptic, "nobody tracked: wait");
-        i.partner = Some([4.5, 0.0, 1.5]);
+        i.partner = Some([4.5, 0.0]);
         let out = m.step(&i);
         assert_eq!(out.mode, FollowMode::Visual);
         let g = out.new_goal.unwrap();
@@ -354,12 +418,12 @@ mod tests {
             "0.7 m short of the partner: {g:?}"
         );
         // The partner moves 1 m: no new goal; 1.6 m: a new one.
-        i.partner = Some([5.5, 0.0, 1.5]);
+        i.partner = Some([5.5, 0.0]);
         assert!(m.step(&i).new_goal.is_none());
-        i.partner = Some([6.1, 0.0, 1.5]);
+        i.partner = Some([6.1, 0.0]);
         assert!(m.step(&i).new_goal.is_some());
         // Within delta_human: haptic.
-        i.partner = Some([0.8, 0.2, 1.5]);
+        i.partner = Some([0.8, 0.2]);
         assert_eq!(m.step(&i).mode, FollowMode::Haptic);
     }
 
@@ -367,16 +431,16 @@ mod tests {
     fn haptic_guidance_lasts_while_the_robot_moves_or_nobody_is_tracked() {
         let mut m = FollowMe::new(FollowMeConfig::default());
         let mut i = input();
-        i.partner = Some([3.0, 0.0, 1.5]);
+        i.partner = Some([3.0, 0.0]);
         i.joint_speeds[2] = 0.3;
         assert_eq!(m.step(&i).mode, FollowMode::Haptic, "moving: stay in haptic guidance");
         i.joint_speeds[2] = 0.0;
         i.base_speed = [0.2, 0.0];
         assert_eq!(m.step(&i).mode, FollowMode::Haptic);
         i.base_speed = [0.0; 2];
-        i.partner = Some([f64::NAN, 0.0, 1.5]);
+        i.partner = Some([f64::NAN, 0.0]);
         assert_eq!(m.step(&i).mode, FollowMode::Haptic, "a NaN partner is no partner");
-        i.partner = Some([3.0, 0.0, 1.5]);
+        i.partner = Some([3.0, 0.0]);
         assert_eq!(m.step(&i).mode, FollowMode::Visual, "still and far: follow");
     }
 
@@ -384,15 +448,70 @@ mod tests {
     fn a_dropped_frame_is_not_a_loss_but_a_loss_stops_the_robot() {
         let mut m = FollowMe::new(FollowMeConfig::default());
         let mut i = input();
-        i.partner = Some([3.0, 0.0, 1.5]);
+        i.partner = Some([3.0, 0.0]);
         assert_eq!(m.step(&i).mode, FollowMode::Visual);
         i.partner = None;
         for _ in 0..50 {
             assert_eq!(m.step(&i).mode, FollowMode::Visual, "within the debounce");
         }
-        assert_eq!(m.step(&i).mode, FollowMode::Haptic, "lost: stop");
-        i.partner = Some([3.0, 0.0, 1.5]);
+        let out = m.step(&i);
+        assert_eq!(out.mode, FollowMode::Search, "lost 2.5 m off: look for them");
+        assert_eq!(out.new_goal, Some(i.ee_position), "turning where the hand is");
+        assert_eq!(m.last_partner(), Some([3.0, 0.0]), "toward where they were");
+        i.base_speed = [0.0, 0.3];
+        i.partner = Some([3.0, 1.0]);
+        assert_eq!(
+            m.step(&i).mode,
+            FollowMode::Visual,
+            "found far off while turning: follow"
+        );
+        // Lost again, and not found: haptic guidance after the search's timeout.
+        i.partner = None;
+        let timeout = (FollowMeConfig::default().search_timeout * 100.0) as usize;
+        for _ in 0..=50 + timeout {
+            assert_ne!(m.step(&i).mode, FollowMode::Haptic, "searching");
+        }
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic, "not found: wait for them");
+        i.base_speed = [0.0; 2];
+        i.partner = Some([3.0, 0.0]);
         assert_eq!(m.step(&i).mode, FollowMode::Visual, "found again, robot still: resume");
+    }
+
+    #[test]
+    fn a_partner_placed_out_of_the_cameras_view_is_looked_for_from_haptic_guidance() {
+        let mut m = FollowMe::new(FollowMeConfig::default());
+        let mut i = input();
+        // The laser places them 2 m off; the camera has not seen them for 5 s.
+        i.partner = Some([1.0, -2.0]);
+        i.partner_unseen = 5.0;
+        i.joint_speeds[3] = 0.05;
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic, "the arm still moving: wait");
+        i.joint_speeds[3] = 0.0;
+        let out = m.step(&i);
+        assert_eq!(out.mode, FollowMode::Search, "still: turn to look");
+        assert_eq!(out.new_goal, Some(i.ee_position));
+        i.partner_unseen = 0.05;
+        assert_eq!(m.step(&i).mode, FollowMode::Visual, "in view: follow");
+        // Out of view but close: no search.
+        let mut m = FollowMe::new(FollowMeConfig::default());
+        i.partner = Some([1.2, 0.0]);
+        i.partner_unseen = 5.0;
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic);
+    }
+
+    #[test]
+    fn a_partner_lost_close_to_the_hand_has_been_reached() {
+        let mut m = FollowMe::new(FollowMeConfig::default());
+        let mut i = input();
+        i.partner = Some([3.0, 0.0]);
+        assert_eq!(m.step(&i).mode, FollowMode::Visual);
+        // They walk up toward the hand and leave the camera's view 1 m from it.
+        i.partner = Some([1.5, 0.0]);
+        assert_eq!(m.step(&i).mode, FollowMode::Visual);
+        i.partner_unseen = 0.1;
+        assert_eq!(m.step(&i).mode, FollowMode::Visual, "a frame dropped");
+        i.partner_unseen = 0.4;
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic, "arrived: no search");
     }
 
     #[test]
@@ -403,7 +522,7 @@ mod tests {
         ] {
             let mut m = FollowMe::new(FollowMeConfig::default());
             let mut i = input();
-            i.partner = Some([3.0, 0.0, 1.5]);
+            i.partner = Some([3.0, 0.0]);
             assert_eq!(m.step(&i).mode, FollowMode::Visual);
             down(&mut i, false);
             assert_eq!(m.step(&i).mode, FollowMode::Haptic, "stop, no debounce");

@@ -18,7 +18,7 @@ pub struct ModeTargets<'a> {
 }
 
 /// The law and the target of follow-me `mode` at `now` (s, the trajectories' clock): visual
-/// guidance tracks the planner's trajectory with the whole-body law (holding in the world until
+/// guidance and the search track the planner's trajectory with the whole-body law (holding in the world until
 /// there is one); haptic guidance holds the pose in the base frame with the decoupled law; the
 /// primitive tracks its spline in the base frame while placing and returning, and holds while
 /// grasping, stopped and releasing, with the whole-body law.
@@ -28,7 +28,7 @@ pub fn mode_target(mode: FollowMode, now: f64, targets: &ModeTargets) -> (Contro
             .map(|s| ArmTarget::at(&s.position, &s.velocity, frame))
     };
     match mode {
-        FollowMode::Visual => (
+        FollowMode::Visual | FollowMode::Search => (
             ControlMode::WholeBody,
             along(targets.trajectory, TargetFrame::World).unwrap_or(targets.visual_hold),
         ),

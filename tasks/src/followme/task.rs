@@ -1,6 +1,10 @@
 //! The follow-me task: the state machine of [`super::machine`] and what drives it and is
-//! driven by it, at 100 Hz. The partner comes from the vision's estimate; the goal is turned
-//! to face the partner (and re-faced as they move); the holds are taken on entering a mode;
+//! driven by it, at 100 Hz. The partner is where the vision's track places them, carried on
+//! at their velocity from the frame's time to when the next estimate is due (the estimates'
+//! measured interval; at most `MAX_EXTRAPOLATION` in all): the interaction zone is judged
+//! where the worker will be before the machine can know better, not where they were a frame
+//! and a broadcast ago. The goal is turned to face the partner (and re-faced as they move); a search's goal
+//! is the end effector where it is, turned toward where the partner was last placed; the holds are taken on entering a mode;
 //! the manipulation primitive's splines run in the base frame; visual guidance that ends
 //! brakes the base; a lost partner is searched for again near the hand or where they were
 //! last seen.
@@ -13,6 +17,11 @@ use crate::planning::trajectory::Trajectory;
 use crate::vision::tracker::PartnerState;
 use crate::vision::HumanEstimate;
 use std::f64::consts::{PI, TAU};
+
+/// The longest the partner's position is carried on at their velocity past its frame (s).
+pub const MAX_EXTRAPOLATION: f64 = 0.5;
+/// The weight of one interval in the running estimate of the estimates' interval.
+const PERIOD_GAIN: f64 = 0.1;
 
 /// What the task reads each step.
 #[derive(Debug, Clone, Copy)]
@@ -80,6 +89,10 @@ pub struct FollowMeTask {
     last_seen: Option<[f64; 2]>,
     partner_known: bool,
     search_at_hand: bool,
+    /// The newest estimate's stamp (ns).
+    last_stamp_ns: Option<u64>,
+    /// The running mean of the interval between estimates (s).
+    estimate_period: f64,
 }
 
 impl FollowMeTask {
@@ -102,6 +115,8 @@ impl FollowMeTask {
             last_seen: None,
             partner_known: false,
             search_at_hand: true,
+            last_stamp_ns: None,
+            estimate_period: 0.0,
         }
     }
 
@@ -117,8 +132,14 @@ impl FollowMeTask {
     /// seen.
     pub fn observe(&mut self, estimate: &HumanEstimate) {
         self.partner_known |= estimate.partner_id != 0;
+        let stamp = estimate.stamp_ns;
+        if let Some(last) = self.last_stamp_ns.filter(|l| stamp > *l) {
+            let interval = ((stamp - last) as f64 * 1e-9).min(MAX_EXTRAPOLATION);
+            self.estimate_period += PERIOD_GAIN * (interval - self.estimate_period);
+        }
+        self.last_stamp_ns = Some(self.last_stamp_ns.map_or(stamp, |l| l.max(stamp)));
         if estimate.state == PartnerState::Tracked {
-            self.last_seen = estimate.position.map(|p| [p[0], p[1]]).or(self.last_seen);
+            self.last_seen = estimate.position.or(self.last_seen);
         }
     }
 
@@ -156,14 +177,25 @@ impl FollowMeTask {
         let tracked = input
             .estimate
             .filter(|e| matches!(e.state, PartnerState::Tracked | PartnerState::Coasting))
-            .and_then(|e| e.position);
+            .and_then(|e| {
+                let p = e.position?;
+                let ahead = now - e.stamp_ns as f64 * 1e-9 + self.estimate_period;
+                let dt = ahead.clamp(0.0, MAX_EXTRAPOLATION);
+                Some([p[0] + e.velocity[0] * dt, p[1] + e.velocity[1] * dt])
+            })
+            .filter(|p| p.iter().all(|v| v.is_finite()));
         let primitive_done = self
             .primitive
             .as_ref()
             .and_then(|t| t.sample(now))
             .is_some_and(|s| s.finished);
+        let partner_unseen = match (tracked, input.estimate) {
+            (Some(_), Some(e)) if e.seen_ns > 0 => (now - e.seen_ns as f64 * 1e-9).max(0.0),
+            _ => f64::INFINITY,
+        };
         let fm = self.machine.step(&FollowMeInput {
             partner: tracked,
+            partner_unseen,
             ee_position: [ee[0], ee[1], ee[2]],
             joint_speeds: input.joint_speeds,
             base_speed: input.base_speed,
@@ -178,7 +210,7 @@ impl FollowMeTask {
         let ee_in_base = in_base_frame(&ee, &input.base_pose);
         if fm.mode != self.out.mode {
             step.mode_changed = true;
-            step.entered_visual = fm.mode == FollowMode::Visual;
+            step.entered_visual = fm.mode.follows_plan();
             // Entering a holding mode: hold where the hand is, in the base frame.
             self.hold = ArmTarget::at(&ee_in_base, &[0.0; 6], TargetFrame::Base);
             self.visual_hold = ArmTarget::at(&ee, &[0.0; 6], TargetFrame::World);
@@ -197,12 +229,17 @@ impl FollowMeTask {
         // toward them, the end effector keeping its yaw relative to the base. The position
         // changes only past delta_goal (the machine's rule); the yaw also when the partner has
         // moved out of the middle of the camera's view.
-        let facing = |g: &[f64; 3], p: &[f64; 3]| (p[1] - g[1]).atan2(p[0] - g[0]) + (ee[5] - input.base_pose[2]);
+        let facing = |g: &[f64; 3], p: &[f64; 2]| (p[1] - g[1]).atan2(p[0] - g[0]) + (ee[5] - input.base_pose[2]);
         if let Some(g) = fm.new_goal {
-            let yaw = facing(&g, &tracked.unwrap_or(g));
+            let toward = tracked
+                .or(self.machine.last_partner())
+                .unwrap_or([g[0] + (input.base_pose[2]).cos(), g[1] + (input.base_pose[2]).sin()]);
+            let yaw = facing(&g, &toward);
             self.goal = Some([g[0], g[1], g[2], ee[3], ee[4], yaw]);
             step.new_goal = true;
-        } else if let (FollowMode::Visual, Some(p), Some(g)) = (fm.mode, tracked, self.goal.as_mut()) {
+        } else if let (FollowMode::Visual | FollowMode::Search, Some(p), Some(g)) =
+            (fm.mode, tracked, self.goal.as_mut())
+        {
             let yaw = facing(&[g[0], g[1], g[2]], &p);
             let off = (yaw - g[5] + PI).rem_euclid(TAU) - PI;
             if off.abs() > self.cfg.reface_angle {
@@ -213,7 +250,7 @@ impl FollowMeTask {
         // Where a lost partner will be looked for: at the hand if they went there (the
         // interaction zone, the primitive), else where they were last seen (the camera lost
         // them while following).
-        if self.out.mode == FollowMode::Visual && fm.mode == FollowMode::Haptic {
+        if self.out.mode.follows_plan() && fm.mode == FollowMode::Haptic {
             // Visual guidance ended: the robot stops where it is before the partner guides it.
             step.brake = true;
             self.search_at_hand = self
@@ -228,7 +265,7 @@ impl FollowMeTask {
         let searching = input
             .estimate
             .is_some_and(|e| matches!(e.state, PartnerState::Lost | PartnerState::Searching));
-        if fm.mode == FollowMode::Haptic && self.partner_known && searching {
+        if matches!(fm.mode, FollowMode::Haptic | FollowMode::Search) && self.partner_known && searching {
             step.release_near = Some(match (self.search_at_hand, self.last_seen) {
                 (false, Some(p)) => p,
                 _ => [ee[0], ee[1]],

@@ -35,6 +35,10 @@ pub struct PlanningConfig {
     /// The known map covers its obstacles and the places the robot and the partner go with
     /// this margin (m).
     pub map_margin: f64,
+    /// Each replan moves the hand's planned reach from the base's centre back toward its
+    /// nominal one (at the start) at this speed at most (m/s): the whole-body law's tracking
+    /// errors do not pile up into a hand that drifts toward the base.
+    pub offset_restore_speed: f64,
 }
 
 impl Default for PlanningConfig {
@@ -49,6 +53,7 @@ impl Default for PlanningConfig {
             costmap_period: 0.1,
             max_facing_turn: 1.2,
             map_margin: 3.0,
+            offset_restore_speed: 0.1,
         }
     }
 }
@@ -75,6 +80,7 @@ impl PlanningConfig {
         positive("replan_period", self.replan_period)?;
         positive("costmap_period", self.costmap_period)?;
         positive("max_facing_turn", self.max_facing_turn)?;
+        positive("offset_restore_speed", self.offset_restore_speed)?;
         positive("costmap.resolution", self.costmap.resolution)?;
         if !(self.map_margin.is_finite() && self.map_margin >= 0.0) {
             return Err(PlanningConfigError {
@@ -148,6 +154,8 @@ pub struct PlannerTask {
     replanner: Replanner,
     laser_mount: [f64; 3],
     delta_human: f64,
+    /// The hand's nominal place on the base (x, y in the base frame, m): its reach is kept.
+    nominal_offset: Option<[f64; 2]>,
 }
 
 impl PlannerTask {
@@ -161,7 +169,15 @@ impl PlannerTask {
             replanner,
             laser_mount,
             delta_human,
+            nominal_offset: None,
         }
+    }
+
+    /// The hand's nominal place on the base: the end effector at `ee` on a base at `base_pose`
+    /// (the start posture).
+    pub fn set_nominal_offset(&mut self, base_pose: &[f64; 3], ee: &Pose6) {
+        let t = relative(base_pose, ee).translation;
+        self.nominal_offset = Some([t.x, t.y]);
     }
 
     /// The costmap.
@@ -215,7 +231,7 @@ impl PlannerTask {
     /// follow-me `mode` with the partner at `partner`: their zone is no place to drive into while
     /// following them (in haptic guidance they stand at the hand, guiding it).
     pub fn update_map(&mut self, now_ns: u64, mode: FollowMode, partner: Option<[f64; 2]>) {
-        let following = mode == FollowMode::Visual;
+        let following = mode.follows_plan();
         self.map
             .set_keep_out(partner.filter(|_| following).map(|p| (p, self.delta_human)));
         self.map.update(now_ns);
@@ -230,7 +246,20 @@ impl PlannerTask {
         goal: &Pose6,
         partner: Option<[f64; 2]>,
     ) -> ReplanStatus {
-        let rel = relative(base_pose, ee);
+        let mut rel = relative(base_pose, ee);
+        if let Some(nominal) = self.nominal_offset {
+            // The hand's reach from the base's centre back toward the nominal one; its bearing
+            // stays (the base turns to face the partner and the arm's first joint takes up the
+            // difference).
+            let t = &mut rel.translation;
+            let reach = t.x.hypot(t.y);
+            let step = self.cfg.offset_restore_speed * self.cfg.replan_period;
+            let target = reach + (nominal[0].hypot(nominal[1]) - reach).clamp(-step, step);
+            if reach > 1e-6 {
+                t.x *= target / reach;
+                t.y *= target / reach;
+            }
+        }
         self.replanner.step(&ReplanInput {
             now,
             base_pose: *base_pose,

@@ -7,25 +7,54 @@
 //! averaging) and dropped if its reprojection error exceeds the consistency threshold, so a
 //! left/right mismatch never updates the pose; the people go to the world frame with the
 //! base's pose at capture and to the tracker, which keeps the partner's identity; the
-//! partner's keypoints pass a per-keypoint median filter. The neck (keypoint 1) is the human
-//! position. Every `1 / publish_hz` the task emits an estimate with the stamp of the newest
-//! frame used and a valid flag per keypoint. Malformed input is a skipped frame counted by
-//! reason, never a panic.
+//! partner's keypoints pass a per-keypoint median filter.
+//!
+//! Where a person stands is their body's axis on the floor, from every torso keypoint seen
+//! (the neck, the hips' centre, the midpoints of the shoulders and of the hips: a standing
+//! person's are above one another), so the worker stays placed when the neck leaves the top
+//! of the image; with no torso keypoint, the mean of what was seen. Its covariance is the
+//! stereo error's: along the line of sight it grows with the square of the range, at the
+//! pixel noise the task measures from the two views' disagreement. The partner's position is
+//! their track's (a Kalman filter), predicted through short gaps.
+//!
+//! Every `1 / publish_hz` the task emits an estimate with the stamp of the newest frame used
+//! and a valid flag per keypoint. Malformed input is a skipped frame counted by reason, never
+//! a panic.
 
+pub mod laser;
 pub mod median;
 pub mod tracker;
 pub mod triangulate;
 
+use crate::planning::costmap::Box2;
 use median::MedianWindow;
 use nalgebra::Vector3;
 use serde::Deserialize;
-use tracker::{PartnerState, Tracker, TrackerConfig};
-use triangulate::{reprojection_error, triangulate_averaged, validate, Projection, ProjectionError};
+use tracker::{Observation, PartnerState, Tracker, TrackerConfig};
+use triangulate::{
+    reprojection_error, reprojection_sq, triangulate_averaged, validate, Projection, ProjectionError, StereoGeometry,
+};
 
 /// BODY_25 keypoints.
 pub const KEYPOINTS: usize = 25;
-/// The neck, the human position.
+/// The neck.
 pub const NECK: usize = 1;
+/// The keypoints on a standing person's axis: neck, mid-hip.
+const AXIS: [usize; 2] = [1, 8];
+/// Pairs whose midpoint is on the axis: the shoulders, the hips.
+const AXIS_PAIRS: [(usize, usize); 2] = [(2, 5), (9, 12)];
+/// How far a standing person's torso keypoints stray from their axis on the floor (m, one
+/// standard deviation: a lean, a turned torso).
+const AXIS_SIGMA: f64 = 0.05;
+/// How far the mean of any keypoints strays from the axis (m; arms and legs swing).
+const BODY_SIGMA: f64 = 0.2;
+/// Keypoints whose errors count as independent at most when averaged (a detector's errors on
+/// one person correlate).
+const INDEPENDENT_KEYPOINTS: f64 = 4.0;
+/// Shoulder widths are measured only where the depth error is below this (m).
+const WIDTH_DEPTH_SIGMA: f64 = 0.03;
+/// The weight of one keypoint in the running estimate of the pixel noise.
+const NOISE_GAIN: f64 = 0.002;
 /// People per view at most.
 pub const MAX_PEOPLE: usize = 8;
 
@@ -49,6 +78,9 @@ pub struct VisionConfig {
     pub median_window: usize,
     /// Output rate (Hz).
     pub publish_hz: f64,
+    /// The keypoints' pixel noise (px, one standard deviation per coordinate) until the task
+    /// has measured it from the two views' disagreement.
+    pub pixel_noise: f64,
     /// The tracker.
     pub tracking: TrackerConfig,
 }
@@ -62,6 +94,7 @@ impl Default for VisionConfig {
             min_common_keypoints: 4,
             median_window: 5,
             publish_hz: 10.0,
+            pixel_noise: 1.0,
             tracking: TrackerConfig::default(),
         }
     }
@@ -106,8 +139,13 @@ pub struct HumanEstimate {
     pub keypoints: [[f64; 3]; KEYPOINTS],
     /// Which keypoints are valid.
     pub valid: [bool; KEYPOINTS],
-    /// The neck (the human position), when valid.
-    pub position: Option<[f64; 3]>,
+    /// Where the partner stands on the floor (world, m): their track at `stamp_ns`, also
+    /// while coasting and, the last known, when lost.
+    pub position: Option<[f64; 2]>,
+    /// The position's standard deviation along its worst axis (m).
+    pub position_sigma: f64,
+    /// When the camera last saw the partner (ns; 0: never).
+    pub seen_ns: u64,
     /// Floor velocity of the partner's track (m/s).
     pub velocity: [f64; 2],
     /// People triangulated in the last frame.
@@ -140,6 +178,9 @@ pub struct VisionTask {
     cfg: VisionConfig,
     p_left: Projection,
     p_right: Projection,
+    geometry: StereoGeometry,
+    /// The running estimate of the pixel noise's variance (px^2).
+    noise_var: f64,
     tracker: Tracker,
     filters: [MedianWindow; KEYPOINTS],
     filtered_partner: Option<u32>,
@@ -147,6 +188,8 @@ pub struct VisionTask {
     publish_period_ns: u64,
     latest: Option<HumanEstimate>,
     skips: SkipCounts,
+    /// The known map's obstacles: the laser's returns on them are not people.
+    known: Vec<Box2>,
 }
 
 fn finite_person(p: &Skeleton2d) -> bool {
@@ -177,7 +220,19 @@ impl VisionTask {
         if !(cfg.publish_hz.is_finite() && cfg.publish_hz > 0.0) {
             return range("publish_hz", "must be > 0");
         }
+        if !(cfg.pixel_noise.is_finite() && cfg.pixel_noise > 0.0) {
+            return range("pixel_noise", "must be > 0 px");
+        }
+        if let Err((key, reason)) = cfg.tracking.validate() {
+            return range(key, reason);
+        }
+        let geometry = StereoGeometry::of(&p_left, &p_right).ok_or(VisionError::Projection {
+            view: "right",
+            error: ProjectionError::Singular,
+        })?;
         Ok(Self {
+            geometry,
+            noise_var: cfg.pixel_noise * cfg.pixel_noise,
             tracker: Tracker::new(cfg.tracking),
             filters: [MedianWindow::new(cfg.median_window); KEYPOINTS],
             filtered_partner: None,
@@ -185,15 +240,39 @@ impl VisionTask {
             publish_period_ns: (1e9 / cfg.publish_hz).round() as u64,
             latest: None,
             skips: SkipCounts::default(),
+            known: Vec::new(),
             cfg,
             p_left,
             p_right,
         })
     }
 
+    /// With the known map's obstacles (the laser's returns on them are not people).
+    pub fn with_known_obstacles(mut self, boxes: &[Box2]) -> Self {
+        self.known = boxes.to_vec();
+        self
+    }
+
+    /// One laser scan at `stamp_ns` from a laser at `sensor` (x, y, yaw in the world): the
+    /// people in it keep their tracks placed where the camera does not see them.
+    pub fn range(&mut self, stamp_ns: u64, scan: &laser::Scan, sensor: [f64; 3]) {
+        if !sensor.iter().all(|v| v.is_finite()) {
+            self.skips.non_finite += 1;
+            return;
+        }
+        let mut people = [Observation::at([0.0; 2], 0.0); MAX_PEOPLE * 2];
+        let n = laser::people_in_scan(scan, sensor, &self.known, &mut people);
+        self.tracker.update_ranged(stamp_ns, &people[..n]);
+    }
+
     /// What was skipped so far.
     pub fn skips(&self) -> SkipCounts {
         self.skips
+    }
+
+    /// The pixel noise measured so far (px, one standard deviation per coordinate).
+    pub fn pixel_noise(&self) -> f64 {
+        self.noise_var.sqrt()
     }
 
     /// The tracker (for reports and tests).
@@ -240,10 +319,63 @@ impl VisionTask {
                 self.skips.inconsistent_keypoints += 1;
                 continue;
             }
+            let sq = reprojection_sq(&self.p_left, &self.p_right, &x, a, b);
+            self.noise_var += NOISE_GAIN * (sq - self.noise_var);
             out[k] = Some(x);
             n += 1;
         }
         n
+    }
+
+    /// The floor observation of a person triangulated at `points` (base frame) on a base at
+    /// `pose`: the mean of their axis points, with the stereo error's covariance in the world.
+    fn observe(&self, points: &[Option<Vector3<f64>>; KEYPOINTS], pose: &[f64; 3]) -> Option<Observation> {
+        let axis = AXIS.iter().filter_map(|&k| points[k]).chain(
+            AXIS_PAIRS
+                .iter()
+                .filter_map(|&(a, b)| Some((points[a]? + points[b]?) * 0.5)),
+        );
+        let (sum, n) = axis.fold((Vector3::zeros(), 0.0), |(s, n), x| (s + x, n + 1.0));
+        let (sum, n, body) = if n > 0.0 {
+            (sum, n, AXIS_SIGMA)
+        } else {
+            let (s, n) = points
+                .iter()
+                .flatten()
+                .fold((Vector3::zeros(), 0.0), |(s, n), x| (s + x, n + 1.0));
+            (s, n, BODY_SIGMA)
+        };
+        if n == 0.0 {
+            return None;
+        }
+        let mean = sum / n;
+        // The line of sight on the floor, in the base frame, then the world.
+        let sight = mean - self.geometry.centre;
+        let range = sight.norm();
+        let (along, across) = self.geometry.point_sigmas(range, self.pixel_noise());
+        let independent = n.min(INDEPENDENT_KEYPOINTS);
+        let (va, vc) = (
+            along * along / independent + body * body,
+            across * across / independent + body * body,
+        );
+        let (s, c) = pose[2].sin_cos();
+        let bearing = sight.y.atan2(sight.x);
+        let (us, uc) = bearing.sin_cos();
+        let u = [c * uc - s * us, s * uc + c * us];
+        let covariance = [
+            [va * u[0] * u[0] + vc * u[1] * u[1], (va - vc) * u[0] * u[1]],
+            [(va - vc) * u[0] * u[1], va * u[1] * u[1] + vc * u[0] * u[0]],
+        ];
+        let width_ok = along < WIDTH_DEPTH_SIGMA;
+        Some(Observation {
+            position: [pose[0] + c * mean.x - s * mean.y, pose[1] + s * mean.x + c * mean.y],
+            covariance,
+            height: points[NECK].map(|x| x.z),
+            shoulder_width: match (points[2], points[5]) {
+                (Some(a), Some(b)) if width_ok => Some((a - b).norm()),
+                _ => None,
+            },
+        })
     }
 
     /// One frame; returns the estimate when one is due (every `1 / publish_hz`).
@@ -298,7 +430,7 @@ impl VisionTask {
         costs.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
         let (mut used_l, mut used_r) = ([false; MAX_PEOPLE], [false; MAX_PEOPLE]);
         let mut people = [[None; KEYPOINTS]; MAX_PEOPLE];
-        let mut floor = [[0.0; 2]; MAX_PEOPLE];
+        let mut floor = [Observation::at([0.0; 2], 0.0); MAX_PEOPLE];
         let mut np = 0;
         let (s, c) = input.base_pose[2].sin_cos();
         let to_world = |x: &Vector3<f64>| {
@@ -318,23 +450,11 @@ impl VisionTask {
             if self.triangulate_pair(&input.left[i], &input.right[j], &mut points) < self.cfg.min_common_keypoints {
                 continue;
             }
-            let mut world = [None; KEYPOINTS];
-            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
-            for k in 0..KEYPOINTS {
-                if let Some(x) = &points[k] {
-                    let w = to_world(x);
-                    world[k] = Some(w);
-                    sx += w[0];
-                    sy += w[1];
-                    n += 1.0;
-                }
-            }
-            // The floor position: the neck's, else the mean of what was seen.
-            floor[np] = match world[NECK] {
-                Some(w) => [w[0], w[1]],
-                None => [sx / n, sy / n],
+            let Some(observation) = self.observe(&points, &input.base_pose) else {
+                continue;
             };
-            people[np] = world;
+            floor[np] = observation;
+            people[np] = points.map(|x| x.as_ref().map(to_world));
             np += 1;
         }
         self.skips.unpaired += (nl - used_l[..nl].iter().filter(|u| **u).count()) as u64
@@ -358,13 +478,18 @@ impl VisionTask {
         for (k, f) in self.filters.iter_mut().enumerate() {
             f.push(seen.and_then(|p| people[p][k]));
         }
+        let placed = self.tracker.partner_at(input.stamp_ns);
         let mut estimate = HumanEstimate {
             stamp_ns: input.stamp_ns,
             state,
             partner_id: partner.unwrap_or(0),
             keypoints: [[0.0; 3]; KEYPOINTS],
             valid: [false; KEYPOINTS],
-            position: None,
+            position: placed.map(|(p, _)| p),
+            position_sigma: placed.map_or(f64::NAN, |(_, c)| worst_sigma(&c)),
+            seen_ns: partner
+                .and_then(|id| self.tracker.track(id))
+                .map_or(0, |t| t.last_seen_ns),
             velocity: partner
                 .and_then(|id| self.tracker.track(id))
                 .map_or([0.0; 2], |t| t.velocity),
@@ -376,9 +501,6 @@ impl VisionTask {
                 estimate.valid[k] = true;
             }
         }
-        if estimate.valid[NECK] {
-            estimate.position = Some(estimate.keypoints[NECK]);
-        }
         self.latest = Some(estimate);
         let due = *self.next_publish_ns.get_or_insert(input.stamp_ns);
         if input.stamp_ns >= due {
@@ -388,4 +510,11 @@ impl VisionTask {
         }
         None
     }
+}
+
+/// The standard deviation along the worst axis of a 2x2 covariance.
+fn worst_sigma(c: &[[f64; 2]; 2]) -> f64 {
+    let (a, b, d) = (c[0][0], c[0][1], c[1][1]);
+    let mean = (a + d) / 2.0;
+    (mean + ((a - d) / 2.0).hypot(b)).max(0.0).sqrt()
 }

@@ -143,6 +143,60 @@ fn solve<const N: usize>(l: &[[f64; N]; N], b: &[f64; N]) -> [f64; N] {
     y
 }
 
+/// The sum of the squared reprojection errors (px^2) of `x` against `a` and `b`: for a
+/// rectified pair its mean over many points is the pixel noise's variance (the rows disagree
+/// by the two views' noise; the point splits the difference).
+pub fn reprojection_sq(p1: &Projection, p2: &Projection, x: &Vector3<f64>, a: (f64, f64), b: (f64, f64)) -> f64 {
+    match (project(p1, x), project(p2, x)) {
+        (Some(pa), Some(pb)) => {
+            (pa.0 - a.0).powi(2) + (pa.1 - a.1).powi(2) + (pb.0 - b.0).powi(2) + (pb.1 - b.1).powi(2)
+        }
+        _ => f64::INFINITY,
+    }
+}
+
+/// What a stereo pair's triangulation error depends on: the left camera's optical centre,
+/// its focal length and the baseline.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StereoGeometry {
+    /// The left camera's optical centre in the frame the projections map from (m).
+    pub centre: Vector3<f64>,
+    /// The left camera's horizontal focal length (px).
+    pub focal_px: f64,
+    /// The distance between the two optical centres (m).
+    pub baseline: f64,
+}
+
+impl StereoGeometry {
+    /// Of a validated pair; `None` when the optical centres coincide.
+    pub fn of(p1: &Projection, p2: &Projection) -> Option<Self> {
+        let centre = |p: &Projection| {
+            let m = Matrix3::from_fn(|r, c| p[r][c]);
+            Some(m.try_inverse()? * -Vector3::new(p[0][3], p[1][3], p[2][3]))
+        };
+        let (c1, c2) = (centre(p1)?, centre(p2)?);
+        // M M^T = K K^T for M = K R, scaled so that its last entry is 1: f_x^2 + c_x^2 (no skew).
+        let m = Matrix3::from_fn(|r, c| p1[r][c]);
+        let mmt = m * m.transpose();
+        let scale = mmt[(2, 2)];
+        let focal_px = (mmt[(0, 0)] / scale - (mmt[(0, 2)] / scale).powi(2)).sqrt();
+        let baseline = (c2 - c1).norm();
+        (baseline > 0.0 && focal_px.is_finite() && focal_px > 0.0).then_some(Self {
+            centre: c1,
+            focal_px,
+            baseline,
+        })
+    }
+
+    /// The standard deviations (m) of a point triangulated at `range` (m, from the left
+    /// camera) with pixel noise `sigma_px` in every coordinate: along the line of sight
+    /// (the disparity's error, `range^2 sqrt(2) sigma / (f b)`) and across it.
+    pub fn point_sigmas(&self, range: f64, sigma_px: f64) -> (f64, f64) {
+        let along = range * range * std::f64::consts::SQRT_2 * sigma_px / (self.focal_px * self.baseline);
+        (along, range * sigma_px / self.focal_px)
+    }
+}
+
 /// The larger of the two reprojection errors (px) of `x` against `a` and `b`.
 pub fn reprojection_error(p1: &Projection, p2: &Projection, x: &Vector3<f64>, a: (f64, f64), b: (f64, f64)) -> f64 {
     match (project(p1, x), project(p2, x)) {

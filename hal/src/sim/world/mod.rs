@@ -79,6 +79,8 @@ pub fn skeleton(position: [f64; 2], heading: f64, height: f64) -> Skeleton3d {
 struct Walker {
     cfg: WalkerConfig,
     position: [f64; 2],
+    /// The way it walks (rad).
+    heading: f64,
     next: usize,
     done: bool,
 }
@@ -98,6 +100,9 @@ pub struct WorldRobot {
     /// The laser's mount on the base (x, y, yaw).
     pub laser_mount: [f64; 3],
 }
+
+/// A walker does not step closer than this to the robot's footprint (m).
+pub const YIELD_GAP: f64 = 0.1;
 
 /// Clearances are measured every this many steps (they cost a footprint against every
 /// obstacle).
@@ -138,6 +143,7 @@ impl World {
             .iter()
             .map(|w| Walker {
                 position: w.path[0],
+                heading: (w.path[1][1] - w.path[0][1]).atan2(w.path[1][0] - w.path[0][0]),
                 next: 1,
                 done: false,
                 cfg: w.clone(),
@@ -239,7 +245,11 @@ impl World {
         [x + c * k[0] - s * k[1], y + s * k[0] + c * k[1], k[2]]
     }
 
+    /// Walks the walkers along their paths. A walker yields to the robot as people do: it does
+    /// not take a step that brings its body within `YIELD_GAP` of the base's footprint; it waits
+    /// until the way is clear. The robot that drives into a walker still hits them.
     fn step_walkers(&mut self, dt: f64) {
+        let footprint = self.base.footprint();
         for w in &mut self.walkers {
             if w.done {
                 continue;
@@ -247,6 +257,15 @@ impl World {
             let to = w.cfg.path[w.next];
             let (dx, dy) = (to[0] - w.position[0], to[1] - w.position[1]);
             let d = dx.hypot(dy);
+            let step = (w.cfg.speed * dt).min(d) / d.max(1e-12);
+            let next = [w.position[0] + dx * step, w.position[1] + dy * step];
+            let gap = |p: [f64; 2]| footprint.distance(p) - BODY_RADIUS;
+            if gap(next) < YIELD_GAP && gap(next) < gap(w.position) {
+                continue;
+            }
+            if d > 1e-9 {
+                w.heading = dy.atan2(dx);
+            }
             if d <= w.cfg.speed * dt {
                 w.position = to;
                 w.next += 1;
@@ -304,7 +323,7 @@ impl World {
             radius: BODY_RADIUS,
         });
         for w in &self.walkers {
-            self.people.push(skeleton(w.position, 0.0, 1.75));
+            self.people.push(skeleton(w.position, w.heading, w.cfg.height));
             self.circles.push(Circle {
                 center: w.position,
                 radius: BODY_RADIUS,

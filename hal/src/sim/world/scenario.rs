@@ -61,6 +61,9 @@ pub struct WalkerConfig {
     /// Back to the first waypoint after the last.
     #[serde(default)]
     pub looped: bool,
+    /// Body height (m); the skeleton scales with it.
+    #[serde(default = "default_height")]
+    pub height: f64,
 }
 
 /// The partner and their script.
@@ -438,6 +441,7 @@ impl Scenario {
                     &format!("= {} waypoint(s): must be at least 2", w.path.len()),
                 );
             }
+            within(&format!("walker[{i}].height"), w.height, Open(1.0), 2.5, "m")?;
         }
         within("partner.height", self.partner.height, Open(1.0), 2.5, "m")?;
         for (i, step) in self.partner.step.iter().enumerate() {
