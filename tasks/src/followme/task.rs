@@ -86,7 +86,7 @@ pub struct FollowMeTask {
     start_posture: Pose6,
     hold: ArmTarget,
     visual_hold: ArmTarget,
-    last_seen: Option<[f64; 2]>,
+    last_placed: Option<[f64; 2]>,
     partner_known: bool,
     search_at_hand: bool,
     /// The newest estimate's stamp (ns).
@@ -112,7 +112,7 @@ impl FollowMeTask {
             start_posture: [0.0; 6],
             hold,
             visual_hold: hold,
-            last_seen: None,
+            last_placed: None,
             partner_known: false,
             search_at_hand: true,
             last_stamp_ns: None,
@@ -138,8 +138,8 @@ impl FollowMeTask {
             self.estimate_period += PERIOD_GAIN * (interval - self.estimate_period);
         }
         self.last_stamp_ns = Some(self.last_stamp_ns.map_or(stamp, |l| l.max(stamp)));
-        if estimate.state == PartnerState::Tracked {
-            self.last_seen = estimate.position.or(self.last_seen);
+        if matches!(estimate.state, PartnerState::Tracked | PartnerState::Coasting) {
+            self.last_placed = estimate.position.or(self.last_placed);
         }
     }
 
@@ -248,13 +248,13 @@ impl FollowMeTask {
             }
         }
         // Where a lost partner will be looked for: at the hand if they went there (the
-        // interaction zone, the primitive), else where they were last seen (the camera lost
-        // them while following).
+        // interaction zone, the primitive), else where they were last placed (the camera and
+        // the laser lost them while following; the search turns toward there).
         if self.out.mode.follows_plan() && fm.mode == FollowMode::Haptic {
             // Visual guidance ended: the robot stops where it is before the partner guides it.
             step.brake = true;
             self.search_at_hand = self
-                .last_seen
+                .last_placed
                 .is_none_or(|p| (p[0] - ee[0]).hypot(p[1] - ee[1]) <= self.cfg.delta_human + 0.3);
         } else if matches!(fm.mode, FollowMode::Manipulation(_)) {
             self.search_at_hand = true;
@@ -266,10 +266,11 @@ impl FollowMeTask {
             .estimate
             .is_some_and(|e| matches!(e.state, PartnerState::Lost | PartnerState::Searching));
         if matches!(fm.mode, FollowMode::Haptic | FollowMode::Search) && self.partner_known && searching {
-            step.release_near = Some(match (self.search_at_hand, self.last_seen) {
-                (false, Some(p)) => p,
-                _ => [ee[0], ee[1]],
-            });
+            let last_placed = match fm.mode {
+                FollowMode::Search => self.machine.last_partner(),
+                _ => self.last_placed.filter(|_| !self.search_at_hand),
+            };
+            step.release_near = Some(last_placed.unwrap_or([ee[0], ee[1]]));
         }
         self.out = fm;
         step

@@ -1,6 +1,7 @@
 //! People in a laser scan, for the tracker to follow them where the camera does not see: runs
-//! of consecutive returns each within `CLUSTER_GAP` of the last, as wide as a person's body or
-//! legs, off the known map's obstacles. A run is placed at the mean of its points pushed
+//! of consecutive returns off the known map's obstacles' surfaces, each within `CLUSTER_GAP`
+//! of the last, as wide as a person's body or legs, whose centre is not on a known obstacle
+//! (what the drift of the odometry leaves of a wall). A run is placed at the mean of its points pushed
 //! back by half its width along the beam (the laser sees a body's front), with the
 //! uncertainty of where on a body of that width the centre lies.
 
@@ -19,6 +20,9 @@ pub const MIN_RETURNS: usize = 3;
 /// the laser's noise, a little odometry drift; a person's centre stands a body's radius, about
 /// 0.2 m, off any surface).
 pub const MAP_MARGIN: f64 = 0.1;
+/// A return within this of a known obstacle is that obstacle's, and splits the run it is in
+/// (a person standing against a stand) (m).
+pub const SURFACE_MARGIN: f64 = 0.05;
 /// The observation's standard deviation (m).
 pub const SIGMA: f64 = 0.1;
 
@@ -41,16 +45,24 @@ impl Scan<'_> {
         let r = *self.ranges.get(i)?;
         (r.is_finite() && r > 0.0 && r < self.range_max).then_some(r)
     }
+
+    /// Where beam `i` returned from a laser at `sensor` (world), unless on a `known` box.
+    fn point(&self, i: usize, sensor: [f64; 3], known: &[Box2]) -> Option<[f64; 2]> {
+        let r = self.range(i)?;
+        let a = sensor[2] + self.angle_min + self.angle_increment * i as f64;
+        let p = [sensor[0] + r * a.cos(), sensor[1] + r * a.sin()];
+        (!near_known(p, known, SURFACE_MARGIN)).then_some(p)
+    }
 }
 
-fn near_known(p: [f64; 2], known: &[Box2]) -> bool {
+fn near_known(p: [f64; 2], known: &[Box2], margin: f64) -> bool {
     known.iter().any(|b| {
         let (s, c) = b.yaw.sin_cos();
         let (dx, dy) = (p[0] - b.center[0], p[1] - b.center[1]);
         let (x, y) = (c * dx + s * dy, -s * dx + c * dy);
         let ex = (x.abs() - b.size[0] / 2.0).max(0.0);
         let ey = (y.abs() - b.size[1] / 2.0).max(0.0);
-        ex.hypot(ey) < MAP_MARGIN
+        ex.hypot(ey) < margin
     })
 }
 
@@ -58,23 +70,17 @@ fn near_known(p: [f64; 2], known: &[Box2]) -> bool {
 /// `out`; returns how many (at most `out.len()`). A run is a person when it is as wide as a
 /// person (a wall is wider) and its centre is not near a box of `known`.
 pub fn people_in_scan(scan: &Scan, sensor: [f64; 3], known: &[Box2], out: &mut [Observation]) -> usize {
-    let point = |i: usize, r: f64| {
-        let a = sensor[2] + scan.angle_min + scan.angle_increment * i as f64;
-        [sensor[0] + r * a.cos(), sensor[1] + r * a.sin()]
-    };
     let beams = scan.ranges.len();
     let mut n = 0;
     let mut i = 0;
     while i < beams && n < out.len() {
-        let Some(r0) = scan.range(i) else {
+        let Some(first) = scan.point(i, sensor, known) else {
             i += 1;
             continue;
         };
-        let first = point(i, r0);
         let (mut sum, mut last) = (first, first);
         let mut j = i + 1;
-        while let Some(r) = scan.range(j) {
-            let p = point(j, r);
+        while let Some(p) = scan.point(j, sensor, known) {
             if (p[0] - last[0]).hypot(p[1] - last[1]) > CLUSTER_GAP {
                 break;
             }
@@ -89,7 +95,7 @@ pub fn people_in_scan(scan: &Scan, sensor: [f64; 3], known: &[Box2], out: &mut [
             let (dx, dy) = (mean[0] - sensor[0], mean[1] - sensor[1]);
             let d = dx.hypot(dy).max(1e-9);
             let centre = [mean[0] + dx / d * width / 2.0, mean[1] + dy / d * width / 2.0];
-            if !near_known(centre, known) {
+            if !near_known(centre, known, MAP_MARGIN) {
                 out[n] = Observation::at(centre, SIGMA);
                 n += 1;
             }

@@ -33,6 +33,12 @@ pub const REAPPEAR_NS: u64 = 500_000_000;
 const APPEARANCE_FRAMES: f64 = 50.0;
 /// Appearance samples before an appearance counts.
 const APPEARANCE_MIN: f64 = 3.0;
+/// The laser updates a track only with a person this close to its prediction (m), whatever
+/// the track's uncertainty: it keeps a person placed, but cannot tell who a person is, so it
+/// does not take a track to someone across the room once its uncertainty has grown.
+pub const LASER_MAX_GATE: f64 = 1.5;
+/// Laser runs closer together than this may be one person (two legs) (m).
+const ONE_PERSON: f64 = 0.5;
 
 /// The tracker's parameters (`[vision.tracking]`); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -504,8 +510,9 @@ impl Tracker {
 
     /// One laser scan's people at `now_ns` (world): each goes to the confirmed track it is
     /// nearest (Mahalanobis, within the gate), which keeps its place where the camera does not
-    /// see it; a lost partner takes none. The laser starts no track and chooses no partner:
-    /// it cannot tell a person's appearance.
+    /// see it. Its gate is at most `LASER_MAX_GATE` wide; a lost partner, and a track with two
+    /// people (runs farther apart than a person's legs) in its gate, take none. The laser starts no track and chooses no partner: it
+    /// cannot tell a person's appearance.
     pub fn update_ranged(&mut self, now_ns: u64, observations: &[Observation]) {
         let q = self.cfg.acceleration_noise;
         let lost_ns = (self.cfg.lost_after * 1e9) as u64;
@@ -522,16 +529,27 @@ impl Tracker {
             }
             let (x, p) = t.predict(now_ns, q);
             predicted[ti] = Some((x, p));
+            let first = count;
             for (oi, o) in observations.iter().take(n).enumerate() {
                 let nu = Vector2::new(o.position[0] - x[0], o.position[1] - x[1]);
                 let Some(s_inv) = (h() * p * h().transpose() + matrix2(&o.covariance)).try_inverse() else {
                     continue;
                 };
                 let d2 = (nu.transpose() * s_inv * nu)[0];
-                if d2 <= gate2 && count < pairs.len() {
+                if d2 <= gate2 && nu.norm() <= LASER_MAX_GATE && count < pairs.len() {
                     pairs[count] = (d2, ti, oi);
                     count += 1;
                 }
+            }
+            let in_gate = &pairs[first..count];
+            let apart = |a: usize, b: usize| {
+                let (p, q) = (observations[a].position, observations[b].position);
+                (p[0] - q[0]).hypot(p[1] - q[1]) > ONE_PERSON
+            };
+            if in_gate.iter().any(|a| in_gate.iter().any(|b| apart(a.2, b.2))) {
+                // Two people where this one may be (not one person's two legs): the laser
+                // cannot tell which.
+                count = first;
             }
         }
         let pairs = &mut pairs[..count];
