@@ -143,7 +143,7 @@ const CONFIG_BOUNDS: &[(&str, f64, f64)] = &[
     ("base.haptic_margin", 0.0, 1.0),
     ("base.monitor.horizon", 0.01, 10.0),
     ("vision.tracking.max_speed", 0.01, 10.0),
-    ("vision.tracking.velocity_gain", 0.0, 1.0),
+    ("base.monitor.margin", 0.0, 1.0),
     ("base.haptic.mass[0]", 0.1, 1e4),
 ];
 

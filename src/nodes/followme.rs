@@ -100,7 +100,7 @@ impl Node for FollowMeNode {
         out.hand = None;
         out.new_primitive = false;
         // The machine waits for the arm: its first pose is the first hold.
-        let (Some(arm), Some(state), Some(odometry)) = (input.arm, input.arm_state, input.odometry) else {
+        let (Some(arm), Some(_), Some(odometry)) = (input.arm, input.arm_state, input.odometry) else {
             return;
         };
         if !self.started {
@@ -125,7 +125,6 @@ impl Node for FollowMeNode {
             estimate: self.estimate,
             ee: arm.ee_pose,
             ee_force: (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(),
-            joint_speeds: state.dq,
             base_pose: odometry.pose,
             base_speed: [t[0].hypot(t[1]), t[2]],
             button: input.button,

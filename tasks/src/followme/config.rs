@@ -22,8 +22,8 @@ pub struct FollowMeConfig {
     pub eta_base_locomotion: f64,
     /// Arm weight.
     pub eta_arm: f64,
-    /// The robot is still when every joint is slower than this (rad/s) ...
-    pub still_joint_speed: f64,
+    /// The robot is still when the hand is slower than this (m/s) ...
+    pub still_hand_speed: f64,
     /// ... and the base slower than this (m/s, rad/s).
     pub still_base_speed: f64,
     /// In visual guidance, the partner must be missing for this many steps (100 Hz) in a row
@@ -98,7 +98,7 @@ impl Default for FollowMeConfig {
             eta_base_manipulation: 8f64.sqrt(),
             eta_base_locomotion: 1.0,
             eta_arm: 1.0,
-            still_joint_speed: 0.02,
+            still_hand_speed: 0.02,
             still_base_speed: 0.02,
             loss_debounce_steps: 50,
             settle_radius: 0.1,
@@ -144,7 +144,7 @@ impl FollowMeConfig {
         positive("eta_base_manipulation", self.eta_base_manipulation)?;
         positive("eta_base_locomotion", self.eta_base_locomotion)?;
         positive("eta_arm", self.eta_arm)?;
-        positive("still_joint_speed", self.still_joint_speed)?;
+        positive("still_hand_speed", self.still_hand_speed)?;
         positive("still_base_speed", self.still_base_speed)?;
         positive("settle_radius", self.settle_radius)?;
         positive("settle_goal_change", self.settle_goal_change)?;

@@ -8,7 +8,8 @@
 //!   Whole-body control with the locomotion weight `eta_B^loc`.
 //! - **Haptic guidance** otherwise: the arm holds its pose (in the base frame) with the z
 //!   stiffness at 0 and the base follows the hand's force through its admittance. The
-//!   machine stays here while the robot moves (the paper's joint-velocity rule) or while the
+//!   machine stays here while the robot moves (the paper's joint-velocity rule, judged on the
+//!   hand and the base: an arm settling in place after the primitive is still) or while the
 //!   partner is not tracked; it goes back to visual guidance only when the partner is tracked
 //!   farther than `delta_human` and the robot is still. A partner the camera stops seeing in
 //!   visual guidance within `arrival_range` of the end effector (for `arrival_unseen`) has
@@ -116,8 +117,8 @@ pub struct FollowMeInput {
     pub partner_unseen: f64,
     /// The end effector's position in the world.
     pub ee_position: [f64; 3],
-    /// Arm joint speeds (rad/s).
-    pub joint_speeds: [f64; 7],
+    /// The end effector's speed (m/s).
+    pub hand_speed: f64,
     /// Base speed: planar (m/s) and yaw rate (rad/s).
     pub base_speed: [f64; 2],
     /// The end-effector button.
@@ -143,7 +144,7 @@ impl Default for FollowMeInput {
             partner: None,
             partner_unseen: f64::INFINITY,
             ee_position: [0.0; 3],
-            joint_speeds: [0.0; 7],
+            hand_speed: 0.0,
             base_speed: [0.0; 2],
             button: false,
             hand_closed: false,
@@ -229,7 +230,7 @@ impl FollowMe {
     }
 
     fn still(&self, input: &FollowMeInput) -> bool {
-        input.joint_speeds.iter().all(|v| v.abs() < self.cfg.still_joint_speed)
+        input.hand_speed < self.cfg.still_hand_speed
             && input.base_speed.iter().all(|v| v.abs() < self.cfg.still_base_speed)
     }
 
@@ -432,9 +433,9 @@ mod tests {
         let mut m = FollowMe::new(FollowMeConfig::default());
         let mut i = input();
         i.partner = Some([3.0, 0.0]);
-        i.joint_speeds[2] = 0.3;
+        i.hand_speed = 0.3;
         assert_eq!(m.step(&i).mode, FollowMode::Haptic, "moving: stay in haptic guidance");
-        i.joint_speeds[2] = 0.0;
+        i.hand_speed = 0.0;
         i.base_speed = [0.2, 0.0];
         assert_eq!(m.step(&i).mode, FollowMode::Haptic);
         i.base_speed = [0.0; 2];
@@ -484,9 +485,9 @@ mod tests {
         // The laser places them 2 m off; the camera has not seen them for 5 s.
         i.partner = Some([1.0, -2.0]);
         i.partner_unseen = 5.0;
-        i.joint_speeds[3] = 0.05;
+        i.hand_speed = 0.05;
         assert_eq!(m.step(&i).mode, FollowMode::Haptic, "the arm still moving: wait");
-        i.joint_speeds[3] = 0.0;
+        i.hand_speed = 0.0;
         let out = m.step(&i);
         assert_eq!(out.mode, FollowMode::Search, "still: turn to look");
         assert_eq!(out.new_goal, Some(i.ee_position));

@@ -34,8 +34,6 @@ pub struct FollowMeTaskInput {
     pub ee: Pose6,
     /// The norm of the estimated end-effector force (N).
     pub ee_force: f64,
-    /// The arm's joint speeds (rad/s).
-    pub joint_speeds: [f64; 7],
     /// The base's pose (odometry: x, y, yaw).
     pub base_pose: [f64; 3],
     /// The base's planar speed and yaw rate (m/s, rad/s).
@@ -91,6 +89,8 @@ pub struct FollowMeTask {
     search_at_hand: bool,
     /// The newest estimate's stamp (ns).
     last_stamp_ns: Option<u64>,
+    /// The end effector's position at the last step, and when (s).
+    last_ee: Option<(f64, [f64; 3])>,
     /// The running mean of the interval between estimates (s).
     estimate_period: f64,
 }
@@ -116,6 +116,7 @@ impl FollowMeTask {
             partner_known: false,
             search_at_hand: true,
             last_stamp_ns: None,
+            last_ee: None,
             estimate_period: 0.0,
         }
     }
@@ -189,6 +190,14 @@ impl FollowMeTask {
             .as_ref()
             .and_then(|t| t.sample(now))
             .is_some_and(|s| s.finished);
+        let position = [ee[0], ee[1], ee[2]];
+        let hand_speed = match self.last_ee.replace((now, position)) {
+            Some((t, p)) if now > t => {
+                ((position[0] - p[0]).powi(2) + (position[1] - p[1]).powi(2) + (position[2] - p[2]).powi(2)).sqrt()
+                    / (now - t)
+            }
+            _ => f64::INFINITY,
+        };
         let partner_unseen = match (tracked, input.estimate) {
             (Some(_), Some(e)) if e.seen_ns > 0 => (now - e.seen_ns as f64 * 1e-9).max(0.0),
             _ => f64::INFINITY,
@@ -197,7 +206,7 @@ impl FollowMeTask {
             partner: tracked,
             partner_unseen,
             ee_position: [ee[0], ee[1], ee[2]],
-            joint_speeds: input.joint_speeds,
+            hand_speed,
             base_speed: input.base_speed,
             button: input.button,
             hand_closed: input.hand_closed,

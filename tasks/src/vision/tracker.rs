@@ -16,9 +16,9 @@
 //! [`Tracker::release_partner`] (the follow-me machine's decision) starts a new search, which
 //! prefers the track whose appearance matches the partner's.
 //!
-//! The laser's people ([`Tracker::update_ranged`]) update the confirmed tracks too: the
-//! partner keeps their place out of the camera's view (the laser sees 270 degrees), coasting
-//! by the camera's account but not lost while the laser has them.
+//! The laser's people ([`Tracker::update_ranged`]) update the tracks too: the partner keeps
+//! their place out of the camera's view (the laser sees 270 degrees), coasting by the
+//! camera's account but not lost while the laser has them.
 
 use nalgebra::{Matrix2, Matrix2x4, Matrix4, Vector2, Vector4};
 use serde::Deserialize;
@@ -39,6 +39,9 @@ const APPEARANCE_MIN: f64 = 3.0;
 pub const LASER_MAX_GATE: f64 = 1.5;
 /// Laser runs closer together than this may be one person (two legs) (m).
 const ONE_PERSON: f64 = 0.5;
+/// A track the laser alone has becomes a partner only once it has walked this far from where
+/// it appeared (m): people walk, furniture does not.
+const LASER_WALKED: f64 = 0.3;
 
 /// The tracker's parameters (`[vision.tracking]`); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -198,6 +201,8 @@ pub struct Track {
     pub last_ranged_ns: u64,
     /// Times the camera saw them.
     pub hits: u32,
+    /// Times the laser ranged them.
+    pub ranged_hits: u32,
     /// Where it appeared: where it was first seen, or seen again after `REAPPEAR_NS` unseen
     /// (world, m).
     pub appeared: [f64; 2],
@@ -424,31 +429,8 @@ impl Tracker {
             if obs_used[oi] || !o.position.iter().all(|v| v.is_finite()) {
                 continue;
             }
-            if let Some(slot) = self.tracks.iter_mut().find(|t| t.is_none()) {
-                let mut covariance = Matrix4::zeros();
-                covariance
-                    .fixed_view_mut::<2, 2>(0, 0)
-                    .copy_from(&matrix2(&o.covariance));
-                let v2 = self.cfg.max_speed * self.cfg.max_speed / 4.0;
-                covariance[(2, 2)] = v2;
-                covariance[(3, 3)] = v2;
-                let mut appearance = Appearance::default();
-                appearance.height.push(o.height);
-                appearance.shoulder_width.push(o.shoulder_width);
-                *slot = Some(Track {
-                    id: self.next_id,
-                    position: o.position,
-                    velocity: [0.0; 2],
-                    covariance,
-                    updated_ns: now_ns,
-                    last_seen_ns: now_ns,
-                    last_ranged_ns: 0,
-                    hits: 1,
-                    appeared: o.position,
-                    appearance,
-                });
-                assigned[oi] = self.next_id;
-                self.next_id += 1;
+            if let Some(id) = self.start_track(o, now_ns, true) {
+                assigned[oi] = id;
             }
         }
         // Drop stale tracks (the partner's is kept while lost: its identity is reported).
@@ -475,6 +457,38 @@ impl Tracker {
                 }
             }
         }
+    }
+
+    /// A new track at `o`, seen by the camera or the laser at `now_ns`, at rest with a walking
+    /// person's speed as its velocity's uncertainty; `None` when every slot is taken.
+    fn start_track(&mut self, o: &Observation, now_ns: u64, camera: bool) -> Option<u32> {
+        let slot = self.tracks.iter_mut().find(|t| t.is_none())?;
+        let mut covariance = Matrix4::zeros();
+        covariance
+            .fixed_view_mut::<2, 2>(0, 0)
+            .copy_from(&matrix2(&o.covariance));
+        let v2 = self.cfg.max_speed * self.cfg.max_speed / 4.0;
+        covariance[(2, 2)] = v2;
+        covariance[(3, 3)] = v2;
+        let mut appearance = Appearance::default();
+        appearance.height.push(o.height);
+        appearance.shoulder_width.push(o.shoulder_width);
+        let id = self.next_id;
+        *slot = Some(Track {
+            id,
+            position: o.position,
+            velocity: [0.0; 2],
+            covariance,
+            updated_ns: now_ns,
+            last_seen_ns: if camera { now_ns } else { 0 },
+            last_ranged_ns: if camera { 0 } else { now_ns },
+            hits: u32::from(camera),
+            ranged_hits: u32::from(!camera),
+            appeared: o.position,
+            appearance,
+        });
+        self.next_id += 1;
+        Some(id)
     }
 
     /// A partner among the confirmed tracks seen now. A first partner: the closest to the
@@ -511,8 +525,10 @@ impl Tracker {
     /// One laser scan's people at `now_ns` (world): each goes to the confirmed track it is
     /// nearest (Mahalanobis, within the gate), which keeps its place where the camera does not
     /// see it. Its gate is at most `LASER_MAX_GATE` wide; a lost partner, and a track with two
-    /// people (runs farther apart than a person's legs) in its gate, take none. The laser starts no track and chooses no partner: it
-    /// cannot tell a person's appearance.
+    /// people (runs farther apart than a person's legs) in its gate, take none. The laser
+    /// cannot tell a person's appearance: it starts tracks and chooses a partner only when the
+    /// partner is looked for near a point ([`Tracker::release_partner_near`]), among the people
+    /// who appear there and walk.
     pub fn update_ranged(&mut self, now_ns: u64, observations: &[Observation]) {
         let q = self.cfg.acceleration_noise;
         let lost_ns = (self.cfg.lost_after * 1e9) as u64;
@@ -524,7 +540,7 @@ impl Tracker {
         for (ti, t) in self.tracks.iter().enumerate() {
             let Some(t) = t else { continue };
             let lost = now_ns.saturating_sub(t.sensed_ns()) > lost_ns;
-            if t.hits < self.cfg.confirm_hits || (lost && Some(t.id) == self.partner) {
+            if lost && Some(t.id) == self.partner {
                 continue;
             }
             let (x, p) = t.predict(now_ns, q);
@@ -566,8 +582,32 @@ impl Tracker {
                 track_used[ti] = true;
                 obs_used[oi] = true;
                 t.last_ranged_ns = now_ns;
+                t.ranged_hits += 1;
             }
         }
+        // Re-acquiring near a point (the worker who stepped back from the hand out of the
+        // camera's view): the laser's new people there start tracks, and one that has walked
+        // (furniture does not) may become the partner.
+        let Some(center) = self.acquire_center.filter(|_| self.partner.is_none()) else {
+            return;
+        };
+        for (oi, o) in observations.iter().take(n).enumerate() {
+            let near = (o.position[0] - center[0]).hypot(o.position[1] - center[1]) <= self.acquire_radius;
+            let laser_born = self.tracks.iter().flatten().filter(|t| t.hits == 0).count();
+            if !obs_used[oi] && near && laser_born < MAX_TRACKS / 2 {
+                self.start_track(o, now_ns, false);
+            }
+        }
+        let walked = |t: &Track| (t.position[0] - t.appeared[0]).hypot(t.position[1] - t.appeared[1]) >= LASER_WALKED;
+        let distance = |t: &Track| (t.appeared[0] - center[0]).hypot(t.appeared[1] - center[1]);
+        self.partner = self
+            .tracks
+            .iter()
+            .flatten()
+            .filter(|t| t.ranged_hits >= self.cfg.confirm_hits && t.last_ranged_ns == now_ns && walked(t))
+            .filter(|t| distance(t) <= self.acquire_radius)
+            .min_by(|a, b| distance(a).total_cmp(&distance(b)))
+            .map(|t| t.id);
     }
 
     /// Forgets the partner (the follow-me machine starts a new search).
@@ -673,6 +713,26 @@ mod tests {
             state = t.update(k * FRAME_NS, &[], [0.0, 0.0], &mut ids);
         }
         assert_eq!(state, PartnerState::Lost);
+    }
+
+    #[test]
+    fn released_at_the_hand_the_laser_finds_the_worker_who_walks_off_not_a_stand() {
+        let mut t = Tracker::new(TrackerConfig::default());
+        let mut ids = [0; 1];
+        t.release_partner_near([2.0, 0.0], 1.7);
+        // A still blob 0.5 m from the hand (an unmapped stand), and the worker walking off
+        // from beside the hand at 0.6 m/s; the camera sees neither.
+        for k in 0..40u64 {
+            let worker = [2.3, -0.3 - 0.6 * k as f64 * 0.04];
+            t.update_ranged(
+                k * FRAME_NS,
+                &[Observation::at([2.5, 0.2], 0.1), Observation::at(worker, 0.1)],
+            );
+            t.update(k * FRAME_NS, &[], [0.0, 0.0], &mut ids);
+        }
+        let partner = t.partner_id().and_then(|id| t.track(id)).unwrap();
+        assert!((partner.position[1] + 1.24).abs() < 0.15, "{partner:?}");
+        assert_eq!(partner.hits, 0, "the laser's alone");
     }
 
     #[test]
