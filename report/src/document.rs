@@ -449,7 +449,7 @@ pub fn markdown(
     let _ = writeln!(
         s,
         "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); against the truth, in the odometry frame the robot believes (so its drift counts), \
-         the neck's error when seen: {}; where the partner stands (their track, seen or coasting): {}.\n\n## Arm and base\n\n{} law failure(s), {} safety \
+         the neck's error when seen: {}; where the partner stands (their track, seen or coasting) against the truth relative to the robot (the drift taken out): {}.\n\n## Arm and base\n\n{} law failure(s), {} safety \
          fault(s) of the arm, {} base cycle(s) past its speed limits; largest push on the hand {:.1} N.",
         report.vision_estimates,
         report.partner_tracked,

@@ -119,8 +119,9 @@ pub struct RunReport {
     pub partner_switches: u64,
     /// Median and 95th percentile of the tracked neck's error against the truth (m).
     pub neck_error_m: [f64; 2],
-    /// Median and 95th percentile of the partner's floor position's error against the truth,
-    /// tracked or coasting (m).
+    /// Median and 95th percentile of the partner's floor position's error, tracked or coasting,
+    /// against the truth relative to the robot (placed from the odometry's pose: the drift
+    /// taken out) (m).
     pub position_error_m: [f64; 2],
     /// Times a goal was turned to face the partner again.
     pub refaces: u64,
@@ -643,8 +644,9 @@ impl RunObserver {
         r.ticks += 1;
     }
 
-    /// A new vision estimate, seen with the world at `truth`.
-    pub fn estimate(&mut self, est: &HumanEstimate, truth: &SimTruth) {
+    /// A new vision estimate, seen with the world at `truth` and the base where the odometry
+    /// has it.
+    pub fn estimate(&mut self, est: &HumanEstimate, truth: &SimTruth, odometry: &[f64; 3]) {
         let r = &mut self.report;
         r.vision_estimates += 1;
         if est.partner_id != 0 && self.partner_id != 0 && est.partner_id != self.partner_id {
@@ -667,8 +669,18 @@ impl RunObserver {
             }
         }
         if let (PartnerState::Tracked | PartnerState::Coasting, Some(p)) = (est.state, est.position) {
-            self.position_errors
-                .push((p[0] - truth.partner[0]).hypot(p[1] - truth.partner[1]));
+            // The truth as the robot would place it, from where it believes it is: the
+            // tracker's own error, the odometry's drift taken out.
+            let [bx, by, byaw] = truth.base_pose;
+            let (s, c) = byaw.sin_cos();
+            let (dx, dy) = (truth.partner[0] - bx, truth.partner[1] - by);
+            let rel = [c * dx + s * dy, -s * dx + c * dy];
+            let (s, c) = odometry[2].sin_cos();
+            let seen = [
+                odometry[0] + c * rel[0] - s * rel[1],
+                odometry[1] + s * rel[0] + c * rel[1],
+            ];
+            self.position_errors.push((p[0] - seen[0]).hypot(p[1] - seen[1]));
         }
     }
 

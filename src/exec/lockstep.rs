@@ -120,7 +120,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
             let s = recorder.sample(truth);
             counters = s.counters;
             if let Some(e) = s.new_estimate {
-                observer.estimate(&e, &truth);
+                observer.estimate(&e, &truth, &s.observation.odometry);
             }
             observer.observe(&s.observation, dt);
             recorder.scene(&s.observation, &mut observer);

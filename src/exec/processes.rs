@@ -405,7 +405,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
             let s = rec.sample(t);
             counters = s.counters;
             if let Some(e) = s.new_estimate {
-                observer.estimate(&e, &t);
+                observer.estimate(&e, &t, &s.observation.odometry);
             }
             let obs = s.observation;
             observer.observe(&obs, dt);
