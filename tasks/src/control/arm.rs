@@ -649,9 +649,19 @@ impl ArmController {
             tau0.fixed_rows_mut::<ARM_DOF>(BASE_DOF).copy_from(&tau0_arm);
             let solved = weighted_torque(&n, &j, &at, &force, &tau0, damping)?;
             tau_r += solved.tau.fixed_rows::<ARM_DOF>(BASE_DOF) * blend;
-            tau_v += solved.tau.fixed_rows::<BASE_DOF>(0) * blend;
+            if input.mode == ControlMode::WholeBody {
+                tau_v += solved.tau.fixed_rows::<BASE_DOF>(0) * blend;
+            }
         }
-        tau_v += j_v.transpose() * f_ext * (1.0 - blend);
+        // The base's torque fades in with the whole-body law; fading out, the base is in
+        // haptic guidance at once (its admittance follows the hand, not what is left of the
+        // whole-body law's share, which would drift it after a brake).
+        let haptic_share = if input.mode == ControlMode::WholeBody {
+            1.0 - blend
+        } else {
+            1.0
+        };
+        tau_v += j_v.transpose() * f_ext * haptic_share;
         let mut tau = tau_r + coriolis;
         if self.cfg.gravity_in_command {
             tau += gravity;
