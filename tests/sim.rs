@@ -249,32 +249,24 @@ fn a_partner_turning_on_the_spot_does_not_move_the_robot() {
 }
 
 #[test]
-fn the_robot_stops_when_tracking_is_lost_and_resumes_when_the_partner_is_seen_again() {
+fn a_partner_the_camera_loses_and_the_laser_keeps_is_still_followed() {
     let (opts, report) = scenario_run("tracking_lost.toml");
-    // Step 2: 2 s out of the camera's sight, standing still.
+    // Step 2: 2 s out of the camera's sight, standing still; the laser still sees them.
     let unseen = during(&report, 2..=2);
     let (start, end) = (unseen[0].t, unseen[unseen.len() - 1].t);
     assert!((end - start - 2.0).abs() < 0.05);
-    // Following when it begins; within the debounce (0.5 s) and a frame or two, stopped in
-    // haptic guidance.
     let before = report.trace.iter().rev().find(|t| t.t < start).unwrap();
     assert_eq!(before.mode, 0.0, "following when the camera loses them");
-    let debounce = f64::from(opts.run.config.followme.loss_debounce_steps) / 100.0;
-    let stopped_at = unseen.iter().find(|t| t.mode == 1.0).map(|t| t.t).unwrap();
+    // The camera does not see them, but the tracker keeps them placed (the laser): visual
+    // guidance goes on, no search, no stop ...
+    assert!(unseen.iter().skip(5).all(|t| !t.partner_tracked), "the camera saw them");
+    assert!(unseen.iter().all(|t| t.mode == 0.0), "left visual guidance");
+    // ... and the robot, closing in on its goal by the standing partner, keeps out of their
+    // interaction zone.
+    let closest = unseen.iter().map(|t| t.distance).fold(f64::INFINITY, f64::min);
     assert!(
-        stopped_at - start <= debounce + 0.25,
-        "haptic {:.2} s after the loss",
-        stopped_at - start
-    );
-    // Once stopped, the base comes to rest: under 3 cm over the last second of the loss.
-    let tail: Vec<_> = unseen.iter().filter(|t| t.t >= end - 1.0).collect();
-    let drift = (tail[tail.len() - 1].base[0] - tail[0].base[0]).hypot(tail[tail.len() - 1].base[1] - tail[0].base[1]);
-    assert!(drift < 0.03, "the base moved {drift:.3} m while the partner was lost");
-    // Seen again: visual guidance resumes, and the robot comes up to them.
-    assert!(
-        report.timeline.iter().any(|m| m.t > end && m.mode == "visual"),
-        "{:?}",
-        report.timeline
+        closest > opts.run.config.followme.delta_human,
+        "the end effector {closest:.2} m from the unseen partner"
     );
     assert!(
         report.final_partner_distance_m <= opts.run.config.followme.delta_safety + 0.3,
