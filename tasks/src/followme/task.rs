@@ -84,7 +84,6 @@ pub struct FollowMeTask {
     start_posture: Pose6,
     hold: ArmTarget,
     visual_hold: ArmTarget,
-    last_placed: Option<[f64; 2]>,
     partner_known: bool,
     search_at_hand: bool,
     /// The newest estimate's stamp (ns).
@@ -112,7 +111,6 @@ impl FollowMeTask {
             start_posture: [0.0; 6],
             hold,
             visual_hold: hold,
-            last_placed: None,
             partner_known: false,
             search_at_hand: true,
             last_stamp_ns: None,
@@ -129,8 +127,8 @@ impl FollowMeTask {
         self.visual_hold = ArmTarget::at(ee, &[0.0; 6], TargetFrame::World);
     }
 
-    /// A vision estimate arrived: whether a partner was ever chosen, and where they were last
-    /// seen.
+    /// A vision estimate arrived: whether a partner was ever chosen, and the estimates'
+    /// interval.
     pub fn observe(&mut self, estimate: &HumanEstimate) {
         self.partner_known |= estimate.partner_id != 0;
         let stamp = estimate.stamp_ns;
@@ -139,9 +137,6 @@ impl FollowMeTask {
             self.estimate_period += PERIOD_GAIN * (interval - self.estimate_period);
         }
         self.last_stamp_ns = Some(self.last_stamp_ns.map_or(stamp, |l| l.max(stamp)));
-        if matches!(estimate.state, PartnerState::Tracked | PartnerState::Coasting) {
-            self.last_placed = estimate.position.or(self.last_placed);
-        }
     }
 
     /// The machine's latest output (mode, weights, hold flag).
@@ -205,7 +200,7 @@ impl FollowMeTask {
         let fm = self.machine.step(&FollowMeInput {
             partner: tracked,
             partner_unseen,
-            ee_position: [ee[0], ee[1], ee[2]],
+            ee_position: position,
             hand_speed,
             base_speed: input.base_speed,
             button: input.button,
@@ -263,7 +258,8 @@ impl FollowMeTask {
             // Visual guidance ended: the robot stops where it is before the partner guides it.
             step.brake = true;
             self.search_at_hand = self
-                .last_placed
+                .machine
+                .last_partner()
                 .is_none_or(|p| (p[0] - ee[0]).hypot(p[1] - ee[1]) <= self.cfg.delta_human + 0.3);
         } else if matches!(fm.mode, FollowMode::Manipulation(_)) {
             self.search_at_hand = true;
@@ -275,10 +271,10 @@ impl FollowMeTask {
             .estimate
             .is_some_and(|e| matches!(e.state, PartnerState::Lost | PartnerState::Searching));
         if matches!(fm.mode, FollowMode::Haptic | FollowMode::Search) && self.partner_known && searching {
-            let last_placed = match fm.mode {
-                FollowMode::Search => self.machine.last_partner(),
-                _ => self.last_placed.filter(|_| !self.search_at_hand),
-            };
+            let last_placed = self
+                .machine
+                .last_partner()
+                .filter(|_| fm.mode == FollowMode::Search || !self.search_at_hand);
             step.release_near = Some(last_placed.unwrap_or([ee[0], ee[1]]));
         }
         self.out = fm;

@@ -26,12 +26,25 @@ pub struct Box2 {
 }
 
 impl Box2 {
-    /// Whether `p` is strictly inside.
-    pub fn contains(&self, p: [f64; 2]) -> bool {
+    /// `p` in the box's frame.
+    fn local(&self, p: [f64; 2]) -> [f64; 2] {
         let (s, c) = self.yaw.sin_cos();
         let (dx, dy) = (p[0] - self.center[0], p[1] - self.center[1]);
-        let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+        [c * dx + s * dy, -s * dx + c * dy]
+    }
+
+    /// Whether `p` is strictly inside.
+    pub fn contains(&self, p: [f64; 2]) -> bool {
+        let [lx, ly] = self.local(p);
         lx.abs() < self.size[0] / 2.0 && ly.abs() < self.size[1] / 2.0
+    }
+
+    /// The distance from `p` to the box (0 inside).
+    pub fn distance(&self, p: [f64; 2]) -> f64 {
+        let [lx, ly] = self.local(p);
+        let ex = (lx.abs() - self.size[0] / 2.0).max(0.0);
+        let ey = (ly.abs() - self.size[1] / 2.0).max(0.0);
+        ex.hypot(ey)
     }
 }
 

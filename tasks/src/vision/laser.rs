@@ -1,9 +1,9 @@
 //! People in a laser scan, for the tracker to follow them where the camera does not see: runs
 //! of consecutive returns off the known map's obstacles' surfaces, each within `CLUSTER_GAP`
 //! of the last, as wide as a person's body or legs, whose centre is not on a known obstacle
-//! (what the drift of the odometry leaves of a wall). A run is placed at the mean of its points pushed
-//! back by half its width along the beam (the laser sees a body's front), with the
-//! uncertainty of where on a body of that width the centre lies.
+//! (what the drift of the odometry leaves of a wall). A run is placed at the mean of its
+//! points pushed back by half its width along the beam (the laser sees a body's front), with
+//! the uncertainty of where on a body of that width the centre lies.
 
 use super::tracker::Observation;
 use crate::planning::costmap::Box2;
@@ -56,14 +56,7 @@ impl Scan<'_> {
 }
 
 fn near_known(p: [f64; 2], known: &[Box2], margin: f64) -> bool {
-    known.iter().any(|b| {
-        let (s, c) = b.yaw.sin_cos();
-        let (dx, dy) = (p[0] - b.center[0], p[1] - b.center[1]);
-        let (x, y) = (c * dx + s * dy, -s * dx + c * dy);
-        let ex = (x.abs() - b.size[0] / 2.0).max(0.0);
-        let ey = (y.abs() - b.size[1] / 2.0).max(0.0);
-        ex.hypot(ey) < margin
-    })
+    known.iter().any(|b| b.distance(p) < margin)
 }
 
 /// The people-sized runs of `scan` from a laser at `sensor` (x, y, yaw in the world) into

@@ -359,9 +359,9 @@ impl VisionTask {
             across * across / independent + body * body,
         );
         let (s, c) = pose[2].sin_cos();
-        let bearing = sight.y.atan2(sight.x);
-        let (us, uc) = bearing.sin_cos();
-        let u = [c * uc - s * us, s * uc + c * us];
+        let flat = sight.x.hypot(sight.y).max(1e-9);
+        let (ux, uy) = (sight.x / flat, sight.y / flat);
+        let u = [c * ux - s * uy, s * ux + c * uy];
         let covariance = [
             [va * u[0] * u[0] + vc * u[1] * u[1], (va - vc) * u[0] * u[1]],
             [(va - vc) * u[0] * u[1], va * u[1] * u[1] + vc * u[0] * u[0]],

@@ -249,9 +249,8 @@ impl Track {
         now_ns: u64,
         max_speed: f64,
     ) -> Option<()> {
-        let s_inv = (h() * p * h().transpose() + matrix2(&o.covariance)).try_inverse()?;
+        let (nu, s_inv) = innovation(&x, &p, o)?;
         let gain = p * h().transpose() * s_inv;
-        let nu = Vector2::new(o.position[0] - x[0], o.position[1] - x[1]);
         let x = x + gain * nu;
         let p = (Matrix4::identity() - gain * h()) * p;
         let mut v = Vector2::new(x[2], x[3]);
@@ -279,6 +278,18 @@ fn h() -> Matrix2x4<f64> {
 
 fn matrix2(c: &[[f64; 2]; 2]) -> Matrix2<f64> {
     Matrix2::new(c[0][0], c[0][1], c[1][0], c[1][1])
+}
+
+/// The innovation of `o` against the state `x`, `p`, and its covariance's inverse; `None`
+/// when that covariance is singular.
+fn innovation(x: &Vector4<f64>, p: &Matrix4<f64>, o: &Observation) -> Option<(Vector2<f64>, Matrix2<f64>)> {
+    let s_inv = (h() * p * h().transpose() + matrix2(&o.covariance)).try_inverse()?;
+    Some((Vector2::new(o.position[0] - x[0], o.position[1] - x[1]), s_inv))
+}
+
+/// The squared Mahalanobis distance of an innovation.
+fn mahalanobis2(nu: &Vector2<f64>, s_inv: &Matrix2<f64>) -> f64 {
+    (nu.transpose() * s_inv * nu)[0]
 }
 
 /// The partner's tracking state, as the follow-me machine sees it.
@@ -384,10 +395,10 @@ impl Tracker {
             let (x, p) = t.predict(now_ns, q);
             predicted[ti] = Some((x, p));
             for (oi, o) in observations.iter().take(n).enumerate() {
-                let nu = Vector2::new(o.position[0] - x[0], o.position[1] - x[1]);
-                let s = h() * p * h().transpose() + matrix2(&o.covariance);
-                let Some(s_inv) = s.try_inverse() else { continue };
-                let d2 = (nu.transpose() * s_inv * nu)[0];
+                let Some((nu, s_inv)) = innovation(&x, &p, o) else {
+                    continue;
+                };
+                let d2 = mahalanobis2(&nu, &s_inv);
                 if !(d2 <= gate2 || nu.norm() <= self.cfg.gate) || count == pairs.len() {
                     continue;
                 }
@@ -522,9 +533,9 @@ impl Tracker {
             .map(|t| t.id)
     }
 
-    /// One laser scan's people at `now_ns` (world): each goes to the confirmed track it is
-    /// nearest (Mahalanobis, within the gate), which keeps its place where the camera does not
-    /// see it. Its gate is at most `LASER_MAX_GATE` wide; a lost partner, and a track with two
+    /// One laser scan's people at `now_ns` (world): each goes to the track it is nearest
+    /// (Mahalanobis, within the gate), which keeps its place where the camera does not see it.
+    /// Its gate is at most `LASER_MAX_GATE` wide; a lost partner, and a track with two
     /// people (runs farther apart than a person's legs) in its gate, take none. The laser
     /// cannot tell a person's appearance: it starts tracks and chooses a partner only when the
     /// partner is looked for near a point ([`Tracker::release_partner_near`]), among the people
@@ -547,11 +558,10 @@ impl Tracker {
             predicted[ti] = Some((x, p));
             let first = count;
             for (oi, o) in observations.iter().take(n).enumerate() {
-                let nu = Vector2::new(o.position[0] - x[0], o.position[1] - x[1]);
-                let Some(s_inv) = (h() * p * h().transpose() + matrix2(&o.covariance)).try_inverse() else {
+                let Some((nu, s_inv)) = innovation(&x, &p, o) else {
                     continue;
                 };
-                let d2 = (nu.transpose() * s_inv * nu)[0];
+                let d2 = mahalanobis2(&nu, &s_inv);
                 if d2 <= gate2 && nu.norm() <= LASER_MAX_GATE && count < pairs.len() {
                     pairs[count] = (d2, ti, oi);
                     count += 1;

@@ -266,6 +266,7 @@ impl World {
             if d > 1e-9 {
                 w.heading = dy.atan2(dx);
             }
+            w.position = next;
             if d <= w.cfg.speed * dt {
                 w.position = to;
                 w.next += 1;
@@ -276,9 +277,6 @@ impl World {
                         w.done = true;
                     }
                 }
-            } else {
-                w.position[0] += dx / d * w.cfg.speed * dt;
-                w.position[1] += dy / d * w.cfg.speed * dt;
             }
         }
     }
