@@ -7,8 +7,8 @@ use moca_model::config::{MobileBaseConfig, DEFAULT_MOBILE_BASE, PANDA_URDF};
 use moca_model::{Data, Model};
 use moca_tasks::control::admittance::{AdmittanceGains, BaseAdmittance, BaseControlConfig, BaseLimits};
 use moca_tasks::control::arm::{
-    ArmControlConfig, ArmController, ArmInput, ArmTarget, ControlMode, GainTargets, TargetFrame, ARM_DOF, BASE_DOF,
-    WB_DOF,
+    ArmControlConfig, ArmController, ArmInput, ArmOutput, ArmTarget, ControlMode, GainTargets, TargetFrame, ARM_DOF,
+    BASE_DOF, WB_DOF,
 };
 use moca_tasks::control::safety::{ArmDynamics, SafetyConfig, TorqueSafety};
 use moca_tasks::control::weighted::{paper_weight_factor, task_space, weighted_torque};
@@ -643,14 +643,17 @@ fn the_project_config_holds_table_one() {
     assert!(e.contains("stifness"), "{e}");
 }
 
-#[test]
-fn a_push_on_the_hand_becomes_the_base_torque_in_haptic_guidance() {
+/// The arm at `q` on a base at `base_pose` in haptic guidance, its hand pushed with `push`
+/// (world axes) for 0.2 s: the controller's output, `J_v^T push`, and the whole-body `J`
+/// there. The wrench estimate is near the push (within 4 %: the outstretched arm is near a
+/// singularity).
+fn pushed_in_haptic_guidance(q: [f64; 7], push: SVector<f64, 6>) -> (ArmOutput, SVector<f64, 3>, SMatrix<f64, 6, 10>) {
     let model = whole_body();
     let mut data = Data::new(&model);
     let base_pose = [0.4, -0.3, 0.7];
-    let mut q = base_pose.to_vec();
-    q.extend_from_slice(&READY);
-    moca_model::algorithms::forward_kinematics(&model, &mut data, &q);
+    let mut wb_q = base_pose.to_vec();
+    wb_q.extend_from_slice(&q);
+    moca_model::algorithms::forward_kinematics(&model, &mut data, &wb_q);
     let tcp = model.frame_id("panda_hand_tcp").unwrap();
     moca_model::algorithms::frame_jacobian(
         &model,
@@ -659,13 +662,11 @@ fn a_push_on_the_hand_becomes_the_base_torque_in_haptic_guidance() {
         moca_model::algorithms::ReferenceFrame::WorldAligned,
     );
     let j = SMatrix::<f64, 6, 10>::from_fn(|r, c| data.jacobian[(r, c)]);
-    // A worker pushes the hand with 10 N forward and 4 N sideways (world axes).
-    let push = SVector::<f64, 6>::new(10.0, 4.0, 0.0, 0.0, 0.0, 0.0);
     let tau_ext = j.fixed_view::<6, 7>(0, 3).transpose() * push;
     let want = j.fixed_view::<6, 3>(0, 0).transpose() * push;
     let mut ctl = controller(ArmControlConfig::default());
     let mut input = ArmInput {
-        q: READY,
+        q,
         dq: [0.0; 7],
         tau_ext: [0.0; 7],
         base_pose,
@@ -691,8 +692,20 @@ fn a_push_on_the_hand_becomes_the_base_torque_in_haptic_guidance() {
         out = ctl.step(&input);
     }
     for i in 0..6 {
-        assert!((out.ee_wrench[i] - push[i]).abs() < 0.05, "wrench {:?}", out.ee_wrench);
+        assert!(
+            (out.ee_wrench[i] - push[i]).abs() < 0.05f64.max(0.04 * push.norm()),
+            "wrench {:?}",
+            out.ee_wrench
+        );
     }
+    (out, want, j)
+}
+
+#[test]
+fn a_push_on_the_hand_becomes_the_base_torque_in_haptic_guidance() {
+    // A worker pushes the hand with 10 N forward and 4 N sideways (world axes).
+    let push = SVector::<f64, 6>::new(10.0, 4.0, 0.0, 0.0, 0.0, 0.0);
+    let (out, want, _) = pushed_in_haptic_guidance(READY, push);
     for i in 0..3 {
         assert!(
             (out.base_torque[i] - want[i]).abs() < 0.01 * push.norm(),
@@ -701,8 +714,52 @@ fn a_push_on_the_hand_becomes_the_base_torque_in_haptic_guidance() {
             want
         );
     }
+    assert_eq!(out.blocked_force, [0.0; 6], "no joint is near a limit");
     // The yaw moment is the push's moment about the base's vertical axis.
     assert!(want[2].abs() > 0.1, "the test needs a lever arm");
+}
+
+#[test]
+fn the_base_takes_the_push_that_a_joint_at_its_limit_cannot_give() {
+    let limits = SafetyConfig::default();
+    let margin = limits.limit_margin;
+    // The elbow (joint 4) nearly stretched, `depth` of the way into its upper limit's margin.
+    let at = |depth: f64| {
+        let mut q = READY;
+        q[3] = limits.q_max[3] - margin * (1.0 - depth);
+        q
+    };
+    // The worker pulls the hand back toward the base: the outstretched elbow is pushed
+    // further open.
+    let back = SVector::<f64, 6>::new(-12.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let (out, want, j) = pushed_in_haptic_guidance(at(0.6), back);
+    // The share of the force the controller estimates, along the way the elbow moves the
+    // hand: 0.6 of the pull's component there.
+    let estimated = SVector::<f64, 6>::from_column_slice(&out.ee_wrench);
+    let pull = estimated.fixed_rows::<3>(0).into_owned();
+    let way = j.fixed_view::<3, 1>(0, 6).into_owned().normalize();
+    assert!(pull.dot(&way) > 0.0, "the pull opens the elbow");
+    let expected = way * (0.6 * pull.dot(&way));
+    let f = SVector::<f64, 6>::from_column_slice(&out.blocked_force);
+    assert!(
+        (f.fixed_rows::<3>(0) - expected).norm() < 1e-9 && f.fixed_rows::<3>(3).norm() == 0.0,
+        "{f} vs {expected}"
+    );
+    assert!(f.norm() <= pull.norm(), "never more than the pull");
+    // The base gets it beside the pull, the way the pull goes.
+    let j_v = j.fixed_view::<6, 3>(0, 0);
+    let extra = SVector::<f64, 3>::from_column_slice(&out.base_torque) - j_v.transpose() * estimated;
+    assert!((extra - j_v.transpose() * f).norm() < 1e-9, "{extra}");
+    assert!(extra[0] < -0.5, "the base is pulled back harder: {extra}");
+    assert!((want - j_v.transpose() * estimated).norm() < 0.05 * back.norm());
+    // Deeper into the margin, more; outside it, or pushed away from the limit, none.
+    let (deeper, ..) = pushed_in_haptic_guidance(at(0.9), back);
+    let ratio = deeper.blocked_force[0] / out.blocked_force[0];
+    assert!((ratio - 1.5).abs() < 0.05, "0.9 against 0.6 of the way in: {ratio:.3}");
+    let (outside, ..) = pushed_in_haptic_guidance(at(-0.5), back);
+    assert_eq!(outside.blocked_force, [0.0; 6]);
+    let (away, ..) = pushed_in_haptic_guidance(at(0.6), -back);
+    assert_eq!(away.blocked_force, [0.0; 6]);
 }
 
 #[test]

@@ -227,8 +227,13 @@ pub struct ArmOutput {
     /// The torque command (Nm), gravity excluded unless `gravity_in_command`.
     pub tau: [f64; ARM_DOF],
     /// The torque on the base's virtual joints, for its admittance (N, N, Nm): `J_v^T F_ext`
-    /// when decoupled, the whole-body law's `tau_v^vir` in whole-body mode.
+    /// when decoupled (plus `J_v^T` of `blocked_force`), the whole-body law's `tau_v^vir` in
+    /// whole-body mode.
     pub base_torque: [f64; BASE_DOF],
+    /// Decoupled: the share of the hand's force that joints at their limits' margins cannot
+    /// give (world-aligned, N; no moment), which the base's admittance gets as well; zero
+    /// elsewhere.
+    pub blocked_force: [f64; 6],
     /// The estimated external wrench at the end effector, world-aligned (N, Nm).
     pub ee_wrench: [f64; 6],
     /// The end effector's position (m).
@@ -308,6 +313,45 @@ pub struct ArmController {
     wrench: WrenchEstimator,
     filtered: Option<Filtered>,
     blend: f64,
+}
+
+impl ArmController {
+    /// How much of a torque `tau` on joint `i` at `q` a position limit resists: 0 outside the
+    /// safety stage's limit margin, rising to 1 at the limit, for a torque toward it only.
+    fn limit_share(&self, i: usize, q: f64, tau: f64) -> f64 {
+        let c = &self.cfg.safety;
+        let depth = if tau < 0.0 {
+            c.q_min[i] + c.limit_margin - q
+        } else {
+            q - (c.q_max[i] - c.limit_margin)
+        };
+        (depth / c.limit_margin).clamp(0.0, 1.0)
+    }
+
+    /// What the arm cannot give of the hand's force `f` at `q`: for each joint at its limit's
+    /// margin that the force turns toward the limit, the force's component along the way that
+    /// joint moves the hand (the linear part of its Jacobian column), by its `limit_share`;
+    /// never more than the force itself. The base's admittance gets it besides the force, so
+    /// that the base takes the motion instead.
+    fn blocked_force(&self, q: &[f64; ARM_DOF], j_r: &SMatrix<f64, 6, ARM_DOF>, f: &Vector6<f64>) -> Vector6<f64> {
+        let push = Vector3::new(f[0], f[1], f[2]);
+        let mut blocked = Vector3::zeros();
+        for i in 0..ARM_DOF {
+            let way = Vector3::new(j_r[(0, i)], j_r[(1, i)], j_r[(2, i)]);
+            let norm = way.norm();
+            if norm < 1e-6 {
+                continue;
+            }
+            let along = push.dot(&way) / norm;
+            let share = self.limit_share(i, q[i], along);
+            blocked += way * (share * along / norm);
+        }
+        let most = push.norm();
+        if blocked.norm() > most {
+            blocked *= most / blocked.norm();
+        }
+        Vector6::new(blocked.x, blocked.y, blocked.z, 0.0, 0.0, 0.0)
+    }
 }
 
 fn dqr_of(dq: &[f64; ARM_DOF]) -> SVector<f64, ARM_DOF> {
@@ -662,6 +706,11 @@ impl ArmController {
             1.0
         };
         tau_v += j_v.transpose() * f_ext * haptic_share;
+        if input.mode == ControlMode::Decoupled {
+            let f_blocked = self.blocked_force(&input.q, &j_r, &f_ext);
+            tau_v += j_v.transpose() * f_blocked * haptic_share;
+            out.blocked_force.copy_from_slice(f_blocked.as_slice());
+        }
         let mut tau = tau_r + coriolis;
         if self.cfg.gravity_in_command {
             tau += gravity;
