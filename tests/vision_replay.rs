@@ -1,6 +1,7 @@
-//! `moca vision replay` on a recording in OpenPose's format: the sim camera's detections of
-//! a person walking, written as `--write_json` files, with a KITTI-style calibration; the
-//! CSV track's neck follows the person.
+//! `moca vision replay` on recordings in OpenPose's format: the sim camera's detections of
+//! people walking, written as `--write_json` files, with a KITTI-style calibration; the CSV
+//! track's neck follows the person, and the track CSV places the partner on the floor where
+//! they truly stood, through a bystander's crossing.
 
 mod common;
 
@@ -125,5 +126,119 @@ fn replay_writes_the_partners_track() {
     let (code, stderr) = replay(&calib);
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("1 frame(s) unreadable"), "{stderr}");
+    std::fs::remove_dir_all(&root).unwrap();
+}
+
+/// A recording of the partner walking while a shorter bystander crosses through their path:
+/// where the tracker places the partner (the track CSV) against where they truly stood, and
+/// their identity kept through the crossing.
+#[test]
+fn replay_places_the_partner_on_the_floor_through_a_crossing() {
+    let root = std::env::temp_dir().join(format!("moca-vision-track-{}", std::process::id()));
+    let (l, r) = (root.join("left"), root.join("right"));
+    std::fs::create_dir_all(&l).unwrap();
+    std::fs::create_dir_all(&r).unwrap();
+    let mut cam = CameraModel::new(
+        CameraModelConfig {
+            pixel_noise: 0.5,
+            dropout: 0.05,
+            false_positive_rate: 0.0,
+            ..CameraModelConfig::default()
+        },
+        MocaConfig::builtin().expect("config").calibration,
+        11,
+    )
+    .expect("the shipped calibration");
+    let cal = cam.calibration();
+    let row = |p: &[[f64; 4]; 3]| {
+        p.iter()
+            .flatten()
+            .map(|v| format!("{v:e}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let calib = root.join("calib_cam_to_cam.txt");
+    std::fs::write(
+        &calib,
+        format!("P_rect_00: {}\nP_rect_01: {}\n", row(&cal.p_left), row(&cal.p_right)),
+    )
+    .unwrap();
+    // The partner (1.82 m) walks from (3.2, 0.9) to (4.4, -0.7) over 6 s; from 1 s on, a
+    // bystander (1.58 m) walks from (3.0, -1.0) to (4.6, 1.0), passing within 0.2 m of them
+    // at about 3 s.
+    let lerp = |a: [f64; 2], b: [f64; 2], s: f64| [a[0] + (b[0] - a[0]) * s, a[1] + (b[1] - a[1]) * s];
+    let frames = 150;
+    let mut truth = Vec::new();
+    let mut closest = f64::INFINITY;
+    for k in 0..frames {
+        let t = k as f64 * 0.04;
+        let at = lerp([3.2, 0.9], [4.4, -0.7], t / 6.0);
+        let heading = (-1.6f64).atan2(1.2);
+        let mut people = vec![skeleton(at, heading, 1.82)];
+        if t >= 1.0 {
+            let b = lerp([3.0, -1.0], [4.6, 1.0], (t - 1.0) / 4.0);
+            closest = closest.min((b[0] - at[0]).hypot(b[1] - at[1]));
+            people.push(skeleton(b, 2.0f64.atan2(1.6), 1.58));
+        }
+        truth.push(at);
+        cam.capture(k as u64 * 40_000_000, &people, &[0.0, 0.0, 0.0]);
+        let f = cam.take_frame().unwrap();
+        write_openpose_view(&l, k, f.people(View::Left).unwrap());
+        write_openpose_view(&r, k, f.people(View::Right).unwrap());
+    }
+    assert!(closest < 0.25, "the bystander passes through: {closest:.2} m");
+    let track = root.join("track.csv");
+    let out = Command::new(MOCA)
+        .args(["vision", "replay", "--calib"])
+        .arg(&calib)
+        .arg("--left")
+        .arg(&l)
+        .arg("--right")
+        .arg(&r)
+        .arg("--track-csv")
+        .arg(&track)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&track).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("time_s,partner,state,x,y,sigma,seen,people"));
+    let (mut errors, mut ids, mut late) = (Vec::new(), Vec::new(), Vec::new());
+    let mut two_seen = false;
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(f.len(), 8, "{line}");
+        two_seen |= f[7] == "2";
+        if f[3].is_empty() {
+            continue;
+        }
+        let time: f64 = f[0].parse().unwrap();
+        let p: [f64; 2] = [f[3].parse().unwrap(), f[4].parse().unwrap()];
+        let sigma: f64 = f[5].parse().unwrap();
+        assert!(sigma.is_finite() && sigma > 0.0 && sigma < 0.5, "{line}");
+        let at = truth[((time / 0.04).round() as usize).min(frames - 1)];
+        let e = (p[0] - at[0]).hypot(p[1] - at[1]);
+        errors.push(e);
+        ids.push(f[1].to_string());
+        if time > 4.5 {
+            late.push(e);
+        }
+    }
+    assert!(two_seen, "the bystander is in the recording");
+    assert!(errors.len() >= 50, "{} placed estimates of 60", errors.len());
+    ids.dedup();
+    assert_eq!(ids.len(), 1, "the partner's identity changed: {ids:?}");
+    errors.sort_by(f64::total_cmp);
+    let median = errors[errors.len() / 2];
+    let p95 = errors[errors.len() * 95 / 100];
+    assert!(
+        median < 0.05 && p95 < 0.15,
+        "position error median {median:.3} m, p95 {p95:.3} m"
+    );
+    // After the crossing the two are over a metre apart: the track is on the partner.
+    assert!(
+        !late.is_empty() && late.iter().all(|e| *e < 0.2),
+        "after the crossing: {late:?}"
+    );
     std::fs::remove_dir_all(&root).unwrap();
 }

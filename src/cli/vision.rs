@@ -39,6 +39,11 @@ pub struct ReplayArgs {
     /// Write the track here: time_s, person, keypoint, x, y, z, valid.
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Write where the partner stands here, one row per estimate: time_s, partner, state, x,
+    /// y (their track on the floor, m; empty when none), sigma (m, along its worst axis), seen
+    /// (1 when the camera saw them in that frame), people (seen in that frame).
+    #[arg(long)]
+    track_csv: Option<PathBuf>,
 }
 
 /// Runs `moca vision ...`.
@@ -54,15 +59,15 @@ pub fn run(cmd: VisionCommand) -> Result<()> {
     }
     let mut replay = OpenPoseReplay::new(cal, &args.left, &args.right, args.rate)?;
     let mut task = VisionTask::new(VisionConfig::default(), cal.p_left, cal.p_right)?;
-    let mut csv = match &args.csv {
-        Some(p) => {
-            let f = std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?;
-            let mut w = std::io::BufWriter::new(f);
-            writeln!(w, "time_s,person,keypoint,x,y,z,valid")?;
-            Some(w)
-        }
-        None => None,
+    let create = |path: &Option<PathBuf>, header: &str| -> Result<Option<std::io::BufWriter<std::fs::File>>> {
+        let Some(p) = path else { return Ok(None) };
+        let f = std::fs::File::create(p).with_context(|| format!("cannot create {}", p.display()))?;
+        let mut w = std::io::BufWriter::new(f);
+        writeln!(w, "{header}")?;
+        Ok(Some(w))
     };
+    let mut csv = create(&args.csv, "time_s,person,keypoint,x,y,z,valid")?;
+    let mut track_csv = create(&args.track_csv, "time_s,partner,state,x,y,sigma,seen,people")?;
     let (mut frames, mut bad_frames, mut published, mut with_position) = (0u64, 0u64, 0u64, 0u64);
     let mut last_state = None;
     let mut frame = Box::<StereoFrame>::default();
@@ -91,6 +96,21 @@ pub fn run(cmd: VisionCommand) -> Result<()> {
             published += 1;
             with_position += u64::from(est.position.is_some());
             last_state = Some(est.state);
+            if let Some(w) = track_csv.as_mut() {
+                let (x, y) = est.position.map_or((String::new(), String::new()), |p| {
+                    (format!("{:.6}", p[0]), format!("{:.6}", p[1]))
+                });
+                writeln!(
+                    w,
+                    "{:.3},{},{},{x},{y},{:.6},{},{}",
+                    est.stamp_ns as f64 * 1e-9,
+                    est.partner_id,
+                    est.state.label(),
+                    est.position_sigma,
+                    u8::from(est.seen_ns == est.stamp_ns),
+                    est.people_seen
+                )?;
+            }
             if let Some(w) = csv.as_mut() {
                 for k in 0..KEYPOINTS {
                     let p = est.keypoints[k];
@@ -109,7 +129,7 @@ pub fn run(cmd: VisionCommand) -> Result<()> {
             }
         }
     }
-    if let Some(mut w) = csv {
+    for mut w in [csv, track_csv].into_iter().flatten() {
         w.flush()?;
     }
     let s = task.skips();
