@@ -694,7 +694,7 @@ mod tests {
         for (from, to, key) in [
             ("delta_safety = 0.7", "delta_safety = 0.4", "followme.delta_safety"),
             ("delta_goal = 1.5", "delta_goal = nan", "followme.delta_goal"),
-            ("reface_angle = 0.15", "reface_angle = -1.0", "followme.reface_angle"),
+            ("facing_rate = 1.0", "facing_rate = -1.0", "planning.facing_rate"),
             ("replan_period = 0.1", "replan_period = 0.0", "planning.replan_period"),
             ("priority = 80", "priority = 0", "realtime.arm.priority"),
             ("arm = \"sim\"", "arm = \"fci\"", "fci"),

@@ -254,13 +254,14 @@ pub fn markdown(
     let _ = writeln!(
         s,
         "Clearance of the base's footprint: {:.2} m to the nearest obstacle, {:.2} m to the partner's body. \
-         Base travel {:.2} m; {} goals sent, {} re-faced; {} replans failed (the last trajectory kept); \
+         Base travel {:.2} m; {} goals sent, turned toward the partner {} times by {} rad; {} replans failed (the last trajectory kept); \
          the collision monitor slowed {} base cycles ({:.1} s).\n",
         report.min_obstacle_clearance_m,
         report.min_partner_clearance_m,
         report.base_travel_m,
         report.goals_sent.len(),
         report.refaces,
+        moca_tasks::followme::REFACE_REPORTED,
         report.plan_failures,
         report.monitor_stops,
         report.monitor_stops as f64 * 1e-3

@@ -101,7 +101,13 @@ impl PlannerNode {
     pub fn new(config: &MocaConfig, map: Costmap) -> Self {
         let p = &config.planning;
         Self {
-            task: PlannerTask::new(*p, map, config.laser.mount, config.followme.delta_human),
+            task: PlannerTask::new(
+                *p,
+                map,
+                config.laser.mount,
+                config.followme.delta_human,
+                config.followme.delta_safety,
+            ),
             window: ObstacleWindow::new(OBSTACLE_WINDOW_CELLS),
             sent: Box::default(),
             replan_every: ((p.replan_period * graph::PLANNER.rate_hz).round() as u64).max(1),
@@ -185,7 +191,7 @@ impl Node for PlannerNode {
         }
         let reference = mode
             .follows_plan()
-            .then(|| self.task.base_reference(now, input.partner))
+            .then(|| self.task.base_reference(now, input.partner, &ee))
             .flatten();
         out.status = PlannerStatus {
             base_pose: reference.map_or([0.0; 3], |r| r.0),

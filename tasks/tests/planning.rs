@@ -538,6 +538,61 @@ mod replanning {
     }
 
     #[test]
+    fn the_base_reference_turns_toward_a_point_at_its_rate_and_no_farther_than_its_limit() {
+        use moca_tasks::planning::replan::FacingLimits;
+        let rel = rel();
+        let m = map_with(&[]);
+        let mut r = replanner(&m);
+        r.step(&at_origin(&m, &rel, 0.0, ee_at([8.0, 0.0, 0.0])));
+        let limits = FacingLimits {
+            max_turn: 1.0,
+            turn_rate: 0.5,
+        };
+        let dt = 0.01;
+        // The point to face jumps from ahead to the base's left at 1 s, then behind it at 4 s.
+        let mut last: Option<f64> = None;
+        let (mut at_two, mut at_four) = (f64::NAN, f64::NAN);
+        let mut largest_step: f64 = 0.0;
+        for k in 0..1000 {
+            let now = k as f64 * dt;
+            let e = r
+                .active()
+                .and_then(|t| t.sample(now))
+                .expect("on the trajectory")
+                .position;
+            let pose = [e[0] - 0.6 * e[5].cos(), e[1] - 0.6 * e[5].sin(), e[5]];
+            let planned = pose[2];
+            let look_at = if now < 1.0 {
+                [pose[0] + 5.0, pose[1]]
+            } else if now < 4.0 {
+                [pose[0], pose[1] + 5.0]
+            } else {
+                [pose[0] - 5.0, pose[1] - 0.01]
+            };
+            let (pose, _) = r.base_reference(now, Some(look_at), &limits, &m).unwrap();
+            let turn = pose[2] - planned;
+            if let Some(l) = last {
+                largest_step = largest_step.max((turn - l).abs());
+            }
+            last = Some(turn);
+            if (now - 2.0).abs() < 1e-9 {
+                at_two = turn;
+            }
+            if (now - 3.99).abs() < 1e-9 {
+                at_four = turn;
+            }
+        }
+        assert!(
+            largest_step <= limits.turn_rate * dt + 1e-9,
+            "a step of {largest_step:.4} rad in {dt} s"
+        );
+        assert!((at_two - 0.5).abs() < 0.01, "1 s after the jump: {at_two:.3} rad");
+        assert!((at_four - 1.0).abs() < 1e-9, "held at the limit: {at_four:.3} rad");
+        // Just behind the base to its right: the turn goes to the limit on that side.
+        assert!((last.unwrap() + 1.0).abs() < 1e-9, "{:?}", last);
+    }
+
+    #[test]
     fn a_base_goal_just_inside_an_obstacle_is_moved_back_toward_the_robot() {
         let rel = rel();
         let cart = map_with(&[Box2 {

@@ -39,14 +39,18 @@ pub struct FollowMeConfig {
     pub settle_steps: u32,
     /// See `settle_radius`.
     pub settle_goal_change: f64,
-    /// In visual guidance the goal turns to face the partner again when they are this far
-    /// (rad) off its heading (the camera sees about +-30 degrees).
-    pub reface_angle: f64,
     /// A partner the camera has not seen for `arrival_unseen` in visual guidance, last placed
-    /// closer than this to the end effector (m, on the floor), has been reached: the camera
-    /// cannot see a worker within about 0.6 m of itself, 0.35 m ahead of the hand. Lost
-    /// farther off, the robot searches.
+    /// closer than this to the end effector (m, on the floor), has been reached: the goal's
+    /// tolerance, delta_safety + 0.3 m (the experiment's bound at the end), where the camera
+    /// may no longer see them (it loses a standing worker's neck within about 1 m and sees no
+    /// one within 0.6 m of itself). Farther off, the robot follows them on the laser's track,
+    /// and searches when that is lost too.
     pub arrival_range: f64,
+    /// The interaction zone is entered when the partner is in it or will be within this time
+    /// (s) at their tracked speed: the vision's delay (a frame, the estimate's period) and the
+    /// tracker's lag behind a worker who starts to walk (about 0.2 s) would otherwise let them
+    /// walk 0.1-0.15 m into it before the robot gives them the hand.
+    pub zone_lookahead: f64,
     /// See `arrival_range` (s): longer than a frame or two the detector drops.
     pub arrival_unseen: f64,
     /// How long a search for a lost partner lasts before haptic guidance (s).
@@ -104,9 +108,9 @@ impl Default for FollowMeConfig {
             settle_radius: 0.1,
             settle_steps: 100,
             settle_goal_change: 0.3,
-            reface_angle: 0.15,
             reacquire_radius: 1.7,
-            arrival_range: 1.2,
+            arrival_range: 1.0,
+            zone_lookahead: 0.3,
             arrival_unseen: 0.3,
             search_timeout: 10.0,
             primitive: PrimitiveConfig::default(),
@@ -148,9 +152,14 @@ impl FollowMeConfig {
         positive("still_base_speed", self.still_base_speed)?;
         positive("settle_radius", self.settle_radius)?;
         positive("settle_goal_change", self.settle_goal_change)?;
-        positive("reface_angle", self.reface_angle)?;
         positive("reacquire_radius", self.reacquire_radius)?;
         positive("arrival_range", self.arrival_range)?;
+        if !(self.zone_lookahead.is_finite() && (0.0..=2.0).contains(&self.zone_lookahead)) {
+            return Err(FollowMeConfigError {
+                key: "zone_lookahead",
+                reason: "must be a finite number of seconds from 0 to 2",
+            });
+        }
         positive("arrival_unseen", self.arrival_unseen)?;
         positive("search_timeout", self.search_timeout)?;
         let p = &self.primitive;

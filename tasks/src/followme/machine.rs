@@ -113,6 +113,8 @@ pub enum PrimitiveStep {
 pub struct FollowMeInput {
     /// Where the partner stands (world, x, y), when tracked or coasting.
     pub partner: Option<[f64; 2]>,
+    /// The partner's velocity (world, m/s), when tracked.
+    pub partner_velocity: [f64; 2],
     /// How long since the camera last saw the partner (s; 0 when it sees them now).
     pub partner_unseen: f64,
     /// The end effector's position in the world.
@@ -142,6 +144,7 @@ impl Default for FollowMeInput {
     fn default() -> Self {
         Self {
             partner: None,
+            partner_velocity: [0.0; 2],
             partner_unseen: f64::INFINITY,
             ee_position: [0.0; 3],
             hand_speed: 0.0,
@@ -267,7 +270,16 @@ impl FollowMe {
         // Far enough to follow, and seen (not only predicted) there.
         let far = partner.is_some_and(|p| xy_distance(&p, &input.ee_position) > c.delta_human)
             && input.partner_unseen <= c.arrival_unseen;
-        let near = partner.is_some_and(|p| xy_distance(&p, &input.ee_position) <= c.delta_human);
+        // In the zone, or walking into it within the lookahead.
+        let v = input.partner_velocity;
+        let near = partner.is_some_and(|p| {
+            let ahead = if v.iter().all(|x| x.is_finite()) {
+                [p[0] + v[0] * c.zone_lookahead, p[1] + v[1] * c.zone_lookahead]
+            } else {
+                p
+            };
+            xy_distance(&p, &input.ee_position).min(xy_distance(&ahead, &input.ee_position)) <= c.delta_human
+        });
         self.missing = if partner.is_some() {
             0
         } else {
@@ -403,6 +415,28 @@ mod tests {
             partner_unseen: 0.0,
             ..FollowMeInput::default()
         }
+    }
+
+    #[test]
+    fn a_partner_walking_into_the_zone_is_in_it_a_lookahead_early() {
+        let c = FollowMeConfig::default();
+        // The hand at (0.5, 0); the partner 0.65 m ahead of it, standing or walking.
+        let mode_with = |velocity: [f64; 2]| {
+            let mut m = FollowMe::new(c);
+            let mut i = input();
+            i.partner = Some([1.15, 0.0]);
+            assert_eq!(m.step(&i).mode, FollowMode::Visual);
+            i.partner_velocity = velocity;
+            m.step(&i).mode
+        };
+        assert_eq!(mode_with([0.0, 0.0]), FollowMode::Visual, "standing outside the zone");
+        // Toward the hand at 0.6 m/s: within 0.5 m in 0.25 s, inside the lookahead.
+        assert!(c.zone_lookahead > 0.25);
+        assert_eq!(mode_with([-0.6, 0.0]), FollowMode::Haptic, "walking in");
+        // Away, or across at a distance where the lookahead keeps them out of the zone.
+        assert_eq!(mode_with([0.6, 0.0]), FollowMode::Visual, "walking away");
+        assert_eq!(mode_with([0.0, 1.0]), FollowMode::Visual, "walking across");
+        assert_eq!(mode_with([f64::NAN, 0.0]), FollowMode::Visual, "no velocity");
     }
 
     #[test]

@@ -12,4 +12,4 @@ pub mod task;
 pub use config::{FollowMeConfig, FollowMeConfigError, PrimitiveConfig};
 pub use machine::{FollowMe, FollowMeInput, FollowMeOutput, FollowMode, PrimitiveStep};
 pub use targets::{mode_target, ModeTargets};
-pub use task::{FollowMeTask, FollowMeTaskInput, FollowMeTaskOutput};
+pub use task::{FollowMeTask, FollowMeTaskInput, FollowMeTaskOutput, REFACE_REPORTED};

@@ -23,6 +23,10 @@ pub const MAX_EXTRAPOLATION: f64 = 0.5;
 /// The weight of one interval in the running estimate of the estimates' interval.
 const PERIOD_GAIN: f64 = 0.1;
 
+/// The goal's turn toward the partner is an event (the timeline's and the report's
+/// re-facings) each time it adds up to this much (rad).
+pub const REFACE_REPORTED: f64 = 0.1;
+
 /// What the task reads each step.
 #[derive(Debug, Clone, Copy)]
 pub struct FollowMeTaskInput {
@@ -61,7 +65,8 @@ pub struct FollowMeTaskOutput {
     pub hand: Option<bool>,
     /// A new goal was set (see [`FollowMeTask::goal`]).
     pub new_goal: bool,
-    /// The goal was turned to face the partner again.
+    /// The goal has turned by `REFACE_REPORTED` toward the partner since it was set or last
+    /// reported so.
     pub refaced: bool,
     /// A new primitive trajectory starts (see [`FollowMeTask::primitive`]).
     pub new_primitive: bool,
@@ -92,6 +97,8 @@ pub struct FollowMeTask {
     last_ee: Option<(f64, [f64; 3])>,
     /// The running mean of the interval between estimates (s).
     estimate_period: f64,
+    /// The goal's heading when it was set or its turn last reported (rad).
+    reported_yaw: f64,
 }
 
 impl FollowMeTask {
@@ -116,6 +123,7 @@ impl FollowMeTask {
             last_stamp_ns: None,
             last_ee: None,
             estimate_period: 0.0,
+            reported_yaw: 0.0,
         }
     }
 
@@ -199,6 +207,7 @@ impl FollowMeTask {
         };
         let fm = self.machine.step(&FollowMeInput {
             partner: tracked,
+            partner_velocity: input.estimate.map_or([0.0; 2], |e| e.velocity),
             partner_unseen,
             ee_position: position,
             hand_speed,
@@ -231,8 +240,11 @@ impl FollowMeTask {
         }
         // Face the partner at the goal (the camera must keep them in view): the base's yaw
         // toward them, the end effector keeping its yaw relative to the base. The position
-        // changes only past delta_goal (the machine's rule); the yaw also when the partner has
-        // moved out of the middle of the camera's view.
+        // changes only past delta_goal (the machine's rule); the yaw follows the partner at
+        // every step (the planner replaces its trajectory when it has turned enough, and the
+        // base reference turns toward the partner in between, rate-limited), but not toward a
+        // partner within delta_safety of the hand: they are coming to guide it, and turning
+        // would swing the hand away from them.
         let facing = |g: &[f64; 3], p: &[f64; 2]| (p[1] - g[1]).atan2(p[0] - g[0]) + (ee[5] - input.base_pose[2]);
         if let Some(g) = fm.new_goal {
             let toward = tracked
@@ -240,14 +252,16 @@ impl FollowMeTask {
                 .unwrap_or([g[0] + (input.base_pose[2]).cos(), g[1] + (input.base_pose[2]).sin()]);
             let yaw = facing(&g, &toward);
             self.goal = Some([g[0], g[1], g[2], ee[3], ee[4], yaw]);
+            self.reported_yaw = yaw;
             step.new_goal = true;
-        } else if let (FollowMode::Visual | FollowMode::Search, Some(p), Some(g)) =
-            (fm.mode, tracked, self.goal.as_mut())
-        {
-            let yaw = facing(&[g[0], g[1], g[2]], &p);
-            let off = (yaw - g[5] + PI).rem_euclid(TAU) - PI;
-            if off.abs() > self.cfg.reface_angle {
-                g[5] = yaw;
+        } else if let (FollowMode::Visual | FollowMode::Search, Some(p), Some(g)) = (
+            fm.mode,
+            tracked.filter(|p| (p[0] - ee[0]).hypot(p[1] - ee[1]) > self.cfg.delta_safety),
+            self.goal.as_mut(),
+        ) {
+            g[5] = facing(&[g[0], g[1], g[2]], &p);
+            if ((g[5] - self.reported_yaw + PI).rem_euclid(TAU) - PI).abs() > REFACE_REPORTED {
+                self.reported_yaw = g[5];
                 step.refaced = true;
             }
         }

@@ -20,6 +20,19 @@ use std::f64::consts::{PI, TAU};
 /// Clearance beyond the padding that a heading turned off the plan's must keep (m).
 const TURN_MARGIN: f64 = 0.05;
 
+/// The longest step of the facing turn's rate limit (s): a reference not asked for longer
+/// (a phase without a trajectory) starts its turn over at the rate, not with a jump.
+const MAX_FACING_STEP: f64 = 0.1;
+
+/// How the base turns to face a point off the plan's heading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FacingLimits {
+    /// At most this far off the planned heading (rad).
+    pub max_turn: f64,
+    /// At most this fast (rad/s), beside the plan's own turn.
+    pub turn_rate: f64,
+}
+
 /// The replanning policy (`[planning.replan]`); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -117,6 +130,10 @@ pub struct Replanner {
     /// The end effector's pose relative to the base that the active trajectory keeps.
     active_base_t_ee: Isometry3<f64>,
     last_replace: f64,
+    /// The base reference's turn off the planned heading toward the point it faces (rad), and
+    /// when it was last computed (s).
+    facing_turn: f64,
+    facing_at: Option<f64>,
     seed: u64,
 }
 
@@ -163,6 +180,8 @@ impl Replanner {
             active_goal: None,
             active_base_t_ee: Isometry3::identity(),
             last_replace: f64::NEG_INFINITY,
+            facing_turn: 0.0,
+            facing_at: None,
             seed: 1,
         }
     }
@@ -172,6 +191,8 @@ impl Replanner {
         self.active = None;
         self.active_goal = None;
         self.last_replace = f64::NEG_INFINITY;
+        self.facing_turn = 0.0;
+        self.facing_at = None;
     }
 
     /// The trajectory the controller should track.
@@ -180,35 +201,55 @@ impl Replanner {
     }
 
     /// Where the base should be at `now` on the active trajectory (x, y, yaw) and its rates:
-    /// the end effector's sample with the relative pose the plan kept, undone. With a point
-    /// to look at, the heading faces it from there (turning at most `max_turn` off the plan's,
-    /// and only where the padded footprint stays clear): the camera keeps the partner in view from
-    /// wherever the detour goes, the arm taking up the turn.
-    pub fn base_reference(
-        &self,
-        now: f64,
-        look_at: Option<[f64; 2]>,
-        max_turn: f64,
-        map: &Costmap,
-    ) -> Option<([f64; 3], [f64; 3])> {
+    /// the end effector's sample with the relative pose the plan kept, undone.
+    fn planned_base(&self, now: f64) -> Option<([f64; 3], [f64; 3])> {
         let s = self.active.as_ref()?.sample(now)?;
-        let mut pose = base_goal(&s.position, &self.active_base_t_ee);
+        let pose = base_goal(&s.position, &self.active_base_t_ee);
         // A rigid offset r from the base to the end effector: v_base = v_ee - w x r.
         let w = s.velocity[5];
         let r = [s.position[0] - pose[0], s.position[1] - pose[1]];
-        let mut velocity = [s.velocity[0] + w * r[1], s.velocity[1] - w * r[0], w];
-        if let Some(p) = look_at.filter(|p| p.iter().all(|v| v.is_finite())) {
-            let facing = (p[1] - pose[1]).atan2(p[0] - pose[0]);
-            let off = (facing - pose[2] + PI).rem_euclid(TAU) - PI;
-            let turned = [pose[0], pose[1], pose[2] + off.clamp(-max_turn, max_turn)];
-            // A turned heading is not what was planned: it gets a margin beyond the padding.
-            if !self.planner.footprint().pose_collides(map, turned)
-                && self.planner.footprint().pose_clearance(map, turned) >= TURN_MARGIN
-            {
-                pose = turned;
-                velocity[2] = 0.0;
-            }
+        Some((pose, [s.velocity[0] + w * r[1], s.velocity[1] - w * r[0], w]))
+    }
+
+    /// The base's reference at `now`: the planned pose, its heading turned toward `look_at`
+    /// (by at most `max_turn` off the plan's, and only where the padded footprint stays clear
+    /// with a margin) at up to `turn_rate` (rad/s). The rates are the plan's: the point moves
+    /// in steps (the partner's estimates at 10 Hz), and the turn's rate would be a train of
+    /// spikes. The camera keeps the partner in view from wherever the detour goes, the arm
+    /// taking up the turn. A turn whose pose the footprint itself collides at is dropped at once.
+    pub fn base_reference(
+        &mut self,
+        now: f64,
+        look_at: Option<[f64; 2]>,
+        facing: &FacingLimits,
+        map: &Costmap,
+    ) -> Option<([f64; 3], [f64; 3])> {
+        let (mut pose, velocity) = self.planned_base(now)?;
+        let footprint = self.planner.footprint();
+        let wanted = look_at
+            .filter(|p| p.iter().all(|v| v.is_finite()))
+            .map(|p| {
+                let off = ((p[1] - pose[1]).atan2(p[0] - pose[0]) - pose[2] + PI).rem_euclid(TAU) - PI;
+                off.clamp(-facing.max_turn, facing.max_turn)
+            })
+            .filter(|off| {
+                let turned = [pose[0], pose[1], pose[2] + off];
+                !footprint.pose_collides(map, turned) && footprint.pose_clearance(map, turned) >= TURN_MARGIN
+            })
+            .unwrap_or(0.0);
+        let dt = self
+            .facing_at
+            .map(|t| now - t)
+            .filter(|d| d.is_finite())
+            .map_or(0.0, |d| d.clamp(0.0, MAX_FACING_STEP));
+        self.facing_at = Some(now).filter(|t| t.is_finite()).or(self.facing_at);
+        let step = facing.turn_rate * dt;
+        let mut turn = self.facing_turn + (wanted - self.facing_turn).clamp(-step, step);
+        if turn != 0.0 && footprint.pose_collides(map, [pose[0], pose[1], pose[2] + turn]) {
+            turn = 0.0;
         }
+        self.facing_turn = turn;
+        pose[2] += turn;
         Some((pose, velocity))
     }
 
@@ -333,11 +374,9 @@ impl Replanner {
         });
         let blocked = self.blocked(input.now, input.base_t_ee, input.map);
         // Start from the current desired state, else from where the robot is.
-        let diverged = self
-            .base_reference(input.now, None, 0.0, input.map)
-            .is_some_and(|(p, _)| {
-                (p[0] - input.base_pose[0]).hypot(p[1] - input.base_pose[1]) > self.cfg.max_deviation
-            });
+        let diverged = self.planned_base(input.now).is_some_and(|(p, _)| {
+            (p[0] - input.base_pose[0]).hypot(p[1] - input.base_pose[1]) > self.cfg.max_deviation
+        });
         let desired = self
             .active
             .as_ref()

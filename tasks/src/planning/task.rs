@@ -6,7 +6,7 @@ use crate::followme::FollowMode;
 use crate::planning::costmap::{Box2, Costmap, CostmapConfig};
 use crate::planning::goal::{relative, Pose6};
 use crate::planning::planner::PlannerConfig;
-use crate::planning::replan::{ReplanConfig, ReplanInput, ReplanStatus, Replanner};
+use crate::planning::replan::{FacingLimits, ReplanConfig, ReplanInput, ReplanStatus, Replanner};
 use crate::planning::timing::TimingConfig;
 use crate::planning::trajectory::Trajectory;
 use serde::Deserialize;
@@ -32,6 +32,8 @@ pub struct PlanningConfig {
     /// In visual guidance the base turns to face the partner by at most this much off its
     /// planned heading (rad); the arm's first joint takes up the difference.
     pub max_facing_turn: f64,
+    /// And turns toward them at most this fast (rad/s) beside the plan's own turns.
+    pub facing_rate: f64,
     /// The known map covers its obstacles and the places the robot and the partner go with
     /// this margin (m).
     pub map_margin: f64,
@@ -52,6 +54,7 @@ impl Default for PlanningConfig {
             replan_period: 0.1,
             costmap_period: 0.1,
             max_facing_turn: 1.2,
+            facing_rate: 1.0,
             map_margin: 3.0,
             offset_restore_speed: 0.1,
         }
@@ -80,6 +83,7 @@ impl PlanningConfig {
         positive("replan_period", self.replan_period)?;
         positive("costmap_period", self.costmap_period)?;
         positive("max_facing_turn", self.max_facing_turn)?;
+        positive("facing_rate", self.facing_rate)?;
         positive("offset_restore_speed", self.offset_restore_speed)?;
         positive("costmap.resolution", self.costmap.resolution)?;
         if !(self.map_margin.is_finite() && self.map_margin >= 0.0) {
@@ -154,14 +158,15 @@ pub struct PlannerTask {
     replanner: Replanner,
     laser_mount: [f64; 3],
     delta_human: f64,
+    delta_safety: f64,
     /// The hand's nominal place on the base (x, y in the base frame, m): its reach is kept.
     nominal_offset: Option<[f64; 2]>,
 }
 
 impl PlannerTask {
-    /// On `map`, with the laser at `laser_mount` (x, y, yaw on the base) and the partner's
-    /// zone `delta_human` (m).
-    pub fn new(cfg: PlanningConfig, map: Costmap, laser_mount: [f64; 3], delta_human: f64) -> Self {
+    /// On `map`, with the laser at `laser_mount` (x, y, yaw on the base), the partner's zone
+    /// `delta_human` and the safety distance `delta_safety` (m).
+    pub fn new(cfg: PlanningConfig, map: Costmap, laser_mount: [f64; 3], delta_human: f64, delta_safety: f64) -> Self {
         let replanner = Replanner::new(cfg.replan, cfg.planner, cfg.timing, &map);
         Self {
             cfg,
@@ -169,6 +174,7 @@ impl PlannerTask {
             replanner,
             laser_mount,
             delta_human,
+            delta_safety,
             nominal_offset: None,
         }
     }
@@ -267,14 +273,25 @@ impl PlannerTask {
             ee_pose: *ee,
             ee_goal: *goal,
             map: &self.map,
-            look_at: partner,
+            look_at: self.face(partner, ee),
         })
     }
 
-    /// Where the base should be at `now` (x, y, yaw) and its rates, facing `partner` where the
-    /// footprint allows.
-    pub fn base_reference(&self, now: f64, partner: Option<[f64; 2]>) -> Option<([f64; 3], [f64; 3])> {
-        self.replanner
-            .base_reference(now, partner, self.cfg.max_facing_turn, &self.map)
+    /// The point the base turns to face: the partner, unless they are within the safety
+    /// distance of the hand (they are coming to guide it; turning would swing the hand away
+    /// from them, and the camera does not see that close).
+    fn face(&self, partner: Option<[f64; 2]>, ee: &Pose6) -> Option<[f64; 2]> {
+        partner.filter(|p| (p[0] - ee[0]).hypot(p[1] - ee[1]) > self.delta_safety)
+    }
+
+    /// Where the base should be at `now` (x, y, yaw) and its rates, turning to face `partner`
+    /// where the footprint allows, with the hand at `ee`.
+    pub fn base_reference(&mut self, now: f64, partner: Option<[f64; 2]>, ee: &Pose6) -> Option<([f64; 3], [f64; 3])> {
+        let look_at = self.face(partner, ee);
+        let facing = FacingLimits {
+            max_turn: self.cfg.max_facing_turn,
+            turn_rate: self.cfg.facing_rate,
+        };
+        self.replanner.base_reference(now, look_at, &facing, &self.map)
     }
 }
