@@ -697,3 +697,66 @@ mod replanning {
         );
     }
 }
+
+mod people {
+    use moca_tasks::followme::FollowMode;
+    use moca_tasks::planning::costmap::{Costmap, CostmapConfig};
+    use moca_tasks::planning::task::{PlannerTask, PlanningConfig, ScanInput};
+
+    /// The ranges of a laser at `origin` looking along +x over 270 degrees at 0.5-degree steps
+    /// among circles (centre, radius), nothing else within 20 m.
+    fn scan_of(origin: [f64; 2], circles: &[([f64; 2], f64)]) -> Vec<f64> {
+        (0..541)
+            .map(|i| {
+                let a = (-135.0 + 0.5 * i as f64).to_radians();
+                let (ux, uy) = (a.cos(), a.sin());
+                circles
+                    .iter()
+                    .filter_map(|(c, r)| {
+                        let (cx, cy) = (c[0] - origin[0], c[1] - origin[1]);
+                        let along = cx * ux + cy * uy;
+                        let off2 = cx * cx + cy * cy - along * along;
+                        (along > 0.0 && off2 <= r * r).then(|| along - (r * r - off2).sqrt())
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect()
+    }
+
+    /// Whether the costmap's cell at `p` is an obstacle.
+    fn lethal(m: &Costmap, p: [f64; 2]) -> bool {
+        let (ix, iy) = m.cell(p).unwrap();
+        m.lethal(ix, iy)
+    }
+
+    #[test]
+    fn a_person_the_laser_sees_by_their_legs_is_marked_as_their_body_and_the_partner_is_not() {
+        let map = Costmap::new(CostmapConfig::default(), [-2.0, -5.0], [12.0, 10.0]);
+        let person_radius = map.config().person_radius;
+        // The laser on the base's centre (no mount offset), the base at the origin.
+        let mut task = PlannerTask::new(PlanningConfig::default(), map, [0.0; 3], 0.5, 0.7);
+        // A bystander's legs at (3, 1) and the partner's at (3, -1.5), the hips 0.2 m wide.
+        let legs = |c: [f64; 2]| [([c[0], c[1] + 0.1], 0.06), ([c[0], c[1] - 0.1], 0.06)];
+        let (bystander, partner) = ([3.0, 1.0], [3.0, -1.5]);
+        let circles: Vec<_> = legs(bystander).into_iter().chain(legs(partner)).collect();
+        let ranges = scan_of([0.0, 0.0], &circles);
+        let scan = ScanInput {
+            stamp_ns: 1_000_000_000,
+            angle_min: (-135f64).to_radians(),
+            angle_increment: 0.5f64.to_radians(),
+            ranges: &ranges,
+            range_max: 20.0,
+        };
+        let ee = [0.6, 0.0, 0.9, std::f64::consts::PI, 0.0, 0.0];
+        task.add_scan(&scan, &[0.0; 3], FollowMode::Visual, &ee, Some(partner));
+        task.update_map(scan.stamp_ns, FollowMode::Haptic, Some(partner));
+        let m = task.map();
+        // The bystander's body around their legs: their centre between the legs and a point
+        // behind them the laser never saw, but not beyond the person radius.
+        assert!(lethal(m, bystander), "between the legs");
+        assert!(lethal(m, [bystander[0] + 0.15, bystander[1] + 0.1]), "behind them");
+        assert!(!lethal(m, [bystander[0], bystander[1] + person_radius + 0.1]));
+        // The partner's returns are theirs, not an obstacle (their zone is kept otherwise).
+        assert!(!lethal(m, partner) && !lethal(m, [partner[0] - 0.06, partner[1] + 0.1]));
+    }
+}

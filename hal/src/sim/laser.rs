@@ -1,5 +1,6 @@
 //! The 2D laser scanner's model in the sim world: evenly spaced beams from its mount on the
-//! base, ranges to the nearest box or person, with Gaussian range noise.
+//! base, ranges to the nearest box or person (their legs, at the laser's height), with
+//! Gaussian range noise.
 
 use crate::sim::geometry::{Circle, Rect};
 use crate::sim::rng::Rng;
@@ -71,7 +72,8 @@ impl LaserModel {
         }
     }
 
-    /// Scans if one is due at `now_ns`, from the base's true pose.
+    /// Scans if one is due at `now_ns`, from the base's true pose, among `boxes` and the
+    /// circles of `people`'s legs.
     pub fn capture(&mut self, now_ns: u64, base_pose: &[f64; 3], boxes: &[Rect], people: &[Circle]) {
         if now_ns < self.next_ns {
             return;

@@ -64,6 +64,10 @@ pub struct CostmapConfig {
     pub fade_time: f64,
     /// Laser returns within this distance of the partner are the partner (m).
     pub partner_radius: f64,
+    /// A person the laser sees (two legs, or a body) is marked as a disk of this radius
+    /// around them (m): what of them is at the robot's height (hips, hands, a stride's feet)
+    /// reaches farther than the legs the laser sees.
+    pub person_radius: f64,
 }
 
 impl Default for CostmapConfig {
@@ -75,6 +79,7 @@ impl Default for CostmapConfig {
             inscribed_radius: 0.275,
             fade_time: 2.0,
             partner_radius: 0.5,
+            person_radius: 0.25,
         }
     }
 }
@@ -87,6 +92,8 @@ pub struct Costmap {
     width: usize,
     height: usize,
     static_lethal: Vec<bool>,
+    /// The static boxes, as given.
+    static_boxes: Vec<Box2>,
     /// Time (ns) a cell was last marked by the laser; 0 never.
     marked_ns: Vec<u64>,
     /// The cells whose `marked_ns` is not 0.
@@ -130,6 +137,7 @@ impl Costmap {
             width,
             height,
             static_lethal: vec![false; n],
+            static_boxes: Vec::new(),
             marked_ns: vec![0; n],
             marked: Vec::with_capacity(n.min(1 << 16)),
             fingerprint: fingerprint(width, height, &cost),
@@ -206,8 +214,14 @@ impl Costmap {
         self.cost[iy * self.width + ix] == LETHAL
     }
 
+    /// The static boxes marked so far.
+    pub fn static_boxes(&self) -> &[Box2] {
+        &self.static_boxes
+    }
+
     /// Marks a static box.
     pub fn add_static_box(&mut self, b: &Box2) {
+        self.static_boxes.push(*b);
         let r = 0.5 * b.size[0].hypot(b.size[1]);
         let lo = self.cell([b.center[0] - r, b.center[1] - r]).unwrap_or((0, 0));
         let (x1, y1) = (
@@ -285,6 +299,36 @@ impl Costmap {
                     self.marked.push(i as u32);
                 }
                 self.marked_ns[i] = now_ns.max(1);
+            }
+        }
+    }
+
+    /// Marks a disk of `radius` around `center` as the laser's returns are marked at `now_ns`
+    /// (the cells whose centre is inside; they fade and are seen through as returns are).
+    pub fn mark_disk(&mut self, now_ns: u64, center: [f64; 2], radius: f64) {
+        if !(center.iter().all(|v| v.is_finite()) && radius.is_finite() && radius > 0.0) {
+            return;
+        }
+        let res = self.cfg.resolution;
+        let index = |v: f64, o: f64, n: usize| ((v - o) / res).floor().clamp(0.0, n as f64 - 1.0) as usize;
+        let (x0, x1) = (
+            index(center[0] - radius, self.origin[0], self.width),
+            index(center[0] + radius, self.origin[0], self.width),
+        );
+        let (y0, y1) = (
+            index(center[1] - radius, self.origin[1], self.height),
+            index(center[1] + radius, self.origin[1], self.height),
+        );
+        for iy in y0..=y1 {
+            for ix in x0..=x1 {
+                let c = self.center(ix, iy);
+                if (c[0] - center[0]).hypot(c[1] - center[1]) <= radius {
+                    let i = iy * self.width + ix;
+                    if self.marked_ns[i] == 0 {
+                        self.marked.push(i as u32);
+                    }
+                    self.marked_ns[i] = now_ns.max(1);
+                }
             }
         }
     }

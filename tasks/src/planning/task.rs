@@ -1,6 +1,7 @@
 //! The planner task: the costmap from the known map and the laser (the partner's returns
-//! left out, their zone kept out while following them), the replanner toward the follow-me
-//! goal, and the base's reference on its trajectory, turned to face the partner.
+//! left out, their zone kept out while following them, other people marked as their bodies),
+//! the replanner toward the follow-me goal, and the base's reference on its trajectory, turned
+//! to face the partner.
 
 use crate::followme::FollowMode;
 use crate::planning::costmap::{Box2, Costmap, CostmapConfig};
@@ -9,7 +10,12 @@ use crate::planning::planner::PlannerConfig;
 use crate::planning::replan::{FacingLimits, ReplanConfig, ReplanInput, ReplanStatus, Replanner};
 use crate::planning::timing::TimingConfig;
 use crate::planning::trajectory::Trajectory;
+use crate::vision::laser::{people_in_scan, Scan as LaserScan};
+use crate::vision::tracker::Observation;
 use serde::Deserialize;
+
+/// People marked from one scan at the most.
+const MAX_SCAN_PEOPLE: usize = 16;
 
 /// The planning's parameters (`[planning]`); a key left out takes its default.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -202,8 +208,9 @@ impl PlannerTask {
     }
 
     /// Marks a laser scan from the base at `base_pose` in the costmap, in follow-me `mode` with
-    /// the end effector at `ee` and the partner at `partner` (x, y) if tracked; the costs change
-    /// at the next [`Self::update_map`].
+    /// the end effector at `ee` and the partner at `partner` (x, y) if tracked, and a disk of
+    /// the costmap's `person_radius` around every other person in it; the costs change at the
+    /// next [`Self::update_map`].
     pub fn add_scan(
         &mut self,
         scan: &ScanInput,
@@ -221,16 +228,38 @@ impl PlannerTask {
             FollowMode::Haptic => Some([ee[0], ee[1]]),
             _ => partner,
         };
+        let heading = base_pose[2] + m[2];
         self.map.add_scan(
             scan.stamp_ns,
             origin,
-            base_pose[2] + m[2],
+            heading,
             scan.angle_min,
             scan.angle_increment,
             scan.ranges,
             scan.range_max,
             partner,
         );
+        // People, not only the legs the laser sees: a disk around each but the partner.
+        let mut people = [Observation::at([0.0; 2], 0.0); MAX_SCAN_PEOPLE];
+        let laser_scan = LaserScan {
+            angle_min: scan.angle_min,
+            angle_increment: scan.angle_increment,
+            ranges: scan.ranges,
+            range_max: scan.range_max,
+        };
+        let n = people_in_scan(
+            &laser_scan,
+            [origin[0], origin[1], heading],
+            self.map.static_boxes(),
+            &mut people,
+        );
+        let (radius, partner_radius) = (self.map.config().person_radius, self.map.config().partner_radius);
+        for person in &people[..n] {
+            let p = person.position;
+            if partner.is_none_or(|q| (p[0] - q[0]).hypot(p[1] - q[1]) >= partner_radius) {
+                self.map.mark_disk(scan.stamp_ns, p, radius);
+            }
+        }
     }
 
     /// Recomputes the costs from the marks so far at `now_ns` (the last scan's time), in

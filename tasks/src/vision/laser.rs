@@ -2,8 +2,10 @@
 //! of consecutive returns off the known map's obstacles' surfaces, each within `CLUSTER_GAP`
 //! of the last, as wide as a person's body or legs, whose centre is not on a known obstacle
 //! (what the drift of the odometry leaves of a wall). A run is placed at the mean of its
-//! points pushed back by half its width along the beam (the laser sees a body's front), with
-//! the uncertainty of where on a body of that width the centre lies.
+//! points pushed back by half its width along the beam (the laser sees a body's front, or a
+//! leg's). A laser at knee height sees a person as two legs: two leg-wide runs within a
+//! stride of each other are one person, at their midpoint; a leg alone (the other hidden
+//! behind it) is a person too, less certainly placed.
 
 use super::tracker::Observation;
 use crate::planning::costmap::Box2;
@@ -25,6 +27,15 @@ pub const MAP_MARGIN: f64 = 0.1;
 pub const SURFACE_MARGIN: f64 = 0.05;
 /// The observation's standard deviation (m).
 pub const SIGMA: f64 = 0.1;
+/// A run at most this wide may be a leg (m; a body is wider, a leg 0.1-0.15 m).
+pub const LEG_WIDTH: f64 = 0.2;
+/// Two legs' centres are at most this far apart (m: a long stride, 0.4 m, and the hips' width).
+pub const LEG_SPAN: f64 = 0.5;
+/// A leg alone places its person less certainly: their centre is up to half a stride and
+/// half the hips' width off it (m).
+pub const LEG_SIGMA: f64 = 0.2;
+/// Person-sized runs in one scan at the most.
+const MAX_RUNS: usize = 64;
 
 /// One scan, in the laser's frame.
 #[derive(Debug, Clone, Copy)]
@@ -59,10 +70,55 @@ fn near_known(p: [f64; 2], known: &[Box2], margin: f64) -> bool {
     known.iter().any(|b| b.distance(p) < margin)
 }
 
-/// The people-sized runs of `scan` from a laser at `sensor` (x, y, yaw in the world) into
-/// `out`; returns how many (at most `out.len()`). A run is a person when it is as wide as a
-/// person (a wall is wider) and its centre is not near a box of `known`.
+/// The people in `scan` from a laser at `sensor` (x, y, yaw in the world) into `out`; returns
+/// how many (at most `out.len()`). A run is a person's body or leg when it is as wide as one
+/// (a wall is wider) and its centre is not near a box of `known`; two legs a stride apart are
+/// one person.
 pub fn people_in_scan(scan: &Scan, sensor: [f64; 3], known: &[Box2], out: &mut [Observation]) -> usize {
+    let mut runs = [([0.0; 2], 0.0); MAX_RUNS];
+    let count = runs_in_scan(scan, sensor, known, &mut runs);
+    let runs = &runs[..count];
+    let leg = |k: usize| runs[k].1 <= LEG_WIDTH;
+    let apart = |a: usize, b: usize| (runs[a].0[0] - runs[b].0[0]).hypot(runs[a].0[1] - runs[b].0[1]);
+    let mut paired = [None::<usize>; MAX_RUNS];
+    // Legs pair with their nearest free leg within a span, the closest pairs first.
+    loop {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for a in (0..count).filter(|&a| leg(a) && paired[a].is_none()) {
+            for b in (a + 1..count).filter(|&b| leg(b) && paired[b].is_none()) {
+                let d = apart(a, b);
+                if d <= LEG_SPAN && best.is_none_or(|(bd, ..)| d < bd) {
+                    best = Some((d, a, b));
+                }
+            }
+        }
+        let Some((_, a, b)) = best else { break };
+        paired[a] = Some(b);
+        paired[b] = Some(a);
+    }
+    let mut n = 0;
+    for k in 0..count {
+        if n == out.len() {
+            break;
+        }
+        let (centre, width) = runs[k];
+        out[n] = match paired[k] {
+            Some(other) if other < k => continue,
+            Some(other) => {
+                let c = runs[other].0;
+                Observation::at([(centre[0] + c[0]) / 2.0, (centre[1] + c[1]) / 2.0], SIGMA)
+            }
+            None if width <= LEG_WIDTH => Observation::at(centre, LEG_SIGMA),
+            None => Observation::at(centre, SIGMA),
+        };
+        n += 1;
+    }
+    n
+}
+
+/// The body- or leg-sized runs of `scan` off `known` boxes into `out` (each centre, width);
+/// returns how many.
+fn runs_in_scan(scan: &Scan, sensor: [f64; 3], known: &[Box2], out: &mut [([f64; 2], f64)]) -> usize {
     let beams = scan.ranges.len();
     let mut n = 0;
     let mut i = 0;
@@ -82,14 +138,15 @@ pub fn people_in_scan(scan: &Scan, sensor: [f64; 3], known: &[Box2], out: &mut [
             j += 1;
         }
         let count = j - i;
-        let width = (last[0] - first[0]).hypot(last[1] - first[1]);
+        let mean = [sum[0] / count as f64, sum[1] / count as f64];
+        let (dx, dy) = (mean[0] - sensor[0], mean[1] - sensor[1]);
+        let d = dx.hypot(dy).max(1e-9);
+        // The outermost returns are up to a beam's spacing inside the object's edges.
+        let width = (last[0] - first[0]).hypot(last[1] - first[1]) + d * scan.angle_increment.abs();
         if count >= MIN_RETURNS && (MIN_WIDTH..=MAX_WIDTH).contains(&width) {
-            let mean = [sum[0] / count as f64, sum[1] / count as f64];
-            let (dx, dy) = (mean[0] - sensor[0], mean[1] - sensor[1]);
-            let d = dx.hypot(dy).max(1e-9);
             let centre = [mean[0] + dx / d * width / 2.0, mean[1] + dy / d * width / 2.0];
             if !near_known(centre, known, MAP_MARGIN) {
-                out[n] = Observation::at(centre, SIGMA);
+                out[n] = (centre, width);
                 n += 1;
             }
         }
@@ -149,6 +206,62 @@ mod tests {
         // A 2 m wide return is too wide for a person, known to the map or not.
         let wide = scan_of(&[([4.0, 0.0], 1.0)]);
         assert_eq!(people_in_scan(&scan(&wide), [0.0, 0.0, 0.0], &[], &mut out), 0);
+    }
+
+    /// A person's two legs (radius 0.06 m) at `centre`, facing `heading`, the hips 0.2 m wide,
+    /// the feet `stride` apart along the heading.
+    fn legs(centre: [f64; 2], heading: f64, stride: f64) -> [([f64; 2], f64); 2] {
+        let (s, c) = heading.sin_cos();
+        let at = |side: f64, ahead: f64| {
+            (
+                [centre[0] + ahead * c - side * s, centre[1] + ahead * s + side * c],
+                0.06,
+            )
+        };
+        [at(0.1, stride / 2.0), at(-0.1, -stride / 2.0)]
+    }
+
+    #[test]
+    fn two_legs_are_one_person_at_their_midpoint_and_two_people_are_two() {
+        let mut out = [Observation::at([0.0; 2], 0.0); 8];
+        // Standing, mid-stride, across the beams and along them, at 1.5 to 4 m.
+        for (centre, heading, stride) in [
+            ([2.0, 0.5], 0.0, 0.0),
+            ([1.5, -1.0], 1.0, 0.4),
+            ([3.0, 1.0], 2.5, 0.35),
+            ([4.0, 0.0], std::f64::consts::FRAC_PI_2, 0.3),
+        ] {
+            let ranges = scan_of(&legs(centre, heading, stride));
+            let n = people_in_scan(&scan(&ranges), [0.0; 3], &[], &mut out);
+            assert_eq!(n, 1, "{centre:?} {heading} {stride}: {:?}", &out[..n]);
+            let p = out[0].position;
+            assert!((p[0] - centre[0]).hypot(p[1] - centre[1]) < 0.1, "{centre:?}: {p:?}");
+        }
+        // Two people 0.8 m apart, each on two legs: two, each at their own centre.
+        let (a, b) = ([2.5, 0.4], [2.5, -0.4]);
+        let both: Vec<_> = legs(a, 0.3, 0.3).into_iter().chain(legs(b, -0.2, 0.1)).collect();
+        let ranges = scan_of(&both);
+        let n = people_in_scan(&scan(&ranges), [0.0; 3], &[], &mut out);
+        assert_eq!(n, 2, "{:?}", &out[..n]);
+        for truth in [a, b] {
+            let nearest = out[..n]
+                .iter()
+                .map(|o| (o.position[0] - truth[0]).hypot(o.position[1] - truth[1]))
+                .fold(f64::INFINITY, f64::min);
+            assert!(nearest < 0.1, "{truth:?}: {:?}", &out[..n]);
+        }
+    }
+
+    #[test]
+    fn a_leg_alone_is_a_person_placed_less_certainly() {
+        // One leg hidden behind the other (the person walks along the beam).
+        let ranges = scan_of(&[([2.0, 0.0], 0.06)]);
+        let mut out = [Observation::at([0.0; 2], 0.0); 4];
+        assert_eq!(people_in_scan(&scan(&ranges), [0.0; 3], &[], &mut out), 1);
+        let body = scan_of(&[([2.0, 0.0], 0.22)]);
+        let mut body_out = [Observation::at([0.0; 2], 0.0); 4];
+        assert_eq!(people_in_scan(&scan(&body), [0.0; 3], &[], &mut body_out), 1);
+        assert!(out[0].covariance[0][0] > body_out[0].covariance[0][0]);
     }
 
     #[test]

@@ -104,6 +104,42 @@ pub struct WorldRobot {
 /// A walker does not step closer than this to the robot's footprint (m).
 pub const YIELD_GAP: f64 = 0.1;
 
+/// A leg seen from above, at the laser's height (m): the radius of a calf in trousers.
+pub const LEG_RADIUS: f64 = 0.06;
+/// Half the distance between the legs across the walking direction (m).
+const HIP_HALF_WIDTH: f64 = 0.1;
+/// How far a foot swings ahead of and behind the body's centre in a stride (m).
+const STEP_REACH: f64 = 0.2;
+/// The distance walked over one full stride, both legs (m).
+const STRIDE: f64 = 1.3;
+
+/// How far a person has walked (their legs' phase), from their last position.
+#[derive(Debug, Clone, Copy)]
+struct Gait {
+    last: [f64; 2],
+    walked: f64,
+}
+
+impl Gait {
+    fn new(at: [f64; 2]) -> Self {
+        Self { last: at, walked: 0.0 }
+    }
+
+    /// The two legs of a person now at `at`, facing `heading`: side by side, each swinging
+    /// ahead and back as they walk (opposite to each other), still where they stopped.
+    fn legs(&mut self, at: [f64; 2], heading: f64) -> [Circle; 2] {
+        self.walked += (at[0] - self.last[0]).hypot(at[1] - self.last[1]);
+        self.last = at;
+        let swing = STEP_REACH * (std::f64::consts::TAU * self.walked / STRIDE).sin();
+        let (s, c) = heading.sin_cos();
+        let leg = |side: f64, ahead: f64| Circle {
+            center: [at[0] + ahead * c - side * s, at[1] + ahead * s + side * c],
+            radius: LEG_RADIUS,
+        };
+        [leg(HIP_HALF_WIDTH, swing), leg(-HIP_HALF_WIDTH, -swing)]
+    }
+}
+
 /// Clearances are measured every this many steps (they cost a footprint against every
 /// obstacle).
 const CLEARANCE_EVERY: u64 = 10;
@@ -128,7 +164,12 @@ pub struct World {
     time_ns: u64,
     steps: u64,
     people: Vec<Skeleton3d>,
+    /// The people's bodies (what the base collides with).
     circles: Vec<Circle>,
+    /// Their legs (what the laser sees), and each one's gait: the partner's, then the
+    /// walkers'.
+    legs: Vec<Circle>,
+    gaits: Vec<Gait>,
     truth: SimTruth,
     last_base: [f64; 3],
 }
@@ -165,6 +206,11 @@ impl World {
             steps: 0,
             people: Vec::with_capacity(1 + scenario.walker.len()),
             circles: Vec::with_capacity(1 + scenario.walker.len()),
+            legs: Vec::with_capacity(2 * (1 + scenario.walker.len())),
+            gaits: std::iter::once(scenario.partner.start)
+                .chain(scenario.walker.iter().map(|w| w.path[0]))
+                .map(Gait::new)
+                .collect(),
             truth: SimTruth {
                 min_clearance: [f64::INFINITY; 2],
                 ..SimTruth::default()
@@ -320,12 +366,15 @@ impl World {
             center: partner.position,
             radius: BODY_RADIUS,
         });
-        for w in &self.walkers {
+        self.legs.clear();
+        self.legs.extend(self.gaits[0].legs(partner.position, partner.heading));
+        for (w, gait) in self.walkers.iter().zip(&mut self.gaits[1..]) {
             self.people.push(skeleton(w.position, w.heading, w.cfg.height));
             self.circles.push(Circle {
                 center: w.position,
                 radius: BODY_RADIUS,
             });
+            self.legs.extend(gait.legs(w.position, w.heading));
         }
         self.base.step(dt, &self.scenario.obstacle, &self.circles);
         // The toolbox follows the hand.
@@ -359,7 +408,7 @@ impl World {
         let pose = self.base.pose();
         self.camera.capture(self.time_ns, &self.people, &pose);
         self.laser
-            .capture(self.time_ns, &pose, &self.scenario.obstacle, &self.circles);
+            .capture(self.time_ns, &pose, &self.scenario.obstacle, &self.legs);
         self.steps += 1;
         self.account((self.steps - 1).is_multiple_of(CLEARANCE_EVERY));
     }
