@@ -7,28 +7,16 @@ mod common;
 
 use common::{write_openpose_view, MOCA};
 use moca::config::MocaConfig;
-use moca_hal::sim::camera::{CameraModel, CameraModelConfig};
+use moca_hal::devices::StereoCalibration;
+use moca_hal::sim::camera::{CameraModel, CameraModelConfig, Skeleton3d};
 use moca_hal::sim::world::skeleton;
 use moca_msgs::View;
-use std::process::Command;
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
-#[test]
-fn replay_writes_the_partners_track() {
-    let root = std::env::temp_dir().join(format!("moca-vision-replay-{}", std::process::id()));
-    let (l, r) = (root.join("left"), root.join("right"));
-    std::fs::create_dir_all(&l).unwrap();
-    std::fs::create_dir_all(&r).unwrap();
-    let mut cam = CameraModel::new(
-        CameraModelConfig {
-            pixel_noise: 0.3,
-            false_positive_rate: 0.0,
-            ..CameraModelConfig::default()
-        },
-        MocaConfig::builtin().expect("config").calibration,
-        9,
-    )
-    .expect("the shipped calibration");
-    let cal = cam.calibration();
+/// The projections of a stereo pair as a KITTI `calib_cam_to_cam.txt`.
+fn kitti(p_left: &[[f64; 4]; 3], p_right: &[[f64; 4]; 3]) -> String {
     let row = |p: &[[f64; 4]; 3]| {
         p.iter()
             .flatten()
@@ -36,36 +24,85 @@ fn replay_writes_the_partners_track() {
             .collect::<Vec<_>>()
             .join(" ")
     };
-    let calib = root.join("calib_cam_to_cam.txt");
-    std::fs::write(
-        &calib,
-        format!("P_rect_00: {}\nP_rect_01: {}\n", row(&cal.p_left), row(&cal.p_right)),
-    )
-    .unwrap();
+    format!("P_rect_00: {}\nP_rect_01: {}\n", row(p_left), row(p_right))
+}
+
+/// A recording under the temporary directory: both views' OpenPose files and the shipped
+/// cameras' calibration (with their mount: the points come out in the base's frame).
+struct Recording {
+    root: PathBuf,
+    left: PathBuf,
+    right: PathBuf,
+    calib: PathBuf,
+    cal: StereoCalibration,
+}
+
+impl Recording {
+    /// `frames` frames at 25 Hz of the people `scene` places at each frame's time, as the sim
+    /// camera with `camera`'s errors and `seed` detects them.
+    fn write(
+        name: &str,
+        camera: CameraModelConfig,
+        seed: u64,
+        frames: usize,
+        mut scene: impl FnMut(f64) -> Vec<Skeleton3d>,
+    ) -> Self {
+        let root = std::env::temp_dir().join(format!("moca-{name}-{}", std::process::id()));
+        let (left, right) = (root.join("left"), root.join("right"));
+        std::fs::create_dir_all(&left).unwrap();
+        std::fs::create_dir_all(&right).unwrap();
+        let mut cam = CameraModel::new(camera, MocaConfig::builtin().expect("config").calibration, seed)
+            .expect("the shipped calibration");
+        let cal = cam.calibration();
+        let calib = root.join("calib_cam_to_cam.txt");
+        std::fs::write(&calib, kitti(&cal.p_left, &cal.p_right)).unwrap();
+        for k in 0..frames {
+            let people = scene(k as f64 * 0.04);
+            cam.capture(k as u64 * 40_000_000, &people, &[0.0, 0.0, 0.0]);
+            let f = cam.take_frame().unwrap();
+            write_openpose_view(&left, k, f.people(View::Left).unwrap());
+            write_openpose_view(&right, k, f.people(View::Right).unwrap());
+        }
+        Self {
+            root,
+            left,
+            right,
+            calib,
+            cal,
+        }
+    }
+
+    /// `moca vision replay` on it with `calib` and `args`.
+    fn replay(&self, calib: &Path, args: &[&OsStr]) -> Output {
+        Command::new(MOCA)
+            .args(["vision", "replay", "--calib"])
+            .arg(calib)
+            .arg("--left")
+            .arg(&self.left)
+            .arg("--right")
+            .arg(&self.right)
+            .args(args)
+            .output()
+            .unwrap()
+    }
+}
+
+#[test]
+fn replay_writes_the_partners_track() {
+    let camera = CameraModelConfig {
+        pixel_noise: 0.3,
+        false_positive_rate: 0.0,
+        ..CameraModelConfig::default()
+    };
     let frames = 75;
     let mut truth = Vec::new();
-    for k in 0..frames {
-        let t = k as f64 * 0.04;
-        let at = [3.0 + 0.5 * t, 0.4 - 0.2 * t];
-        let person = skeleton(at, 0.0, 1.75);
+    let rec = Recording::write("vision-replay", camera, 9, frames, |t| {
+        let person = skeleton([3.0 + 0.5 * t, 0.4 - 0.2 * t], 0.0, 1.75);
         truth.push((t, person[1]));
-        cam.capture(k as u64 * 40_000_000, &[person], &[0.0, 0.0, 0.0]);
-        let f = cam.take_frame().unwrap();
-        write_openpose_view(&l, k, f.people(View::Left).unwrap());
-        write_openpose_view(&r, k, f.people(View::Right).unwrap());
-    }
-    let csv = root.join("track.csv");
-    let out = Command::new(MOCA)
-        .args(["vision", "replay", "--calib"])
-        .arg(&calib)
-        .arg("--left")
-        .arg(&l)
-        .arg("--right")
-        .arg(&r)
-        .arg("--csv")
-        .arg(&csv)
-        .output()
-        .unwrap();
+        vec![person]
+    });
+    let csv = rec.root.join("track.csv");
+    let out = rec.replay(&rec.calib, &["--csv".as_ref(), csv.as_ref()]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("75 frames read, 0 unreadable"), "{stdout}");
@@ -95,25 +132,13 @@ fn replay_writes_the_partners_track() {
         "{stdout}"
     );
 
-    let replay = |calib: &std::path::Path| {
-        let out = Command::new(MOCA)
-            .args(["vision", "replay", "--calib"])
-            .arg(calib)
-            .arg("--left")
-            .arg(&l)
-            .arg("--right")
-            .arg(&r)
-            .output()
-            .unwrap();
+    let replay = |calib: &Path| {
+        let out = rec.replay(calib, &[]);
         (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
     };
     // Left and right swapped: it reads, and it is said to be wrong.
-    let swapped = root.join("swapped.txt");
-    std::fs::write(
-        &swapped,
-        format!("P_rect_00: {}\nP_rect_01: {}\n", row(&cal.p_right), row(&cal.p_left)),
-    )
-    .unwrap();
+    let swapped = rec.root.join("swapped.txt");
+    std::fs::write(&swapped, kitti(&rec.cal.p_right, &rec.cal.p_left)).unwrap();
     let (code, stderr) = replay(&swapped);
     assert_eq!(code, Some(2), "{stderr}");
     assert!(
@@ -121,12 +146,13 @@ fn replay_writes_the_partners_track() {
         "{stderr}"
     );
     // A frame that does not read.
-    std::fs::write(l.join(format!("rec_{:012}_keypoints.json", frames)), "{\"people\": [").unwrap();
-    std::fs::write(r.join(format!("rec_{:012}_keypoints.json", frames)), "{\"people\": []}").unwrap();
-    let (code, stderr) = replay(&calib);
+    let unreadable = format!("rec_{frames:012}_keypoints.json");
+    std::fs::write(rec.left.join(&unreadable), "{\"people\": [").unwrap();
+    std::fs::write(rec.right.join(&unreadable), "{\"people\": []}").unwrap();
+    let (code, stderr) = replay(&rec.calib);
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("1 frame(s) unreadable"), "{stderr}");
-    std::fs::remove_dir_all(&root).unwrap();
+    std::fs::remove_dir_all(&rec.root).unwrap();
 }
 
 /// A recording of the partner walking while a shorter bystander crosses through their path:
@@ -134,35 +160,12 @@ fn replay_writes_the_partners_track() {
 /// their identity kept through the crossing.
 #[test]
 fn replay_places_the_partner_on_the_floor_through_a_crossing() {
-    let root = std::env::temp_dir().join(format!("moca-vision-track-{}", std::process::id()));
-    let (l, r) = (root.join("left"), root.join("right"));
-    std::fs::create_dir_all(&l).unwrap();
-    std::fs::create_dir_all(&r).unwrap();
-    let mut cam = CameraModel::new(
-        CameraModelConfig {
-            pixel_noise: 0.5,
-            dropout: 0.05,
-            false_positive_rate: 0.0,
-            ..CameraModelConfig::default()
-        },
-        MocaConfig::builtin().expect("config").calibration,
-        11,
-    )
-    .expect("the shipped calibration");
-    let cal = cam.calibration();
-    let row = |p: &[[f64; 4]; 3]| {
-        p.iter()
-            .flatten()
-            .map(|v| format!("{v:e}"))
-            .collect::<Vec<_>>()
-            .join(" ")
+    let camera = CameraModelConfig {
+        pixel_noise: 0.5,
+        dropout: 0.05,
+        false_positive_rate: 0.0,
+        ..CameraModelConfig::default()
     };
-    let calib = root.join("calib_cam_to_cam.txt");
-    std::fs::write(
-        &calib,
-        format!("P_rect_00: {}\nP_rect_01: {}\n", row(&cal.p_left), row(&cal.p_right)),
-    )
-    .unwrap();
     // The partner (1.82 m) walks from (3.2, 0.9) to (4.4, -0.7) over 6 s; from 1 s on, a
     // bystander (1.58 m) walks from (3.0, -1.0) to (4.6, 1.0), passing within 0.2 m of them
     // at about 3 s.
@@ -170,35 +173,20 @@ fn replay_places_the_partner_on_the_floor_through_a_crossing() {
     let frames = 150;
     let mut truth = Vec::new();
     let mut closest = f64::INFINITY;
-    for k in 0..frames {
-        let t = k as f64 * 0.04;
+    let rec = Recording::write("vision-track", camera, 11, frames, |t| {
         let at = lerp([3.2, 0.9], [4.4, -0.7], t / 6.0);
-        let heading = (-1.6f64).atan2(1.2);
-        let mut people = vec![skeleton(at, heading, 1.82)];
+        let mut people = vec![skeleton(at, (-1.6f64).atan2(1.2), 1.82)];
         if t >= 1.0 {
             let b = lerp([3.0, -1.0], [4.6, 1.0], (t - 1.0) / 4.0);
             closest = closest.min((b[0] - at[0]).hypot(b[1] - at[1]));
             people.push(skeleton(b, 2.0f64.atan2(1.6), 1.58));
         }
         truth.push(at);
-        cam.capture(k as u64 * 40_000_000, &people, &[0.0, 0.0, 0.0]);
-        let f = cam.take_frame().unwrap();
-        write_openpose_view(&l, k, f.people(View::Left).unwrap());
-        write_openpose_view(&r, k, f.people(View::Right).unwrap());
-    }
+        people
+    });
     assert!(closest < 0.25, "the bystander passes through: {closest:.2} m");
-    let track = root.join("track.csv");
-    let out = Command::new(MOCA)
-        .args(["vision", "replay", "--calib"])
-        .arg(&calib)
-        .arg("--left")
-        .arg(&l)
-        .arg("--right")
-        .arg(&r)
-        .arg("--track-csv")
-        .arg(&track)
-        .output()
-        .unwrap();
+    let track = rec.root.join("track.csv");
+    let out = rec.replay(&rec.calib, &["--track-csv".as_ref(), track.as_ref()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = std::fs::read_to_string(&track).unwrap();
     let mut lines = text.lines();
@@ -240,5 +228,5 @@ fn replay_places_the_partner_on_the_floor_through_a_crossing() {
         !late.is_empty() && late.iter().all(|e| *e < 0.2),
         "after the crossing: {late:?}"
     );
-    std::fs::remove_dir_all(&root).unwrap();
+    std::fs::remove_dir_all(&rec.root).unwrap();
 }

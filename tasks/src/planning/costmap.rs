@@ -304,25 +304,16 @@ impl Costmap {
     }
 
     /// Marks a disk of `radius` around `center` as the laser's returns are marked at `now_ns`
-    /// (the cells whose centre is inside; they fade and are seen through as returns are).
+    /// (the cells whose centre is inside it; they fade and are seen through as returns are).
     pub fn mark_disk(&mut self, now_ns: u64, center: [f64; 2], radius: f64) {
         if !(center.iter().all(|v| v.is_finite()) && radius.is_finite() && radius > 0.0) {
             return;
         }
-        let res = self.cfg.resolution;
-        let index = |v: f64, o: f64, n: usize| ((v - o) / res).floor().clamp(0.0, n as f64 - 1.0) as usize;
-        let (x0, x1) = (
-            index(center[0] - radius, self.origin[0], self.width),
-            index(center[0] + radius, self.origin[0], self.width),
-        );
-        let (y0, y1) = (
-            index(center[1] - radius, self.origin[1], self.height),
-            index(center[1] + radius, self.origin[1], self.height),
-        );
-        for iy in y0..=y1 {
-            for ix in x0..=x1 {
+        let (xs, ys) = self.disk_cells(center, radius);
+        for iy in ys {
+            for ix in xs.clone() {
                 let c = self.center(ix, iy);
-                if (c[0] - center[0]).hypot(c[1] - center[1]) <= radius {
+                if (c[0] - center[0]).powi(2) + (c[1] - center[1]).powi(2) < radius * radius {
                     let i = iy * self.width + ix;
                     if self.marked_ns[i] == 0 {
                         self.marked.push(i as u32);
@@ -331,6 +322,17 @@ impl Costmap {
                 }
             }
         }
+    }
+
+    /// The columns and rows of the cells whose centre may be within `r` of `c`: those between
+    /// `c - r` and `c + r`, clipped to the map.
+    fn disk_cells(&self, c: [f64; 2], r: f64) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+        let res = self.cfg.resolution;
+        let first = |lo: f64, origin: f64, n: usize| ((lo - origin) / res - 0.5).ceil().clamp(0.0, n as f64) as usize;
+        (
+            first(c[0] - r, self.origin[0], self.width)..first(c[0] + r, self.origin[0], self.width),
+            first(c[1] - r, self.origin[1], self.height)..first(c[1] + r, self.origin[1], self.height),
+        )
     }
 
     /// A disk the base must not enter (the partner's, `radius` around their position), applied
@@ -365,19 +367,9 @@ impl Costmap {
         }
         // The keep-out disk: the cells whose centre is inside it, within its bounding box.
         if let Some((c, r)) = self.keep_out {
-            let res = self.cfg.resolution;
-            let cells =
-                |lo: f64, origin: f64, n: usize| ((lo - origin) / res - 0.5).ceil().clamp(0.0, n as f64) as usize;
-            let (x0, x1) = (
-                cells(c[0] - r, self.origin[0], self.width),
-                cells(c[0] + r, self.origin[0], self.width),
-            );
-            let (y0, y1) = (
-                cells(c[1] - r, self.origin[1], self.height),
-                cells(c[1] + r, self.origin[1], self.height),
-            );
-            for iy in y0..y1 {
-                for ix in x0..x1 {
+            let (xs, ys) = self.disk_cells(c, r);
+            for iy in ys {
+                for ix in xs.clone() {
                     let p = self.center(ix, iy);
                     let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
                     let i = iy * self.width + ix;
