@@ -760,3 +760,35 @@ mod people {
         assert!(!lethal(m, partner) && !lethal(m, [partner[0] - 0.06, partner[1] + 0.1]));
     }
 }
+
+mod exact {
+    use moca_tasks::planning::costmap::Box2;
+
+    /// 3000 random pairs of rotated boxes, their distance and whether they intersect, by
+    /// Shapely (GEOS): `fixtures/make_box_pairs.py`.
+    const PAIRS: &str = include_str!("fixtures/box_pairs.csv");
+
+    #[test]
+    fn box_overlap_and_separation_agree_with_geos() {
+        let (mut pairs, mut near) = (0, 0);
+        for line in PAIRS.lines().skip(1) {
+            let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+            let boxed = |o: usize| Box2 {
+                center: [v[o], v[o + 1]],
+                size: [v[o + 2], v[o + 3]],
+                yaw: v[o + 4],
+            };
+            let (a, b) = (boxed(0), boxed(5));
+            let (distance, intersects) = (v[10], v[11] == 1.0);
+            assert_eq!(a.overlaps(&b), intersects, "{line}");
+            assert_eq!(b.overlaps(&a), intersects, "{line}");
+            let ours = a.separation(&b);
+            assert!((ours - distance).abs() < 1e-9, "{line}: {ours}");
+            assert!((b.separation(&a) - ours).abs() < 1e-12, "{line}");
+            pairs += 1;
+            near += usize::from(distance > 0.0 && distance < 0.05);
+        }
+        assert_eq!(pairs, 3000);
+        assert!(near >= 20, "{near} pairs within 5 cm of touching");
+    }
+}

@@ -46,6 +46,49 @@ impl Box2 {
         let ey = (ly.abs() - self.size[1] / 2.0).max(0.0);
         ex.hypot(ey)
     }
+
+    /// The four corners, counter-clockwise.
+    pub fn corners(&self) -> [[f64; 2]; 4] {
+        let (s, c) = self.yaw.sin_cos();
+        let (hl, hw) = (self.size[0] / 2.0, self.size[1] / 2.0);
+        [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
+            .map(|(x, y)| [self.center[0] + c * x - s * y, self.center[1] + s * x + c * y])
+    }
+
+    /// Whether the two boxes share any point (touching counts): no axis of either separates
+    /// them.
+    pub fn overlaps(&self, other: &Box2) -> bool {
+        let (a, b) = (self.corners(), other.corners());
+        let separated = |axis: [f64; 2]| {
+            let project = |corners: &[[f64; 2]; 4]| {
+                corners.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                    let d = p[0] * axis[0] + p[1] * axis[1];
+                    (lo.min(d), hi.max(d))
+                })
+            };
+            let ((a0, a1), (b0, b1)) = (project(&a), project(&b));
+            a1 < b0 || b1 < a0
+        };
+        ![self.yaw, other.yaw]
+            .iter()
+            .flat_map(|yaw| {
+                let (s, c) = yaw.sin_cos();
+                [[c, s], [-s, c]]
+            })
+            .any(separated)
+    }
+
+    /// The distance between the two boxes (0 when they overlap): for two convex polygons
+    /// apart, the nearest points include a corner of one of them.
+    pub fn separation(&self, other: &Box2) -> f64 {
+        if self.overlaps(other) {
+            return 0.0;
+        }
+        let to = |from: &Box2, corners: [[f64; 2]; 4]| {
+            corners.iter().map(|p| from.distance(*p)).fold(f64::INFINITY, f64::min)
+        };
+        to(self, other.corners()).min(to(other, self.corners()))
+    }
 }
 
 /// The costmap's parameters (`[planning.costmap]`); a key left out takes its default.
