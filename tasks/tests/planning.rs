@@ -762,7 +762,82 @@ mod people {
 }
 
 mod exact {
-    use moca_tasks::planning::costmap::Box2;
+    use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
+    use moca_tasks::planning::exact::{ExactClearance, TOLERANCE};
+    use moca_testkit::SplitMix64 as Rng;
+
+    #[test]
+    fn a_paths_clearance_bounds_its_motions_densely_sampled() {
+        let mut rng = Rng(21);
+        let size = [0.6, 0.55];
+        let mut checked = 0;
+        for _ in 0..40 {
+            let mut map = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [10.0, 10.0]);
+            for _ in 0..12 {
+                map.add_static_box(&Box2 {
+                    center: [rng.uniform(0.5, 9.5), rng.uniform(0.5, 9.5)],
+                    size: [rng.uniform(0.1, 1.5), rng.uniform(0.1, 1.5)],
+                    yaw: rng.uniform(-3.1, 3.1),
+                });
+            }
+            // A laser's marks: a short wall of cells.
+            let wall = [rng.uniform(1.0, 9.0), rng.uniform(1.0, 9.0)];
+            for k in 0..10 {
+                map.mark_disk(1, [wall[0] + 0.05 * k as f64, wall[1]], 0.01);
+            }
+            map.update(1);
+            let exact = ExactClearance::new(&map, size);
+            // A path of 6 poses 0.1-0.3 m and up to 0.4 rad apart.
+            let mut p = [rng.uniform(1.0, 9.0), rng.uniform(1.0, 9.0), rng.uniform(-3.1, 3.1)];
+            let mut path = vec![p];
+            for _ in 0..5 {
+                let (step, turn, dir) = (rng.uniform(0.1, 0.3), rng.uniform(-0.4, 0.4), rng.uniform(-3.1, 3.1));
+                p = [p[0] + step * dir.cos(), p[1] + step * dir.sin(), p[2] + turn];
+                path.push(p);
+            }
+            let reported = exact.along(&path);
+            // The oracle: every motion at 1 mm steps (and each pose's clearance against every
+            // box and marked cell, by brute force).
+            let mut dense = f64::INFINITY;
+            for w in path.windows(2) {
+                let n = ((w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]) / 1e-3).ceil() as usize;
+                for k in 0..=n {
+                    let t = k as f64 / n as f64;
+                    let q = [0, 1, 2].map(|i| w[0][i] + t * (w[1][i] - w[0][i]));
+                    let rect = Box2 {
+                        center: [q[0], q[1]],
+                        size,
+                        yaw: q[2],
+                    };
+                    let cells = map.marked_cells().map(|c| Box2 {
+                        center: c,
+                        size: [0.05, 0.05],
+                        yaw: 0.0,
+                    });
+                    let nearest = map
+                        .static_boxes()
+                        .iter()
+                        .copied()
+                        .chain(cells)
+                        .map(|b| rect.separation(&b))
+                        .fold(f64::INFINITY, f64::min);
+                    assert!((exact.at(q) - nearest).abs() < 1e-12);
+                    dense = dense.min(nearest);
+                }
+            }
+            assert!(
+                reported <= dense + 1e-9,
+                "reported {reported} above the sampled {dense}"
+            );
+            // 1 mm steps of the centre can miss a little of the corners' sweep.
+            assert!(
+                reported >= dense - TOLERANCE - 2e-3,
+                "reported {reported}, sampled {dense}"
+            );
+            checked += usize::from(dense < 0.5);
+        }
+        assert!(checked >= 10, "{checked} paths came near an obstacle");
+    }
 
     /// 3000 random pairs of rotated boxes, their distance and whether they intersect, by
     /// Shapely (GEOS): `fixtures/make_box_pairs.py`.

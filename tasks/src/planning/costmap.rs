@@ -262,6 +262,14 @@ impl Costmap {
         &self.static_boxes
     }
 
+    /// The centres of the cells the laser has marked (each an obstacle square of the map's
+    /// resolution).
+    pub fn marked_cells(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
+        self.marked
+            .iter()
+            .map(|&i| self.center(i as usize % self.width, i as usize / self.width))
+    }
+
     /// Marks a static box.
     pub fn add_static_box(&mut self, b: &Box2) {
         self.static_boxes.push(*b);

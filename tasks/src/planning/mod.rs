@@ -3,6 +3,7 @@
 //! trajectory the whole-body controller samples at 1 kHz.
 
 pub mod costmap;
+pub mod exact;
 pub mod footprint;
 pub mod goal;
 pub mod heuristic;
