@@ -4,10 +4,14 @@
 //! plain 8-connected grid A* (the `pathfinding` crate) on the same map's cells where the
 //! inscribed circle fits. Prints success rate, path length, planning time p50/p99/mean (each
 //! pair's median of a few plans, the two planners alternating), on how many pairs ours was
-//! faster, and the minimum footprint clearance, as a table and a JSON line. Run with
+//! faster, and the minimum footprint clearance the planner reports beside the exact one (the
+//! rectangle against the boxes as they are, the motions between poses included), and how many
+//! paths the exact rectangle touches an obstacle on, as a table and a JSON line. Run with
 //! `cargo bench --bench planner`.
 
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig, INSCRIBED};
+use moca_tasks::planning::exact::ExactClearance;
+use moca_tasks::planning::footprint::SUMMIT_FOOTPRINT;
 use moca_tasks::planning::planner::{PlanResult, Planner, PlannerConfig};
 use moca_tasks::planning::spline::Boundary;
 use moca_tasks::planning::timing::{allocate, TimingConfig};
@@ -17,29 +21,6 @@ use std::time::Instant;
 
 /// Each pair is planned this many times by each planner, alternating; its time is the median.
 const REPEATS: usize = 5;
-
-/// Whether any costmap cell whose centre lies under the 0.6 x 0.55 m footprint at `p` is
-/// an obstacle (the map's origin is 0, 0).
-fn footprint_hits(map: &Costmap, p: [f64; 3]) -> bool {
-    let (s, c) = p[2].sin_cos();
-    let res = map.resolution();
-    let r = 0.3f64.hypot(0.275);
-    let (w, h) = map.size();
-    let to_cell = |v: f64| (v / res).floor().max(0.0) as usize;
-    let (x0, x1) = (to_cell(p[0] - r), to_cell(p[0] + r).min(w - 1));
-    let (y0, y1) = (to_cell(p[1] - r), to_cell(p[1] + r).min(h - 1));
-    for iy in y0..=y1 {
-        for ix in x0..=x1 {
-            let q = map.center(ix, iy);
-            let (dx, dy) = (q[0] - p[0], q[1] - p[1]);
-            let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
-            if lx.abs() < 0.3 - res / 2.0 && ly.abs() < 0.275 - res / 2.0 && map.lethal(ix, iy) {
-                return true;
-            }
-        }
-    }
-    false
-}
 
 /// The plain 8-connected grid A* (the `pathfinding` crate) on the cells where the inscribed
 /// circle fits, costs 1000 per cell straight and 1414 diagonal, the octile heuristic.
@@ -111,7 +92,9 @@ fn main() {
     let free = |p: [f64; 3], planner: &Planner| !planner.footprint().pose_collides(&map, p);
     let (mut ours_ms, mut grid_ms, mut lengths, mut grid_lengths, mut clearances) =
         (vec![], vec![], vec![], vec![], vec![]);
-    let (mut found, mut grid_found, mut collisions) = (0, 0, 0);
+    let mut exact_clearances = vec![];
+    let (mut found, mut grid_found, mut collisions, mut pose_collisions, mut above_exact) = (0, 0, 0, 0, 0);
+    let exact = ExactClearance::new(&map, SUMMIT_FOOTPRINT);
     let mut codes = std::collections::BTreeMap::new();
     let mut pairs = 0;
     let mut trajectory = Trajectory::default();
@@ -157,11 +140,12 @@ fn main() {
             if let Ok(t) = timed {
                 never_longer &= t.length <= t.uniform_length + 1e-12;
             }
-            // Independent check: every cell under the footprint, rasterised whole at every
-            // pose of the path (not the planner's boundary test), is free.
-            if path.iter().any(|p| footprint_hits(&map, *p)) {
-                collisions += 1;
-            }
+            // Independent check: the exact rectangle along the path and its motions.
+            let truth = exact.along(&path);
+            exact_clearances.push(truth);
+            collisions += usize::from(truth <= 0.0);
+            pose_collisions += usize::from(path.iter().any(|p| exact.at(*p) <= 0.0));
+            above_exact += usize::from(min_clearance > truth + moca_tasks::planning::exact::TOLERANCE);
         }
         // The plain grid A*: 8-connected cells where the inscribed circle fits.
         let start = map.cell([s[0], s[1]]).unwrap();
@@ -202,6 +186,7 @@ fn main() {
     let (o_mean, g_mean) = (mean(&ours_ms), mean(&grid_ms));
     let ours_faster = ours_ms.iter().zip(&grid_ms).filter(|(o, g)| o < g).count();
     let min_clear = clearances.iter().copied().fold(f64::INFINITY, f64::min);
+    let min_exact = exact_clearances.iter().copied().fold(f64::INFINITY, f64::min);
     println!(
         "map 20 x 20 m at 0.05 m/cell ({} x {} cells), 45 seeded boxes, inflation {:.1} ms; 100 pairs > 3 m apart",
         w, h, inflation_ms
@@ -233,7 +218,12 @@ fn main() {
     println!(
         "times are each pair's median of {REPEATS} plans per planner, alternating; ours faster on {ours_faster} of {pairs} pairs"
     );
-    println!("result codes: {codes:?}; paths with a colliding pose: {collisions}");
+    println!("result codes: {codes:?}");
+    println!(
+        "exact check of the found paths (the 0.6 x 0.55 m rectangle against the boxes, motions included): \
+         smallest clearance {min_exact:.3} m; {collisions} paths touch an obstacle ({pose_collisions} at a pose \
+         of the path, the others between two); on {above_exact} the reported clearance is above the exact one"
+    );
     println!(
         "Algorithm 1 (N = {}, alpha = {}) on each path's waypoints: p50 {:.2} ms, p99 {:.2} ms; never longer than uniform: {never_longer}",
         TimingConfig::default().samples,
@@ -244,7 +234,7 @@ fn main() {
     println!(
         "{}",
         format_args!(
-            "{{\"planner_bench\":{{\"seed\":{seed},\"ours\":{{\"success\":{found},\"mean_length_m\":{:.3},\"p50_ms\":{o50:.3},\"p99_ms\":{o99:.3},\"mean_ms\":{o_mean:.3},\"min_clearance_m\":{min_clear:.3},\"colliding_paths\":{collisions}}},\"grid_astar\":{{\"success\":{grid_found},\"mean_length_m\":{:.3},\"p50_ms\":{g50:.3},\"p99_ms\":{g99:.3},\"mean_ms\":{g_mean:.3}}},\"ours_faster_pairs\":{ours_faster}}}}}",
+            "{{\"planner_bench\":{{\"seed\":{seed},\"ours\":{{\"success\":{found},\"mean_length_m\":{:.3},\"p50_ms\":{o50:.3},\"p99_ms\":{o99:.3},\"mean_ms\":{o_mean:.3},\"min_clearance_m\":{min_clear:.3},\"exact_min_clearance_m\":{min_exact:.3},\"colliding_paths\":{collisions},\"clearance_above_exact\":{above_exact}}},\"grid_astar\":{{\"success\":{grid_found},\"mean_length_m\":{:.3},\"p50_ms\":{g50:.3},\"p99_ms\":{g99:.3},\"mean_ms\":{g_mean:.3}}},\"ours_faster_pairs\":{ours_faster}}}}}",
             mean(&lengths),
             mean(&grid_lengths)
         )
