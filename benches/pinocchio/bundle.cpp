@@ -1,5 +1,7 @@
 // Pinocchio's time for the arm's per-cycle bundle of benches/model.rs (FK, the TCP's
-// world-aligned Jacobian, M with both triangles, g, C(q, dq) dq), same URDF, same state.
+// world-aligned Jacobian, M with both triangles, g, C(q, dq) dq), same URDF, same state; and
+// for the whole-body bundle (the base's x, y and yaw as massless joints, the arm mounted on
+// them 0.15 m ahead and 0.4 m up, as benches/model.rs builds it), same state.
 // Two ways of getting it, each timed: Pinocchio's separate algorithms chained with nothing
 // computed twice, and its computeAllTerms. Prints one JSON line per measurement: the median
 // and the minimum over batches of the mean time per call, in nanoseconds.
@@ -11,6 +13,7 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/model.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/parsers/urdf.hpp>
 
@@ -73,6 +76,44 @@ int main(int argc, char **argv) {
     pin::getFrameJacobian(model, data, tcp, pin::LOCAL_WORLD_ALIGNED, jac);
     sink = sink + pose.translation()[0] + jac(0, 0) + coriolis[0] + data.M(6, 0);
   });
+  {
+    pin::Model base;
+    const auto jx = base.addJoint(0, pin::JointModelPX(), pin::SE3::Identity(), "base_x");
+    const auto jy = base.addJoint(jx, pin::JointModelPY(), pin::SE3::Identity(), "base_y");
+    const auto jyaw = base.addJoint(jy, pin::JointModelRZ(), pin::SE3::Identity(), "base_yaw");
+    const auto mount = base.addFrame(
+        pin::Frame("mount", jyaw, 0, pin::SE3(Eigen::Matrix3d::Identity(), Eigen::Vector3d(0.15, 0.0, 0.4)),
+                   pin::OP_FRAME));
+    pin::Model whole = pin::appendModel(base, model, mount, pin::SE3::Identity());
+    whole.gravity.linear() << 0.0, 0.0, -9.80665;
+    pin::Data wdata(whole);
+    const auto wtcp = whole.getFrameId("panda_hand_tcp");
+    Eigen::VectorXd wq(10), wv(10);
+    wq << 1.0, -0.5, 0.3, q;
+    wv << 0.4, 0.2, -0.3, v;
+    pin::Data::Matrix6x wjac = pin::Data::Matrix6x::Zero(6, whole.nv);
+    Eigen::VectorXd wcoriolis(whole.nv);
+    measure("pinocchio whole-body bundle: crba(WORLD) + nonLinearEffects + computeGeneralizedGravity + frame Jacobian",
+            [&] {
+              pin::crba(whole, wdata, wq, pin::Convention::WORLD);
+              wdata.M.triangularView<Eigen::StrictlyLower>() =
+                  wdata.M.transpose().triangularView<Eigen::StrictlyLower>();
+              pin::nonLinearEffects(whole, wdata, wq, wv);
+              pin::computeGeneralizedGravity(whole, wdata, wq);
+              wcoriolis = wdata.nle - wdata.g;
+              const auto &pose = pin::updateFramePlacement(whole, wdata, wtcp);
+              pin::getFrameJacobian(whole, wdata, wtcp, pin::LOCAL_WORLD_ALIGNED, wjac);
+              sink = sink + pose.translation()[0] + wjac(0, 0) + wcoriolis[0] + wdata.M(9, 0);
+            });
+    measure("pinocchio whole-body bundle: computeAllTerms + frame Jacobian", [&] {
+      pin::computeAllTerms(whole, wdata, wq, wv);
+      wdata.M.triangularView<Eigen::StrictlyLower>() = wdata.M.transpose().triangularView<Eigen::StrictlyLower>();
+      wcoriolis = wdata.nle - wdata.g;
+      const auto &pose = pin::updateFramePlacement(whole, wdata, wtcp);
+      pin::getFrameJacobian(whole, wdata, wtcp, pin::LOCAL_WORLD_ALIGNED, wjac);
+      sink = sink + pose.translation()[0] + wjac(0, 0) + wcoriolis[0] + wdata.M(9, 0);
+    });
+  }
   measure("pinocchio arm forwardKinematics", [&] {
     pin::forwardKinematics(model, data, q);
     sink = sink + data.oMi[7].translation()[0];

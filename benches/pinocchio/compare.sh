@@ -1,8 +1,9 @@
 #!/bin/sh
-# Our arm bundle against Pinocchio's, in one sitting: ROUNDS (default 3) alternations of
-# `cargo bench --bench model -- "arm bundle"` and the Pinocchio bundle (both variants), then
-# the median of each side's per-round figures. Ours is criterion's point estimate of the
-# mean; Pinocchio's is the median over 200 batches of the mean per call.
+# Our model bundles against Pinocchio's, in one sitting: ROUNDS (default 3) alternations of
+# `cargo bench --bench model -- bundle` (the arm's 7-DoF bundle and the whole body's 10-DoF
+# one) and the Pinocchio bundles (both variants), then the median of each side's per-round
+# figures, per bundle. Ours is criterion's point estimate of the mean; Pinocchio's is the
+# median over 200 batches of the mean per call, the faster of its variants and ways.
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 cd "$here/../.."
@@ -12,21 +13,44 @@ log=${TMPDIR:-/tmp}/moca-compare.$$
 i=0
 while [ "$i" -lt "$rounds" ]; do
   i=$((i + 1))
-  cargo bench --quiet --bench model -- "arm bundle" 2>/dev/null | sed -n 's/.*time: *\[[^ ]* [^ ]* \([0-9.]*\) \([^ ]*\) .*/ours \1 \2/p' >> "$log"
-  "$here/run.sh" 2>/dev/null | grep '"pinocchio arm bundle' | sed 's/.*"median_ns":\([0-9.]*\).*/pinocchio \1 ns/' >> "$log"
+  echo "# round $i" >> "$log"
+  cargo bench --quiet --bench model -- bundle 2>/dev/null >> "$log"
+  "$here/run.sh" 2>/dev/null | grep '"pinocchio .* bundle' >> "$log"
 done
 python3 - "$log" <<'PY'
-import statistics, sys
-ours, pin = [], []
+import json, re, statistics, sys
+ours = {"arm": [], "whole-body": []}
+pin = {"arm": [], "whole-body": []}
+name, round_pin = None, None
+units = {"ns": 1.0, "µs": 1e3, "us": 1e3, "ms": 1e6}
 for line in open(sys.argv[1]):
-    who, value, unit = line.split()
-    ns = float(value) * (1000.0 if unit in ("µs", "us") else 1.0)
-    (ours if who == "ours" else pin).append(ns)
-# Pinocchio's figure per round: the faster of its variants and ways.
-per_round = [min(pin[k:k + 4]) for k in range(0, len(pin), 4)]
-o, p = statistics.median(ours), statistics.median(per_round)
-print(f"ours (moca-model arm bundle):      {', '.join(f'{x:.0f}' for x in ours)} ns -> median {o:.0f} ns")
-print(f"pinocchio (best way and variant):  {', '.join(f'{x:.0f}' for x in per_round)} ns -> median {p:.0f} ns")
-print(f"ratio ours / pinocchio: {o / p:.2f}")
+    if line.startswith("# round"):
+        if round_pin:
+            for k, v in round_pin.items():
+                if v:
+                    pin[k].append(min(v))
+        round_pin = {"arm": [], "whole-body": []}
+        continue
+    if line.startswith("{"):
+        j = json.loads(line)
+        kind = "whole-body" if j["bench"].startswith("pinocchio whole-body") else "arm"
+        round_pin[kind].append(j["median_ns"])
+        continue
+    m = re.match(r"^(arm|whole-body) bundle", line)
+    if m:
+        name = m.group(1)
+    t = re.search(r"time:\s*\[\S+ \S+ ([0-9.]+) (\S+)", line)
+    if t and name:
+        ours[name].append(float(t.group(1)) * units[t.group(2)])
+        name = None
+if round_pin:
+    for k, v in round_pin.items():
+        if v:
+            pin[k].append(min(v))
+for kind in ("arm", "whole-body"):
+    o, p = statistics.median(ours[kind]), statistics.median(pin[kind])
+    print(f"{kind} bundle, ours:      {', '.join(f'{x:.0f}' for x in ours[kind])} ns -> median {o:.0f} ns")
+    print(f"{kind} bundle, pinocchio: {', '.join(f'{x:.0f}' for x in pin[kind])} ns -> median {p:.0f} ns")
+    print(f"{kind} bundle, ratio ours / pinocchio: {o / p:.2f}")
 PY
 rm -f "$log"
