@@ -7,7 +7,8 @@
 //! faster, and the minimum footprint clearance the planner reports beside the exact one (the
 //! rectangle against the boxes as they are, the motions between poses included), and how many
 //! paths the exact rectangle touches an obstacle on, as a table and a JSON line. Run with
-//! `cargo bench --bench planner`.
+//! `cargo bench --bench planner`; `cargo bench --bench planner -- scaling` times both planners
+//! on maps of 10 to 100 m and two densities instead, and plots `benches/planner_scaling.svg`.
 
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig, INSCRIBED};
 use moca_tasks::planning::exact::ExactClearance;
@@ -72,7 +73,165 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// Map sides (m) and box densities (per 100 m^2) of the scaling run; the bench's own map is
+/// 20 m with 11.25 boxes per 100 m^2.
+const SCALING: [(f64, f64); 6] = [
+    (10.0, 11.25),
+    (20.0, 11.25),
+    (50.0, 11.25),
+    (100.0, 11.25),
+    (20.0, 22.5),
+    (50.0, 22.5),
+];
+/// Start/goal pairs per map of the scaling run, each at least a third of the side apart.
+const SCALING_PAIRS: usize = 10;
+
+/// How planning time grows with the map: for each side and density of `SCALING`, a seeded map
+/// of random boxes, `SCALING_PAIRS` pairs planned once by each planner; a table, a JSON line
+/// per map and `benches/planner_scaling.svg` (p50 against the side, both planners).
+fn scaling() {
+    println!(
+        "{:>6} {:>9} {:>6} {:>10} {:>8} {:>11} {:>11} {:>11} {:>11} {:>10}",
+        "side m", "boxes/100", "boxes", "cells", "found", "ours p50", "ours max", "grid p50", "grid max", "setup ms"
+    );
+    let mut rows = Vec::new();
+    for (k, &(side, density)) in SCALING.iter().enumerate() {
+        let mut rng = Rng(7 + k as u64);
+        let mut map = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [side, side]);
+        let boxes = (density * side * side / 100.0).round() as usize;
+        for _ in 0..boxes {
+            map.add_static_box(&Box2 {
+                center: [rng.uniform(0.5, side - 0.5), rng.uniform(0.5, side - 0.5)],
+                size: [rng.uniform(0.3, 2.0), rng.uniform(0.3, 2.0)],
+                yaw: rng.uniform(0.0, std::f64::consts::PI),
+            });
+        }
+        let t0 = Instant::now();
+        map.update(0);
+        let mut planner = Planner::new(PlannerConfig::unpadded(), &map);
+        let setup_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let mut path = Vec::with_capacity(1 << 16);
+        let (mut ours, mut grid, mut found, mut grid_found) = (vec![], vec![], 0, 0);
+        let mut codes = std::collections::BTreeMap::new();
+        while ours.len() < SCALING_PAIRS {
+            let pick = |rng: &mut Rng| {
+                [
+                    rng.uniform(0.5, side - 0.5),
+                    rng.uniform(0.5, side - 0.5),
+                    rng.uniform(-3.1, 3.1),
+                ]
+            };
+            let (s, g) = (pick(&mut rng), pick(&mut rng));
+            if (s[0] - g[0]).hypot(s[1] - g[1]) < side / 3.0
+                || planner.footprint().pose_collides(&map, s)
+                || planner.footprint().pose_collides(&map, g)
+            {
+                continue;
+            }
+            let t0 = Instant::now();
+            let r = planner.plan(&map, s, g, &mut path);
+            ours.push(t0.elapsed().as_secs_f64() * 1e3);
+            found += usize::from(matches!(r, PlanResult::Found { .. }));
+            *codes.entry(r.code()).or_insert(0) += 1;
+            let (start, goal) = (map.cell([s[0], s[1]]).unwrap(), map.cell([g[0], g[1]]).unwrap());
+            let t0 = Instant::now();
+            grid_found += usize::from(grid_astar(&map, start, goal).is_some());
+            grid.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        let (w, h) = map.size();
+        let (o50, omax) = (percentile(&mut ours.clone(), 0.5), percentile(&mut ours, 1.0));
+        let (g50, gmax) = (percentile(&mut grid.clone(), 0.5), percentile(&mut grid, 1.0));
+        println!(
+            "{side:>6.0} {density:>9.2} {boxes:>6} {:>10} {:>3}/{:<4} {o50:>8.2} ms {omax:>8.2} ms {g50:>8.2} ms {gmax:>8.2} ms {setup_ms:>10.1}",
+            w * h,
+            found,
+            grid_found
+        );
+        println!(
+            "{{\"planner_scaling\":{{\"side_m\":{side},\"boxes_per_100m2\":{density},\"boxes\":{boxes},\"cells\":{},\"pairs\":{SCALING_PAIRS},\"ours_found\":{found},\"grid_found\":{grid_found},\"ours_p50_ms\":{o50:.3},\"ours_max_ms\":{omax:.3},\"grid_p50_ms\":{g50:.3},\"grid_max_ms\":{gmax:.3},\"setup_ms\":{setup_ms:.1},\"codes\":{{{}}}}}}}",
+            w * h,
+            codes
+                .iter()
+                .map(|(k, v)| format!("\"{k}\":{v}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        );
+        rows.push((side, density, o50, g50));
+    }
+    let svg = scaling_svg(&rows);
+    let out = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/planner_scaling.svg");
+    std::fs::write(out, svg).expect("writing the plot");
+    println!("plot: {out}");
+}
+
+/// A log-log plot of the p50 planning time against the map's side, at the bench's density:
+/// ours and the grid A*.
+fn scaling_svg(rows: &[(f64, f64, f64, f64)]) -> String {
+    let (w, h, left, bottom, top, right) = (560.0, 360.0, 70.0, 50.0, 30.0, 150.0);
+    let base: Vec<_> = rows.iter().filter(|r| r.1 == SCALING[0].1).collect();
+    let (x0, x1) = (5f64.log10(), 200f64.log10());
+    let times = base.iter().flat_map(|r| [r.2, r.3]).filter(|t| *t > 0.0);
+    let lo = times.clone().fold(f64::INFINITY, f64::min).log10().floor();
+    let hi = times.fold(f64::NEG_INFINITY, f64::max).log10().ceil();
+    let x = |v: f64| left + (v.log10() - x0) / (x1 - x0) * (w - left - right);
+    let y = |v: f64| h - bottom - (v.max(1e-6).log10() - lo) / (hi - lo).max(1.0) * (h - bottom - top);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n"
+    );
+    s += &format!(
+        "<text x=\"{left}\" y=\"18\">Planning time (p50 of the pairs) against the map's side, log-log</text>\n"
+    );
+    for side in [10.0, 20.0, 50.0, 100.0] {
+        s += &format!(
+            "<line x1=\"{0:.1}\" y1=\"{1}\" x2=\"{0:.1}\" y2=\"{2}\" stroke=\"#ddd\"/><text x=\"{0:.1}\" y=\"{3}\" text-anchor=\"middle\">{side} m</text>\n",
+            x(side),
+            top,
+            h - bottom,
+            h - bottom + 18.0
+        );
+    }
+    let mut e = lo;
+    while e <= hi {
+        let t = 10f64.powf(e);
+        s += &format!(
+            "<line x1=\"{left}\" y1=\"{0:.1}\" x2=\"{1}\" y2=\"{0:.1}\" stroke=\"#ddd\"/><text x=\"{2}\" y=\"{3:.1}\" text-anchor=\"end\">{t} ms</text>\n",
+            y(t),
+            w - right,
+            left - 6.0,
+            y(t) + 4.0
+        );
+        e += 1.0;
+    }
+    for (k, (name, color)) in [("SE(2) lattice A* (ours)", "#1f77b4"), ("grid A* 8-conn", "#d62728")]
+        .iter()
+        .enumerate()
+    {
+        let pts: Vec<String> = base
+            .iter()
+            .map(|r| format!("{:.1},{:.1}", x(r.0), y(if k == 0 { r.2 } else { r.3 })))
+            .collect();
+        s += &format!(
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{color}\" stroke-width=\"2\"/>\n",
+            pts.join(" ")
+        );
+        for p in &pts {
+            let (px, py) = p.split_once(',').unwrap();
+            s += &format!("<circle cx=\"{px}\" cy=\"{py}\" r=\"3\" fill=\"{color}\"/>\n");
+        }
+        s += &format!(
+            "<text x=\"{0}\" y=\"{1}\" fill=\"{color}\">{name}</text>\n",
+            w - right + 8.0,
+            top + 20.0 + 18.0 * k as f64
+        );
+    }
+    s + "</svg>\n"
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "scaling") {
+        scaling();
+        return;
+    }
     let seed = 20261214;
     let mut rng = Rng(seed);
     let mut map = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [20.0, 20.0]);
