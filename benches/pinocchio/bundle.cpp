@@ -20,6 +20,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <string>
 #include <vector>
 
 namespace pin = pinocchio;
@@ -40,6 +41,36 @@ void measure(const char *name, F f, int batches = 200, int per_batch = 5000) {
               means[means.size() / 2], means.front(), batches, per_batch);
 }
 
+// The bundle on `model` at (q, v), both of Pinocchio's ways: its separate algorithms chained
+// with nothing computed twice, and computeAllTerms.
+void bundles(const char *what, const pin::Model &model, const Eigen::VectorXd &q, const Eigen::VectorXd &v,
+             volatile double &sink) {
+  pin::Data data(model);
+  const auto tcp = model.getFrameId("panda_hand_tcp");
+  const auto last = model.nv - 1;
+  pin::Data::Matrix6x jac = pin::Data::Matrix6x::Zero(6, model.nv);
+  Eigen::VectorXd coriolis(model.nv);
+  const std::string name = std::string("pinocchio ") + what + " bundle: ";
+  measure((name + "crba(WORLD) + nonLinearEffects + computeGeneralizedGravity + frame Jacobian").c_str(), [&] {
+    pin::crba(model, data, q, pin::Convention::WORLD);  // also places the joints and fills data.J
+    data.M.triangularView<Eigen::StrictlyLower>() = data.M.transpose().triangularView<Eigen::StrictlyLower>();
+    pin::nonLinearEffects(model, data, q, v);
+    pin::computeGeneralizedGravity(model, data, q);
+    coriolis = data.nle - data.g;
+    const auto &pose = pin::updateFramePlacement(model, data, tcp);
+    pin::getFrameJacobian(model, data, tcp, pin::LOCAL_WORLD_ALIGNED, jac);
+    sink = sink + pose.translation()[0] + jac(0, 0) + coriolis[0] + data.M(last, 0);
+  });
+  measure((name + "computeAllTerms + frame Jacobian").c_str(), [&] {
+    pin::computeAllTerms(model, data, q, v);
+    data.M.triangularView<Eigen::StrictlyLower>() = data.M.transpose().triangularView<Eigen::StrictlyLower>();
+    coriolis = data.nle - data.g;
+    const auto &pose = pin::updateFramePlacement(model, data, tcp);
+    pin::getFrameJacobian(model, data, tcp, pin::LOCAL_WORLD_ALIGNED, jac);
+    sink = sink + pose.translation()[0] + jac(0, 0) + coriolis[0] + data.M(last, 0);
+  });
+}
+
 int main(int argc, char **argv) {
   if (argc != 2) {
     std::fprintf(stderr, "usage: %s PANDA_URDF\n", argv[0]);
@@ -49,33 +80,13 @@ int main(int argc, char **argv) {
   pin::urdf::buildModel(argv[1], model);
   model.gravity.linear() << 0.0, 0.0, -9.80665;
   pin::Data data(model);
-  const auto tcp = model.getFrameId("panda_hand_tcp");
   Eigen::VectorXd q(7), v(7);
   q << 0.3, -0.7, 0.2, -2.0, 0.4, 1.8, -0.6;
   v << 0.5, -0.4, 0.3, 0.6, -0.7, 0.8, -0.9;
-  pin::Data::Matrix6x jac = pin::Data::Matrix6x::Zero(6, model.nv);
-  Eigen::VectorXd coriolis(model.nv);
   const Eigen::VectorXd zeros = Eigen::VectorXd::Zero(model.nv);
   volatile double sink = 0.0;
 
-  measure("pinocchio arm bundle: crba(WORLD) + nonLinearEffects + computeGeneralizedGravity + frame Jacobian", [&] {
-    pin::crba(model, data, q, pin::Convention::WORLD);  // also places the joints and fills data.J
-    data.M.triangularView<Eigen::StrictlyLower>() = data.M.transpose().triangularView<Eigen::StrictlyLower>();
-    pin::nonLinearEffects(model, data, q, v);
-    pin::computeGeneralizedGravity(model, data, q);
-    coriolis = data.nle - data.g;
-    const auto &pose = pin::updateFramePlacement(model, data, tcp);
-    pin::getFrameJacobian(model, data, tcp, pin::LOCAL_WORLD_ALIGNED, jac);
-    sink = sink + pose.translation()[0] + jac(0, 0) + coriolis[0] + data.M(6, 0);
-  });
-  measure("pinocchio arm bundle: computeAllTerms + frame Jacobian", [&] {
-    pin::computeAllTerms(model, data, q, v);
-    data.M.triangularView<Eigen::StrictlyLower>() = data.M.transpose().triangularView<Eigen::StrictlyLower>();
-    coriolis = data.nle - data.g;
-    const auto &pose = pin::updateFramePlacement(model, data, tcp);
-    pin::getFrameJacobian(model, data, tcp, pin::LOCAL_WORLD_ALIGNED, jac);
-    sink = sink + pose.translation()[0] + jac(0, 0) + coriolis[0] + data.M(6, 0);
-  });
+  bundles("arm", model, q, v, sink);
   {
     pin::Model base;
     const auto jx = base.addJoint(0, pin::JointModelPX(), pin::SE3::Identity(), "base_x");
@@ -86,33 +97,10 @@ int main(int argc, char **argv) {
                    pin::OP_FRAME));
     pin::Model whole = pin::appendModel(base, model, mount, pin::SE3::Identity());
     whole.gravity.linear() << 0.0, 0.0, -9.80665;
-    pin::Data wdata(whole);
-    const auto wtcp = whole.getFrameId("panda_hand_tcp");
     Eigen::VectorXd wq(10), wv(10);
     wq << 1.0, -0.5, 0.3, q;
     wv << 0.4, 0.2, -0.3, v;
-    pin::Data::Matrix6x wjac = pin::Data::Matrix6x::Zero(6, whole.nv);
-    Eigen::VectorXd wcoriolis(whole.nv);
-    measure("pinocchio whole-body bundle: crba(WORLD) + nonLinearEffects + computeGeneralizedGravity + frame Jacobian",
-            [&] {
-              pin::crba(whole, wdata, wq, pin::Convention::WORLD);
-              wdata.M.triangularView<Eigen::StrictlyLower>() =
-                  wdata.M.transpose().triangularView<Eigen::StrictlyLower>();
-              pin::nonLinearEffects(whole, wdata, wq, wv);
-              pin::computeGeneralizedGravity(whole, wdata, wq);
-              wcoriolis = wdata.nle - wdata.g;
-              const auto &pose = pin::updateFramePlacement(whole, wdata, wtcp);
-              pin::getFrameJacobian(whole, wdata, wtcp, pin::LOCAL_WORLD_ALIGNED, wjac);
-              sink = sink + pose.translation()[0] + wjac(0, 0) + wcoriolis[0] + wdata.M(9, 0);
-            });
-    measure("pinocchio whole-body bundle: computeAllTerms + frame Jacobian", [&] {
-      pin::computeAllTerms(whole, wdata, wq, wv);
-      wdata.M.triangularView<Eigen::StrictlyLower>() = wdata.M.transpose().triangularView<Eigen::StrictlyLower>();
-      wcoriolis = wdata.nle - wdata.g;
-      const auto &pose = pin::updateFramePlacement(whole, wdata, wtcp);
-      pin::getFrameJacobian(whole, wdata, wtcp, pin::LOCAL_WORLD_ALIGNED, wjac);
-      sink = sink + pose.translation()[0] + wjac(0, 0) + wcoriolis[0] + wdata.M(9, 0);
-    });
+    bundles("whole-body", whole, wq, wv, sink);
   }
   measure("pinocchio arm forwardKinematics", [&] {
     pin::forwardKinematics(model, data, q);

@@ -19,7 +19,7 @@ use moca_tasks::followme::FollowMode;
 use moca_tasks::planning::costmap::{Box2, Costmap};
 use moca_tasks::planning::obstacles::ObstacleWindow;
 use moca_tasks::planning::replan::ReplanStatus;
-use moca_tasks::planning::task::{known_map, MapTooLarge, PlannerTask, ScanInput};
+use moca_tasks::planning::task::{known_map, MapTooLarge, PlannerTask};
 use moca_tasks::vision::tracker::PartnerState;
 
 /// What the planner node reads each step.
@@ -156,19 +156,11 @@ impl Node for PlannerNode {
             self.task.clear();
         }
         let ee = arm.ee_pose;
-        if input.new_scan {
-            if let Some(ranges) = input.scan.valid_ranges() {
-                let s = &input.scan;
-                let scan = ScanInput {
-                    stamp_ns: s.header.stamp_ns,
-                    angle_min: s.angle_min,
-                    angle_increment: s.angle_increment,
-                    ranges,
-                    range_max: s.range_max,
-                };
-                self.task.add_scan(&scan, &odometry.pose, mode, &ee, input.partner);
-                self.unmapped_scan_ns = Some(s.header.stamp_ns);
-            }
+        if let (true, Some(scan)) = (input.new_scan, wire::scan_of(&input.scan)) {
+            let stamp = input.scan.header.stamp_ns;
+            self.task
+                .add_scan(stamp, &scan, &odometry.pose, mode, &ee, input.partner);
+            self.unmapped_scan_ns = Some(stamp);
         }
         if let (Some(stamp), true) = (self.unmapped_scan_ns, self.steps.is_multiple_of(self.costmap_every)) {
             self.task.update_map(stamp, mode, input.partner);

@@ -79,19 +79,8 @@ impl Node for VisionNode {
         if let Some(p) = input.release_near.filter(|p| p.iter().all(|v| v.is_finite())) {
             self.task.release_partner_near(p, self.reacquire_radius);
         }
-        if let (true, Some(pose), Some(ranges)) = (input.new_scan, input.base_pose, input.scan.valid_ranges()) {
-            let (m, (s, c)) = (self.laser_mount, pose[2].sin_cos());
-            let sensor = [
-                pose[0] + c * m[0] - s * m[1],
-                pose[1] + s * m[0] + c * m[1],
-                pose[2] + m[2],
-            ];
-            let scan = laser::Scan {
-                angle_min: input.scan.angle_min,
-                angle_increment: input.scan.angle_increment,
-                ranges,
-                range_max: input.scan.range_max,
-            };
+        if let (true, Some(pose), Some(scan)) = (input.new_scan, input.base_pose, wire::scan_of(&input.scan)) {
+            let sensor = laser::sensor_pose(&pose, &self.laser_mount);
             self.task.range(input.scan.header.stamp_ns, &scan, sensor);
         }
         if !input.new_frame {

@@ -6,6 +6,7 @@ use moca_msgs as msg;
 use moca_tasks::control::arm::{ArmTarget, TargetFrame};
 use moca_tasks::planning::obstacles::ObstacleWindow;
 use moca_tasks::planning::trajectory::{BezierSegment, Trajectory, DIM, MAX_SEGMENTS};
+use moca_tasks::vision::laser;
 use moca_tasks::vision::tracker::PartnerState;
 use moca_tasks::vision::HumanEstimate;
 
@@ -140,6 +141,16 @@ pub fn trajectory_from_msg(m: &msg::Trajectory) -> Option<Trajectory> {
         };
     }
     Some(t)
+}
+
+/// A laser scan message as the tasks take it; `None` when its count is beyond its ranges.
+pub fn scan_of(m: &msg::LaserScan) -> Option<laser::Scan<'_>> {
+    Some(laser::Scan {
+        angle_min: m.angle_min,
+        angle_increment: m.angle_increment,
+        ranges: m.valid_ranges()?,
+        range_max: m.range_max,
+    })
 }
 
 #[cfg(test)]

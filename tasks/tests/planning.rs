@@ -7,6 +7,21 @@ use moca_tasks::planning::timing::{allocate, TimingConfig};
 use moca_tasks::planning::trajectory::{Trajectory, DIM};
 use moca_testkit::SplitMix64 as Rng;
 
+/// A 10 x 10 m map (origin 0, 0) with `n` random rotated boxes 0.2-1.2 m a side, their
+/// centres 0.5 m or more inside its edges; its costs not yet updated.
+fn random_box_map(rng: &mut Rng, n: usize) -> moca_tasks::planning::costmap::Costmap {
+    use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
+    let mut m = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [10.0, 10.0]);
+    for _ in 0..n {
+        m.add_static_box(&Box2 {
+            center: [rng.uniform(0.5, 9.5), rng.uniform(0.5, 9.5)],
+            size: [rng.uniform(0.2, 1.2), rng.uniform(0.2, 1.2)],
+            yaw: rng.uniform(0.0, 3.1),
+        });
+    }
+    m
+}
+
 fn random_waypoints(rng: &mut Rng, n: usize) -> (Vec<f64>, Vec<[f64; DIM]>) {
     let mut times = vec![0.0];
     let mut points = vec![[0.0; DIM]];
@@ -225,14 +240,7 @@ mod se2 {
     #[test]
     fn the_reported_clearance_is_the_smallest_along_the_path() {
         let mut rng = moca_testkit::SplitMix64(11);
-        let mut m = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [10.0, 10.0]);
-        for _ in 0..14 {
-            m.add_static_box(&Box2 {
-                center: [rng.uniform(0.5, 9.5), rng.uniform(0.5, 9.5)],
-                size: [rng.uniform(0.2, 1.2), rng.uniform(0.2, 1.2)],
-                yaw: rng.uniform(0.0, 3.1),
-            });
-        }
+        let mut m = super::random_box_map(&mut rng, 14);
         m.update(0);
         let mut p = Planner::new(PlannerConfig::unpadded(), &m);
         let mut path = Vec::new();
@@ -701,7 +709,8 @@ mod replanning {
 mod people {
     use moca_tasks::followme::FollowMode;
     use moca_tasks::planning::costmap::{Costmap, CostmapConfig};
-    use moca_tasks::planning::task::{PlannerTask, PlanningConfig, ScanInput};
+    use moca_tasks::planning::task::{PlannerTask, PlanningConfig};
+    use moca_tasks::vision::laser::Scan;
 
     /// The ranges of a laser at `origin` looking along +x over 270 degrees at 0.5-degree steps
     /// among circles (centre, radius), nothing else within 20 m.
@@ -740,16 +749,16 @@ mod people {
         let (bystander, partner) = ([3.0, 1.0], [3.0, -1.5]);
         let circles: Vec<_> = legs(bystander).into_iter().chain(legs(partner)).collect();
         let ranges = scan_of([0.0, 0.0], &circles);
-        let scan = ScanInput {
-            stamp_ns: 1_000_000_000,
+        let scan = Scan {
             angle_min: (-135f64).to_radians(),
             angle_increment: 0.5f64.to_radians(),
             ranges: &ranges,
             range_max: 20.0,
         };
         let ee = [0.6, 0.0, 0.9, std::f64::consts::PI, 0.0, 0.0];
-        task.add_scan(&scan, &[0.0; 3], FollowMode::Visual, &ee, Some(partner));
-        task.update_map(scan.stamp_ns, FollowMode::Haptic, Some(partner));
+        let stamp_ns = 1_000_000_000;
+        task.add_scan(stamp_ns, &scan, &[0.0; 3], FollowMode::Visual, &ee, Some(partner));
+        task.update_map(stamp_ns, FollowMode::Haptic, Some(partner));
         let m = task.map();
         // The bystander's body around their legs: their centre between the legs and a point
         // behind them the laser never saw, but not beyond the person radius.
@@ -762,7 +771,7 @@ mod people {
 }
 
 mod exact {
-    use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig};
+    use moca_tasks::planning::costmap::Box2;
     use moca_tasks::planning::exact::{ExactClearance, TOLERANCE};
     use moca_testkit::SplitMix64 as Rng;
 
@@ -772,14 +781,7 @@ mod exact {
         let size = [0.6, 0.55];
         let mut checked = 0;
         for _ in 0..40 {
-            let mut map = Costmap::new(CostmapConfig::default(), [0.0, 0.0], [10.0, 10.0]);
-            for _ in 0..12 {
-                map.add_static_box(&Box2 {
-                    center: [rng.uniform(0.5, 9.5), rng.uniform(0.5, 9.5)],
-                    size: [rng.uniform(0.1, 1.5), rng.uniform(0.1, 1.5)],
-                    yaw: rng.uniform(-3.1, 3.1),
-                });
-            }
+            let mut map = super::random_box_map(&mut rng, 12);
             // A laser's marks: a short wall of cells.
             let wall = [rng.uniform(1.0, 9.0), rng.uniform(1.0, 9.0)];
             for k in 0..10 {

@@ -698,19 +698,17 @@ impl ArmController {
             }
         }
         // The base's torque fades in with the whole-body law; fading out, the base is in
-        // haptic guidance at once (its admittance follows the hand, not what is left of the
-        // whole-body law's share, which would drift it after a brake).
-        let haptic_share = if input.mode == ControlMode::WholeBody {
-            1.0 - blend
+        // haptic guidance at once (its admittance follows the hand, and what the arm's limits
+        // cannot give of it, not what is left of the whole-body law's share, which would drift
+        // it after a brake).
+        let hand_force = if input.mode == ControlMode::WholeBody {
+            f_ext * (1.0 - blend)
         } else {
-            1.0
+            let blocked = self.blocked_force(&input.q, &j_r, &f_ext);
+            out.blocked_force.copy_from_slice(blocked.as_slice());
+            f_ext + blocked
         };
-        tau_v += j_v.transpose() * f_ext * haptic_share;
-        if input.mode == ControlMode::Decoupled {
-            let f_blocked = self.blocked_force(&input.q, &j_r, &f_ext);
-            tau_v += j_v.transpose() * f_blocked * haptic_share;
-            out.blocked_force.copy_from_slice(f_blocked.as_slice());
-        }
+        tau_v += j_v.transpose() * hand_force;
         let mut tau = tau_r + coriolis;
         if self.cfg.gravity_in_command {
             tau += gravity;

@@ -205,6 +205,13 @@ fn xy_distance(a: &[f64], b: &[f64]) -> f64 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
+/// Whether the robot turns to face a partner at `partner` (x, y) with the hand at `hand`
+/// (x, y, ...): not when they are within `delta_safety` of it, coming to guide it (turning
+/// would swing the hand away from them, and the camera does not see that close).
+pub fn turns_to_face(partner: &[f64; 2], hand: &[f64], delta_safety: f64) -> bool {
+    xy_distance(partner, hand) > delta_safety
+}
+
 impl FollowMe {
     /// Starts in haptic guidance (the robot waits for the partner).
     pub fn new(cfg: FollowMeConfig) -> Self {

@@ -10,6 +10,6 @@ pub mod targets;
 pub mod task;
 
 pub use config::{FollowMeConfig, FollowMeConfigError, PrimitiveConfig};
-pub use machine::{FollowMe, FollowMeInput, FollowMeOutput, FollowMode, PrimitiveStep};
+pub use machine::{turns_to_face, FollowMe, FollowMeInput, FollowMeOutput, FollowMode, PrimitiveStep};
 pub use targets::{mode_target, ModeTargets};
 pub use task::{FollowMeTask, FollowMeTaskInput, FollowMeTaskOutput, REFACE_REPORTED};

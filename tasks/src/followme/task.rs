@@ -10,7 +10,7 @@
 //! last seen.
 
 use super::primitive::{place_trajectory, return_trajectory};
-use super::{FollowMe, FollowMeConfig, FollowMeInput, FollowMeOutput, FollowMode};
+use super::{turns_to_face, FollowMe, FollowMeConfig, FollowMeInput, FollowMeOutput, FollowMode};
 use crate::control::arm::{ArmTarget, TargetFrame};
 use crate::planning::goal::{in_base_frame, Pose6};
 use crate::planning::trajectory::Trajectory;
@@ -241,10 +241,9 @@ impl FollowMeTask {
         // Face the partner at the goal (the camera must keep them in view): the base's yaw
         // toward them, the end effector keeping its yaw relative to the base. The position
         // changes only past delta_goal (the machine's rule); the yaw follows the partner at
-        // every step (the planner replaces its trajectory when it has turned enough, and the
-        // base reference turns toward the partner in between, rate-limited), but not toward a
-        // partner within delta_safety of the hand: they are coming to guide it, and turning
-        // would swing the hand away from them.
+        // every step the robot turns to face them (the planner replaces its trajectory when it
+        // has turned enough, and the base reference turns toward them in between,
+        // rate-limited).
         let facing = |g: &[f64; 3], p: &[f64; 2]| (p[1] - g[1]).atan2(p[0] - g[0]) + (ee[5] - input.base_pose[2]);
         if let Some(g) = fm.new_goal {
             let toward = tracked
@@ -256,7 +255,7 @@ impl FollowMeTask {
             step.new_goal = true;
         } else if let (FollowMode::Visual | FollowMode::Search, Some(p), Some(g)) = (
             fm.mode,
-            tracked.filter(|p| (p[0] - ee[0]).hypot(p[1] - ee[1]) > self.cfg.delta_safety),
+            tracked.filter(|p| turns_to_face(p, &ee, self.cfg.delta_safety)),
             self.goal.as_mut(),
         ) {
             g[5] = facing(&[g[0], g[1], g[2]], &p);

@@ -345,11 +345,7 @@ impl Costmap {
             let p = [origin[0] + c * r, origin[1] + s * r];
             let is_partner = partner.is_some_and(|q| (p[0] - q[0]).hypot(p[1] - q[1]) < self.cfg.partner_radius);
             if let (false, Some((ix, iy))) = (is_partner, self.cell(p)) {
-                let i = iy * self.width + ix;
-                if self.marked_ns[i] == 0 {
-                    self.marked.push(i as u32);
-                }
-                self.marked_ns[i] = now_ns.max(1);
+                self.mark(iy * self.width + ix, now_ns);
             }
         }
     }
@@ -365,14 +361,18 @@ impl Costmap {
             for ix in xs.clone() {
                 let c = self.center(ix, iy);
                 if (c[0] - center[0]).powi(2) + (c[1] - center[1]).powi(2) < radius * radius {
-                    let i = iy * self.width + ix;
-                    if self.marked_ns[i] == 0 {
-                        self.marked.push(i as u32);
-                    }
-                    self.marked_ns[i] = now_ns.max(1);
+                    self.mark(iy * self.width + ix, now_ns);
                 }
             }
         }
+    }
+
+    /// Marks cell `i` as seen occupied at `now_ns`.
+    fn mark(&mut self, i: usize, now_ns: u64) {
+        if self.marked_ns[i] == 0 {
+            self.marked.push(i as u32);
+        }
+        self.marked_ns[i] = now_ns.max(1);
     }
 
     /// The columns and rows of the cells whose centre may be within `r` of `c`: those between

@@ -4,20 +4,26 @@
 //! most `|dxy| + r |dyaw|` (r its circumscribed radius) from one pose to the next, and the
 //! clearance changes no faster than its points move, so an interval whose end clearances are
 //! `a` and `b` keeps at least `(a + b - d) / 2`; intervals where that bound is below the least
-//! clearance found are halved until it is within `TOLERANCE` of it.
+//! clearance found are halved until it is within `TOLERANCE` of it, or `MAX_DEPTH` times, when
+//! the bound itself is taken (for a 0.2 m step, 3 mm apart: at most about 1.5 mm low, plus
+//! what the turn swings the corners).
 
 use crate::planning::costmap::{Box2, Costmap};
 
-/// How far below the true least clearance the path's may be reported (m).
+/// How far below the true least clearance a path's is allowed to be before an interval is
+/// halved again (m).
 pub const TOLERANCE: f64 = 1e-3;
 /// Halvings of one interval at the most (a 0.2 m step to 3 mm).
 const MAX_DEPTH: u32 = 6;
 
-/// The obstacles of a costmap and a rectangle of half sizes `half` to measure against them.
+/// The obstacles of a costmap and a rectangle to measure against them.
 #[derive(Debug, Clone, Copy)]
 pub struct ExactClearance<'a> {
     map: &'a Costmap,
-    half: [f64; 2],
+    /// Length and width (m).
+    size: [f64; 2],
+    /// The circumscribed radius (m).
+    radius: f64,
 }
 
 impl<'a> ExactClearance<'a> {
@@ -25,12 +31,9 @@ impl<'a> ExactClearance<'a> {
     pub fn new(map: &'a Costmap, size: [f64; 2]) -> Self {
         Self {
             map,
-            half: [size[0] / 2.0, size[1] / 2.0],
+            size,
+            radius: 0.5 * size[0].hypot(size[1]),
         }
-    }
-
-    fn radius(&self) -> f64 {
-        self.half[0].hypot(self.half[1])
     }
 
     /// The distance from the rectangle at `pose` (x, y, yaw) to the nearest obstacle (0 when
@@ -38,10 +41,10 @@ impl<'a> ExactClearance<'a> {
     pub fn at(&self, pose: [f64; 3]) -> f64 {
         let rect = Box2 {
             center: [pose[0], pose[1]],
-            size: [2.0 * self.half[0], 2.0 * self.half[1]],
+            size: self.size,
             yaw: pose[2],
         };
-        let reach = self.radius();
+        let reach = self.radius;
         let mut min = f64::INFINITY;
         // A box whose centre is farther than both radii beyond the least so far cannot be
         // nearer.
@@ -66,9 +69,9 @@ impl<'a> ExactClearance<'a> {
         min
     }
 
-    /// A lower bound on the clearance within `TOLERANCE` of the true least one along `path`
-    /// (poses x, y, yaw, joined by straight motions with the yaw turning evenly), and its
-    /// poses' and motions' least: 0 when the rectangle touches an obstacle anywhere on it.
+    /// A lower bound on the least clearance along `path` (poses x, y, yaw, joined by straight
+    /// motions with the yaw turning evenly), close to it (see the module's note): 0 when the
+    /// rectangle touches an obstacle anywhere on it.
     pub fn along(&self, path: &[[f64; 3]]) -> f64 {
         let Some(first) = path.first() else {
             return f64::INFINITY;
@@ -88,7 +91,7 @@ impl<'a> ExactClearance<'a> {
     /// far as it can be below `min`; infinite when it cannot.
     fn between(&self, a: ([f64; 3], f64), b: ([f64; 3], f64), min: f64, depth: u32) -> f64 {
         let (pa, pb) = (a.0, b.0);
-        let moved = (pb[0] - pa[0]).hypot(pb[1] - pa[1]) + self.radius() * (pb[2] - pa[2]).abs();
+        let moved = (pb[0] - pa[0]).hypot(pb[1] - pa[1]) + self.radius * (pb[2] - pa[2]).abs();
         let bound = (a.1 + b.1 - moved) / 2.0;
         if bound >= min - TOLERANCE {
             return f64::INFINITY;

@@ -3,14 +3,14 @@
 //! the replanner toward the follow-me goal, and the base's reference on its trajectory, turned
 //! to face the partner.
 
-use crate::followme::FollowMode;
+use crate::followme::{turns_to_face, FollowMode};
 use crate::planning::costmap::{Box2, Costmap, CostmapConfig};
 use crate::planning::goal::{relative, Pose6};
 use crate::planning::planner::PlannerConfig;
 use crate::planning::replan::{FacingLimits, ReplanConfig, ReplanInput, ReplanStatus, Replanner};
 use crate::planning::timing::TimingConfig;
 use crate::planning::trajectory::Trajectory;
-use crate::vision::laser::{people_in_scan, Scan as LaserScan};
+use crate::vision::laser::{people_in_scan, sensor_pose, Scan};
 use crate::vision::tracker::Observation;
 use serde::Deserialize;
 
@@ -142,21 +142,6 @@ pub fn known_map(cfg: CostmapConfig, boxes: &[Box2], points: &[[f64; 2]], margin
     Ok(map)
 }
 
-/// A laser scan as the task takes it: ranges at evenly spaced angles in the laser's frame.
-#[derive(Debug, Clone, Copy)]
-pub struct ScanInput<'a> {
-    /// Time of the scan (ns).
-    pub stamp_ns: u64,
-    /// Angle of the first beam (rad).
-    pub angle_min: f64,
-    /// Angle between beams (rad).
-    pub angle_increment: f64,
-    /// Ranges (m; infinite when nothing is within `range_max`).
-    pub ranges: &'a [f64],
-    /// Maximum range (m).
-    pub range_max: f64,
-}
-
 /// The costmap and the replanner.
 pub struct PlannerTask {
     cfg: PlanningConfig,
@@ -207,32 +192,30 @@ impl PlannerTask {
         self.replanner.clear();
     }
 
-    /// Marks a laser scan from the base at `base_pose` in the costmap, in follow-me `mode` with
-    /// the end effector at `ee` and the partner at `partner` (x, y) if tracked, and a disk of
-    /// the costmap's `person_radius` around every other person in it; the costs change at the
-    /// next [`Self::update_map`].
+    /// Marks a laser scan taken at `stamp_ns` from the base at `base_pose` in the costmap, in
+    /// follow-me `mode` with the end effector at `ee` and the partner at `partner` (x, y) if
+    /// tracked, and a disk of the costmap's `person_radius` around every other person in it;
+    /// the costs change at the next [`Self::update_map`].
     pub fn add_scan(
         &mut self,
-        scan: &ScanInput,
+        stamp_ns: u64,
+        scan: &Scan,
         base_pose: &[f64; 3],
         mode: FollowMode,
         ee: &Pose6,
         partner: Option<[f64; 2]>,
     ) {
-        let m = self.laser_mount;
-        let (s, c) = base_pose[2].sin_cos();
-        let origin = [base_pose[0] + c * m[0] - s * m[1], base_pose[1] + s * m[0] + c * m[1]];
+        let sensor = sensor_pose(base_pose, &self.laser_mount);
         // In haptic guidance the partner is at the hand, guiding it (and out of the camera's
         // view): the laser's returns around the hand are theirs.
         let partner = match mode {
             FollowMode::Haptic => Some([ee[0], ee[1]]),
             _ => partner,
         };
-        let heading = base_pose[2] + m[2];
         self.map.add_scan(
-            scan.stamp_ns,
-            origin,
-            heading,
+            stamp_ns,
+            [sensor[0], sensor[1]],
+            sensor[2],
             scan.angle_min,
             scan.angle_increment,
             scan.ranges,
@@ -241,23 +224,12 @@ impl PlannerTask {
         );
         // People, not only the legs the laser sees: a disk around each but the partner.
         let mut people = [Observation::at([0.0; 2], 0.0); MAX_SCAN_PEOPLE];
-        let laser_scan = LaserScan {
-            angle_min: scan.angle_min,
-            angle_increment: scan.angle_increment,
-            ranges: scan.ranges,
-            range_max: scan.range_max,
-        };
-        let n = people_in_scan(
-            &laser_scan,
-            [origin[0], origin[1], heading],
-            self.map.static_boxes(),
-            &mut people,
-        );
+        let n = people_in_scan(scan, sensor, self.map.static_boxes(), &mut people);
         let (radius, partner_radius) = (self.map.config().person_radius, self.map.config().partner_radius);
         for person in &people[..n] {
             let p = person.position;
             if partner.is_none_or(|q| (p[0] - q[0]).hypot(p[1] - q[1]) >= partner_radius) {
-                self.map.mark_disk(scan.stamp_ns, p, radius);
+                self.map.mark_disk(stamp_ns, p, radius);
             }
         }
     }
@@ -306,11 +278,9 @@ impl PlannerTask {
         })
     }
 
-    /// The point the base turns to face: the partner, unless they are within the safety
-    /// distance of the hand (they are coming to guide it; turning would swing the hand away
-    /// from them, and the camera does not see that close).
+    /// The point the base turns to face: the partner, where the follow-me rule has it turn.
     fn face(&self, partner: Option<[f64; 2]>, ee: &Pose6) -> Option<[f64; 2]> {
-        partner.filter(|p| (p[0] - ee[0]).hypot(p[1] - ee[1]) > self.delta_safety)
+        partner.filter(|p| turns_to_face(p, ee, self.delta_safety))
     }
 
     /// Where the base should be at `now` (x, y, yaw) and its rates, turning to face `partner`

@@ -37,6 +37,17 @@ pub const LEG_SIGMA: f64 = 0.2;
 /// Person-sized runs in one scan at the most.
 const MAX_RUNS: usize = 64;
 
+/// Where a laser mounted at `mount` (x, y, yaw on the base) is in the world on a base at
+/// `base_pose` (x, y, yaw).
+pub fn sensor_pose(base_pose: &[f64; 3], mount: &[f64; 3]) -> [f64; 3] {
+    let (s, c) = base_pose[2].sin_cos();
+    [
+        base_pose[0] + c * mount[0] - s * mount[1],
+        base_pose[1] + s * mount[0] + c * mount[1],
+        base_pose[2] + mount[2],
+    ]
+}
+
 /// One scan, in the laser's frame.
 #[derive(Debug, Clone, Copy)]
 pub struct Scan<'a> {
