@@ -4,14 +4,15 @@
 //! plain 8-connected grid A* (the `pathfinding` crate) on the same map's cells where the
 //! inscribed circle fits. Prints success rate, path length, planning time p50/p99/mean (each
 //! pair's median of a few plans, the two planners alternating), on how many pairs ours was
-//! faster, and the minimum footprint clearance the planner reports beside the exact one (the
-//! rectangle against the boxes as they are, the motions between poses included), and how many
-//! paths the exact rectangle touches an obstacle on, as a table and a JSON line. Run with
+//! faster, and the minimum footprint clearance the planner reports beside the true one (by
+//! brute force: every motion sampled so that no point of the rectangle moves more than 1 mm,
+//! each sample against every box), how many paths the rectangle touches an obstacle on, and
+//! on how many the reported clearance is above the sampled one, as a table and a JSON line. Run with
 //! `cargo bench --bench planner`; `cargo bench --bench planner -- scaling` times both planners
 //! on maps of 10 to 100 m and two densities instead, and plots `benches/planner_scaling.svg`.
 
 use moca_tasks::planning::costmap::{Box2, Costmap, CostmapConfig, INSCRIBED};
-use moca_tasks::planning::exact::ExactClearance;
+use moca_tasks::planning::exact::{sampled, REACH};
 use moca_tasks::planning::footprint::SUMMIT_FOOTPRINT;
 use moca_tasks::planning::planner::{PlanResult, Planner, PlannerConfig};
 use moca_tasks::planning::spline::Boundary;
@@ -253,7 +254,7 @@ fn main() {
         (vec![], vec![], vec![], vec![], vec![]);
     let mut exact_clearances = vec![];
     let (mut found, mut grid_found, mut collisions, mut pose_collisions, mut above_exact) = (0, 0, 0, 0, 0);
-    let exact = ExactClearance::new(&map, SUMMIT_FOOTPRINT);
+    let mut widest_gap: f64 = 0.0;
     let mut codes = std::collections::BTreeMap::new();
     let mut pairs = 0;
     let mut trajectory = Trajectory::default();
@@ -299,12 +300,15 @@ fn main() {
             if let Ok(t) = timed {
                 never_longer &= t.length <= t.uniform_length + 1e-12;
             }
-            // Independent check: the exact rectangle along the path and its motions.
-            let truth = exact.along(&path);
+            // Independent check: the rectangle along the path and its motions, sampled.
+            let truth = sampled(&map, SUMMIT_FOOTPRINT, &path, 1e-3);
             exact_clearances.push(truth);
             collisions += usize::from(truth <= 0.0);
-            pose_collisions += usize::from(path.iter().any(|p| exact.at(*p) <= 0.0));
-            above_exact += usize::from(min_clearance > truth + moca_tasks::planning::exact::TOLERANCE);
+            pose_collisions += usize::from(path.iter().any(|p| sampled(&map, SUMMIT_FOOTPRINT, &[*p], 1e-3) <= 0.0));
+            above_exact += usize::from(min_clearance > truth);
+            if truth < REACH {
+                widest_gap = widest_gap.max(truth - min_clearance);
+            }
         }
         // The plain grid A*: 8-connected cells where the inscribed circle fits.
         let start = map.cell([s[0], s[1]]).unwrap();
@@ -379,9 +383,11 @@ fn main() {
     );
     println!("result codes: {codes:?}");
     println!(
-        "exact check of the found paths (the 0.6 x 0.55 m rectangle against the boxes, motions included): \
-         smallest clearance {min_exact:.3} m; {collisions} paths touch an obstacle ({pose_collisions} at a pose \
-         of the path, the others between two); on {above_exact} the reported clearance is above the exact one"
+        "check of the found paths (the 0.6 x 0.55 m rectangle against the boxes, every motion sampled at 1 mm): \
+         smallest clearance {min_exact:.4} m; {collisions} paths touch an obstacle ({pose_collisions} at a pose \
+         of the path, the others between two); on {above_exact} the reported clearance is above the sampled one, \
+         and where that is below {REACH} m, at most {:.2} mm below it",
+        widest_gap * 1e3
     );
     println!(
         "Algorithm 1 (N = {}, alpha = {}) on each path's waypoints: p50 {:.2} ms, p99 {:.2} ms; never longer than uniform: {never_longer}",
@@ -393,8 +399,9 @@ fn main() {
     println!(
         "{}",
         format_args!(
-            "{{\"planner_bench\":{{\"seed\":{seed},\"ours\":{{\"success\":{found},\"mean_length_m\":{:.3},\"p50_ms\":{o50:.3},\"p99_ms\":{o99:.3},\"mean_ms\":{o_mean:.3},\"min_clearance_m\":{min_clear:.3},\"exact_min_clearance_m\":{min_exact:.3},\"colliding_paths\":{collisions},\"clearance_above_exact\":{above_exact}}},\"grid_astar\":{{\"success\":{grid_found},\"mean_length_m\":{:.3},\"p50_ms\":{g50:.3},\"p99_ms\":{g99:.3},\"mean_ms\":{g_mean:.3}}},\"ours_faster_pairs\":{ours_faster}}}}}",
+            "{{\"planner_bench\":{{\"seed\":{seed},\"ours\":{{\"success\":{found},\"mean_length_m\":{:.3},\"p50_ms\":{o50:.3},\"p99_ms\":{o99:.3},\"mean_ms\":{o_mean:.3},\"min_clearance_m\":{min_clear:.3},\"sampled_min_clearance_m\":{min_exact:.4},\"colliding_paths\":{collisions},\"clearance_above_sampled\":{above_exact},\"widest_gap_mm\":{:.2}}},\"grid_astar\":{{\"success\":{grid_found},\"mean_length_m\":{:.3},\"p50_ms\":{g50:.3},\"p99_ms\":{g99:.3},\"mean_ms\":{g_mean:.3}}},\"ours_faster_pairs\":{ours_faster}}}}}",
             mean(&lengths),
+            widest_gap * 1e3,
             mean(&grid_lengths)
         )
     );

@@ -74,3 +74,58 @@ fn open_space_has_no_clearance_figure_and_a_closed_pipe_ends_quietly() {
         out.status
     );
 }
+
+/// Past o4's corner, where the raster check once let a pose's rectangle overlap it by
+/// millimetres: from (9.253, 2.269, 1.874) the padded footprint already overlaps o4, and the
+/// planner says so; from 0.1 m farther off, the path it returns keeps the padded footprint clear
+/// of every obstacle of the scenario, at its poses and between them, sampled every
+/// millimetre, and the clearance printed is at most the sampled one.
+#[test]
+fn moca_plan_keeps_the_footprint_clear_of_o4s_corner() {
+    use moca_tasks::planning::costmap::Box2;
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/scenarios/follow_me.toml")).unwrap();
+    let scenario = moca_hal::sim::world::Scenario::parse(&text).unwrap();
+    let boxes = moca::nodes::planner::scenario_boxes(&scenario);
+    let p = moca::config::MocaConfig::builtin().unwrap().planning.planner;
+    let size = [p.footprint[0] + 2.0 * p.padding, p.footprint[1] + 2.0 * p.padding];
+    let plan = |from: &str| {
+        let out = Command::new(MOCA)
+            .args(["plan", "--from", from, "--to", "1.464,0.167,0.514", "--json"])
+            .output()
+            .unwrap();
+        serde_json::from_slice::<Value>(&out.stdout).unwrap()
+    };
+    let start = Box2 {
+        center: [9.253, 2.269],
+        size,
+        yaw: 1.874,
+    };
+    assert!(boxes.iter().any(|b| start.overlaps(b)));
+    assert_eq!(plan("9.253,2.269,1.874")["result"], "start_in_collision");
+    let v = plan("9.35,2.29,1.874");
+    assert_eq!(v["result"], "found");
+    let path: Vec<[f64; 3]> = v["path"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| [0, 1, 2].map(|i| p[i].as_f64().unwrap()))
+        .collect();
+    let mut least = f64::INFINITY;
+    for w in path.windows(2) {
+        let n = ((w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]) + 0.6 * (w[1][2] - w[0][2]).abs()) / 1e-3;
+        for k in 0..=n.ceil() as usize {
+            let t = k as f64 / n.ceil().max(1.0);
+            let q = [0, 1, 2].map(|i| w[0][i] + t * (w[1][i] - w[0][i]));
+            let rect = Box2 {
+                center: [q[0], q[1]],
+                size,
+                yaw: q[2],
+            };
+            least = boxes.iter().map(|b| rect.separation(b)).fold(least, f64::min);
+        }
+    }
+    assert!(least > 0.0, "the footprint touches an obstacle");
+    let reported = v["min_clearance_m"].as_f64().unwrap();
+    assert!(reported <= least, "reported {reported} above the sampled {least}");
+}

@@ -88,7 +88,9 @@ pub fn run(args: PlanArgs) -> Result<()> {
     } else {
         println!("{}: {} in {ms:.2} ms", scenario.name, result.code());
         if let (Some(l), Some(c)) = (length, clearance) {
-            let clearance = if c.is_finite() {
+            let clearance = if c >= moca_tasks::planning::exact::REACH && c.is_finite() {
+                format!("smallest footprint clearance at least {c:.3} m")
+            } else if c.is_finite() {
                 format!("smallest footprint clearance {c:.3} m")
             } else {
                 "no obstacle on the map".to_string()

@@ -235,32 +235,79 @@ mod se2 {
         assert!(through, "did not take the gap: {path:?}");
     }
 
-    /// The clearance a plan reports is the smallest of the footprint's clearances at every
-    /// pose of its path, each evaluated in full (the planner skips the poses it can bound).
+    /// On random maps of rotated boxes, walls of laser-marked cells and a keep-out disk, for
+    /// the bench's unpadded footprint and the robot's padded one: no path found touches an
+    /// obstacle anywhere along it, at its poses or between them, and the clearance reported is
+    /// never above the least found by sampling every motion at 2 mm and measuring each sample
+    /// against every obstacle (Box2's separation, checked against GEOS below), nor more than a
+    /// few millimetres below it.
     #[test]
-    fn the_reported_clearance_is_the_smallest_along_the_path() {
+    fn no_path_touches_an_obstacle_and_its_clearance_is_a_lower_bound() {
+        use moca_tasks::planning::exact::{sampled, REACH, TOLERANCE};
         let mut rng = moca_testkit::SplitMix64(11);
-        let mut m = super::random_box_map(&mut rng, 14);
-        m.update(0);
-        let mut p = Planner::new(PlannerConfig::unpadded(), &m);
-        let mut path = Vec::new();
-        let mut found = 0;
-        while found < 20 {
-            let s = [rng.uniform(0.3, 9.7), rng.uniform(0.3, 9.7), rng.uniform(-3.1, 3.1)];
-            let g = [rng.uniform(0.3, 9.7), rng.uniform(0.3, 9.7), rng.uniform(-3.1, 3.1)];
-            let PlanResult::Found { min_clearance, .. } = p.plan(&m, s, g, &mut path) else {
-                continue;
+        let (mut found, mut near, mut plans) = (0, 0, 0);
+        let mut codes = std::collections::BTreeMap::new();
+        for round in 0..24 {
+            let mut m = super::random_box_map(&mut rng, 14);
+            for _ in 0..2 {
+                let (wall, along) = ([rng.uniform(1.0, 9.0), rng.uniform(1.0, 9.0)], rng.uniform(0.0, 3.1));
+                for k in 0..12 {
+                    let d = 0.05 * k as f64;
+                    m.mark_disk(1, [wall[0] + d * along.cos(), wall[1] + d * along.sin()], 0.02);
+                }
+            }
+            if round % 2 == 0 {
+                m.set_keep_out(Some((
+                    [rng.uniform(1.0, 9.0), rng.uniform(1.0, 9.0)],
+                    rng.uniform(0.2, 0.6),
+                )));
+            }
+            m.update(1);
+            let cfg = if round % 3 == 0 {
+                PlannerConfig::default()
+            } else {
+                PlannerConfig::unpadded()
             };
-            found += 1;
-            let every = path
-                .iter()
-                .map(|q| p.footprint().pose_clearance(&m, *q))
-                .fold(f64::INFINITY, f64::min);
-            assert!(
-                (min_clearance - every).abs() < 1e-9 || (min_clearance.is_infinite() && every.is_infinite()),
-                "reported {min_clearance}, smallest along the path {every}, from {s:?} to {g:?}"
-            );
+            let mut p = Planner::new(cfg, &m);
+            let size = p.footprint().padded_size();
+            let mut path = Vec::new();
+            for _ in 0..60 {
+                let s = [rng.uniform(0.5, 9.5), rng.uniform(0.5, 9.5), rng.uniform(-3.1, 3.1)];
+                let g = [rng.uniform(0.5, 9.5), rng.uniform(0.5, 9.5), rng.uniform(-3.1, 3.1)];
+                if p.footprint().pose_collides(&m, s) || p.footprint().pose_collides(&m, g) {
+                    continue;
+                }
+                plans += 1;
+                let r = p.plan(&m, s, g, &mut path);
+                *codes.entry(r.code()).or_insert(0) += 1;
+                let PlanResult::Found { min_clearance, .. } = r else {
+                    continue;
+                };
+                found += 1;
+                let truth = sampled(&m, size, &path, 2e-3);
+                assert!(
+                    truth > 0.0,
+                    "the path from {s:?} to {g:?} touches an obstacle: {path:?}"
+                );
+                assert!(
+                    min_clearance <= truth,
+                    "reported {min_clearance} above the sampled {truth}, from {s:?} to {g:?}"
+                );
+                if truth < REACH {
+                    near += 1;
+                    assert!(
+                        min_clearance >= truth - 1e-3 - TOLERANCE - 2e-3,
+                        "reported {min_clearance}, sampled {truth}, from {s:?} to {g:?}"
+                    );
+                }
+            }
         }
+        // Most requests are found, and most found paths pass near an obstacle.
+        assert!(found * 4 >= plans * 3, "{found} of {plans} found: {codes:?}");
+        assert!(
+            near * 2 >= found,
+            "{near} of {found} came within {REACH} m of an obstacle"
+        );
     }
 
     #[test]
@@ -512,8 +559,9 @@ mod replanning {
             yaw: 0.0,
         }]);
         let partner = [5.0, 4.0];
-        // The worst heading error toward the partner along the trajectory, after its first
-        // second (the start heading is the robot's), before the goal's last metre.
+        // The worst heading error toward the partner along the trajectory, past its first
+        // waypoint (the start heading is the robot's, and the turn toward the partner begins
+        // at the first waypoint), before the goal's last metre.
         let worst = |look_at: Option<[f64; 2]>| {
             let mut r = replanner(&m);
             let status = r.step(&ReplanInput {
@@ -523,17 +571,20 @@ mod replanning {
             assert_eq!(status, ReplanStatus::Replaced(ReplaceReason::First));
             let t = r.active().unwrap();
             let mut worst: f64 = 0.0;
-            let mut time = 1.0;
+            let mut time = 0.0;
             while time < t.duration() {
                 let p = t.sample(time).unwrap().position;
                 let base = [p[0] - 0.6 * p[5].cos(), p[1] - 0.6 * p[5].sin()];
+                time += 0.05;
+                if base[0].hypot(base[1]) < ReplanConfig::default().waypoint_spacing {
+                    continue;
+                }
                 if base[0] > 8.0 {
                     break;
                 }
                 let facing = (partner[1] - base[1]).atan2(partner[0] - base[0]);
                 let e = (p[5] - facing + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
                 worst = worst.max(e.abs());
-                time += 0.05;
             }
             worst
         };
@@ -772,7 +823,7 @@ mod people {
 
 mod exact {
     use moca_tasks::planning::costmap::Box2;
-    use moca_tasks::planning::exact::{ExactClearance, TOLERANCE};
+    use moca_tasks::planning::exact::{ExactClearance, REACH, TOLERANCE};
     use moca_testkit::SplitMix64 as Rng;
 
     #[test]
@@ -823,7 +874,12 @@ mod exact {
                         .chain(cells)
                         .map(|b| rect.separation(&b))
                         .fold(f64::INFINITY, f64::min);
-                    assert!((exact.at(q) - nearest).abs() < 1e-12);
+                    let at = exact.at(q);
+                    if nearest < REACH {
+                        assert!((at - nearest).abs() < 1e-12, "{at} against {nearest}");
+                    } else {
+                        assert!(at >= REACH && at <= nearest + 1e-12, "{at} against {nearest}");
+                    }
                     dense = dense.min(nearest);
                 }
             }
@@ -832,11 +888,13 @@ mod exact {
                 "reported {reported} above the sampled {dense}"
             );
             // 1 mm steps of the centre can miss a little of the corners' sweep.
-            assert!(
-                reported >= dense - TOLERANCE - 2e-3,
-                "reported {reported}, sampled {dense}"
-            );
-            checked += usize::from(dense < 0.5);
+            if dense < REACH {
+                assert!(
+                    reported >= dense - TOLERANCE - 2e-3,
+                    "reported {reported}, sampled {dense}"
+                );
+                checked += 1;
+            }
         }
         assert!(checked >= 10, "{checked} paths came near an obstacle");
     }

@@ -26,30 +26,62 @@ pub struct Box2 {
 }
 
 impl Box2 {
-    /// `p` in the box's frame.
-    fn local(&self, p: [f64; 2]) -> [f64; 2] {
-        let (s, c) = self.yaw.sin_cos();
+    /// The sine and cosine of the box's yaw: what its frame is computed from.
+    #[inline]
+    fn frame(&self) -> (f64, f64) {
+        self.yaw.sin_cos()
+    }
+
+    /// `p` in the box's frame, given [`Box2::frame`].
+    #[inline]
+    fn local(&self, p: [f64; 2], (s, c): (f64, f64)) -> [f64; 2] {
         let (dx, dy) = (p[0] - self.center[0], p[1] - self.center[1]);
         [c * dx + s * dy, -s * dx + c * dy]
     }
 
     /// Whether `p` is strictly inside.
     pub fn contains(&self, p: [f64; 2]) -> bool {
-        let [lx, ly] = self.local(p);
+        let [lx, ly] = self.local(p, self.frame());
         lx.abs() < self.size[0] / 2.0 && ly.abs() < self.size[1] / 2.0
     }
 
     /// The distance from `p` to the box (0 inside).
     pub fn distance(&self, p: [f64; 2]) -> f64 {
-        let [lx, ly] = self.local(p);
+        self.distance_in(p, self.frame())
+    }
+
+    /// The distance from `p` to the box's outline, inside or out.
+    pub fn outline_distance(&self, p: [f64; 2]) -> f64 {
+        let [lx, ly] = self.local(p, self.frame());
+        let (ex, ey) = (lx.abs() - self.size[0] / 2.0, ly.abs() - self.size[1] / 2.0);
+        if ex <= 0.0 && ey <= 0.0 {
+            -ex.max(ey)
+        } else {
+            (ex.max(0.0).powi(2) + ey.max(0.0).powi(2)).sqrt()
+        }
+    }
+
+    #[inline]
+    fn distance_in(&self, p: [f64; 2], frame: (f64, f64)) -> f64 {
+        let [lx, ly] = self.local(p, frame);
         let ex = (lx.abs() - self.size[0] / 2.0).max(0.0);
         let ey = (ly.abs() - self.size[1] / 2.0).max(0.0);
-        ex.hypot(ey)
+        (ex * ex + ey * ey).sqrt()
+    }
+
+    /// The radius of the smallest circle about the centre that holds the box.
+    #[inline]
+    pub fn radius(&self) -> f64 {
+        0.5 * (self.size[0] * self.size[0] + self.size[1] * self.size[1]).sqrt()
     }
 
     /// The four corners, counter-clockwise.
     pub fn corners(&self) -> [[f64; 2]; 4] {
-        let (s, c) = self.yaw.sin_cos();
+        self.corners_in(self.frame())
+    }
+
+    #[inline]
+    fn corners_in(&self, (s, c): (f64, f64)) -> [[f64; 2]; 4] {
         let (hl, hw) = (self.size[0] / 2.0, self.size[1] / 2.0);
         [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)]
             .map(|(x, y)| [self.center[0] + c * x - s * y, self.center[1] + s * x + c * y])
@@ -58,7 +90,12 @@ impl Box2 {
     /// Whether the two boxes share any point (touching counts): no axis of either separates
     /// them.
     pub fn overlaps(&self, other: &Box2) -> bool {
-        let (a, b) = (self.corners(), other.corners());
+        let (fa, fb) = (self.frame(), other.frame());
+        Self::overlaps_in(fa, fb, &self.corners_in(fa), &other.corners_in(fb))
+    }
+
+    #[inline]
+    fn overlaps_in(fa: (f64, f64), fb: (f64, f64), a: &[[f64; 2]; 4], b: &[[f64; 2]; 4]) -> bool {
         let separated = |axis: [f64; 2]| {
             let project = |corners: &[[f64; 2]; 4]| {
                 corners.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
@@ -66,28 +103,27 @@ impl Box2 {
                     (lo.min(d), hi.max(d))
                 })
             };
-            let ((a0, a1), (b0, b1)) = (project(&a), project(&b));
+            let ((a0, a1), (b0, b1)) = (project(a), project(b));
             a1 < b0 || b1 < a0
         };
-        ![self.yaw, other.yaw]
-            .iter()
-            .flat_map(|yaw| {
-                let (s, c) = yaw.sin_cos();
-                [[c, s], [-s, c]]
-            })
-            .any(separated)
+        ![fa, fb].iter().flat_map(|&(s, c)| [[c, s], [-s, c]]).any(separated)
     }
 
     /// The distance between the two boxes (0 when they overlap): for two convex polygons
     /// apart, the nearest points include a corner of one of them.
     pub fn separation(&self, other: &Box2) -> f64 {
-        if self.overlaps(other) {
+        let (fa, fb) = (self.frame(), other.frame());
+        let (a, b) = (self.corners_in(fa), other.corners_in(fb));
+        if Self::overlaps_in(fa, fb, &a, &b) {
             return 0.0;
         }
-        let to = |from: &Box2, corners: [[f64; 2]; 4]| {
-            corners.iter().map(|p| from.distance(*p)).fold(f64::INFINITY, f64::min)
+        let to = |from: &Box2, frame, corners: &[[f64; 2]; 4]| {
+            corners
+                .iter()
+                .map(|p| from.distance_in(*p, frame))
+                .fold(f64::INFINITY, f64::min)
         };
-        to(self, other.corners()).min(to(other, self.corners()))
+        to(self, fa, &b).min(to(other, fb, &a))
     }
 }
 
@@ -137,6 +173,10 @@ pub struct Costmap {
     static_lethal: Vec<bool>,
     /// The static boxes, as given.
     static_boxes: Vec<Box2>,
+    /// For each square of `BUCKET` metres (row by row from the origin), the boxes that come
+    /// within `BUCKET_REACH` of it.
+    buckets: Vec<Vec<u32>>,
+    buckets_wide: usize,
     /// Time (ns) a cell was last marked by the laser; 0 never.
     marked_ns: Vec<u64>,
     /// The cells whose `marked_ns` is not 0.
@@ -146,6 +186,17 @@ pub struct Costmap {
     queue: Vec<u32>,
     keep_out: Option<([f64; 2], f64)>,
     fingerprint: u64,
+}
+
+/// The side of the squares the static boxes are indexed by (m).
+const BUCKET: f64 = 1.0;
+/// A box is listed in each square it comes within this distance of (m): [`Costmap::boxes_near`]
+/// answers from one square's list up to it.
+pub const BUCKET_REACH: f64 = 1.0;
+
+/// Map cells per side of an index square.
+fn cells_per_bucket(resolution: f64) -> usize {
+    ((BUCKET / resolution).round() as usize).max(1)
 }
 
 /// A 64-bit hash of a map's size and costs: what [`Costmap::fingerprint`] returns.
@@ -181,6 +232,12 @@ impl Costmap {
             height,
             static_lethal: vec![false; n],
             static_boxes: Vec::new(),
+            buckets: vec![
+                Vec::new();
+                width.div_ceil(cells_per_bucket(cfg.resolution))
+                    * height.div_ceil(cells_per_bucket(cfg.resolution))
+            ],
+            buckets_wide: width.div_ceil(cells_per_bucket(cfg.resolution)),
             marked_ns: vec![0; n],
             marked: Vec::with_capacity(n.min(1 << 16)),
             fingerprint: fingerprint(width, height, &cost),
@@ -262,6 +319,21 @@ impl Costmap {
         &self.static_boxes
     }
 
+    /// The static boxes that may come within `radius` of `p`: every box that does, and some
+    /// that do not (those listed for the index square `p` is in, for a radius up to
+    /// [`BUCKET_REACH`]; all of them otherwise).
+    pub fn boxes_near(&self, p: [f64; 2], radius: f64) -> impl Iterator<Item = &Box2> + '_ {
+        let listed = self.cell(p).filter(|_| radius <= BUCKET_REACH).map(|(ix, iy)| {
+            let per = cells_per_bucket(self.cfg.resolution);
+            &self.buckets[iy / per * self.buckets_wide + ix / per]
+        });
+        let (some, all) = match listed {
+            Some(list) => (Some(list.iter().map(|&k| &self.static_boxes[k as usize])), None),
+            None => (None, Some(self.static_boxes.iter())),
+        };
+        some.into_iter().flatten().chain(all.into_iter().flatten())
+    }
+
     /// The centres of the cells the laser has marked (each an obstacle square of the map's
     /// resolution).
     pub fn marked_cells(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
@@ -270,26 +342,86 @@ impl Costmap {
             .map(|&i| self.center(i as usize % self.width, i as usize / self.width))
     }
 
-    /// Marks a static box.
+    /// The centres of the marked cells whose centre is within `half` of `c` along x and
+    /// along y (and of some others): from the cells of that window, or from the list of marked
+    /// cells where it is shorter.
+    pub fn marked_cells_near(&self, c: [f64; 2], half: f64) -> impl Iterator<Item = [f64; 2]> + '_ {
+        let (xs, ys) = self.disk_cells(c, half);
+        let from_window = xs.len() * ys.len() <= self.marked.len();
+        let window = from_window.then(|| {
+            ys.flat_map(move |iy| xs.clone().map(move |ix| (ix, iy)))
+                .filter(|&(ix, iy)| self.is_marked(iy * self.width + ix))
+                .map(|(ix, iy)| self.center(ix, iy))
+        });
+        let list = (!from_window).then(|| self.marked_cells());
+        window.into_iter().flatten().chain(list.into_iter().flatten())
+    }
+
+    /// Marks a static box: every cell whose square's inside it reaches into is lethal, so that
+    /// each of its points lies in a lethal cell and the costs' obstacle distance never reads
+    /// farther than the box is (a box thinner than a cell still shows); the exact collision
+    /// tests use the box itself ([`Costmap::static_boxes`]).
     pub fn add_static_box(&mut self, b: &Box2) {
         self.static_boxes.push(*b);
-        let r = 0.5 * b.size[0].hypot(b.size[1]);
-        let lo = self.cell([b.center[0] - r, b.center[1] - r]).unwrap_or((0, 0));
-        let (x1, y1) = (
-            ((b.center[0] + r - self.origin[0]) / self.cfg.resolution)
-                .ceil()
-                .max(0.0) as usize,
-            ((b.center[1] + r - self.origin[1]) / self.cfg.resolution)
-                .ceil()
-                .max(0.0) as usize,
-        );
-        for iy in lo.1..y1.min(self.height) {
-            for ix in lo.0..x1.min(self.width) {
-                if b.contains(self.center(ix, iy)) {
+        let res = self.cfg.resolution;
+        // The index squares whose centre is within half a square's diagonal, the reach and the
+        // box's radius of the box's centre.
+        let per = cells_per_bucket(res);
+        let side = per as f64 * res;
+        let within = b.radius() + BUCKET_REACH + side * std::f64::consts::FRAC_1_SQRT_2;
+        let rows = self.buckets.len() / self.buckets_wide;
+        for by in 0..rows {
+            for bx in 0..self.buckets_wide {
+                let c = [
+                    self.origin[0] + (bx as f64 + 0.5) * side,
+                    self.origin[1] + (by as f64 + 0.5) * side,
+                ];
+                if (c[0] - b.center[0]).hypot(c[1] - b.center[1]) <= within {
+                    self.buckets[by * self.buckets_wide + bx].push(self.static_boxes.len() as u32 - 1);
+                }
+            }
+        }
+        let (xs, ys) = self.disk_cells(b.center, b.radius() + res);
+        for iy in ys {
+            for ix in xs.clone() {
+                // A cell that only touches the box along its border is left free: the cell
+                // across that border holds those points.
+                let inside = Box2 {
+                    size: [res - 1e-9; 2],
+                    ..self.square(ix, iy)
+                };
+                if b.overlaps(&inside) {
                     self.static_lethal[iy * self.width + ix] = true;
                 }
             }
         }
+    }
+
+    /// The square of cell (`ix`, `iy`).
+    pub fn square(&self, ix: usize, iy: usize) -> Box2 {
+        let res = self.cfg.resolution;
+        Box2 {
+            center: self.center(ix, iy),
+            size: [res, res],
+            yaw: 0.0,
+        }
+    }
+
+    /// Whether the laser has marked cell `i` (an index into the map's arrays): the cell's
+    /// square is an obstacle.
+    #[inline]
+    pub fn is_marked(&self, i: usize) -> bool {
+        self.marked_ns[i] != 0
+    }
+
+    /// How many cells the laser has marked.
+    pub fn marked_count(&self) -> usize {
+        self.marked.len()
+    }
+
+    /// The keep-out disk set by [`Costmap::set_keep_out`], if any: centre and radius (m).
+    pub fn keep_out(&self) -> Option<([f64; 2], f64)> {
+        self.keep_out
     }
 
     /// Marks the returns of a laser scan from `origin` (world x, y) with beam headings
@@ -416,15 +548,13 @@ impl Costmap {
                 self.queue.push(i as u32);
             }
         }
-        // The keep-out disk: the cells whose centre is inside it, within its bounding box.
+        // The keep-out disk: the cells whose square it reaches into.
         if let Some((c, r)) = self.keep_out {
-            let (xs, ys) = self.disk_cells(c, r);
+            let (xs, ys) = self.disk_cells(c, r + self.cfg.resolution);
             for iy in ys {
                 for ix in xs.clone() {
-                    let p = self.center(ix, iy);
-                    let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
                     let i = iy * self.width + ix;
-                    if dx * dx + dy * dy < r * r && self.distance[i] != 0.0 {
+                    if self.square(ix, iy).distance(c) < r && self.distance[i] != 0.0 {
                         self.distance[i] = 0.0;
                         self.queue.push(i as u32);
                     }
@@ -482,6 +612,13 @@ impl Costmap {
     #[inline]
     pub fn obstacle_distances(&self) -> &[f32] {
         &self.distance
+    }
+
+    /// The obstacle distance of cell (`ix`, `iy`) as far as it is known: beyond the inflation
+    /// radius and a cell, where [`Costmap::obstacle_distance`] reads infinite, this much (m).
+    pub fn known_obstacle_distance(&self, ix: usize, iy: usize) -> f64 {
+        self.obstacle_distance(ix, iy)
+            .min(self.cfg.inflation_radius + self.cfg.resolution)
     }
 
     /// Distance from the centre of a cell to the nearest obstacle, up to the inflation

@@ -1,11 +1,13 @@
-//! The base's footprint on a costmap: its rotated rectangle's boundary (sampled every half
-//! cell, per yaw bin of the planner's lattice, and the cells those samples fall in), and the
-//! collision and clearance tests the planner, the replanner and the collision monitor make with
-//! it. A pose is free when the obstacle distance at its centre exceeds the footprint's
-//! circumscribed radius, blocked when it is below the inscribed radius, and otherwise decided by
-//! the boundary.
+//! The base's footprint on a costmap: its rotated rectangle, padded, and the collision tests
+//! the planner, the replanner and the collision monitor make with it. A pose is free when the
+//! obstacle distance at its centre proves it (beyond the circumscribed radius), blocked when it
+//! proves the opposite (within the inscribed radius), and otherwise decided exactly: the
+//! rectangle against the static boxes and the keep-out disk as they are, and against each
+//! laser-marked cell's square (per yaw bin of the planner's lattice, the cells a rectangle
+//! at a cell's centre overlaps are found once).
 
-use crate::planning::costmap::{Costmap, LETHAL};
+use crate::planning::costmap::{Box2, Costmap};
+use crate::planning::exact::ExactClearance;
 use std::f64::consts::PI;
 
 /// The Summit-XL Steel's footprint as the sim models it: length, width (m).
@@ -32,24 +34,42 @@ pub fn any_boundary_point(hl: f64, hw: f64, p: [f64; 3], spacing: f64, mut f: im
     })
 }
 
+/// Whether the rectangle `rect` touches an obstacle of `map`, exactly: a static box, the
+/// keep-out disk, a marked cell's square, or the map's edge.
+pub fn rect_collides(map: &Costmap, rect: &Box2) -> bool {
+    let corners = rect.corners();
+    if corners.iter().any(|c| map.cell(*c).is_none()) {
+        return true;
+    }
+    if rect_collides_unmarked(map, rect) {
+        return true;
+    }
+    if map.marked_count() == 0 {
+        return false;
+    }
+    let res = map.resolution();
+    map.marked_cells_near(rect.center, rect.radius() + res).any(|c| {
+        rect.overlaps(&Box2 {
+            center: c,
+            size: [res, res],
+            yaw: 0.0,
+        })
+    })
+}
+
 /// The footprint, padded, for maps of one size and resolution and one number of yaw bins.
 #[derive(Debug, Clone)]
 pub struct Footprint {
     /// Length and width without the padding (m).
     size: [f64; 2],
-    /// Half length and half width with the padding, 1 mm inside (m).
-    half_length: f64,
-    half_width: f64,
+    /// Length and width with the padding (m).
+    padded: [f64; 2],
     bins: usize,
-    /// Boundary samples per yaw bin, in the base frame (m).
-    boundary: Vec<Vec<[f64; 2]>>,
-    /// The cells those samples fall in when the base frame is at a cell's centre, as offsets
-    /// in the cost array (`dy * width + dx`), each cell once.
-    boundary_cells: Vec<Vec<isize>>,
-    /// The largest |dx| or |dy| of those cells, and their largest octile distance from the
-    /// centre (m).
-    boundary_reach: usize,
-    boundary_reach_octile: f64,
+    /// Per yaw bin, the cells the padded rectangle overlaps when the base frame is at a cell's
+    /// centre, as offsets in the map's arrays (`dy * width + dx`).
+    cells: Vec<Vec<isize>>,
+    /// The largest |dx| or |dy| of those cells.
+    reach: usize,
     inscribed: f64,
     circumscribed: f64,
 }
@@ -61,60 +81,48 @@ impl Footprint {
         let bins = bins.max(1);
         let (w, _) = map.size();
         let res = map.resolution();
-        // The boundary is sampled 1 mm inside the footprint, so that an edge lying exactly on
-        // a cell border does not flip with rounding.
-        let (hl, hw) = (size[0] / 2.0 + padding - 1e-3, size[1] / 2.0 + padding - 1e-3);
-        let boundary: Vec<Vec<[f64; 2]>> = (0..bins)
+        let padded = [size[0] + 2.0 * padding, size[1] + 2.0 * padding];
+        let circumscribed = 0.5 * padded[0].hypot(padded[1]);
+        let n = (circumscribed / res).ceil() as i64 + 1;
+        let mut reach = 0;
+        let cells = (0..bins)
             .map(|b| {
-                let yaw = b as f64 * 2.0 * PI / bins as f64;
-                let mut pts = Vec::new();
-                any_boundary_point(hl, hw, [0.0, 0.0, yaw], res / 2.0, |q| {
-                    pts.push(q);
-                    false
-                });
-                pts
-            })
-            .collect();
-        let mut boundary_reach = 0;
-        let mut boundary_reach_octile: f64 = 0.0;
-        let boundary_cells = boundary
-            .iter()
-            .map(|pts| {
-                let mut cells: Vec<(i64, i64)> = pts
-                    .iter()
-                    .map(|o| ((0.5 + o[0] / res).floor() as i64, (0.5 + o[1] / res).floor() as i64))
-                    .collect();
-                cells.sort_unstable();
-                cells.dedup();
-                for &(dx, dy) in &cells {
-                    let (ax, ay) = (dx.unsigned_abs() as f64, dy.unsigned_abs() as f64);
-                    boundary_reach_octile =
-                        boundary_reach_octile.max(res * (ax.max(ay) + (std::f64::consts::SQRT_2 - 1.0) * ax.min(ay)));
-                    boundary_reach = boundary_reach
-                        .max(dx.unsigned_abs() as usize)
-                        .max(dy.unsigned_abs() as usize);
+                let rect = Box2 {
+                    center: [0.0, 0.0],
+                    size: padded,
+                    yaw: b as f64 * 2.0 * PI / bins as f64,
+                };
+                let mut offsets = Vec::new();
+                for dy in -n..=n {
+                    for dx in -n..=n {
+                        let square = Box2 {
+                            center: [dx as f64 * res, dy as f64 * res],
+                            size: [res, res],
+                            yaw: 0.0,
+                        };
+                        if rect.overlaps(&square) {
+                            reach = reach.max(dx.unsigned_abs() as usize).max(dy.unsigned_abs() as usize);
+                            offsets.push((dy * w as i64 + dx) as isize);
+                        }
+                    }
                 }
-                cells.iter().map(|&(dx, dy)| (dy * w as i64 + dx) as isize).collect()
+                offsets
             })
             .collect();
         Self {
             size,
-            half_length: hl,
-            half_width: hw,
+            padded,
             bins,
-            boundary,
-            boundary_cells,
-            boundary_reach,
-            boundary_reach_octile,
-            inscribed: hw.min(hl),
-            circumscribed: hl.hypot(hw),
+            cells,
+            reach,
+            inscribed: 0.5 * padded[0].min(padded[1]),
+            circumscribed,
         }
     }
 
-    /// The largest octile distance of a boundary cell from the footprint's centre cell (m):
-    /// how much less than the centre's obstacle distance the boundary's can be.
-    pub fn reach_octile(&self) -> f64 {
-        self.boundary_reach_octile
+    /// Length and width with the padding (m).
+    pub fn padded_size(&self) -> [f64; 2] {
+        self.padded
     }
 
     /// The yaw of bin `b` (rad).
@@ -124,21 +132,12 @@ impl Footprint {
 
     /// Whether the footprint at `p` with yaw bin `b` collides.
     pub fn collides(&self, map: &Costmap, p: [f64; 2], b: usize) -> bool {
-        let Some((ix, iy)) = map.cell(p) else { return true };
-        if let Some(collides) = self.decided_at_centre(map, ix, iy) {
-            return collides;
-        }
-        self.boundary[b]
-            .iter()
-            .any(|o| match map.cell([p[0] + o[0], p[1] + o[1]]) {
-                Some((x, y)) => map.lethal(x, y),
-                None => true,
-            })
+        self.pose_collides(map, [p[0], p[1], self.yaw_of(b)])
     }
 
     /// Whether the footprint with yaw bin `b` collides with its base frame at the centre of
-    /// cell (`ix`, `iy`): the test of [`Footprint::collides`], on the boundary's cells found
-    /// once per yaw bin instead of each sample's cell.
+    /// cell (`ix`, `iy`): the test of [`Footprint::pose_collides`], with the marked cells
+    /// under it read from the offsets found once per yaw bin.
     pub fn cell_collides(&self, map: &Costmap, ix: usize, iy: usize, b: usize) -> bool {
         if let Some(collides) = self.decided_at_centre(map, ix, iy) {
             return collides;
@@ -146,54 +145,39 @@ impl Footprint {
         let Some(base) = self.interior_index(map, ix, iy) else {
             return self.collides(map, map.center(ix, iy), b);
         };
-        let costs = map.costs();
-        self.boundary_cells[b]
-            .iter()
-            .any(|&o| costs[(base + o) as usize] == LETHAL)
-    }
-
-    /// [`Footprint::pose_clearance`] of the footprint with yaw bin `b` and its base frame at
-    /// the centre of cell (`ix`, `iy`), on the boundary's cells.
-    pub fn cell_clearance(&self, map: &Costmap, ix: usize, iy: usize, b: usize) -> f64 {
-        let Some(base) = self.interior_index(map, ix, iy) else {
-            let c = map.center(ix, iy);
-            return self.pose_clearance(map, [c[0], c[1], self.yaw_of(b)]);
+        let rect = Box2 {
+            center: map.center(ix, iy),
+            size: self.padded,
+            yaw: self.yaw_of(b),
         };
-        let distances = map.obstacle_distances();
-        let min = self.boundary_cells[b]
-            .iter()
-            .map(|&o| distances[(base + o) as usize])
-            .fold(f32::INFINITY, f32::min);
-        f64::from(min) - map.resolution() / 2.0
+        let (boxes_only, marked) = (rect_collides_unmarked(map, &rect), map.marked_count() > 0);
+        boxes_only || marked && self.cells[b].iter().any(|&o| map.is_marked((base + o) as usize))
     }
 
     /// What the obstacle distance at the centre of cell (`ix`, `iy`) decides for a footprint
-    /// there at any yaw: free beyond the circumscribed radius (the costmap's distance is a
-    /// chamfer distance, up to 8 % over the Euclidean one), colliding on an obstacle or within
-    /// the inscribed radius; `None` in between, where the boundary decides.
+    /// with its base frame anywhere in that cell, at any yaw. The distance is the chamfer
+    /// distance (up to 8 % over the Euclidean one) between cell centres, known out to the
+    /// inflation radius and a cell, and an obstacle
+    /// touches each lethal cell somewhere in its square: free when even so nothing can reach
+    /// the circumscribed radius, colliding when the cell is lethal (the rectangle covers its
+    /// own cell) or an obstacle must lie within the inscribed radius; `None` in between.
     pub fn decided_at_centre(&self, map: &Costmap, ix: usize, iy: usize) -> Option<bool> {
-        let d = map.obstacle_distance(ix, iy);
-        if d > (self.circumscribed + map.resolution()) * 1.09 {
+        let (d, res) = (map.known_obstacle_distance(ix, iy), map.resolution());
+        if d > (self.circumscribed + 1.5 * res) * 1.09 {
             Some(false)
-        } else if map.lethal(ix, iy) || d < self.inscribed - map.resolution() {
+        } else if map.lethal(ix, iy) || d < self.inscribed - 1.5 * res {
             Some(true)
         } else {
             None
         }
     }
 
-    /// The index of cell (`ix`, `iy`) in the map's arrays when every boundary cell of a
-    /// footprint there lies on the map.
+    /// The index of cell (`ix`, `iy`) in the map's arrays when every cell a footprint there
+    /// overlaps lies on the map.
     fn interior_index(&self, map: &Costmap, ix: usize, iy: usize) -> Option<isize> {
         let (w, h) = map.size();
-        let r = self.boundary_reach;
+        let r = self.reach;
         (ix >= r && iy >= r && ix + r < w && iy + r < h).then_some((iy * w + ix) as isize)
-    }
-
-    /// The padded boundary at the exact pose `p`, sampled every half cell, passed to `f` until
-    /// it returns true; whether it did.
-    fn any_boundary_point(&self, map: &Costmap, p: [f64; 3], f: impl FnMut([f64; 2]) -> bool) -> bool {
-        any_boundary_point(self.half_length, self.half_width, p, map.resolution() / 2.0, f)
     }
 
     /// Whether the footprint at the exact pose `p` (x, y, yaw) collides: the start and the
@@ -205,29 +189,48 @@ impl Footprint {
         if let Some(collides) = self.decided_at_centre(map, ix, iy) {
             return collides;
         }
-        self.any_boundary_point(map, p, |q| map.cell(q).is_none_or(|(x, y)| map.lethal(x, y)))
+        rect_collides(
+            map,
+            &Box2 {
+                center: [p[0], p[1]],
+                size: self.padded,
+                yaw: p[2],
+            },
+        )
     }
 
     /// Whether the footprint itself, without the padding, collides at the exact pose `p`:
     /// what a trajectory that is already being tracked must avoid (the padding is a margin for
     /// planning, and a plan's spline may cut into it).
     pub fn unpadded_collides(&self, map: &Costmap, p: [f64; 3]) -> bool {
-        let (hl, hw) = (self.size[0] / 2.0 - 1e-3, self.size[1] / 2.0 - 1e-3);
-        any_boundary_point(hl, hw, p, map.resolution() / 2.0, |q| {
-            map.cell(q).is_none_or(|(ix, iy)| map.lethal(ix, iy))
-        })
+        rect_collides(
+            map,
+            &Box2 {
+                center: [p[0], p[1]],
+                size: self.size,
+                yaw: p[2],
+            },
+        )
     }
 
-    /// The smallest distance from the footprint at the exact pose `p` to an obstacle (m), up
-    /// to the inflation radius; half a cell is taken off for the grid.
+    /// The exact distance from the padded footprint at the pose `p` to the nearest obstacle
+    /// (m; see [`ExactClearance::at`]).
     pub fn pose_clearance(&self, map: &Costmap, p: [f64; 3]) -> f64 {
-        let mut min = f64::INFINITY;
-        self.any_boundary_point(map, p, |q| {
-            if let Some((x, y)) = map.cell(q) {
-                min = min.min(map.obstacle_distance(x, y));
-            }
-            false
-        });
-        min - map.resolution() / 2.0
+        ExactClearance::new(map, self.padded).at(p)
     }
+
+    /// The exact clearance of the padded footprint along `path`, motions included, or the
+    /// first motion it touches an obstacle on ([`ExactClearance::first_touch`]).
+    pub fn path_clearance(&self, map: &Costmap, path: &[[f64; 3]]) -> Result<f64, usize> {
+        ExactClearance::new(map, self.padded).first_touch(path)
+    }
+}
+
+/// Whether `rect` touches a static box or the keep-out disk of `map`.
+fn rect_collides_unmarked(map: &Costmap, rect: &Box2) -> bool {
+    let radius = rect.radius();
+    map.boxes_near(rect.center, radius).any(|b| {
+        let (dx, dy) = (b.center[0] - rect.center[0], b.center[1] - rect.center[1]);
+        dx * dx + dy * dy <= (radius + b.radius()).powi(2) && rect.overlaps(b)
+    }) || map.keep_out().is_some_and(|(c, r)| rect.distance(c) < r)
 }

@@ -12,7 +12,9 @@
 //! or off to the side, cost the heuristic nothing.
 //!
 //! Footprint checks ([`Footprint`]): a lattice state is checked when it first comes out of the
-//! queue, not when queued: most queued states never come out.
+//! queue, not when queued: most queued states never come out. The checks are exact, against
+//! the obstacles as they are; so is the check of the path found, which covers the motions
+//! between its states too (see [`Planner::plan`]).
 
 use crate::planning::costmap::Costmap;
 use crate::planning::footprint::{Footprint, SUMMIT_FOOTPRINT};
@@ -95,7 +97,10 @@ pub enum PlanResult {
     Found {
         /// Path length in the plane (m).
         length: f64,
-        /// Smallest distance from the footprint to an obstacle along the path (m).
+        /// Smallest distance from the padded footprint to an obstacle along the path, the
+        /// motions between its poses included (m): never above the true one, at most a few
+        /// millimetres below it, and read as [`REACH`](crate::planning::exact::REACH) where
+        /// it is larger than that (infinite on a map without obstacles).
         min_clearance: f64,
         /// Expansions used.
         expansions: usize,
@@ -145,6 +150,12 @@ const CLOSED: u8 = 2;
 const CHECKED: u8 = 4;
 const BLOCKED: u8 = 8;
 
+/// The [`Planner::path_states`] entry of the exact goal appended to a path.
+const GOAL: u32 = u32::MAX;
+/// Searches of one plan at the most: a path whose exact check finds a motion touching an
+/// obstacle is searched again without that motion.
+const MAX_ROUNDS: usize = 16;
+
 /// The planner and its preallocated search state, for one map size.
 pub struct Planner {
     cfg: PlannerConfig,
@@ -168,8 +179,11 @@ pub struct Planner {
     /// The open states, keyed by their priority's bits above their index.
     heap: BinaryHeap<Reverse<u64>>,
     touched: Vec<u32>,
-    /// The lattice states of the last path found, but the start.
+    /// The lattice state of each pose of the last path found ([`GOAL`] for the exact goal).
     path_states: Vec<u32>,
+    /// Motions between two lattice states (from, to) that the exact check of a path found
+    /// touching an obstacle: the search of the same plan does not take them again.
+    forbidden: Vec<(u32, u32)>,
     /// Per yaw bin, for the current goal, [`Planner::least_turning_cost`].
     turn_left: Vec<f32>,
 }
@@ -215,6 +229,7 @@ impl Planner {
             heap: BinaryHeap::with_capacity(cfg.max_expansions * 4),
             touched: Vec::with_capacity(cfg.max_expansions * 8),
             path_states: Vec::with_capacity(1024),
+            forbidden: Vec::with_capacity(MAX_ROUNDS),
             turn_left: vec![0.0; bins],
         }
     }
@@ -259,40 +274,6 @@ impl Planner {
         map.center(ix, iy)
     }
 
-    /// The smallest [`Footprint::cell_clearance`] of the lattice states in `path_states`. A state
-    /// whose lower bound (the obstacle distance at its centre less the boundary's reach: the
-    /// distance is an octile path length, so it obeys the triangle inequality) is above the
-    /// smallest found so far is not evaluated; the one with the smallest bound is evaluated
-    /// first.
-    fn states_clearance(&self, map: &Costmap) -> f64 {
-        let cell_of = |i: u32| {
-            let ((cx, cy), b) = self.state_of(i as usize);
-            let (ix, iy) = self.lattice_map_cell(map, cx, cy);
-            (ix, iy, b)
-        };
-        // Beyond the inflation radius (and half a cell) the map's distance is infinite.
-        let beyond = map.config().inflation_radius + map.resolution();
-        let bound = |i: u32| {
-            let (ix, iy, _) = cell_of(i);
-            map.obstacle_distance(ix, iy).min(beyond) - self.footprint.reach_octile() - map.resolution() / 2.0
-        };
-        let Some(&first) = self.path_states.iter().min_by(|a, b| bound(**a).total_cmp(&bound(**b))) else {
-            return f64::INFINITY;
-        };
-        let clearance = |i: u32| {
-            let (ix, iy, b) = cell_of(i);
-            self.footprint.cell_clearance(map, ix, iy, b)
-        };
-        let mut min = clearance(first);
-        for &i in &self.path_states {
-            // A margin for the f32 sums behind the map's distances.
-            if i != first && bound(i) <= min + 1e-4 {
-                min = min.min(clearance(i));
-            }
-        }
-        min
-    }
-
     /// A lower bound on the cost of the turning that yaw bin `b` still needs to come within the
     /// goal's yaw tolerance of `goal_yaw` (m): the rotation cost of the angle left beyond the
     /// tolerance. Turning costs add to a step's length cost, so this adds to the 2D heuristic.
@@ -317,7 +298,11 @@ impl Planner {
     }
 
     /// Plans from `start` to `goal` (x, y, yaw in the world) on `map`; the path's poses go
-    /// to `path` (cleared first), the exact goal last.
+    /// to `path` (cleared first), the exact goal last. The padded footprint touches no obstacle
+    /// at any pose of the path nor on the motions between them (straight, the yaw turning
+    /// evenly), under the exact test of [`ExactClearance`](crate::planning::exact): a path
+    /// whose check finds a motion touching one is searched again without that motion, within
+    /// the same budget of expansions. The clearance reported is that exact check's.
     pub fn plan(&mut self, map: &Costmap, start: [f64; 3], goal: [f64; 3], path: &mut Vec<[f64; 3]>) -> PlanResult {
         path.clear();
         if map.size() != self.map_size || map.resolution() != self.resolution {
@@ -343,32 +328,80 @@ impl Planner {
             return PlanResult::GoalInCollision;
         }
         self.heuristic.start(map, g_cell, s_cell);
-        let h_start = self.heuristic.exact(s_cell);
-        if !h_start.is_finite() {
+        if !self.heuristic.exact(s_cell).is_finite() {
             return PlanResult::NoPath;
         }
-        // Reset only what the last search touched.
+        // Reset only what the last plan touched.
         for &i in &self.touched {
             self.flags[i as usize] = 0;
         }
         self.touched.clear();
+        self.forbidden.clear();
+        let start_i = ((s_cell.1 * self.cw + s_cell.0) * bins + self.bin_of(start[2])) as u32;
+        let mut expansions = 0;
+        for _ in 0..MAX_ROUNDS {
+            let end = match self.search(map, start, goal, start_i, &mut expansions) {
+                Ok(end) => end,
+                Err(result) => return result,
+            };
+            self.trace(map, start, goal, start_i, end, path);
+            match self.footprint.path_clearance(map, path) {
+                Ok(min_clearance) => {
+                    let length = path
+                        .windows(2)
+                        .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
+                        .sum();
+                    return PlanResult::Found {
+                        length,
+                        min_clearance,
+                        expansions,
+                    };
+                }
+                Err(k) => {
+                    path.clear();
+                    let (from, Some(&to)) = (self.path_states[k], self.path_states.get(k + 1)) else {
+                        // A path of the start alone, which its exact check finds touching.
+                        return PlanResult::StartInCollision;
+                    };
+                    self.forbidden.push((from, to));
+                    // The states stay checked; the search starts over.
+                    for &i in &self.touched {
+                        self.flags[i as usize] &= CHECKED | BLOCKED;
+                    }
+                }
+            }
+        }
+        PlanResult::BudgetExhausted { expansions }
+    }
+
+    /// One A* search from `start_i` toward `goal`, counting its expansions into `expansions`:
+    /// the state it reached the goal at, or how it ended.
+    fn search(
+        &mut self,
+        map: &Costmap,
+        start: [f64; 3],
+        goal: [f64; 3],
+        start_i: u32,
+        expansions: &mut usize,
+    ) -> Result<usize, PlanResult> {
+        let bins = self.cfg.yaw_bins;
         self.heap.clear();
         let cw = self.cw;
         let index = move |cx: usize, cy: usize, b: usize| ((cy * cw + cx) * bins + b) as u32;
-        let start_i = index(s_cell.0, s_cell.1, self.bin_of(start[2]));
-        // The start's exact pose was checked above; its lattice state is not checked again.
+        // The start's exact pose was checked; its lattice state is not checked again.
+        if self.flags[start_i as usize] == 0 {
+            self.touched.push(start_i);
+        }
         self.flags[start_i as usize] = SEEN | CHECKED;
         self.reached[start_i as usize] = (0.0, start_i);
-        self.touched.push(start_i);
         let eps = self.cfg.heuristic_weight.max(1.0) as f32;
         // The heuristic's second term, by yaw bin.
         for b in 0..bins {
             self.turn_left[b] = self.least_turning_cost(b, goal[2]);
         }
-        let h0 = (h_start + self.turn_left[self.bin_of(start[2])]) * eps;
+        let s_cell = self.state_of(start_i as usize).0;
+        let h0 = (self.heuristic.exact(s_cell) + self.turn_left[self.bin_of(start[2])]) * eps;
         self.heap.push(Reverse(queue_key(h0, start_i)));
-        let mut expansions = 0;
-        let mut reached = None;
         // The moves: staying in the cell (a turn on the spot), then the eight neighbours.
         let moves: [(i64, i64, f64); 9] = std::array::from_fn(|k| {
             let (dx, dy) = if k == 0 { (0, 0) } else { NEIGHBOURS[k - 1] };
@@ -405,16 +438,17 @@ impl Planner {
                 continue;
             }
             self.flags[iu] |= CLOSED;
-            expansions += 1;
+            *expansions += 1;
             let p = self.lattice_center(map, cx, cy);
             if (p[0] - goal[0]).powi(2) + (p[1] - goal[1]).powi(2) <= goal_tolerance_squared
                 && angle_diff(self.yaw_of(b), goal[2]) <= self.cfg.goal_yaw_tolerance
             {
-                reached = Some(iu);
-                break;
+                return Ok(iu);
             }
-            if expansions >= self.cfg.max_expansions {
-                return PlanResult::BudgetExhausted { expansions };
+            if *expansions >= self.cfg.max_expansions {
+                return Err(PlanResult::BudgetExhausted {
+                    expansions: *expansions,
+                });
             }
             let g0 = self.reached[iu].0;
             for (k, &(dx, dy, dist)) in moves.iter().enumerate() {
@@ -443,7 +477,9 @@ impl Planner {
                     };
                     let j = base + nb;
                     let flags = self.flags[j];
-                    if flags & (CLOSED | BLOCKED) != 0 {
+                    if flags & (CLOSED | BLOCKED) != 0
+                        || !self.forbidden.is_empty() && self.forbidden.contains(&(i, j as u32))
+                    {
                         continue;
                     }
                     let rotation = if turn == 0 { 0.0 } else { turn_cost };
@@ -461,48 +497,49 @@ impl Planner {
                 }
             }
         }
-        let Some(end) = reached else {
-            return PlanResult::NoPath;
-        };
-        // Walk back, then reverse in place.
+        Err(PlanResult::NoPath)
+    }
+
+    /// The path the search reached `end` by, from the exact `start` to the exact `goal` where
+    /// the footprint is free there and on the way there from the last state (at the goal's
+    /// yaw, or else at the last state's; otherwise the path ends on that state, within the
+    /// goal's tolerance), into `path`, and each pose's lattice state into `path_states`.
+    fn trace(
+        &mut self,
+        map: &Costmap,
+        start: [f64; 3],
+        goal: [f64; 3],
+        start_i: u32,
+        end: usize,
+        path: &mut Vec<[f64; 3]>,
+    ) {
+        path.clear();
         self.path_states.clear();
         let mut i = end;
         loop {
             let ((cx, cy), b) = self.state_of(i);
             let p = self.lattice_center(map, cx, cy);
             path.push([p[0], p[1], self.yaw_of(b)]);
+            self.path_states.push(i as u32);
             if i == start_i as usize {
                 break;
             }
-            self.path_states.push(i as u32);
             i = self.reached[i].1 as usize;
         }
-        let mut min_clearance = self.states_clearance(map);
         path.reverse();
+        self.path_states.reverse();
         path[0] = start;
-        min_clearance = min_clearance.min(self.footprint.pose_clearance(map, start));
-        let last = path.len() - 1;
-        let end_yaw = path[last][2];
-        for end in [goal, [goal[0], goal[1], end_yaw]] {
-            if !self.footprint.pose_collides(map, end) {
-                path.push(end);
-                min_clearance = min_clearance.min(self.footprint.pose_clearance(map, end));
-                break;
-            }
+        let last = path[path.len() - 1];
+        if let Some(end) = [goal, [goal[0], goal[1], last[2]]].into_iter().find(|end| {
+            !self.footprint.pose_collides(map, *end) && self.footprint.path_clearance(map, &[last, *end]).is_ok()
+        }) {
+            path.push(end);
+            self.path_states.push(GOAL);
         }
         // Unwrap the yaws so consecutive poses differ by less than pi.
         for k in 1..path.len() {
             let d = (path[k][2] - path[k - 1][2] + PI).rem_euclid(2.0 * PI) - PI;
             path[k][2] = path[k - 1][2] + d;
-        }
-        let length = path
-            .windows(2)
-            .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
-            .sum();
-        PlanResult::Found {
-            length,
-            min_clearance,
-            expansions,
         }
     }
 }
