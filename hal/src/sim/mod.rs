@@ -14,7 +14,10 @@ pub mod geometry;
 pub mod gripper;
 pub mod laser;
 pub mod link;
-pub mod rng;
+/// The seeded randomness of the sim's noise (shared with the tasks that sample).
+pub mod rng {
+    pub use moca_model::rng::Rng;
+}
 pub mod world;
 
 /// The 1 kHz clock a plant served on its own is stepped by: absolute deadlines on

@@ -1,6 +1,7 @@
-//! The simulation's seeded randomness: xoshiro256** seeded through SplitMix64, with uniform
-//! and normal draws. Same seed, same sequence, on every run: the lockstep runner's
-//! recordings depend on it.
+//! Seeded randomness, for the simulated world's noise and the tasks that sample (the
+//! localization's particle filter): xoshiro256** seeded through SplitMix64, with uniform and
+//! normal draws. Same seed, same sequence, on every run: the lockstep runner's recordings
+//! depend on it.
 
 /// A seeded generator; each noise source gets its own stream (`Rng::new(seed, stream)`), so
 /// that adding a draw in one sensor does not shift another's.

@@ -1,0 +1,320 @@
+//! Localization: the base's pose on the known map, the odometry corrected with the laser
+//! (AMCL's method: a particle filter weighed by the map's likelihood field). The odometry
+//! drifts; the map's obstacles do not. The task keeps the correction, the map's pose of the
+//! odometry's frame, so that a reader at any rate places the base as `correction * odometry`;
+//! it moves the particles and weighs them only once the base has moved (as AMCL does: a base
+//! standing still would weigh the same scan again and again and grow falsely sure), and leaves
+//! out of the match the returns within reach of a person the tracker follows (people are not
+//! on the map).
+
+pub mod field;
+pub mod filter;
+pub mod grid;
+
+use crate::vision::laser::{sensor_pose, Scan};
+use field::LikelihoodField;
+use filter::{wrap, ParticleFilter};
+use serde::Deserialize;
+
+/// Returns used per scan at the most.
+pub const MAX_BEAMS: usize = 512;
+
+/// The localization's parameters (`[localization]`); a key left out takes its default (AMCL's
+/// defaults where it has them).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LocalizationConfig {
+    /// Particles (fixed).
+    pub particles: usize,
+    /// Returns of a scan weighed, evenly spaced among those that came back.
+    pub beams: usize,
+    /// The beam's noise about the map's distance (m; AMCL's `sigma_hit`).
+    pub sigma_hit: f64,
+    /// The mixture's weights of a return on the map and of a random one.
+    pub z_hit: f64,
+    /// See `z_hit`.
+    pub z_rand: f64,
+    /// The likelihood field's distances are capped here (m; `laser_likelihood_max_dist`).
+    pub max_distance: f64,
+    /// Each return's log-likelihood counts this much: the returns of one scan are not
+    /// independent, and their full product would make the filter falsely sure.
+    pub beam_weight: f64,
+    /// The odometry's noise: translation per metre, translation per radian, rotation per
+    /// radian, rotation per metre (AMCL's `alpha1`-`alpha4` order: `alpha[0]` along and across).
+    pub alpha: [f64; 4],
+    /// The filter is updated once the base has moved this far (m) ...
+    pub update_distance: f64,
+    /// ... or turned this much (rad).
+    pub update_angle: f64,
+    /// Recovery's long- and short-term averaging rates (augmented MCL's `alpha_slow`,
+    /// `alpha_fast`).
+    pub recovery_alpha_slow: f64,
+    /// See `recovery_alpha_slow`.
+    pub recovery_alpha_fast: f64,
+    /// Recovered particles are drawn within this of the estimate (m) ...
+    pub recovery_radius: f64,
+    /// ... and this of its yaw (rad).
+    pub recovery_angle: f64,
+    /// The estimate is the mean of the particles within this of the heaviest region (m).
+    pub cluster_radius: f64,
+    /// The initial particles' spread about the start pose (x, y: m; yaw: rad).
+    pub initial_sigma: [f64; 3],
+    /// Returns within this of a person the tracker follows are left out (m).
+    pub people_radius: f64,
+}
+
+impl Default for LocalizationConfig {
+    fn default() -> Self {
+        Self {
+            particles: 500,
+            beams: 60,
+            sigma_hit: 0.1,
+            z_hit: 0.9,
+            z_rand: 0.1,
+            max_distance: 2.0,
+            beam_weight: 0.3,
+            alpha: [0.2, 0.2, 0.2, 0.2],
+            update_distance: 0.05,
+            update_angle: 0.05,
+            recovery_alpha_slow: 0.001,
+            recovery_alpha_fast: 0.1,
+            recovery_radius: 1.0,
+            recovery_angle: 0.3,
+            cluster_radius: 0.5,
+            initial_sigma: [0.05, 0.05, 0.02],
+            people_radius: 0.4,
+        }
+    }
+}
+
+/// A localization parameter out of its range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("localization.{key}: {reason}")]
+pub struct LocalizationConfigError {
+    /// The key.
+    pub key: &'static str,
+    /// What it must be.
+    pub reason: &'static str,
+}
+
+impl LocalizationConfig {
+    /// Checks every key's range; the error names the key.
+    pub fn validate(&self) -> Result<(), LocalizationConfigError> {
+        let err = |key, reason| Err(LocalizationConfigError { key, reason });
+        if !(1..=100_000).contains(&self.particles) {
+            return err("particles", "must be 1 to 100000");
+        }
+        if !(1..=MAX_BEAMS).contains(&self.beams) {
+            return err("beams", "must be 1 to 512");
+        }
+        let positive = [
+            ("sigma_hit", self.sigma_hit),
+            ("max_distance", self.max_distance),
+            ("beam_weight", self.beam_weight),
+            ("recovery_radius", self.recovery_radius),
+            ("cluster_radius", self.cluster_radius),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return err(key, "must be a finite number > 0");
+            }
+        }
+        let non_negative = [
+            ("update_distance", self.update_distance),
+            ("update_angle", self.update_angle),
+            ("recovery_angle", self.recovery_angle),
+            ("people_radius", self.people_radius),
+            ("alpha", self.alpha.iter().copied().fold(0.0, f64::min)),
+            ("initial_sigma", self.initial_sigma.iter().copied().fold(0.0, f64::min)),
+        ];
+        for (key, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return err(key, "must be finite and >= 0");
+            }
+        }
+        if self.alpha.iter().chain(&self.initial_sigma).any(|v| !v.is_finite()) {
+            return err("alpha", "must be finite");
+        }
+        let unit = [
+            ("z_hit", self.z_hit),
+            ("z_rand", self.z_rand),
+            ("recovery_alpha_slow", self.recovery_alpha_slow),
+            ("recovery_alpha_fast", self.recovery_alpha_fast),
+        ];
+        for (key, v) in unit {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return err(key, "must be in [0, 1]");
+            }
+        }
+        if self.z_hit + self.z_rand <= 0.0 {
+            return err("z_hit", "z_hit and z_rand must not both be 0");
+        }
+        if self.recovery_alpha_slow > self.recovery_alpha_fast {
+            return err("recovery_alpha_slow", "must not exceed recovery_alpha_fast");
+        }
+        Ok(())
+    }
+}
+
+/// What the task reads each step.
+#[derive(Debug, Clone, Copy)]
+pub struct LocalizationInput<'a> {
+    /// The odometry's pose (x, y, yaw in its own frame).
+    pub odometry: [f64; 3],
+    /// A new scan, and where its laser is on the base (x, y, yaw).
+    pub scan: Option<(Scan<'a>, [f64; 3])>,
+    /// The people the tracker follows, in the map (x, y).
+    pub people: &'a [[f64; 2]],
+}
+
+/// What the task gives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalizationOutput {
+    /// The base's pose on the map (x, y, yaw): `correction * odometry`.
+    pub pose: [f64; 3],
+    /// Its covariance at the last update (row-major 3 x 3: x, y, yaw).
+    pub covariance: [f64; 9],
+    /// The map's pose of the odometry's frame (x, y, yaw).
+    pub correction: [f64; 3],
+    /// Whether this step weighed a scan.
+    pub updated: bool,
+    /// The share of particles recovery drew afresh at the last update.
+    pub recovering: f64,
+    /// Returns weighed at the last update.
+    pub beams: usize,
+}
+
+/// `a * b` for planar poses.
+pub fn compose(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    let (s, c) = a[2].sin_cos();
+    [
+        a[0] + c * b[0] - s * b[1],
+        a[1] + s * b[0] + c * b[1],
+        wrap(a[2] + b[2]),
+    ]
+}
+
+/// `a^-1 * b` for planar poses: `b` in `a`'s frame.
+pub fn relative(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    let (s, c) = a[2].sin_cos();
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    [c * dx + s * dy, -s * dx + c * dy, wrap(b[2] - a[2])]
+}
+
+/// The localization task.
+#[derive(Debug, Clone)]
+pub struct Localizer {
+    cfg: LocalizationConfig,
+    field: LikelihoodField,
+    filter: ParticleFilter,
+    /// The odometry at the last update.
+    odometry_then: Option<[f64; 3]>,
+    /// The returns of the scan being weighed, in the base frame.
+    points: Vec<[f64; 2]>,
+    out: LocalizationOutput,
+}
+
+impl Localizer {
+    /// The task on `field`, its particles around `start` (the base's pose on the map), drawn
+    /// from the seeded stream `seed`. `cfg` must be valid ([`LocalizationConfig::validate`]).
+    pub fn new(cfg: LocalizationConfig, field: LikelihoodField, start: [f64; 3], seed: u64) -> Self {
+        let filter = ParticleFilter::new(cfg, start, seed);
+        let (pose, covariance) = filter.estimate();
+        Self {
+            cfg,
+            field,
+            filter,
+            odometry_then: None,
+            points: Vec::with_capacity(MAX_BEAMS),
+            out: LocalizationOutput {
+                pose,
+                covariance,
+                correction: pose,
+                updated: false,
+                recovering: 0.0,
+                beams: 0,
+            },
+        }
+    }
+
+    /// The filter, for its particles.
+    pub fn filter(&self) -> &ParticleFilter {
+        &self.filter
+    }
+
+    /// The returns weighed at the last update, in the base frame.
+    pub fn last_returns(&self) -> &[[f64; 2]] {
+        &self.points
+    }
+
+    /// One step: the odometry's pose, and a scan when one came. The odometry's increment since
+    /// the last update accumulates until the base has moved enough and a scan comes.
+    /// Non-finite odometry leaves the estimate as it was.
+    pub fn step(&mut self, input: &LocalizationInput) -> LocalizationOutput {
+        self.out.updated = false;
+        let odometry = input.odometry;
+        if !odometry.iter().all(|v| v.is_finite()) {
+            return self.out;
+        }
+        let then = *self.odometry_then.get_or_insert_with(|| {
+            // The first odometry: the correction places it at the start.
+            self.out.correction = compose(self.out.pose, relative(odometry, [0.0; 3]));
+            odometry
+        });
+        let delta = relative(then, odometry);
+        let moved = delta[0].hypot(delta[1]) >= self.cfg.update_distance || delta[2].abs() >= self.cfg.update_angle;
+        if let (true, Some((scan, mount))) = (moved, input.scan) {
+            self.filter.predict(delta);
+            self.odometry_then = Some(odometry);
+            let believed = compose(self.out.correction, odometry);
+            self.returns(&scan, mount, believed, input.people);
+            if !self.points.is_empty() {
+                self.filter.correct(&self.field, &self.points, scan.range_max);
+            }
+            let (pose, covariance) = self.filter.estimate();
+            self.out.correction = compose(pose, relative(odometry, [0.0; 3]));
+            self.out.covariance = covariance;
+            self.out.updated = true;
+            self.out.recovering = self.filter.injection();
+            self.out.beams = self.points.len();
+        }
+        self.out.pose = compose(self.out.correction, odometry);
+        self.out
+    }
+
+    /// Fills `points` with up to `beams` returns of `scan`, evenly spaced among those that
+    /// came back, in the base frame; those that land within `people_radius` of a person
+    /// (placed with the pose the base believes) are left out.
+    fn returns(&mut self, scan: &Scan, mount: [f64; 3], believed: [f64; 3], people: &[[f64; 2]]) {
+        self.points.clear();
+        let returned = |r: f64| r.is_finite() && r > 0.0 && r < scan.range_max;
+        let count = scan.ranges.iter().filter(|r| returned(**r)).count();
+        if count == 0 {
+            return;
+        }
+        let stride = count.div_ceil(self.cfg.beams).max(1);
+        let sensor_world = sensor_pose(&believed, &mount);
+        let r2 = self.cfg.people_radius.powi(2);
+        let mut k = 0;
+        for (i, &r) in scan.ranges.iter().enumerate() {
+            if !returned(r) {
+                continue;
+            }
+            k += 1;
+            if (k - 1) % stride != 0 || self.points.len() == MAX_BEAMS {
+                continue;
+            }
+            let a = scan.angle_min + scan.angle_increment * i as f64;
+            let aw = sensor_world[2] + a;
+            let w = [sensor_world[0] + r * aw.cos(), sensor_world[1] + r * aw.sin()];
+            if people
+                .iter()
+                .any(|p| (p[0] - w[0]).powi(2) + (p[1] - w[1]).powi(2) < r2)
+            {
+                continue;
+            }
+            let am = mount[2] + a;
+            self.points.push([mount[0] + r * am.cos(), mount[1] + r * am.sin()]);
+        }
+    }
+}
