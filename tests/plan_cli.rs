@@ -129,3 +129,110 @@ fn moca_plan_keeps_the_footprint_clear_of_o4s_corner() {
     let reported = v["min_clearance_m"].as_f64().unwrap();
     assert!(reported <= least, "reported {reported} above the sampled {least}");
 }
+
+/// A ROS map_server map: a 10 x 6 m room at 5 cm, a wall across it at x = 5 m with a 1 m door
+/// at y = 2.5-3.5 m. `moca plan --map` goes through the door, its footprint clear of every
+/// occupied cell's square (sampled every millimetre); a malformed map is named.
+#[test]
+fn moca_plan_plans_on_a_map_server_map() {
+    use moca_tasks::planning::costmap::Box2;
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("plan_map_server");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (w, h, res) = (200usize, 120usize, 0.05);
+    let occupied = |ix: usize, iy: usize| {
+        let (x, y) = ((ix as f64 + 0.5) * res, (iy as f64 + 0.5) * res);
+        let border = ix == 0 || iy == 0 || ix == w - 1 || iy == h - 1;
+        border || ((x - 5.0).abs() < 0.1 && !(2.5..3.5).contains(&y))
+    };
+    let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
+    // The image's first row is the map's top.
+    for row in 0..h {
+        for ix in 0..w {
+            pgm.push(if occupied(ix, h - 1 - row) { 0 } else { 254 });
+        }
+    }
+    std::fs::write(dir.join("room.pgm"), &pgm).unwrap();
+    let yaml = dir.join("room.yaml");
+    std::fs::write(
+        &yaml,
+        "image: room.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
+    )
+    .unwrap();
+    let out = Command::new(MOCA)
+        .args([
+            "plan",
+            "--map",
+            yaml.to_str().unwrap(),
+            "--from",
+            "2,3,0",
+            "--to",
+            "8,3,0",
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let path: Vec<[f64; 3]> = v["path"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| [0, 1, 2].map(|i| p[i].as_f64().unwrap()))
+        .collect();
+    let squares: Vec<Box2> = (0..w * h)
+        .filter(|&i| occupied(i % w, i / w))
+        .map(|i| Box2 {
+            center: [((i % w) as f64 + 0.5) * res, ((i / w) as f64 + 0.5) * res],
+            size: [res, res],
+            yaw: 0.0,
+        })
+        .collect();
+    let p = moca::config::MocaConfig::builtin().unwrap().planning.planner;
+    let size = [p.footprint[0] + 2.0 * p.padding, p.footprint[1] + 2.0 * p.padding];
+    let mut through = false;
+    for pair in path.windows(2) {
+        let n = (((pair[1][0] - pair[0][0]).hypot(pair[1][1] - pair[0][1]) + 0.6 * (pair[1][2] - pair[0][2]).abs())
+            / 1e-3)
+            .ceil();
+        for k in 0..=n as usize {
+            let t = k as f64 / n.max(1.0);
+            let q = [0, 1, 2].map(|i| pair[0][i] + t * (pair[1][i] - pair[0][i]));
+            let rect = Box2 {
+                center: [q[0], q[1]],
+                size,
+                yaw: q[2],
+            };
+            let near = squares
+                .iter()
+                .filter(|s| (s.center[0] - q[0]).hypot(s.center[1] - q[1]) < 1.0);
+            assert!(
+                near.clone().all(|s| !rect.overlaps(s)),
+                "the footprint at {q:?} touches a wall"
+            );
+            through |= (q[0] - 5.0).abs() < 0.05 && (2.5..3.5).contains(&q[1]);
+        }
+    }
+    assert!(through, "not through the door: {path:?}");
+    std::fs::write(
+        &yaml,
+        "image: room.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\ncolour: 1\n",
+    )
+    .unwrap();
+    let out = Command::new(MOCA)
+        .args([
+            "plan",
+            "--map",
+            yaml.to_str().unwrap(),
+            "--from",
+            "2,3,0",
+            "--to",
+            "8,3,0",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && stderr.contains("room.yaml") && stderr.contains("colour"),
+        "{stderr}"
+    );
+}

@@ -1,10 +1,12 @@
-//! `moca plan`: the base planner, as the robot's config sets it up, on a scenario's map, so
-//! that a user can debug it on their own world: the path's poses, its length, the smallest
-//! footprint clearance, the planning time and the result code.
+//! `moca plan`: the base planner, as the robot's config sets it up, on a scenario's map or a
+//! ROS `map_server` map, so that a user can debug it on their own world: the path's poses, its
+//! length, the smallest footprint clearance, the planning time and the result code.
 
 use anyhow::{bail, Context as _, Result};
 use moca::config::MocaConfig;
 use moca::nodes::planner::scenario_boxes;
+use moca_tasks::localization::grid::{MapYaml, OccupancyGrid};
+use moca_tasks::planning::costmap::Box2;
 use moca_tasks::planning::planner::{PlanResult, Planner};
 use moca_tasks::planning::task::known_map;
 use serde_json::json;
@@ -19,6 +21,10 @@ pub struct PlanArgs {
     /// The robot's config: its planner and costmap (default: config/moca.toml).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// A ROS map_server map (its YAML; the image beside it) to plan on instead of the
+    /// scenario's obstacles: its occupied cells are the obstacles.
+    #[arg(long)]
+    map: Option<PathBuf>,
     /// Start pose "x,y,yaw" (m, m, rad).
     #[arg(long, allow_hyphen_values = true)]
     from: String,
@@ -46,6 +52,18 @@ fn pose(flag: &str, text: &str) -> Result<[f64; 3]> {
     }
 }
 
+/// The occupied cells of the `map_server` map whose YAML is at `yaml`, as boxes (each row's
+/// runs of cells).
+pub fn map_server_boxes(yaml: &std::path::Path) -> Result<Vec<Box2>> {
+    let text = std::fs::read_to_string(yaml).with_context(|| format!("cannot read the map {}", yaml.display()))?;
+    let params = MapYaml::parse(&text).with_context(|| format!("the map {}", yaml.display()))?;
+    let image = yaml.parent().unwrap_or(std::path::Path::new(".")).join(&params.image);
+    let pgm = std::fs::read(&image).with_context(|| format!("cannot read the map's image {}", image.display()))?;
+    let grid = OccupancyGrid::from_map_server(&params, &pgm)
+        .with_context(|| format!("the map's image {}", image.display()))?;
+    Ok(grid.runs())
+}
+
 /// Runs `moca plan`.
 pub fn run(args: PlanArgs) -> Result<()> {
     let scenario = super::sim::load_scenario(args.scenario.as_deref())?;
@@ -57,7 +75,15 @@ pub fn run(args: PlanArgs) -> Result<()> {
     // The map: the obstacles' extent, the start and the goal, with the config's margin.
     let p = &config.planning;
     let points = [[start[0], start[1]], [goal[0], goal[1]]];
-    let map = known_map(p.costmap, &scenario_boxes(&scenario), &points, p.map_margin)?;
+    let boxes = match &args.map {
+        Some(yaml) => map_server_boxes(yaml)?,
+        None => scenario_boxes(&scenario),
+    };
+    let map = known_map(p.costmap, &boxes, &points, p.map_margin)?;
+    let name = args
+        .map
+        .as_ref()
+        .map_or(scenario.name.clone(), |m| m.display().to_string());
     let mut planner = Planner::new(p.planner, &map);
     let mut path = Vec::new();
     let t0 = std::time::Instant::now();
@@ -76,7 +102,7 @@ pub fn run(args: PlanArgs) -> Result<()> {
         println!(
             "{}",
             json!({
-                "scenario": scenario.name,
+                "scenario": name,
                 "result": result.code(),
                 "planning_ms": ms,
                 "length_m": length,
@@ -86,7 +112,7 @@ pub fn run(args: PlanArgs) -> Result<()> {
             })
         );
     } else {
-        println!("{}: {} in {ms:.2} ms", scenario.name, result.code());
+        println!("{name}: {} in {ms:.2} ms", result.code());
         if let (Some(l), Some(c)) = (length, clearance) {
             let clearance = if c >= moca_tasks::planning::exact::REACH && c.is_finite() {
                 format!("smallest footprint clearance at least {c:.3} m")

@@ -208,13 +208,31 @@ impl OccupancyGrid {
         ]
     }
 
-    /// The occupied cells' squares, as boxes.
-    pub fn occupied_squares(&self) -> impl Iterator<Item = Box2> + '_ {
-        (0..self.occupied.len()).filter(|&i| self.occupied[i]).map(|i| Box2 {
-            center: self.center(i % self.width, i / self.width),
-            size: [self.resolution; 2],
-            yaw: 0.0,
-        })
+    /// The occupied cells as boxes: each row's runs of consecutive occupied cells, one box
+    /// each (a wall along a row is one box, not one per cell).
+    pub fn runs(&self) -> Vec<Box2> {
+        let mut boxes = Vec::new();
+        for iy in 0..self.height {
+            let row = &self.occupied[iy * self.width..(iy + 1) * self.width];
+            let mut ix = 0;
+            while ix < self.width {
+                if !row[ix] {
+                    ix += 1;
+                    continue;
+                }
+                let first = ix;
+                while ix < self.width && row[ix] {
+                    ix += 1;
+                }
+                let (a, b) = (self.center(first, iy), self.center(ix - 1, iy));
+                boxes.push(Box2 {
+                    center: [(a[0] + b[0]) / 2.0, a[1]],
+                    size: [(ix - first) as f64 * self.resolution, self.resolution],
+                    yaw: 0.0,
+                });
+            }
+        }
+        boxes
     }
 }
 
@@ -306,6 +324,9 @@ mod tests {
         let g = OccupancyGrid::from_map_server(&yaml, &pgm).unwrap();
         assert_eq!((g.width, g.height, g.origin, g.resolution), (3, 2, [-1.0, 2.0], 0.5));
         assert_eq!(g.occupied, vec![false, true, false, true, false, false]);
+        // Its runs: one cell each, at the cells' centres.
+        let centres: Vec<[f64; 2]> = g.runs().iter().map(|b| b.center).collect();
+        assert_eq!(centres, vec![[-0.25, 2.25], [-0.75, 2.75]]);
         let plain = OccupancyGrid::from_map_server(&yaml, b"P2 3 2 255 0 254 205 254 0 254").unwrap();
         assert_eq!(plain, g);
         assert!(matches!(
@@ -334,5 +355,11 @@ mod tests {
         // The box spans 0.75..1.25 on both axes: cells 3 and 4.
         let occupied: Vec<(usize, usize)> = (0..64).filter(|&i| g.occupied[i]).map(|i| (i % 8, i / 8)).collect();
         assert_eq!(occupied, vec![(3, 3), (4, 3), (3, 4), (4, 4)]);
+        // Two runs of two cells, 0.75 to 1.25 each.
+        let runs = g.runs();
+        assert_eq!(runs.len(), 2);
+        assert!(runs
+            .iter()
+            .all(|r| (r.center[0] - 1.0).abs() < 1e-12 && (r.size[0] - 0.5).abs() < 1e-12));
     }
 }

@@ -370,8 +370,13 @@ impl Costmap {
         let side = per as f64 * res;
         let within = b.radius() + BUCKET_REACH + side * std::f64::consts::FRAC_1_SQRT_2;
         let rows = self.buckets.len() / self.buckets_wide;
-        for by in 0..rows {
-            for bx in 0..self.buckets_wide {
+        let span = |c: f64, o: f64, n: usize| {
+            let lo = ((c - within - o) / side - 0.5).ceil().clamp(0.0, n as f64) as usize;
+            let hi = ((c + within - o) / side - 0.5).floor().clamp(-1.0, n as f64 - 1.0) as i64;
+            lo..(hi + 1).max(lo as i64) as usize
+        };
+        for by in span(b.center[1], self.origin[1], rows) {
+            for bx in span(b.center[0], self.origin[0], self.buckets_wide) {
                 let c = [
                     self.origin[0] + (bx as f64 + 0.5) * side,
                     self.origin[1] + (by as f64 + 0.5) * side,
