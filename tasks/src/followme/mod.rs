@@ -1,11 +1,13 @@
 //! The visuo-haptic Follow-Me interface of the paper's section III-C: the state machine
 //! ([`machine`]), the task around it that turns its decisions into goals, holds, primitives and
-//! searches ([`task`]), the primitive's trajectories ([`primitive`]) and what the arm tracks in
-//! each mode ([`targets`]).
+//! searches ([`task`]), the primitive's trajectories ([`primitive`]), what the arm tracks in
+//! each mode ([`targets`]) and ISO/TS 15066's protective separation distance
+//! ([`separation`]).
 
 pub mod config;
 pub mod machine;
 pub mod primitive;
+pub mod separation;
 pub mod targets;
 pub mod task;
 
