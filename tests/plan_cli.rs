@@ -75,6 +75,36 @@ fn open_space_has_no_clearance_figure_and_a_closed_pipe_ends_quietly() {
     );
 }
 
+/// The poses of `path`'s motions (straight, the yaw turning evenly), so that no point within
+/// 0.6 m of the base frame moves more than 1 mm from one to the next.
+fn sampled_poses(path: &[[f64; 3]]) -> Vec<[f64; 3]> {
+    let mut poses = vec![];
+    for w in path.windows(2) {
+        let n = (((w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]) + 0.6 * (w[1][2] - w[0][2]).abs()) / 1e-3).ceil();
+        for k in 0..=n as usize {
+            let t = k as f64 / n.max(1.0);
+            poses.push([0, 1, 2].map(|i| w[0][i] + t * (w[1][i] - w[0][i])));
+        }
+    }
+    poses
+}
+
+/// The path of `moca plan --json`'s output.
+fn path_of(v: &Value) -> Vec<[f64; 3]> {
+    v["path"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| [0, 1, 2].map(|i| p[i].as_f64().unwrap()))
+        .collect()
+}
+
+/// The padded footprint of the built-in config (length, width).
+fn padded_footprint() -> [f64; 2] {
+    let p = moca::config::MocaConfig::builtin().unwrap().planning.planner;
+    [p.footprint[0] + 2.0 * p.padding, p.footprint[1] + 2.0 * p.padding]
+}
+
 /// Past o4's corner, where the raster check once let a pose's rectangle overlap it by
 /// millimetres: from (9.253, 2.269, 1.874) the padded footprint already overlaps o4, and the
 /// planner says so; from 0.1 m farther off, the path it returns keeps the padded footprint clear
@@ -87,8 +117,7 @@ fn moca_plan_keeps_the_footprint_clear_of_o4s_corner() {
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/scenarios/follow_me.toml")).unwrap();
     let scenario = moca_hal::sim::world::Scenario::parse(&text).unwrap();
     let boxes = moca::nodes::planner::scenario_boxes(&scenario);
-    let p = moca::config::MocaConfig::builtin().unwrap().planning.planner;
-    let size = [p.footprint[0] + 2.0 * p.padding, p.footprint[1] + 2.0 * p.padding];
+    let size = padded_footprint();
     let plan = |from: &str| {
         let out = Command::new(MOCA)
             .args(["plan", "--from", from, "--to", "1.464,0.167,0.514", "--json"])
@@ -105,25 +134,14 @@ fn moca_plan_keeps_the_footprint_clear_of_o4s_corner() {
     assert_eq!(plan("9.253,2.269,1.874")["result"], "start_in_collision");
     let v = plan("9.35,2.29,1.874");
     assert_eq!(v["result"], "found");
-    let path: Vec<[f64; 3]> = v["path"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| [0, 1, 2].map(|i| p[i].as_f64().unwrap()))
-        .collect();
     let mut least = f64::INFINITY;
-    for w in path.windows(2) {
-        let n = ((w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]) + 0.6 * (w[1][2] - w[0][2]).abs()) / 1e-3;
-        for k in 0..=n.ceil() as usize {
-            let t = k as f64 / n.ceil().max(1.0);
-            let q = [0, 1, 2].map(|i| w[0][i] + t * (w[1][i] - w[0][i]));
-            let rect = Box2 {
-                center: [q[0], q[1]],
-                size,
-                yaw: q[2],
-            };
-            least = boxes.iter().map(|b| rect.separation(b)).fold(least, f64::min);
-        }
+    for q in sampled_poses(&path_of(&v)) {
+        let rect = Box2 {
+            center: [q[0], q[1]],
+            size,
+            yaw: q[2],
+        };
+        least = boxes.iter().map(|b| rect.separation(b)).fold(least, f64::min);
     }
     assert!(least > 0.0, "the footprint touches an obstacle");
     let reported = v["min_clearance_m"].as_f64().unwrap();
@@ -153,32 +171,26 @@ fn moca_plan_plans_on_a_map_server_map() {
     }
     std::fs::write(dir.join("room.pgm"), &pgm).unwrap();
     let yaml = dir.join("room.yaml");
-    std::fs::write(
-        &yaml,
-        "image: room.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n",
-    )
-    .unwrap();
-    let out = Command::new(MOCA)
-        .args([
-            "plan",
-            "--map",
-            yaml.to_str().unwrap(),
-            "--from",
-            "2,3,0",
-            "--to",
-            "8,3,0",
-            "--json",
-        ])
-        .output()
-        .unwrap();
+    let map = "image: room.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n";
+    std::fs::write(&yaml, format!("{map}occupied_thresh: 0.65\nfree_thresh: 0.196\n")).unwrap();
+    let plan = || {
+        Command::new(MOCA)
+            .args([
+                "plan",
+                "--map",
+                yaml.to_str().unwrap(),
+                "--from",
+                "2,3,0",
+                "--to",
+                "8,3,0",
+                "--json",
+            ])
+            .output()
+            .unwrap()
+    };
+    let out = plan();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
-    let path: Vec<[f64; 3]> = v["path"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| [0, 1, 2].map(|i| p[i].as_f64().unwrap()))
-        .collect();
+    let path = path_of(&serde_json::from_slice(&out.stdout).unwrap());
     let squares: Vec<Box2> = (0..w * h)
         .filter(|&i| occupied(i % w, i / w))
         .map(|i| Box2 {
@@ -187,49 +199,23 @@ fn moca_plan_plans_on_a_map_server_map() {
             yaw: 0.0,
         })
         .collect();
-    let p = moca::config::MocaConfig::builtin().unwrap().planning.planner;
-    let size = [p.footprint[0] + 2.0 * p.padding, p.footprint[1] + 2.0 * p.padding];
+    let size = padded_footprint();
     let mut through = false;
-    for pair in path.windows(2) {
-        let n = (((pair[1][0] - pair[0][0]).hypot(pair[1][1] - pair[0][1]) + 0.6 * (pair[1][2] - pair[0][2]).abs())
-            / 1e-3)
-            .ceil();
-        for k in 0..=n as usize {
-            let t = k as f64 / n.max(1.0);
-            let q = [0, 1, 2].map(|i| pair[0][i] + t * (pair[1][i] - pair[0][i]));
-            let rect = Box2 {
-                center: [q[0], q[1]],
-                size,
-                yaw: q[2],
-            };
-            let near = squares
-                .iter()
-                .filter(|s| (s.center[0] - q[0]).hypot(s.center[1] - q[1]) < 1.0);
-            assert!(
-                near.clone().all(|s| !rect.overlaps(s)),
-                "the footprint at {q:?} touches a wall"
-            );
-            through |= (q[0] - 5.0).abs() < 0.05 && (2.5..3.5).contains(&q[1]);
-        }
+    for q in sampled_poses(&path) {
+        let rect = Box2 {
+            center: [q[0], q[1]],
+            size,
+            yaw: q[2],
+        };
+        let mut near = squares
+            .iter()
+            .filter(|s| (s.center[0] - q[0]).hypot(s.center[1] - q[1]) < 1.0);
+        assert!(near.all(|s| !rect.overlaps(s)), "the footprint at {q:?} touches a wall");
+        through |= (q[0] - 5.0).abs() < 0.05 && (2.5..3.5).contains(&q[1]);
     }
     assert!(through, "not through the door: {path:?}");
-    std::fs::write(
-        &yaml,
-        "image: room.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\ncolour: 1\n",
-    )
-    .unwrap();
-    let out = Command::new(MOCA)
-        .args([
-            "plan",
-            "--map",
-            yaml.to_str().unwrap(),
-            "--from",
-            "2,3,0",
-            "--to",
-            "8,3,0",
-        ])
-        .output()
-        .unwrap();
+    std::fs::write(&yaml, format!("{map}colour: 1\n")).unwrap();
+    let out = plan();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success() && stderr.contains("room.yaml") && stderr.contains("colour"),
