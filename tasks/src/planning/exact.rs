@@ -1,12 +1,14 @@
 //! Exact clearances of the base's rectangle to a costmap's obstacles as they are, not as
 //! rastered: its static boxes, each laser-marked cell as the square it is, and the keep-out
-//! disk. A path's clearance covers the motion between its poses too: every point of the
-//! rectangle moves at most `|dxy| + r |dyaw|` (r its circumscribed radius) from one pose to the
-//! next, and the clearance changes no faster than its points move, so an interval whose end
-//! clearances are `a` and `b` keeps at least `(a + b - d) / 2`; intervals where that bound is
-//! below the least clearance found are halved until it is within `TOLERANCE` of it, or
-//! `MAX_DEPTH` times, when the bound itself is taken (for a 0.2 m step, 3 mm apart: at most
-//! about 1.5 mm low, plus what the turn swings the corners).
+//! disk. A path's clearance covers the motions between its poses too. A motion that does not
+//! turn sweeps the convex hull of the rectangle's two places, measured exactly against each
+//! obstacle. On a turning motion every point of the rectangle moves at most `|dxy| + r |dyaw|`
+//! (r its circumscribed radius), and the clearance changes no faster than its points move, so
+//! an interval whose end clearances are `a` and `b` keeps at least `(a + b - d) / 2`; intervals
+//! where that bound is below the least clearance found are halved until it is within
+//! `TOLERANCE` of it, or `MAX_DEPTH` times. The bounds are what is reported, so a path's
+//! clearance is never above the true least, and one that cannot be told from touching within
+//! `MAX_DEPTH` halvings counts as touching.
 
 use crate::planning::costmap::{Box2, Costmap};
 
