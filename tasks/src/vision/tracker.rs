@@ -579,7 +579,12 @@ impl Tracker {
             }
         }
         let pairs = &mut pairs[..count];
-        pairs.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        // The partner's track has first claim on the person in its gate (it has one there, or
+        // the check above emptied its pairs): another track on the same person, a duplicate
+        // the camera started, must not starve it.
+        let partner = self.partner;
+        let is_partner = |ti: usize| self.tracks[ti].as_ref().is_some_and(|t| Some(t.id) == partner);
+        pairs.sort_unstable_by(|a, b| is_partner(b.1).cmp(&is_partner(a.1)).then(a.0.total_cmp(&b.0)));
         let (mut track_used, mut obs_used) = ([false; MAX_TRACKS], [false; MAX_OBSERVATIONS]);
         for &(_, ti, oi) in pairs.iter() {
             if track_used[ti] || obs_used[oi] {
@@ -723,6 +728,39 @@ mod tests {
             state = t.update(k * FRAME_NS, &[], [0.0, 0.0], &mut ids);
         }
         assert_eq!(state, PartnerState::Lost);
+    }
+
+    #[test]
+    fn a_duplicate_track_on_the_partner_does_not_starve_them_of_the_laser() {
+        let mut t = Tracker::new(TrackerConfig::default());
+        let mut ids = [0; 2];
+        for k in 0..10u64 {
+            t.update(k * FRAME_NS, &[Observation::at([3.0, 0.0], 0.05)], [0.0, 0.0], &mut ids);
+        }
+        let partner = t.partner_id().unwrap();
+        // One frame sees them twice (the body's axis from two bad detections): a second track
+        // starts 0.15 m off, nearer to where the laser then places them.
+        t.update(
+            10 * FRAME_NS,
+            &[Observation::at([3.0, 0.0], 0.05), Observation::at([3.15, 0.05], 0.05)],
+            [0.0, 0.0],
+            &mut ids,
+        );
+        assert_eq!(t.tracks().count(), 2);
+        // The camera loses them for 4 s (twice `lost_after`); the laser sees one person there.
+        let mut state = PartnerState::Tracked;
+        for k in 11..111u64 {
+            t.update_ranged(k * FRAME_NS, &[Observation::at([3.12, 0.04], 0.1)]);
+            state = t.update(k * FRAME_NS, &[], [0.0, 0.0], &mut ids);
+        }
+        assert_eq!(t.partner_id(), Some(partner));
+        assert_eq!(
+            state,
+            PartnerState::Coasting,
+            "the partner lost while the laser had them"
+        );
+        let (p, _) = t.partner_at(110 * FRAME_NS).unwrap();
+        assert!((p[0] - 3.12).hypot(p[1] - 0.04) < 0.05, "{p:?}");
     }
 
     #[test]
