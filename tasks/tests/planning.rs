@@ -310,6 +310,29 @@ mod se2 {
         );
     }
 
+    /// A goal heading of -3.1 rad reached heading pi along a corridor too narrow to turn in:
+    /// the last motion's check turns the 0.04 rad between them, not the other way round, so
+    /// the path ends on the exact goal.
+    #[test]
+    fn a_goal_across_the_yaws_wrap_is_reached_without_turning_round() {
+        let mut m = Costmap::new(CostmapConfig::default(), [0.0, -2.0], [10.0, 4.0]);
+        for sign in [1.0, -1.0] {
+            m.add_static_box(&Box2 {
+                center: [5.0, sign * 0.5],
+                size: [9.0, 0.3],
+                yaw: 0.0,
+            });
+        }
+        m.update(0);
+        let mut p = Planner::new(PlannerConfig::unpadded(), &m);
+        let mut path = Vec::new();
+        let r = p.plan(&m, [8.0, 0.0, std::f64::consts::PI], [2.0, 0.0, -3.1], &mut path);
+        assert!(matches!(r, PlanResult::Found { .. }), "{r:?}");
+        let end = path.last().unwrap();
+        let off = (end[2] + 3.1 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        assert!(end[0] == 2.0 && end[1] == 0.0 && off.abs() < 1e-9, "ends at {end:?}");
+    }
+
     #[test]
     fn bad_requests_get_a_result_code() {
         let m = gap_map(0.5);

@@ -529,17 +529,19 @@ impl Planner {
         path.reverse();
         self.path_states.reverse();
         path[0] = start;
+        // Unwrap the yaws so consecutive poses differ by less than pi: the motions' checks
+        // turn the yaw evenly from one pose to the next.
+        let unwrapped = |from: f64, yaw: f64| from + (yaw - from + PI).rem_euclid(2.0 * PI) - PI;
+        for k in 1..path.len() {
+            path[k][2] = unwrapped(path[k - 1][2], path[k][2]);
+        }
         let last = path[path.len() - 1];
+        let goal = [goal[0], goal[1], unwrapped(last[2], goal[2])];
         if let Some(end) = [goal, [goal[0], goal[1], last[2]]].into_iter().find(|end| {
             !self.footprint.pose_collides(map, *end) && self.footprint.path_clearance(map, &[last, *end]).is_ok()
         }) {
             path.push(end);
             self.path_states.push(GOAL);
-        }
-        // Unwrap the yaws so consecutive poses differ by less than pi.
-        for k in 1..path.len() {
-            let d = (path[k][2] - path[k - 1][2] + PI).rem_euclid(2.0 * PI) - PI;
-            path[k][2] = path[k - 1][2] + d;
         }
     }
 }
