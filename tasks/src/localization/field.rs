@@ -128,7 +128,8 @@ impl LikelihoodField {
     }
 
     /// The distance at cell (`ix`, `iy`) (m).
-    pub fn cell(&self, ix: usize, iy: usize) -> f64 {
+    #[cfg(test)]
+    fn cell(&self, ix: usize, iy: usize) -> f64 {
         f64::from(self.distance[iy * self.width + ix])
     }
 

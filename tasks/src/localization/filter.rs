@@ -71,7 +71,7 @@ impl ParticleFilter {
     }
 
     /// Draws every particle afresh around `pose` (the initial spread).
-    pub fn reset(&mut self, pose: [f64; 3]) {
+    fn reset(&mut self, pose: [f64; 3]) {
         let s = self.cfg.initial_sigma;
         let n = self.cfg.particles;
         self.particles.clear();
@@ -88,11 +88,6 @@ impl ParticleFilter {
         }
         self.w_slow = 0.0;
         self.w_fast = 0.0;
-    }
-
-    /// The particles.
-    pub fn particles(&self) -> &[Particle] {
-        &self.particles
     }
 
     /// Moves every particle by the odometry's increment `delta` (dx, dy, dyaw in the base's
@@ -203,7 +198,7 @@ impl ParticleFilter {
     /// angle).
     fn resample(&mut self, inject: f64) {
         let n = self.particles.len();
-        let centre = self.estimate().0;
+        let centre = if inject > 0.0 { self.estimate().0 } else { [0.0; 3] };
         let (radius, angle) = (self.cfg.recovery_radius, self.cfg.recovery_angle);
         self.spare.clear();
         let step = 1.0 / n as f64;

@@ -107,44 +107,39 @@ impl LocalizationConfig {
         if !(1..=MAX_BEAMS).contains(&self.beams) {
             return err("beams", "must be 1 to 512");
         }
-        let positive = [
+        let check = |key, values: &[f64], ok: fn(f64) -> bool, reason| match values.iter().all(|v| ok(*v)) {
+            true => Ok(()),
+            false => err(key, reason),
+        };
+        let positive: fn(f64) -> bool = |v| v.is_finite() && v > 0.0;
+        let non_negative: fn(f64) -> bool = |v| v.is_finite() && v >= 0.0;
+        let unit: fn(f64) -> bool = |v| (0.0..=1.0).contains(&v);
+        for (key, v) in [
             ("sigma_hit", self.sigma_hit),
             ("max_distance", self.max_distance),
             ("beam_weight", self.beam_weight),
             ("recovery_radius", self.recovery_radius),
             ("cluster_radius", self.cluster_radius),
-        ];
-        for (key, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return err(key, "must be a finite number > 0");
-            }
+        ] {
+            check(key, &[v], positive, "must be a finite number > 0")?;
         }
-        let non_negative = [
-            ("update_distance", self.update_distance),
-            ("update_angle", self.update_angle),
-            ("recovery_angle", self.recovery_angle),
-            ("people_radius", self.people_radius),
-            ("alpha", self.alpha.iter().copied().fold(0.0, f64::min)),
-            ("initial_sigma", self.initial_sigma.iter().copied().fold(0.0, f64::min)),
-        ];
-        for (key, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return err(key, "must be finite and >= 0");
-            }
+        for (key, v) in [
+            ("update_distance", &[self.update_distance][..]),
+            ("update_angle", &[self.update_angle]),
+            ("recovery_angle", &[self.recovery_angle]),
+            ("people_radius", &[self.people_radius]),
+            ("alpha", &self.alpha),
+            ("initial_sigma", &self.initial_sigma),
+        ] {
+            check(key, v, non_negative, "must be finite and >= 0")?;
         }
-        if self.alpha.iter().chain(&self.initial_sigma).any(|v| !v.is_finite()) {
-            return err("alpha", "must be finite");
-        }
-        let unit = [
+        for (key, v) in [
             ("z_hit", self.z_hit),
             ("z_rand", self.z_rand),
             ("recovery_alpha_slow", self.recovery_alpha_slow),
             ("recovery_alpha_fast", self.recovery_alpha_fast),
-        ];
-        for (key, v) in unit {
-            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return err(key, "must be in [0, 1]");
-            }
+        ] {
+            check(key, &[v], unit, "must be in [0, 1]")?;
         }
         if self.z_hit + self.z_rand <= 0.0 {
             return err("z_hit", "z_hit and z_rand must not both be 0");
@@ -184,14 +179,10 @@ pub struct LocalizationOutput {
     pub beams: usize,
 }
 
-/// `a * b` for planar poses.
+/// `a * b` for planar poses, the yaw wrapped.
 pub fn compose(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    let (s, c) = a[2].sin_cos();
-    [
-        a[0] + c * b[0] - s * b[1],
-        a[1] + s * b[0] + c * b[1],
-        wrap(a[2] + b[2]),
-    ]
+    let p = sensor_pose(&a, &b);
+    [p[0], p[1], wrap(p[2])]
 }
 
 /// `a^-1 * b` for planar poses: `b` in `a`'s frame.
@@ -235,11 +226,6 @@ impl Localizer {
                 beams: 0,
             },
         }
-    }
-
-    /// The filter, for its particles.
-    pub fn filter(&self) -> &ParticleFilter {
-        &self.filter
     }
 
     /// The returns weighed at the last update, in the base frame.
@@ -316,5 +302,48 @@ impl Localizer {
             let am = mount[2] + a;
             self.points.push([mount[0] + r * am.cos(), mount[1] + r * am.sin()]);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_defaults_are_valid_and_a_bad_key_is_named() {
+        let d = LocalizationConfig::default();
+        assert_eq!(d.validate(), Ok(()));
+        let key = |c: LocalizationConfig| c.validate().unwrap_err().key;
+        assert_eq!(key(LocalizationConfig { particles: 0, ..d }), "particles");
+        assert_eq!(
+            key(LocalizationConfig {
+                initial_sigma: [0.1, f64::NAN, 0.1],
+                ..d
+            }),
+            "initial_sigma"
+        );
+        assert_eq!(
+            key(LocalizationConfig {
+                alpha: [0.2, -0.1, 0.2, 0.2],
+                ..d
+            }),
+            "alpha"
+        );
+        assert_eq!(key(LocalizationConfig { z_rand: 1.5, ..d }), "z_rand");
+        assert_eq!(key(LocalizationConfig { sigma_hit: 0.0, ..d }), "sigma_hit");
+        assert_eq!(
+            key(LocalizationConfig {
+                recovery_alpha_slow: 0.5,
+                ..d
+            }),
+            "recovery_alpha_slow"
+        );
+    }
+
+    #[test]
+    fn compose_and_relative_invert_each_other() {
+        let (a, b) = ([1.0, -2.0, 3.0], [0.4, 0.7, 0.5]);
+        let back = relative(a, compose(a, b));
+        assert!(back.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-12), "{back:?}");
     }
 }
