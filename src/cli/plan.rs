@@ -21,9 +21,9 @@ pub struct PlanArgs {
     /// The robot's config: its planner and costmap (default: config/moca.toml).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// A ROS map_server map (its YAML; the image beside it) to plan on instead of the
+    /// A ROS map_server map (its YAML; the image beside it) to plan on instead of a
     /// scenario's obstacles: its occupied cells are the obstacles.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "scenario")]
     map: Option<PathBuf>,
     /// Start pose "x,y,yaw" (m, m, rad).
     #[arg(long, allow_hyphen_values = true)]

@@ -225,6 +225,8 @@ impl Costmap {
         let height = (size[1] / cfg.resolution).ceil().max(1.0) as usize;
         let n = width * height;
         let cost = vec![0; n];
+        let per_bucket = cells_per_bucket(cfg.resolution);
+        let buckets_wide = width.div_ceil(per_bucket);
         Self {
             cfg,
             origin,
@@ -232,12 +234,8 @@ impl Costmap {
             height,
             static_lethal: vec![false; n],
             static_boxes: Vec::new(),
-            buckets: vec![
-                Vec::new();
-                width.div_ceil(cells_per_bucket(cfg.resolution))
-                    * height.div_ceil(cells_per_bucket(cfg.resolution))
-            ],
-            buckets_wide: width.div_ceil(cells_per_bucket(cfg.resolution)),
+            buckets: vec![Vec::new(); buckets_wide * height.div_ceil(per_bucket)],
+            buckets_wide,
             marked_ns: vec![0; n],
             marked: Vec::with_capacity(n.min(1 << 16)),
             fingerprint: fingerprint(width, height, &cost),
@@ -342,19 +340,26 @@ impl Costmap {
             .map(|&i| self.center(i as usize % self.width, i as usize / self.width))
     }
 
-    /// The centres of the marked cells whose centre is within `half` of `c` along x and
-    /// along y (and of some others): from the cells of that window, or from the list of marked
-    /// cells where it is shorter.
-    pub fn marked_cells_near(&self, c: [f64; 2], half: f64) -> impl Iterator<Item = [f64; 2]> + '_ {
+    /// The squares of the marked cells whose centre is within `half` of `c` along x and along
+    /// y (and of some others): from the cells of that window, or from the list of marked cells
+    /// where it is shorter.
+    pub fn marked_squares_near(&self, c: [f64; 2], half: f64) -> impl Iterator<Item = Box2> + '_ {
         let (xs, ys) = self.disk_cells(c, half);
         let from_window = xs.len() * ys.len() <= self.marked.len();
         let window = from_window.then(|| {
             ys.flat_map(move |iy| xs.clone().map(move |ix| (ix, iy)))
                 .filter(|&(ix, iy)| self.is_marked(iy * self.width + ix))
-                .map(|(ix, iy)| self.center(ix, iy))
         });
-        let list = (!from_window).then(|| self.marked_cells());
-        window.into_iter().flatten().chain(list.into_iter().flatten())
+        let list = (!from_window).then(|| {
+            self.marked
+                .iter()
+                .map(|&i| (i as usize % self.width, i as usize / self.width))
+        });
+        window
+            .into_iter()
+            .flatten()
+            .chain(list.into_iter().flatten())
+            .map(|(ix, iy)| self.square(ix, iy))
     }
 
     /// Marks a static box: every cell whose square's inside it reaches into is lethal, so that

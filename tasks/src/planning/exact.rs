@@ -45,7 +45,6 @@ impl<'a> ExactClearance<'a> {
     /// it touches one; infinite when the map has none), exactly below [`REACH`], and at least
     /// [`REACH`] above it.
     pub fn at(&self, pose: [f64; 3]) -> f64 {
-        let map = self.map;
         if self.nothing_to_meet() {
             return f64::INFINITY;
         }
@@ -54,41 +53,39 @@ impl<'a> ExactClearance<'a> {
             size: self.size,
             yaw: pose[2],
         };
-        // The boxes that may come within REACH of the rectangle, the one whose centre is
-        // nearest first; then a box whose bounding circle is farther than the least so far
-        // cannot be nearer.
-        let squared = |b: &Box2| (b.center[0] - pose[0]).powi(2) + (b.center[1] - pose[1]).powi(2);
-        let near = || map.boxes_near(rect.center, self.radius + REACH);
+        self.obstacles_clearance(rect.center, self.radius, |o| rect.separation(o), |p| rect.distance(p))
+    }
+
+    /// The least distance from a shape held in the circle of `radius` about `centre` to the
+    /// obstacles, exactly below [`REACH`] and at least [`REACH`] above it: `separation` to a
+    /// box or a marked cell's square, `distance` to a point (the keep-out disk's centre). The
+    /// box whose centre is nearest first; then an obstacle whose bounding circle is farther
+    /// than the least so far cannot be nearer.
+    fn obstacles_clearance(
+        &self,
+        centre: [f64; 2],
+        radius: f64,
+        separation: impl Fn(&Box2) -> f64,
+        distance: impl Fn([f64; 2]) -> f64,
+    ) -> f64 {
+        let map = self.map;
+        let squared = |b: &Box2| (b.center[0] - centre[0]).powi(2) + (b.center[1] - centre[1]).powi(2);
+        let near = || map.boxes_near(centre, radius + REACH);
         let nearest = near().min_by(|a, b| squared(a).total_cmp(&squared(b)));
-        let mut min = nearest.map_or(REACH, |b| rect.separation(b).min(REACH));
+        let mut min = nearest.map_or(REACH, |b| separation(b).min(REACH));
         for b in near() {
-            if squared(b) < (min + self.radius + b.radius()).powi(2) {
-                min = min.min(rect.separation(b));
+            if apart(b, centre, radius) < min {
+                min = min.min(separation(b));
             }
         }
         if let Some((c, r)) = map.keep_out() {
-            min = min.min((rect.distance(c) - r).max(0.0));
+            min = min.min((distance(c) - r).max(0.0));
         }
         if map.marked_count() > 0 {
-            min = min.min(self.marked_cells_clearance(&rect));
-        }
-        min
-    }
-
-    /// The distance from `rect` to the nearest marked cell's square, exact below [`REACH`], at
-    /// least that above it: the cells of the window around it, or the marked list where that
-    /// is shorter.
-    fn marked_cells_clearance(&self, rect: &Box2) -> f64 {
-        let res = self.map.resolution();
-        let mut min = REACH;
-        for c in self.map.marked_cells_near(rect.center, self.radius + REACH + res) {
-            let square = Box2 {
-                center: c,
-                size: [res, res],
-                yaw: 0.0,
-            };
-            if apart(&square, rect.center, self.radius) < min {
-                min = min.min(rect.separation(&square));
+            for square in map.marked_squares_near(centre, radius + REACH + map.resolution()) {
+                if apart(&square, centre, radius) < min {
+                    min = min.min(separation(&square));
+                }
             }
         }
         min
@@ -156,7 +153,6 @@ impl ExactClearance<'_> {
     /// The clearance of the area the rectangle sweeps moving from `a` to `b` without turning
     /// (the convex hull of its two places), exactly below [`REACH`], at least [`REACH`] above.
     fn swept(&self, a: [f64; 3], b: [f64; 3]) -> f64 {
-        let map = self.map;
         if self.nothing_to_meet() {
             return f64::INFINITY;
         }
@@ -171,28 +167,7 @@ impl ExactClearance<'_> {
         let hull = Hull::of(&at(a), &at(b));
         let mid = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
         let reach = self.radius + 0.5 * (b[0] - a[0]).hypot(b[1] - a[1]);
-        let mut min = REACH;
-        for o in map.boxes_near(mid, reach + REACH) {
-            if apart(o, mid, reach) < min {
-                min = min.min(hull.separation(&o.corners()));
-            }
-        }
-        if let Some((c, r)) = map.keep_out() {
-            min = min.min((hull.distance(c) - r).max(0.0));
-        }
-        if map.marked_count() > 0 {
-            let res = map.resolution();
-            for c in map.marked_cells_near(mid, reach + REACH + res) {
-                let square = Box2 {
-                    center: c,
-                    size: [res, res],
-                    yaw: 0.0,
-                };
-                if apart(&square, mid, reach) < min {
-                    min = min.min(hull.separation(&square.corners()));
-                }
-            }
-        }
+        let min = self.obstacles_clearance(mid, reach, |o| hull.separation(&o.corners()), |p| hull.distance(p));
         // Below what the same distance reads at the motion's nearest pose, whatever the
         // rounding.
         if min < REACH {

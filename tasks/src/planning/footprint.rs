@@ -47,14 +47,8 @@ pub fn rect_collides(map: &Costmap, rect: &Box2) -> bool {
     if map.marked_count() == 0 {
         return false;
     }
-    let res = map.resolution();
-    map.marked_cells_near(rect.center, rect.radius() + res).any(|c| {
-        rect.overlaps(&Box2 {
-            center: c,
-            size: [res, res],
-            yaw: 0.0,
-        })
-    })
+    map.marked_squares_near(rect.center, rect.radius() + map.resolution())
+        .any(|square| rect.overlaps(&square))
 }
 
 /// The footprint, padded, for maps of one size and resolution and one number of yaw bins.
@@ -150,17 +144,17 @@ impl Footprint {
             size: self.padded,
             yaw: self.yaw_of(b),
         };
-        let (boxes_only, marked) = (rect_collides_unmarked(map, &rect), map.marked_count() > 0);
-        boxes_only || marked && self.cells[b].iter().any(|&o| map.is_marked((base + o) as usize))
+        rect_collides_unmarked(map, &rect)
+            || map.marked_count() > 0 && self.cells[b].iter().any(|&o| map.is_marked((base + o) as usize))
     }
 
     /// What the obstacle distance at the centre of cell (`ix`, `iy`) decides for a footprint
     /// with its base frame anywhere in that cell, at any yaw. The distance is the chamfer
     /// distance (up to 8 % over the Euclidean one) between cell centres, known out to the
-    /// inflation radius and a cell, and an obstacle
-    /// touches each lethal cell somewhere in its square: free when even so nothing can reach
-    /// the circumscribed radius, colliding when the cell is lethal (the rectangle covers its
-    /// own cell) or an obstacle must lie within the inscribed radius; `None` in between.
+    /// inflation radius and a cell, and an obstacle touches each lethal cell somewhere in its
+    /// square: free when even so nothing can reach the circumscribed radius, colliding when
+    /// the cell is lethal (the rectangle covers its own cell) or an obstacle must lie within
+    /// the inscribed radius; `None` in between.
     pub fn decided_at_centre(&self, map: &Costmap, ix: usize, iy: usize) -> Option<bool> {
         let (d, res) = (map.known_obstacle_distance(ix, iy), map.resolution());
         if d > (self.circumscribed + 1.5 * res) * 1.09 {
