@@ -143,26 +143,8 @@ impl OccupancyGrid {
         let (width, height) = (width as usize, height as usize);
         let mut occupied = vec![false; width * height];
         for b in boxes {
-            let r = b.radius() + resolution;
-            let range = |c: f64, o: f64, n: usize| {
-                let lo = ((c - r - o) / resolution).floor().clamp(0.0, n as f64) as usize;
-                let hi = ((c + r - o) / resolution).ceil().clamp(0.0, n as f64) as usize;
-                lo..hi
-            };
-            for iy in range(b.center[1], origin[1], height) {
-                for ix in range(b.center[0], origin[0], width) {
-                    let cell = Box2 {
-                        center: [
-                            origin[0] + (ix as f64 + 0.5) * resolution,
-                            origin[1] + (iy as f64 + 0.5) * resolution,
-                        ],
-                        size: [resolution - 1e-9; 2],
-                        yaw: 0.0,
-                    };
-                    if b.overlaps(&cell) {
-                        occupied[iy * width + ix] = true;
-                    }
-                }
+            for (ix, iy) in b.reached_cells(origin, resolution, (width, height)) {
+                occupied[iy * width + ix] = true;
             }
         }
         Ok(Self {

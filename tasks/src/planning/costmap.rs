@@ -69,6 +69,37 @@ impl Box2 {
         (ex * ex + ey * ey).sqrt()
     }
 
+    /// The cells of a grid (cell (0, 0)'s lower-left corner at `origin`, `resolution` a side,
+    /// `size` columns and rows) whose inside the box reaches into: each of the box's points
+    /// lies in one of them. A cell it only touches along its border is left out: the cell
+    /// across that border holds those points.
+    pub fn reached_cells(
+        &self,
+        origin: [f64; 2],
+        resolution: f64,
+        size: (usize, usize),
+    ) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let r = self.radius() + resolution;
+        let range = |c: f64, o: f64, n: usize| {
+            let lo = ((c - r - o) / resolution).floor().clamp(0.0, n as f64) as usize;
+            let hi = ((c + r - o) / resolution).ceil().clamp(0.0, n as f64) as usize;
+            lo..hi
+        };
+        let xs = range(self.center[0], origin[0], size.0);
+        let ys = range(self.center[1], origin[1], size.1);
+        ys.flat_map(move |iy| xs.clone().map(move |ix| (ix, iy)))
+            .filter(move |&(ix, iy)| {
+                self.overlaps(&Box2 {
+                    center: [
+                        origin[0] + (ix as f64 + 0.5) * resolution,
+                        origin[1] + (iy as f64 + 0.5) * resolution,
+                    ],
+                    size: [resolution - 1e-9; 2],
+                    yaw: 0.0,
+                })
+            })
+    }
+
     /// The radius of the smallest circle about the centre that holds the box.
     #[inline]
     pub fn radius(&self) -> f64 {
@@ -391,19 +422,8 @@ impl Costmap {
                 }
             }
         }
-        let (xs, ys) = self.disk_cells(b.center, b.radius() + res);
-        for iy in ys {
-            for ix in xs.clone() {
-                // A cell that only touches the box along its border is left free: the cell
-                // across that border holds those points.
-                let inside = Box2 {
-                    size: [res - 1e-9; 2],
-                    ..self.square(ix, iy)
-                };
-                if b.overlaps(&inside) {
-                    self.static_lethal[iy * self.width + ix] = true;
-                }
-            }
+        for (ix, iy) in b.reached_cells(self.origin, res, (self.width, self.height)) {
+            self.static_lethal[iy * self.width + ix] = true;
         }
     }
 
