@@ -4,7 +4,7 @@
 //! one by one, for their p50 and p99.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use moca::nodes::planner::scenario_boxes;
+use moca::nodes::map::scenario_boxes;
 use moca_hal::sim::geometry::Rect;
 use moca_hal::sim::laser::{LaserModel, LaserModelConfig};
 use moca_hal::sim::world::Scenario;

@@ -3,7 +3,7 @@
 //! Algorithm 1) on the follow_me scenario's map, from the robot's start around o3/o4.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use moca::nodes::planner::scenario_boxes;
+use moca::nodes::map::scenario_boxes;
 use moca_hal::sim::world::Scenario;
 use moca_tasks::planning::costmap::CostmapConfig;
 use moca_tasks::planning::goal::{relative, Pose6};

@@ -13,6 +13,7 @@ fn benches(c: &mut Criterion) {
     let opts = LockstepOptions {
         run: Run {
             scenario: Scenario::parse(text).expect("scenario"),
+            map: None,
             config: MocaConfig::builtin().expect("config"),
             seed: 1,
             duration_s: 1.0,

@@ -9,6 +9,7 @@ use moca_runtime::supervisor::{self, ProcessSpec};
 use moca_tasks::control::admittance::BaseControlConfig;
 use moca_tasks::control::arm::ArmControlConfig;
 use moca_tasks::followme::FollowMeConfig;
+use moca_tasks::localization::LocalizationConfig;
 use moca_tasks::planning::task::PlanningConfig;
 use moca_tasks::vision::VisionConfig;
 use serde::Deserialize;
@@ -472,6 +473,9 @@ pub struct MocaConfig {
     /// The costmap, the planner and the replanning.
     #[serde(default)]
     pub planning: PlanningConfig,
+    /// The localization on the map (AMCL's defaults when the table is absent).
+    #[serde(default)]
+    pub localization: LocalizationConfig,
     /// The stereo camera.
     pub camera: CameraConfig,
     /// The laser.
@@ -618,6 +622,7 @@ impl MocaConfig {
         cfg.base.whole_body.validate("base.whole_body")?;
         cfg.followme.validate()?;
         cfg.planning.validate()?;
+        cfg.localization.validate()?;
         cfg.realtime.validate()?;
         if !cfg.laser.mount.iter().all(|v| v.is_finite()) {
             bail!("laser.mount: must be finite");

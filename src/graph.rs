@@ -4,12 +4,13 @@
 //! (`moca_hal::sim::link`).
 //!
 //! Within each 1 ms, the world publishes the arm's state first, the arm answers it, the base
-//! follows; the soft nodes run once every 10 ms at their phase: the vision, then the follow-me
-//! machine on the vision's estimate, then the planner on the machine's goal.
+//! follows; the soft nodes run once every 10 ms at their phase: the localization on the base's
+//! scans, the vision, then the follow-me machine on the vision's estimate, then the planner on
+//! the machine's goal.
 
 use moca_msgs::{
     ArmState, ArmStatus, BaseCommand, BaseVirtualTorque, FciStats, FollowMeEvent, FollowMeMsg, HandCommand, HumanPose,
-    LaserScan, ObstacleWindowMsg, Odometry, PlannerStatus, Ros2Stats, Trajectory,
+    LaserScan, LocalizedPose, ObstacleWindowMsg, Odometry, PlannerStatus, Ros2Stats, Trajectory,
 };
 use moca_runtime::port::{LatestTopic, QueueTopic};
 
@@ -64,6 +65,14 @@ pub const BASE: NodeSpec = NodeSpec {
     phase_ns: 750_000,
     pacing: Pacing::Clock,
 };
+/// The localization: the odometry corrected with each laser scan against the map (drained at
+/// 100 Hz). Off in the config, it does not run and the readers believe the odometry.
+pub const LOCALIZATION: NodeSpec = NodeSpec {
+    name: "localization",
+    rate_hz: 100.0,
+    phase_ns: 1_250_000,
+    pacing: Pacing::Clock,
+};
 /// The vision: stereo triangulation and partner tracking on each frame (drained at 100 Hz).
 pub const VISION: NodeSpec = NodeSpec {
     name: "vision",
@@ -87,7 +96,7 @@ pub const PLANNER: NodeSpec = NodeSpec {
 };
 
 /// Every node; the lockstep runs the ones due in a tick in order of their phase within it.
-pub const NODES: [NodeSpec; 6] = [WORLD, ARM, BASE, VISION, FOLLOWME, PLANNER];
+pub const NODES: [NodeSpec; 7] = [WORLD, ARM, BASE, LOCALIZATION, VISION, FOLLOWME, PLANNER];
 
 /// The node called `name`.
 pub fn node(name: &str) -> Option<&'static NodeSpec> {
@@ -119,6 +128,11 @@ pub const ODOMETRY: LatestTopic<Odometry> = LatestTopic::stale_after_ms("base", 
 /// laser) a scan is not marked: the costmap stops changing, and its obstacle window, no longer
 /// sent, goes stale.
 pub const SCAN: LatestTopic<LaserScan> = LatestTopic::stale_after_ms("base", "scan", 300);
+/// The base's pose on the map, 100 Hz, corrected with each scan the localization weighed. With
+/// the localization on, its readers place the base at `correction * odometry`; older than 300
+/// ms they cannot tell where on the map the base is, and take their safe output as for stale
+/// odometry.
+pub const LOCALIZED: LatestTopic<LocalizedPose> = LatestTopic::stale_after_ms("localization", "pose", 300);
 /// What the base node sent its drive, and why, every 1 ms. Older than 5 ms it is not shown.
 pub const BASE_COMMAND: LatestTopic<BaseCommand> = LatestTopic::stale_after_ms("base", "command", 5);
 /// The follow-me machine's state, 100 Hz. Older than 100 ms the arm holds its pose in the base

@@ -31,6 +31,7 @@ fn rows(faults: &[&str]) -> Vec<Row> {
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/scenarios/follow_me.toml")).unwrap();
     let opts = LockstepOptions {
         run: Run {
+            map: None,
             scenario: Scenario::parse(&text).unwrap(),
             config: MocaConfig::builtin().unwrap(),
             seed: 1,

@@ -116,7 +116,7 @@ fn moca_plan_keeps_the_footprint_clear_of_o4s_corner() {
     let text =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/scenarios/follow_me.toml")).unwrap();
     let scenario = moca_hal::sim::world::Scenario::parse(&text).unwrap();
-    let boxes = moca::nodes::planner::scenario_boxes(&scenario);
+    let boxes = moca::nodes::map::scenario_boxes(&scenario);
     let size = padded_footprint();
     let plan = |from: &str| {
         let out = Command::new(MOCA)

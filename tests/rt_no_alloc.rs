@@ -17,8 +17,8 @@ use moca_hal::sim::link;
 use moca_model::config::PANDA_URDF;
 use moca_model::Model;
 use moca_msgs::{
-    followme_event, ArmStatus, BaseCommand, FollowMeEvent, FollowMeMsg, LaserScan, ObstacleWindowMsg, Odometry,
-    PlannerStatus, SimHand, Trajectory as TrajectoryMsg, OBSTACLE_WINDOW_CELLS,
+    followme_event, ArmStatus, BaseCommand, FollowMeEvent, FollowMeMsg, LaserScan, LocalizedPose, ObstacleWindowMsg,
+    Odometry, PlannerStatus, SimHand, Trajectory as TrajectoryMsg, OBSTACLE_WINDOW_CELLS,
 };
 use moca_runtime::clock::VirtualClock;
 use moca_runtime::port::{Bus, LatestRead, LatestWrite, Notify, QueueSend};
@@ -67,6 +67,7 @@ fn twelve_thousand_arm_and_base_node_cycles_allocate_nothing() {
     let mut followme_out = others.writer(&graph::FOLLOWME_STATE).unwrap();
     let mut planner_out = others.writer(&graph::PLANNER_STATUS).unwrap();
     let mut obstacles_out = others.writer(&graph::OBSTACLES).unwrap();
+    let mut localized_out = others.writer(&graph::LOCALIZED).unwrap();
     let mut trajectory_out = others.sender(&graph::TRAJECTORY).unwrap();
     let mut events_out = others.sender(&graph::FOLLOWME_EVENTS).unwrap();
     let mut status_in = others.reader(&graph::ARM_STATUS).unwrap();
@@ -148,6 +149,8 @@ fn twelve_thousand_arm_and_base_node_cycles_allocate_nothing() {
         ready.notify().unwrap();
         if k % 10 == 0 {
             odometry_out.publish(now, &mut odometry);
+            // The localization's correction: the odometry is right.
+            localized_out.publish(now, &mut LocalizedPose::default());
         }
         if k % 40 == 0 {
             scan_out.publish(now, &mut scan);

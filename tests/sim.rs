@@ -16,6 +16,7 @@ fn options(seed: u64, duration_s: f64) -> LockstepOptions {
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/config/scenarios/follow_me.toml")).unwrap();
     LockstepOptions {
         run: Run {
+            map: None,
             scenario: Scenario::parse(&text).unwrap(),
             config: MocaConfig::builtin().unwrap(),
             seed,
@@ -191,6 +192,7 @@ fn scenario_run(file: &str) -> (LockstepOptions, RunReport) {
     let scenario = Scenario::parse(&text).unwrap();
     let opts = LockstepOptions {
         run: Run {
+            map: None,
             seed: scenario.seed,
             duration_s: scenario.duration,
             scenario,
@@ -274,4 +276,53 @@ fn a_partner_the_camera_loses_and_the_laser_keeps_is_still_followed() {
         report.final_partner_distance_m
     );
     assert_eq!(report.collisions, 0);
+}
+
+/// ISO/TS 15066's speed and separation monitoring: a worker walks straight at the robot at the
+/// standard's 1.6 m/s while it comes up to them. With the paper's fixed distance the base is
+/// still approaching when the separation falls below the protective separation distance; with
+/// `separation = "iso_ts_15066"` it has slowed to rest outside it and touches no one.
+#[test]
+fn a_worker_walking_at_the_robot_at_1_6_m_s_finds_it_stopped_outside_s_p() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/config/scenarios/approach_at_iso_speed.toml"
+    ))
+    .unwrap();
+    let scenario = Scenario::parse(&text).unwrap();
+    let report = |separation| {
+        let mut config = MocaConfig::builtin().unwrap();
+        config.followme.separation = separation;
+        let opts = LockstepOptions {
+            run: Run {
+                map: None,
+                seed: scenario.seed,
+                duration_s: scenario.duration,
+                scenario: scenario.clone(),
+                config,
+            },
+            record_every: 10,
+            trace_every: 0,
+            faults: Vec::new(),
+            progress: false,
+        };
+        run(&opts, None).unwrap()
+    };
+    use moca_report::record::STILL_TOWARD;
+    use moca_tasks::followme::separation::SeparationMode;
+    let fixed = report(SeparationMode::Fixed);
+    assert!(
+        fixed.approach_inside_protective_m_s > 2.0 * STILL_TOWARD,
+        "the scenario never brings a moving robot inside S_p: {:.3} m/s",
+        fixed.approach_inside_protective_m_s
+    );
+    let iso = report(SeparationMode::IsoTs15066);
+    assert_eq!(iso.separation_mode, "iso_ts_15066");
+    assert!(iso.min_separation_margin_m.is_finite(), "S_p never computed");
+    assert_eq!(
+        iso.approaching_inside_protective_s, 0.0,
+        "approached the partner inside S_p, at up to {:.3} m/s at {:.1} s",
+        iso.approach_inside_protective_m_s, iso.approach_inside_protective_at_s
+    );
+    assert!(iso.min_partner_clearance_m > 0.0 && iso.collisions == 0);
 }

@@ -18,6 +18,7 @@ fn world(name: &str) {
     let config = MocaConfig::builtin().unwrap();
     let opts = LockstepOptions {
         run: Run {
+            map: None,
             duration_s: scenario.duration,
             scenario: scenario.clone(),
             config: config.clone(),

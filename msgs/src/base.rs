@@ -48,6 +48,9 @@ pub mod base_status {
     /// limit, or the command sped up faster than the acceleration limits: a fault (the command
     /// sent is within the speed limits).
     pub const PAST_LIMITS: u32 = 1 << 7;
+    /// The approach limit of the follow-me machine (ISO/TS 15066's speed and separation
+    /// monitoring) slowed the base's speed toward the partner.
+    pub const SEPARATION: u32 = 1 << 8;
 }
 
 /// What the base node sent its drive, and why.
@@ -83,7 +86,40 @@ pub struct BaseVirtualTorque {
     pub reserved: u32,
 }
 
-moca_runtime::message!(Odometry, BaseTwist, BaseCommand, BaseVirtualTorque, Ros2Stats);
+/// The base's pose on the map, as the localization estimated it from a laser scan: the map's
+/// pose of the odometry's frame (`correction`), so that a reader places the base at
+/// `correction * odometry` with its own, newer odometry.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("moca.LocalizedPose.v1")]
+pub struct LocalizedPose {
+    /// Message header.
+    pub header: Header,
+    /// The newest scan matched or passed over (ns; 0: none yet).
+    pub scan_stamp_ns: u64,
+    /// The base's pose on the map at the odometry the correction was last computed for: x
+    /// (m), y (m), yaw (rad).
+    pub pose: [f64; BASE_DOF],
+    /// Its covariance at the last update (row-major 3 x 3: x, y, yaw).
+    pub covariance: [f64; 9],
+    /// The map's pose of the odometry's frame: x (m), y (m), yaw (rad).
+    pub correction: [f64; BASE_DOF],
+    /// The share of particles drawn afresh at the last update (the filter recovering).
+    pub recovering: f64,
+    /// Updates (scans weighed) since start.
+    pub updates: u32,
+    /// Returns weighed at the last update.
+    pub beams: u32,
+}
+
+moca_runtime::message!(
+    Odometry,
+    BaseTwist,
+    BaseCommand,
+    BaseVirtualTorque,
+    LocalizedPose,
+    Ros2Stats
+);
 
 /// What a simulated Robotnik driver counted and measured of the base's round trip over DDS
 /// (published once a second, over the whole session so far). Latencies are in us: the median

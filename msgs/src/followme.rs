@@ -4,10 +4,13 @@
 use crate::KEYPOINTS;
 use moca_runtime::msg::{Header, ZeroCopySend};
 
+/// The people a [`HumanPose`] lists at the most.
+pub const MAX_TRACKED_PEOPLE: usize = 16;
+
 /// The tracked partner's 3D pose.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("moca.HumanPose.v2")]
+#[type_name("moca.HumanPose.v3")]
 pub struct HumanPose {
     /// Message header; `stamp_ns` is the stamp of the camera frames the pose came from.
     pub header: Header,
@@ -30,6 +33,20 @@ pub struct HumanPose {
     pub position_sigma: f64,
     /// When the camera last saw the partner (ns; 0: never).
     pub seen_ns: u64,
+    /// Where every person the tracker follows stands on the floor (world, m), the partner
+    /// among them, `people_count` of them: what the laser sees of them is not the map.
+    pub people: [[f64; 2]; MAX_TRACKED_PEOPLE],
+    /// See `people`.
+    pub people_count: u32,
+    /// Keeps the layout padding-free; always 0.
+    pub reserved: u32,
+}
+
+impl HumanPose {
+    /// The people listed; `None` when the count exceeds what the message holds (malformed).
+    pub fn tracked_people(&self) -> Option<&[[f64; 2]]> {
+        self.people.get(..self.people_count as usize)
+    }
 }
 
 /// The partner-tracking states.
@@ -63,7 +80,7 @@ impl Tracking {
 /// the latest value. One-shot decisions are [`FollowMeEvent`]s.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("moca.FollowMe.v2")]
+#[type_name("moca.FollowMe.v3")]
 pub struct FollowMeMsg {
     /// Message header.
     pub header: Header,
@@ -87,6 +104,16 @@ pub struct FollowMeMsg {
     pub release: u32,
     /// Keeps the layout padding-free; always 0.
     pub reserved: u32,
+    /// The separation the robot senses from the partner: the nearer of its end effector and
+    /// its footprint to them, on the floor (m; NaN with no partner placed).
+    pub separation: f64,
+    /// ISO/TS 15066's protective separation distance at the robot's speed now (m; NaN in the
+    /// `fixed` separation mode or with no partner placed).
+    pub protective_separation: f64,
+    /// The fastest the base may move toward the partner (m/s; infinite: no limit) ...
+    pub approach_limit: f64,
+    /// ... toward this point on the floor (the partner, x, y; m).
+    pub approach_toward: [f64; 2],
 }
 
 /// The kinds of [`FollowMeEvent`].

@@ -447,10 +447,74 @@ pub fn markdown(
             ms(&r.command_to_odometry_us)
         );
     }
+    let pose = |what: &str, m: [f64; 2], deg: [f64; 2]| {
+        if m.iter().chain(&deg).all(|v| v.is_finite()) {
+            format!(
+                "{what}: position median {:.3} m, p95 {:.3} m; heading median {:.2} deg, p95 {:.2} deg",
+                m[0], m[1], deg[0], deg[1]
+            )
+        } else {
+            format!("{what}: nothing to compare")
+        }
+    };
+    let localization = if report.localization_error_m.iter().all(|v| v.is_finite()) {
+        format!(
+            "{} (largest {:.3} m)",
+            pose(
+                "the localization's",
+                report.localization_error_m,
+                report.localization_heading_error_deg
+            ),
+            report.localization_max_error_m
+        )
+    } else {
+        "the localization did not run (`[localization] enabled = false`): the robot believed its odometry".into()
+    };
     let _ = writeln!(
         s,
-        "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); against the truth, in the odometry frame the robot believes (so its drift counts), \
-         the neck's error when seen: {}; where the partner stands (their track, seen or coasting) against the truth relative to the robot (the drift taken out): {}.\n\n## Arm and base\n\n{} law failure(s), {} safety \
+        "\n## Where the base is\n\nAgainst the base's true pose, every 10 ms: {}; {}.",
+        pose(
+            "the odometry's",
+            report.odometry_error_m,
+            report.odometry_heading_error_deg
+        ),
+        localization
+    );
+    let margin = report.min_separation_margin_m;
+    let _ = writeln!(
+        s,
+        "\n## Separation\n\nThe goal's distance from the partner: `{}`{}. In visual guidance, the true separation (the \
+         nearer of the end effector and the footprint to the partner) against the protective separation distance S_p \
+         the robot computed (ISO/TS 15066: the partner's approach at 1.6 m/s while the robot reacts and stops, the \
+         robot's own, the intrusion and the uncertainties of both positions): {}.",
+        report.separation_mode,
+        if report.separation_mode == "fixed" {
+            " (delta_safety; S_p computed, not acted on)".to_string()
+        } else {
+            " (S_p at rest; the base slows toward the partner to keep outside S_p)".to_string()
+        },
+        if margin.is_finite() {
+            format!(
+                "smallest margin {margin:.3} m; below S_p for {:.2} s, of which {:.2} s with the base approaching the \
+                 partner (faster than {:.2} m/s), at up to {:.2} m/s{}",
+                report.below_protective_s,
+                report.approaching_inside_protective_s,
+                crate::record::STILL_TOWARD,
+                report.approach_inside_protective_m_s,
+                if report.approach_inside_protective_at_s.is_finite() {
+                    format!(" (at {:.1} s)", report.approach_inside_protective_at_s)
+                } else {
+                    String::new()
+                }
+            )
+        } else {
+            "never computed (no partner placed in visual guidance)".to_string()
+        }
+    );
+    let _ = writeln!(
+        s,
+        "\n## Vision\n\n{} estimates at 10 Hz, the partner tracked in {}; {} identity change(s); against the truth, on the map as the robot believes it is (so the error of its pose counts), \
+         the neck's error when seen: {}; where the partner stands (their track, seen or coasting) against the truth relative to the robot (the error of its pose taken out): {}.\n\n## Arm and base\n\n{} law failure(s), {} safety \
          fault(s) of the arm, {} base cycle(s) past its speed limits; largest push on the hand {:.1} N.",
         report.vision_estimates,
         report.partner_tracked,
@@ -894,7 +958,10 @@ pub fn signals_svg(report: &RunReport, followme: &FollowMeConfig, scenario: &Sce
                     COLOURS[3],
                 ),
             ],
-            series: vec![("distance", COLOURS[0], Box::new(|t: &TracePoint| t.distance))],
+            series: vec![
+                ("distance", COLOURS[0], Box::new(|t: &TracePoint| t.distance)),
+                ("S_p", COLOURS[2], Box::new(|t: &TracePoint| t.protective)),
+            ],
             band: None,
         },
         Panel {
@@ -1112,6 +1179,7 @@ mod tests {
                     partner: [t / 15.0 + 1.5, 0.5 * w.sin() + 0.2],
                     tracked: [t / 15.0 + 1.5, 0.5 * w.sin() + 0.2],
                     distance: 1.2 + 0.8 * (3.0 * w).sin(),
+                    protective: 0.7 + 0.2 * (3.0 * w).cos(),
                     joint_speed: 0.3 * (7.0 * w).sin().abs(),
                     ee_force: 5.0,
                     ee_force_xyz: [8.0 * (40.0 * w).sin(), -6.0 * (30.0 * w).cos(), 3.0],

@@ -6,7 +6,9 @@ use moca_hal::devices::GripState;
 use moca_hal::sim::world::Scenario;
 use moca_msgs::SimTruth;
 use moca_runtime::msg::{Distribution, LoopStatsMsg};
+use moca_tasks::followme::separation::SeparationMode;
 use moca_tasks::followme::{FollowMeConfig, FollowMode};
+use moca_tasks::planning::costmap::Box2;
 use moca_tasks::planning::goal::Pose6;
 use moca_tasks::vision::tracker::PartnerState;
 use moca_tasks::vision::HumanEstimate;
@@ -22,7 +24,7 @@ const GRAVITY: f64 = 9.80665;
 pub const RECORDING_MAGIC: &[u8; 8] = b"MOCASIM1";
 
 /// The recorded columns, in order (one f64 each, little-endian).
-pub const RECORD_COLUMNS: [&str; 59] = [
+pub const RECORD_COLUMNS: [&str; 62] = [
     "t",
     "base_x",
     "base_y",
@@ -82,6 +84,9 @@ pub const RECORD_COLUMNS: [&str; 59] = [
     "base_ref_x",
     "base_ref_y",
     "base_ref_yaw",
+    "loc_x",
+    "loc_y",
+    "loc_yaw",
 ];
 
 /// A run's summary.
@@ -123,6 +128,36 @@ pub struct RunReport {
     /// against the truth relative to the robot (placed from the odometry's pose: the drift
     /// taken out) (m).
     pub position_error_m: [f64; 2],
+    /// Median and 95th percentile of the odometry's position error against the base's true
+    /// pose (m), sampled every 10 ms of the run.
+    pub odometry_error_m: [f64; 2],
+    /// The same of its heading error (degrees).
+    pub odometry_heading_error_deg: [f64; 2],
+    /// Median and 95th percentile of the localization's position error against the truth
+    /// (m), sampled with the odometry's; NaN when the localization did not run.
+    pub localization_error_m: [f64; 2],
+    /// The same of its heading error (degrees).
+    pub localization_heading_error_deg: [f64; 2],
+    /// The largest localization position error over the run (m; NaN when it did not run).
+    pub localization_max_error_m: f64,
+    /// How the goal's distance from the partner was chosen: `fixed` or `iso_ts_15066`.
+    pub separation_mode: &'static str,
+    /// In visual guidance, the smallest margin of the true separation (the nearer of the end
+    /// effector and the footprint to the partner) over the protective separation distance the
+    /// robot computed (m; negative: inside it; infinite when never computed).
+    pub min_separation_margin_m: f64,
+    /// Time in visual guidance with the true separation below the protective separation
+    /// distance (s).
+    pub below_protective_s: f64,
+    /// Of that time, with the base moving toward the partner faster than
+    /// [`STILL_TOWARD`] (s): what speed and separation monitoring must prevent (a robot at
+    /// rest inside S_p is what it asks for).
+    pub approaching_inside_protective_s: f64,
+    /// The base's fastest true speed toward the partner while the separation was below the
+    /// protective separation distance in visual guidance (m/s; 0 if it never was) ...
+    pub approach_inside_protective_m_s: f64,
+    /// ... and when (s).
+    pub approach_inside_protective_at_s: f64,
     /// Times a goal was turned to face the partner again.
     pub refaces: u64,
     /// The goals sent: when (s), x, y (the end effector's, m).
@@ -271,6 +306,8 @@ pub struct TracePoint {
     pub tracked: [f64; 2],
     /// x-y distance from the end effector to the partner (truth, m).
     pub distance: f64,
+    /// The protective separation distance the robot computed (m; NaN when none).
+    pub protective: f64,
     /// Norm of the joint velocities (rad/s).
     pub joint_speed: f64,
     /// Norm of the estimated end-effector force (N).
@@ -494,8 +531,14 @@ pub struct FollowMeView {
 pub struct Observation {
     /// The world (after the tick's step).
     pub truth: SimTruth,
-    /// The odometry the robot believes.
+    /// The base's odometry.
     pub odometry: [f64; 3],
+    /// The base's pose on the map as the localization places it (its correction on the
+    /// odometry), when it runs and is fresh.
+    pub localized: Option<[f64; 3]>,
+    /// The protective separation distance the follow-me machine computed, when it placed a
+    /// partner.
+    pub protective_separation: Option<f64>,
     /// The mode the arm tracks (before the follow-me process's first step: its initial one).
     pub mode: FollowMode,
     /// The follow-me process's output, once it has stepped.
@@ -529,6 +572,33 @@ pub struct RunObserver {
     goals_seen: u32,
     neck_errors: Vec<f64>,
     position_errors: Vec<f64>,
+    /// Position and heading errors of the odometry and of the localization, every
+    /// [`POSE_ERROR_EVERY_NS`].
+    pose_errors: [Vec<f64>; 4],
+    next_pose_error_ns: u64,
+    footprint: [f64; 2],
+    last_base: Option<[f64; 3]>,
+}
+
+/// A base slower than this toward the partner (m/s) is at rest for speed and separation
+/// monitoring: the odometry's noise and the admittance's last creep.
+pub const STILL_TOWARD: f64 = 0.05;
+
+/// The pose errors are sampled every this many ns of simulated time (100 Hz).
+pub const POSE_ERROR_EVERY_NS: u64 = 10_000_000;
+
+impl Observation {
+    /// Where the robot believes its base is on the map: the localization's pose, or the
+    /// odometry's without it.
+    pub fn believed(&self) -> [f64; 3] {
+        self.localized.unwrap_or(self.odometry)
+    }
+}
+
+/// The position (m) and heading (rad) error of `pose` against `truth`.
+fn pose_error(pose: &[f64; 3], truth: &[f64; 3]) -> (f64, f64) {
+    let d = (pose[2] - truth[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    ((pose[0] - truth[0]).hypot(pose[1] - truth[1]), d.abs())
 }
 
 impl RunObserver {
@@ -553,6 +623,20 @@ impl RunObserver {
                 partner_switches: 0,
                 neck_error_m: [f64::NAN; 2],
                 position_error_m: [f64::NAN; 2],
+                odometry_error_m: [f64::NAN; 2],
+                odometry_heading_error_deg: [f64::NAN; 2],
+                localization_error_m: [f64::NAN; 2],
+                localization_heading_error_deg: [f64::NAN; 2],
+                localization_max_error_m: f64::NAN,
+                separation_mode: match followme.separation {
+                    SeparationMode::Fixed => "fixed",
+                    SeparationMode::IsoTs15066 => "iso_ts_15066",
+                },
+                min_separation_margin_m: f64::INFINITY,
+                below_protective_s: 0.0,
+                approaching_inside_protective_s: 0.0,
+                approach_inside_protective_m_s: 0.0,
+                approach_inside_protective_at_s: f64::NAN,
                 refaces: 0,
                 goals_sent: Vec::new(),
                 plan_failures: 0,
@@ -588,7 +672,22 @@ impl RunObserver {
             goals_seen: 0,
             neck_errors: Vec::new(),
             position_errors: Vec::new(),
+            pose_errors: Default::default(),
+            next_pose_error_ns: 0,
+            footprint: scenario.base.footprint,
+            last_base: None,
         }
+    }
+
+    /// The true separation from the partner: the nearer of the end effector and the
+    /// footprint to them, on the floor (m).
+    fn true_separation(footprint: [f64; 2], t: &SimTruth) -> f64 {
+        let body = Box2 {
+            center: [t.base_pose[0], t.base_pose[1]],
+            size: footprint,
+            yaw: t.base_pose[2],
+        };
+        partner_distance(t).min(body.distance([t.partner[0], t.partner[1]]))
     }
 
     /// Whether a partner was ever chosen (a lost one is then searched for again).
@@ -621,7 +720,27 @@ impl RunObserver {
             r.refaces = u64::from(fm.refaces);
             match fm.mode {
                 FollowMode::Visual | FollowMode::Search => {
-                    r.min_visual_partner_distance_m = r.min_visual_partner_distance_m.min(distance)
+                    r.min_visual_partner_distance_m = r.min_visual_partner_distance_m.min(distance);
+                    if let Some(s_p) = o.protective_separation {
+                        let margin = Self::true_separation(self.footprint, t) - s_p;
+                        r.min_separation_margin_m = r.min_separation_margin_m.min(margin);
+                        if margin < 0.0 {
+                            r.below_protective_s += dt;
+                            let b = t.base_pose;
+                            if let Some(last) = self.last_base.filter(|_| dt > 0.0) {
+                                let (dx, dy) = (t.partner[0] - b[0], t.partner[1] - b[1]);
+                                let d = dx.hypot(dy).max(1e-9);
+                                let toward = ((b[0] - last[0]) * dx + (b[1] - last[1]) * dy) / (d * dt);
+                                if toward > STILL_TOWARD {
+                                    r.approaching_inside_protective_s += dt;
+                                }
+                                if toward > r.approach_inside_protective_m_s {
+                                    r.approach_inside_protective_m_s = toward;
+                                    r.approach_inside_protective_at_s = now;
+                                }
+                            }
+                        }
+                    }
                 }
                 FollowMode::Haptic => {
                     r.haptic_impulse_ns += norm3(&o.ee_wrench) * dt;
@@ -642,11 +761,23 @@ impl RunObserver {
         r.min_obstacle_clearance_m = t.min_clearance[0];
         r.min_partner_clearance_m = t.min_clearance[1];
         r.ticks += 1;
+        self.last_base = Some(t.base_pose);
+        if t.sim_time_ns >= self.next_pose_error_ns {
+            self.next_pose_error_ns = t.sim_time_ns - t.sim_time_ns % POSE_ERROR_EVERY_NS + POSE_ERROR_EVERY_NS;
+            let (p, h) = pose_error(&o.odometry, &t.base_pose);
+            self.pose_errors[0].push(p);
+            self.pose_errors[1].push(h.to_degrees());
+            if let Some(l) = o.localized {
+                let (p, h) = pose_error(&l, &t.base_pose);
+                self.pose_errors[2].push(p);
+                self.pose_errors[3].push(h.to_degrees());
+            }
+        }
     }
 
-    /// A new vision estimate, seen with the world at `truth` and the base where the odometry
-    /// has it.
-    pub fn estimate(&mut self, est: &HumanEstimate, truth: &SimTruth, odometry: &[f64; 3]) {
+    /// A new vision estimate, seen with the world at `truth` and the base where the robot
+    /// believes it is (on the map: the localization's pose, or the odometry's).
+    pub fn estimate(&mut self, est: &HumanEstimate, truth: &SimTruth, believed: &[f64; 3]) {
         let r = &mut self.report;
         r.vision_estimates += 1;
         if est.partner_id != 0 && self.partner_id != 0 && est.partner_id != self.partner_id {
@@ -670,15 +801,15 @@ impl RunObserver {
         }
         if let (PartnerState::Tracked | PartnerState::Coasting, Some(p)) = (est.state, est.position) {
             // The truth as the robot would place it, from where it believes it is: the
-            // tracker's own error, the odometry's drift taken out.
+            // tracker's own error, the error of the base's pose taken out.
             let [bx, by, byaw] = truth.base_pose;
             let (s, c) = byaw.sin_cos();
             let (dx, dy) = (truth.partner[0] - bx, truth.partner[1] - by);
             let rel = [c * dx + s * dy, -s * dx + c * dy];
-            let (s, c) = odometry[2].sin_cos();
+            let (s, c) = believed[2].sin_cos();
             let seen = [
-                odometry[0] + c * rel[0] - s * rel[1],
-                odometry[1] + s * rel[0] + c * rel[1],
+                believed[0] + c * rel[0] - s * rel[1],
+                believed[1] + s * rel[0] + c * rel[1],
             ];
             self.position_errors.push((p[0] - seen[0]).hypot(p[1] - seen[1]));
         }
@@ -723,6 +854,7 @@ impl RunObserver {
             partner: [t.partner[0], t.partner[1]],
             tracked: seen.map_or([f64::NAN; 2], |p| [p[0], p[1]]),
             distance: partner_distance(t),
+            protective: o.protective_separation.unwrap_or(f64::NAN),
             joint_speed: norm(&t.dq),
             ee_force: norm3(&o.ee_wrench),
             ee_force_xyz: [o.ee_wrench[0], o.ee_wrench[1], o.ee_wrench[2]],
@@ -767,6 +899,7 @@ impl RunObserver {
         put(o.target_world.map_or(f64::NAN, |p| p[0]));
         put(o.target_world.map_or(f64::NAN, |p| p[1]));
         o.base_reference.unwrap_or([f64::NAN; 3]).iter().for_each(|v| put(*v));
+        o.localized.unwrap_or([f64::NAN; 3]).iter().for_each(|v| put(*v));
         debug_assert_eq!(k, RECORD_COLUMNS.len());
         self.report.records += 1;
         row
@@ -800,6 +933,13 @@ impl RunObserver {
         r.hits = hits;
         r.neck_error_m = median_and_p95(&mut self.neck_errors);
         r.position_error_m = median_and_p95(&mut self.position_errors);
+        let [op, oh, lp, lh] = &mut self.pose_errors;
+        r.odometry_error_m = median_and_p95(op);
+        r.odometry_heading_error_deg = median_and_p95(oh);
+        r.localization_error_m = median_and_p95(lp);
+        r.localization_heading_error_deg = median_and_p95(lh);
+        // Sorted by now: the last is the largest.
+        r.localization_max_error_m = lp.last().copied().unwrap_or(f64::NAN);
         self.report
     }
 }

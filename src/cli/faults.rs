@@ -149,9 +149,10 @@ fn stale_limit_s(node: &str) -> Result<f64> {
         n if n == graph::ARM.name => graph::BASE_TORQUE.stale_ns().max(link::ARM_TORQUE.stale_ns()),
         n if n == graph::BASE.name => link::BASE_TWIST.stale_ns(),
         n if n == graph::VISION.name => graph::HUMAN.stale_ns(),
+        n if n == graph::LOCALIZATION.name => graph::LOCALIZED.stale_ns(),
         n if n == graph::PLANNER.name => graph::PLANNER_STATUS.stale_ns(),
         n if n == graph::FOLLOWME.name => graph::FOLLOWME_STATE.stale_ns(),
-        n => bail!("`{n}`: faults go to the robot's nodes (arm, base, followme, planner, vision)"),
+        n => bail!("`{n}`: faults go to the robot's nodes (arm, base, followme, localization, planner, vision)"),
     };
     Ok(ns as f64 * 1e-9)
 }

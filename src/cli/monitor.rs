@@ -195,6 +195,7 @@ impl Monitor {
             probe(&ctx, &graph::ARM_STATUS)?,
             probe(&ctx, &graph::BASE_TORQUE)?,
             probe(&ctx, &graph::ODOMETRY)?,
+            probe(&ctx, &graph::LOCALIZED)?,
             probe(&ctx, &graph::SCAN)?,
             probe(&ctx, &graph::BASE_COMMAND)?,
             probe(&ctx, &graph::HUMAN)?,

@@ -4,9 +4,7 @@
 
 use anyhow::{bail, Context as _, Result};
 use moca::config::MocaConfig;
-use moca::nodes::planner::scenario_boxes;
-use moca_tasks::localization::grid::{MapYaml, OccupancyGrid};
-use moca_tasks::planning::costmap::Box2;
+use moca::nodes::map::scenario_boxes;
 use moca_tasks::planning::planner::{PlanResult, Planner};
 use moca_tasks::planning::task::known_map;
 use serde_json::json;
@@ -52,18 +50,6 @@ fn pose(flag: &str, text: &str) -> Result<[f64; 3]> {
     }
 }
 
-/// The occupied cells of the `map_server` map whose YAML is at `yaml`, as boxes (each row's
-/// runs of cells).
-pub fn map_server_boxes(yaml: &std::path::Path) -> Result<Vec<Box2>> {
-    let text = std::fs::read_to_string(yaml).with_context(|| format!("cannot read the map {}", yaml.display()))?;
-    let params = MapYaml::parse(&text).with_context(|| format!("the map {}", yaml.display()))?;
-    let image = yaml.parent().unwrap_or(std::path::Path::new(".")).join(&params.image);
-    let pgm = std::fs::read(&image).with_context(|| format!("cannot read the map's image {}", image.display()))?;
-    let grid = OccupancyGrid::from_map_server(&params, &pgm)
-        .with_context(|| format!("the map's image {}", image.display()))?;
-    Ok(grid.runs())
-}
-
 /// Runs `moca plan`.
 pub fn run(args: PlanArgs) -> Result<()> {
     let scenario = super::sim::load_scenario(args.scenario.as_deref())?;
@@ -76,7 +62,7 @@ pub fn run(args: PlanArgs) -> Result<()> {
     let p = &config.planning;
     let points = [[start[0], start[1]], [goal[0], goal[1]]];
     let boxes = match &args.map {
-        Some(yaml) => map_server_boxes(yaml)?,
+        Some(yaml) => moca::nodes::map::KnownMap::load(yaml)?.boxes,
         None => scenario_boxes(&scenario),
     };
     let map = known_map(p.costmap, &boxes, &points, p.map_margin)?;

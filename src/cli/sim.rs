@@ -22,6 +22,11 @@ pub struct RunArgs {
     /// The world (default: config/scenarios/follow_me.toml).
     #[arg(long)]
     pub scenario: Option<PathBuf>,
+    /// The map the robot knows: a ROS map_server map (its YAML; the image beside it) whose
+    /// occupied cells are the obstacles the planner and the localization know (default: the
+    /// scenario's obstacles). The world stays the scenario's.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
     /// The robot's config (default: config/moca.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -56,6 +61,10 @@ impl RunArgs {
         } else {
             config.devices.validate()?;
         }
+        if let Some(map) = &self.map {
+            // A map that does not read fails here, before any node starts on it.
+            moca::nodes::map::KnownMap::load(map)?;
+        }
         let duration_s = self.duration.unwrap_or(scenario.duration);
         if !(duration_s.is_finite() && duration_s > 0.0 && duration_s <= 86_400.0) {
             bail!("--duration {duration_s}: must be a positive number of seconds, at most a day (86400)");
@@ -63,6 +72,7 @@ impl RunArgs {
         Ok(Run {
             seed: self.seed.unwrap_or(scenario.seed),
             scenario,
+            map: self.map.clone(),
             config,
             duration_s,
         })
@@ -72,6 +82,7 @@ impl RunArgs {
     pub fn node_args(&self, run: &Run) -> Vec<String> {
         processes::node_args(
             self.scenario.as_deref(),
+            self.map.as_deref(),
             self.config.as_deref(),
             self.devices.as_deref(),
             self.arm_replay.as_deref(),
@@ -232,7 +243,9 @@ pub fn run(args: SimArgs) -> Result<()> {
     }
     let arm = moca_model::Model::from_urdf_str(moca_model::config::PANDA_URDF)?;
     let base = moca_model::config::MobileBaseConfig::parse(moca_model::config::DEFAULT_MOBILE_BASE)?;
-    let costmap = moca::nodes::planner::scenario_map(&config, &scenario).ok();
+    let costmap = moca::nodes::map::KnownMap::of_run(&scenario, args.run.map.as_deref())
+        .ok()
+        .and_then(|m| m.costmap(&config, &scenario).ok());
     let se3 = moca_model::spatial::Se3::from_xyz_rpy;
     let laser = config.laser.mount;
     let ctx = moca_report::mcap::SceneContext {

@@ -62,6 +62,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
     let clock = VirtualClock::new(0);
     let mut nodes: Vec<Scheduled> = graph::NODES
         .iter()
+        .filter(|spec| super::runs(spec, run))
         .map(|spec| {
             Ok(Scheduled {
                 spec,
@@ -120,7 +121,7 @@ pub fn run(opts: &LockstepOptions, mut out: Option<&mut dyn Write>) -> Result<Ru
             let s = recorder.sample(truth);
             counters = s.counters;
             if let Some(e) = s.new_estimate {
-                observer.estimate(&e, &truth, &s.observation.odometry);
+                observer.estimate(&e, &truth, &s.observation.believed());
             }
             observer.observe(&s.observation, dt);
             recorder.scene(&s.observation, &mut observer);

@@ -22,25 +22,40 @@ use crate::nodes::arm::{ArmEdge, ArmNode};
 use crate::nodes::base::{BaseEdge, BaseNode};
 use crate::nodes::devices::{Devices, ExecutorClock};
 use crate::nodes::followme::{FollowMeEdge, FollowMeNode};
-use crate::nodes::planner::{scenario_map, PlannerEdge, PlannerNode};
+use crate::nodes::localization::{LocalizationEdge, LocalizationNode};
+use crate::nodes::map::KnownMap;
+use crate::nodes::planner::{PlannerEdge, PlannerNode};
 use crate::nodes::vision::{VisionEdge, VisionNode};
 use crate::nodes::world::{WorldEdge, WorldNode};
 use crate::nodes::{Cycle, Running};
 use anyhow::{Context as _, Result};
 use moca_hal::sim::world::Scenario;
-use moca_runtime::port::Bus;
+use moca_runtime::port::{Bus, LatestRead};
+use std::path::PathBuf;
 
-/// What a run is: the world, the robot's config, the seed, how long.
+/// What a run is: the world, the robot's config and map, the seed, how long.
 #[derive(Debug, Clone)]
 pub struct Run {
     /// The world.
     pub scenario: Scenario,
+    /// The map the robot knows, a `map_server` YAML (none: the scenario's obstacles).
+    pub map: Option<PathBuf>,
     /// The robot's config.
     pub config: MocaConfig,
     /// Seed of the world's randomness.
     pub seed: u64,
     /// Simulated seconds.
     pub duration_s: f64,
+}
+
+/// Whether node `spec` runs in `run`: the world when a device is simulated, the localization
+/// when the config turns it on, every other node always.
+pub fn runs(spec: &NodeSpec, run: &Run) -> bool {
+    match spec.name {
+        n if n == graph::WORLD.name => run.config.devices.any_sim(),
+        n if n == graph::LOCALIZATION.name => run.config.localization.enabled,
+        _ => true,
+    }
 }
 
 /// Opens node `spec` of `run` on `bus`, with its devices on the config's backends; `now_ns` is
@@ -75,10 +90,26 @@ fn open<B: Bus + 'static>(
         )),
         n if n == graph::ARM.name => Box::new(Running::new(ArmNode::new(cfg)?, ArmEdge::open(&devices)?)),
         n if n == graph::BASE.name => Box::new(Running::new(BaseNode::new(cfg)?, BaseEdge::open(&devices)?)),
-        n if n == graph::VISION.name => {
-            let known = crate::nodes::planner::scenario_boxes(&run.scenario);
+        n if n == graph::LOCALIZATION.name => {
+            let map = KnownMap::of_run(&run.scenario, run.map.as_deref())?;
+            let field = map.field(&map.costmap(cfg, &run.scenario)?, cfg.localization.max_distance)?;
+            // The start is known, as AMCL's initial pose is given; a localization started again
+            // resumes from the correction it last published.
+            let start = run.scenario.base.initial_pose;
+            let resume = bus
+                .reader(&graph::LOCALIZED)?
+                .read(now_ns)
+                .sample()
+                .map(|s| s.msg.correction);
             Box::new(Running::new(
-                VisionNode::new(cfg, &known)?,
+                LocalizationNode::new(cfg, field, start, resume, run.seed)?,
+                LocalizationEdge::open(bus)?,
+            ))
+        }
+        n if n == graph::VISION.name => {
+            let map = KnownMap::of_run(&run.scenario, run.map.as_deref())?;
+            Box::new(Running::new(
+                VisionNode::new(cfg, &map.boxes)?,
                 VisionEdge::open(&devices, now_ns)?,
             ))
         }
@@ -86,10 +117,13 @@ fn open<B: Bus + 'static>(
             FollowMeNode::new(cfg, run.scenario.carriage)?,
             FollowMeEdge::open(&devices)?,
         )),
-        n if n == graph::PLANNER.name => Box::new(Running::new(
-            PlannerNode::new(cfg, scenario_map(cfg, &run.scenario)?),
-            PlannerEdge::open(bus)?,
-        )),
+        n if n == graph::PLANNER.name => {
+            let map = KnownMap::of_run(&run.scenario, run.map.as_deref())?;
+            Box::new(Running::new(
+                PlannerNode::new(cfg, map.costmap(cfg, &run.scenario)?),
+                PlannerEdge::open(bus, cfg)?,
+            ))
+        }
         n => anyhow::bail!("no node `{n}` in the graph"),
     };
     Ok(node)

@@ -142,7 +142,12 @@ fn node_process(node: &str) -> Option<i32> {
 
 /// The soft processes: their readers take a gap in their outputs as staleness, so the
 /// supervisor may start them again.
-const SOFT: [&str; 3] = [graph::VISION.name, graph::FOLLOWME.name, graph::PLANNER.name];
+const SOFT: [&str; 4] = [
+    graph::LOCALIZATION.name,
+    graph::VISION.name,
+    graph::FOLLOWME.name,
+    graph::PLANNER.name,
+];
 
 /// Restarts of a soft process before the run gives up on it.
 const MAX_RESTARTS: u32 = 3;
@@ -196,46 +201,42 @@ fn specs(o: &Options) -> Vec<ProcessSpec> {
         .devices
         .simulated_ros2()
         .then(|| device_server(o, ROS2_PROCESS, ["ros2", "base-sim"]));
-    let nodes = graph::NODES
-        .iter()
-        .rev()
-        .filter(|n| n.name != graph::WORLD.name || cfg.devices.any_sim())
-        .map(|n| {
-            let mut args: Vec<String> = vec!["process".into(), n.name.into()];
-            args.extend(o.node_args.iter().cloned());
-            if let (true, Some(p)) = (o.realtime, cfg.realtime.of(n.name)) {
-                args.extend([
-                    "--priority".into(),
-                    p.priority.to_string(),
-                    "--cpu".into(),
-                    p.cpu.to_string(),
-                ]);
-            }
-            let restart = if SOFT.contains(&n.name) {
-                o.restart
+    let nodes = graph::NODES.iter().rev().filter(|n| super::runs(n, o.run)).map(|n| {
+        let mut args: Vec<String> = vec!["process".into(), n.name.into()];
+        args.extend(o.node_args.iter().cloned());
+        if let (true, Some(p)) = (o.realtime, cfg.realtime.of(n.name)) {
+            args.extend([
+                "--priority".into(),
+                p.priority.to_string(),
+                "--cpu".into(),
+                p.cpu.to_string(),
+            ]);
+        }
+        let restart = if SOFT.contains(&n.name) {
+            o.restart
+        } else {
+            RestartPolicy::Never
+        };
+        ProcessSpec {
+            name: n.name.into(),
+            args,
+            restart,
+            max_restarts: if restart == RestartPolicy::Never {
+                0
             } else {
-                RestartPolicy::Never
-            };
-            ProcessSpec {
-                name: n.name.into(),
-                args,
-                restart,
-                max_restarts: if restart == RestartPolicy::Never {
-                    0
-                } else {
-                    MAX_RESTARTS
-                },
-                restart_delay_ms: RESTART_DELAY_MS,
-                // The world ends the run; any node that fails for good ends it too.
-                stops_all: n.name == graph::WORLD.name,
-                stops_all_on_failure: true,
-                stop_delay_ms: if n.name == graph::WORLD.name {
-                    WORLD_RUNS_ON_MS
-                } else {
-                    0
-                },
-            }
-        });
+                MAX_RESTARTS
+            },
+            restart_delay_ms: RESTART_DELAY_MS,
+            // The world ends the run; any node that fails for good ends it too.
+            stops_all: n.name == graph::WORLD.name,
+            stops_all_on_failure: true,
+            stop_delay_ms: if n.name == graph::WORLD.name {
+                WORLD_RUNS_ON_MS
+            } else {
+                0
+            },
+        }
+    });
     fci.into_iter().chain(ros2).chain(nodes).collect()
 }
 
@@ -405,7 +406,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
             let s = rec.sample(t);
             counters = s.counters;
             if let Some(e) = s.new_estimate {
-                observer.estimate(&e, &t, &s.observation.odometry);
+                observer.estimate(&e, &t, &s.observation.believed());
             }
             let obs = s.observation;
             observer.observe(&obs, dt);
@@ -489,6 +490,7 @@ pub fn run(o: &Options, bytes: &mut Vec<u8>) -> Result<(RunReport, Ended)> {
 /// The arguments that give a node's process the same run as `moca sim`'s.
 pub fn node_args(
     scenario: Option<&Path>,
+    map: Option<&Path>,
     config: Option<&Path>,
     devices: Option<&str>,
     arm_replay: Option<&Path>,
@@ -503,6 +505,7 @@ pub fn node_args(
     ];
     for (flag, value) in [
         ("--scenario", scenario.map(|p| p.display().to_string())),
+        ("--map", map.map(|p| p.display().to_string())),
         ("--config", config.map(|p| p.display().to_string())),
         ("--devices", devices.map(str::to_owned)),
         ("--arm-replay", arm_replay.map(|p| p.display().to_string())),

@@ -11,12 +11,13 @@ use moca_hal::sim::link;
 use moca_hal::sim::world::Scenario;
 use moca_msgs::{
     followme_event, ArmStatus, BaseCommand, BaseVirtualTorque, FollowMeEvent, FollowMeMsg, Hit, HumanPose, LaserScan,
-    Odometry, PlannerStatus, SimHand, SimTruth,
+    LocalizedPose, Odometry, PlannerStatus, SimHand, SimTruth,
 };
 use moca_report::record::{FollowMeView, HitReport, Observation, RunCounters, RunObserver};
 use moca_runtime::port::{Bus, Input, LatestRead, QueueReceive};
 use moca_runtime::topic::TopicError;
 use moca_tasks::followme::FollowMode;
+use moca_tasks::localization::compose;
 use moca_tasks::vision::HumanEstimate;
 
 /// What one sample shows.
@@ -42,6 +43,7 @@ fn last<T: Copy + Default>(input: &Input<T>) -> T {
 pub struct Recorder<B: Bus> {
     truth: B::Reader<SimTruth>,
     odometry: B::Reader<Odometry>,
+    localized: B::Reader<LocalizedPose>,
     followme: B::Reader<FollowMeMsg>,
     events: B::Receiver<FollowMeEvent>,
     human: B::Reader<HumanPose>,
@@ -65,6 +67,7 @@ impl<B: Bus> Recorder<B> {
         Ok(Self {
             truth: bus.reader(&link::TRUTH)?,
             odometry: bus.reader(&graph::ODOMETRY)?,
+            localized: bus.reader(&graph::LOCALIZED)?,
             followme: bus.reader(&graph::FOLLOWME_STATE)?,
             events: bus.receiver(&graph::FOLLOWME_EVENTS)?,
             human: bus.reader(&graph::HUMAN)?,
@@ -123,9 +126,13 @@ impl<B: Bus> Recorder<B> {
         let arm = arm_input.fresh().map(|s| s.msg).unwrap_or_default();
         let planner = planner_input.fresh().map(|s| s.msg).unwrap_or_default();
         let estimate = human.fresh().and_then(|s| wire::estimate_of(&s.msg));
+        let odometry = self.odometry.read(now).fresh().map(|s| s.msg.pose);
+        let correction = self.localized.read(now).fresh().map(|s| s.msg.correction);
         let observation = Observation {
             truth,
-            odometry: self.odometry.read(now).fresh().map_or([0.0; 3], |s| s.msg.pose),
+            odometry: odometry.unwrap_or_default(),
+            localized: odometry.zip(correction).map(|(o, c)| compose(c, o)),
+            protective_separation: fm.map(|m| m.protective_separation).filter(|s| s.is_finite()),
             mode: fm_mode.unwrap_or(FollowMode::Haptic),
             followme: fm_mode.zip(fm).map(|(mode, m)| FollowMeView {
                 mode,

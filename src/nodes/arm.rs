@@ -12,6 +12,7 @@
 //! in visual guidance (its trajectory and base reference are no longer kept): the hand is held
 //! where it is on the base, and the base gets no whole-body torque.
 
+use super::localization::MapOdometry;
 use super::{devices::Devices, wire, Edge, Node, Read};
 use crate::config::MocaConfig;
 use crate::graph;
@@ -36,7 +37,7 @@ use moca_tasks::planning::trajectory::Trajectory;
 pub struct ArmIn {
     /// The arm's new state.
     pub state: ArmState,
-    /// The base's latest odometry, if any ...
+    /// The base's latest odometry, if any, its pose on the map ...
     pub odometry: Option<Odometry>,
     /// ... and whether it is stale.
     pub odometry_stale: bool,
@@ -269,7 +270,7 @@ impl Node for ArmNode {
 pub struct ArmEdge<B: Bus> {
     arm: Box<dyn Arm>,
     gripper: Box<dyn Gripper>,
-    odometry: B::Reader<Odometry>,
+    odometry: MapOdometry<B>,
     followme: B::Reader<FollowMeMsg>,
     planner: B::Reader<PlannerStatus>,
     trajectory: B::Receiver<TrajectoryMsg>,
@@ -303,7 +304,7 @@ impl<B: Bus + 'static> ArmEdge<B> {
         Ok(Self {
             arm: devices.arm()?,
             gripper: devices.gripper()?,
-            odometry: bus.reader(&graph::ODOMETRY)?,
+            odometry: MapOdometry::open(bus, devices.config)?,
             followme: bus.reader(&graph::FOLLOWME_STATE)?,
             planner: bus.reader(&graph::PLANNER_STATUS)?,
             trajectory: bus.receiver(&graph::TRAJECTORY)?,
@@ -359,9 +360,9 @@ impl<B: Bus> Edge for ArmEdge<B> {
         let mut published = state;
         self.state_out.publish(now_ns, &mut published);
         input.state = state;
-        let odometry = self.odometry.read(now_ns);
-        input.odometry = odometry.sample().map(|s| s.msg);
-        input.odometry_stale = odometry.fresh().is_none();
+        let (odometry, fresh) = self.odometry.read(now_ns);
+        input.odometry = odometry;
+        input.odometry_stale = !fresh;
         input.followme = self.followme.read(now_ns).fresh().map(|s| s.msg);
         input.planner = self.planner.read(now_ns).fresh().map(|s| s.msg);
         let errors = &mut self.counts.receive_errors;

@@ -5,8 +5,10 @@
 //! its limits, as no fresh odometry does (the monitor cannot tell where the base is) and no
 //! fresh obstacle window does (it cannot tell what is around it), and no fresh output of the
 //! follow-me machine does (nothing says which law may move it); a brake from the machine brings
-//! it to rest at its deceleration limit first.
+//! it to rest at its deceleration limit first. The machine's approach limit (ISO/TS 15066's
+//! speed and separation monitoring) caps its speed toward the partner.
 
+use super::localization::Correction;
 use super::{devices::Devices, wire, Edge, Node, Read};
 use crate::config::MocaConfig;
 use crate::graph;
@@ -18,7 +20,7 @@ use moca_msgs::{
 };
 use moca_runtime::port::{Bus, LatestRead, LatestWrite, QueueReceive};
 use moca_tasks::control::admittance::BaseLimits;
-use moca_tasks::control::base::{past_limits, BaseController, BaseTorque};
+use moca_tasks::control::base::{past_limits, ApproachLimit, BaseController, BaseTorque};
 use moca_tasks::planning::obstacles::ObstacleWindow;
 
 /// What the base node reads each cycle.
@@ -26,7 +28,7 @@ use moca_tasks::planning::obstacles::ObstacleWindow;
 pub struct BaseIn {
     /// The arm's torque on the base, when fresh.
     pub torque: Option<BaseVirtualTorque>,
-    /// The base's pose (odometry), when fresh.
+    /// The base's pose on the map (the odometry's, corrected by the localization), when fresh.
     pub pose: Option<[f64; 3]>,
     /// The base's measured velocity in its frame (odometry), when fresh.
     pub velocity: Option<[f64; 3]>,
@@ -40,6 +42,8 @@ pub struct BaseIn {
     pub brake: bool,
     /// No fresh output of the follow-me machine: nothing says which law may move the base.
     pub followme_stale: bool,
+    /// The machine's limit on the base's speed toward the partner (ISO/TS 15066), if any.
+    pub approach: Option<ApproachLimit>,
 }
 
 /// What the base node decides each cycle.
@@ -85,6 +89,7 @@ impl Node for BaseNode {
         if input.brake {
             self.controller.brake();
         }
+        self.controller.set_approach_limit(input.approach);
         // Without the machine the base follows no law: it comes to rest within its limits.
         let torque = input.torque.filter(|_| !input.followme_stale).map(|t| BaseTorque {
             tau: t.tau,
@@ -102,6 +107,9 @@ impl Node for BaseNode {
                 if c.kept < 1.0 {
                     self.slowed += 1;
                     status |= base_status::SLOWED;
+                }
+                if c.separation_limited {
+                    status |= base_status::SEPARATION;
                 }
                 c
             }
@@ -145,6 +153,7 @@ pub struct BaseEdge<B: Bus> {
     odometry_out: B::Writer<Odometry>,
     scan_out: B::Writer<LaserScan>,
     command_out: B::Writer<BaseCommand>,
+    correction: Correction<B>,
     odometry_seq: u64,
     scan: Box<LaserScan>,
     /// Device errors since start.
@@ -165,6 +174,7 @@ impl<B: Bus + 'static> BaseEdge<B> {
             odometry_out: bus.writer(&graph::ODOMETRY)?,
             scan_out: bus.writer(&graph::SCAN)?,
             command_out: bus.writer(&graph::BASE_COMMAND)?,
+            correction: Correction::open(bus, devices.config)?,
             odometry_seq: 0,
             scan: Box::default(),
             device_errors: 0,
@@ -189,7 +199,8 @@ impl<B: Bus> Edge for BaseEdge<B> {
                 }
                 let fresh = now_ns.saturating_sub(stamp) <= graph::ODOMETRY.stale_ns();
                 input.velocity = fresh.then_some(o.twist);
-                fresh.then_some(o.pose)
+                // Not knowing where on the map the base is, the monitor stops it.
+                fresh.then(|| self.correction.place(now_ns, o.pose)).flatten()
             }
             Ok(None) => None,
             Err(_) => {
@@ -213,7 +224,14 @@ impl<B: Bus> Edge for BaseEdge<B> {
                 *input.obstacles = s.msg;
             }
         }
-        input.followme_stale = self.followme.read(now_ns).fresh().is_none();
+        let followme = self.followme.read(now_ns).fresh().map(|s| s.msg);
+        input.followme_stale = followme.is_none();
+        input.approach = followme
+            .filter(|m| m.approach_limit != f64::INFINITY)
+            .map(|m| ApproachLimit {
+                toward: m.approach_toward,
+                speed: m.approach_limit,
+            });
         input.brake = false;
         while let Ok(Some(e)) = self.events.receive() {
             input.brake |= e.kind == followme_event::BRAKE;

@@ -6,6 +6,7 @@
 //! stale estimate is a lost partner (the vision stopped, or its camera did); a stale planner
 //! status ends visual guidance (see the machine).
 
+use super::localization::MapOdometry;
 use super::{devices::Devices, wire, Edge, Node, Read};
 use crate::config::MocaConfig;
 use crate::graph;
@@ -27,8 +28,10 @@ pub struct FollowMeIn {
     pub arm: Option<ArmStatus>,
     /// The arm's state (its joint speeds), when fresh.
     pub arm_state: Option<ArmState>,
-    /// The base's odometry, when fresh.
+    /// The base's odometry, its pose on the map, when fresh.
     pub odometry: Option<Odometry>,
+    /// The localization's uncertainty of the base's position (m), when it runs.
+    pub base_position_sigma: Option<f64>,
     /// The vision's estimate, when a new one arrived.
     pub estimate: Option<HumanEstimate>,
     /// The vision's estimate is stale: the partner is lost.
@@ -84,7 +87,7 @@ impl FollowMeNode {
     pub fn new(config: &MocaConfig, carriage: [f64; 3]) -> Result<Self> {
         config.followme.validate()?;
         Ok(Self {
-            task: FollowMeTask::new(config.followme, carriage),
+            task: FollowMeTask::new(config.followme, carriage, config.base.monitor.footprint),
             estimate: None,
             started: false,
         })
@@ -127,6 +130,11 @@ impl Node for FollowMeNode {
             ee_force: (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(),
             base_pose: odometry.pose,
             base_speed: [t[0].hypot(t[1]), t[2]],
+            base_velocity: {
+                let (s, c) = odometry.pose[2].sin_cos();
+                [c * t[0] - s * t[1], s * t[0] + c * t[1]]
+            },
+            base_position_sigma: input.base_position_sigma,
             button: input.button,
             hand_closed: gripper.is_some_and(GripState::closed),
             hand_open: gripper == Some(GripState::Open),
@@ -152,6 +160,7 @@ impl Node for FollowMeNode {
             out.event(followme_event::REFACED, g);
         }
         let m = self.task.output();
+        let separation = self.task.separation();
         out.state = Some(FollowMeMsg {
             mode: m.mode.code(),
             has_goal: u32::from(goal.is_some()),
@@ -162,6 +171,10 @@ impl Node for FollowMeNode {
             visual_hold: wire::pose7_of(&self.task.visual_hold()),
             release: u32::from(step.release_near.is_some()),
             release_near: step.release_near.unwrap_or([0.0; 2]),
+            separation: separation.separation,
+            protective_separation: separation.protective,
+            approach_limit: separation.approach_limit,
+            approach_toward: separation.partner,
             ..FollowMeMsg::default()
         });
     }
@@ -172,7 +185,7 @@ pub struct FollowMeEdge<B: Bus> {
     button: Box<dyn Button>,
     arm_status: B::Reader<ArmStatus>,
     arm_state: B::Reader<ArmState>,
-    odometry: B::Reader<Odometry>,
+    odometry: MapOdometry<B>,
     human: B::Reader<HumanPose>,
     planner: B::Reader<PlannerStatus>,
     state_out: B::Writer<FollowMeMsg>,
@@ -192,7 +205,7 @@ impl<B: Bus + 'static> FollowMeEdge<B> {
             button: devices.button()?,
             arm_status: bus.reader(&graph::ARM_STATUS)?,
             arm_state: bus.reader(&graph::ARM_STATE)?,
-            odometry: bus.reader(&graph::ODOMETRY)?,
+            odometry: MapOdometry::open(bus, devices.config)?,
             human: bus.reader(&graph::HUMAN)?,
             planner: bus.reader(&graph::PLANNER_STATUS)?,
             state_out: bus.writer(&graph::FOLLOWME_STATE)?,
@@ -212,7 +225,8 @@ impl<B: Bus> Edge for FollowMeEdge<B> {
     fn read(&mut self, now_ns: u64, input: &mut FollowMeIn) -> Read {
         input.arm = self.arm_status.read(now_ns).fresh().map(|s| s.msg);
         input.arm_state = self.arm_state.read(now_ns).fresh().map(|s| s.msg);
-        input.odometry = self.odometry.read(now_ns).fresh().map(|s| s.msg);
+        input.odometry = self.odometry.fresh(now_ns);
+        input.base_position_sigma = self.odometry.position_sigma();
         input.planner_up = self.planner.read(now_ns).fresh().is_some();
         let human = self.human.read_ref(now_ns);
         input.estimate_stale = matches!(human, Input::Stale(_));

@@ -13,6 +13,8 @@ pub mod arm;
 pub mod base;
 pub mod devices;
 pub mod followme;
+pub mod localization;
+pub mod map;
 pub mod planner;
 pub mod vision;
 pub mod wire;

@@ -5,21 +5,21 @@
 //! base for the base node's collision monitor. A visual phase begun drops the last phase's
 //! trajectory.
 
+use super::localization::MapOdometry;
 use super::{wire, Edge, Node, Read};
 use crate::config::MocaConfig;
 use crate::graph;
 use anyhow::Result;
-use moca_hal::sim::world::{PartnerStep, Scenario};
 use moca_msgs::{
     followme_event, ArmStatus, FollowMeEvent, FollowMeMsg, HumanPose, LaserScan, ObstacleWindowMsg, Odometry,
     PlannerStatus, Trajectory as TrajectoryMsg, OBSTACLE_WINDOW_CELLS,
 };
 use moca_runtime::port::{Bus, Input, LatestRead, LatestWrite, QueueReceive, QueueSend};
 use moca_tasks::followme::FollowMode;
-use moca_tasks::planning::costmap::{Box2, Costmap};
+use moca_tasks::planning::costmap::Costmap;
 use moca_tasks::planning::obstacles::ObstacleWindow;
 use moca_tasks::planning::replan::ReplanStatus;
-use moca_tasks::planning::task::{known_map, MapTooLarge, PlannerTask};
+use moca_tasks::planning::task::PlannerTask;
 use moca_tasks::vision::tracker::PartnerState;
 
 /// What the planner node reads each step.
@@ -29,7 +29,7 @@ pub struct PlannerIn {
     pub followme: Option<FollowMeMsg>,
     /// The arm's status (the end effector's pose), when fresh.
     pub arm: Option<ArmStatus>,
-    /// The base's odometry, when fresh.
+    /// The base's odometry, its pose on the map, when fresh.
     pub odometry: Option<Odometry>,
     /// The partner's position (x, y) in the vision's estimate, when it is fresh and has one.
     pub partner: Option<[f64; 2]>,
@@ -68,32 +68,6 @@ pub struct PlannerNode {
     unmapped_scan_ns: Option<u64>,
     steps: u64,
     plan_failures: u32,
-}
-
-/// A scenario's obstacles as the costmap's boxes.
-pub fn scenario_boxes(scenario: &Scenario) -> Vec<Box2> {
-    scenario
-        .obstacle
-        .iter()
-        .map(|o| Box2 {
-            center: o.center,
-            size: o.size,
-            yaw: o.yaw,
-        })
-        .collect()
-}
-
-/// The known map of a scenario: its obstacles, covering them, the robot's start, the partner's
-/// start and every place they walk to, with the config's margin.
-pub fn scenario_map(config: &MocaConfig, scenario: &Scenario) -> Result<Costmap, MapTooLarge> {
-    let start = scenario.base.initial_pose;
-    let mut points = vec![[start[0], start[1]], scenario.partner.start];
-    points.extend(scenario.partner.step.iter().filter_map(|s| match s {
-        PartnerStep::Walk { to, .. } => Some(*to),
-        _ => None,
-    }));
-    let p = &config.planning;
-    known_map(p.costmap, &scenario_boxes(scenario), &points, p.map_margin)
 }
 
 impl PlannerNode {
@@ -199,7 +173,7 @@ impl Node for PlannerNode {
 pub struct PlannerEdge<B: Bus> {
     followme: B::Reader<FollowMeMsg>,
     arm_status: B::Reader<ArmStatus>,
-    odometry: B::Reader<Odometry>,
+    odometry: MapOdometry<B>,
     human: B::Reader<HumanPose>,
     scan: B::Reader<LaserScan>,
     events: B::Receiver<FollowMeEvent>,
@@ -213,12 +187,12 @@ pub struct PlannerEdge<B: Bus> {
 }
 
 impl<B: Bus> PlannerEdge<B> {
-    /// On `bus`.
-    pub fn open(bus: &B) -> Result<Self> {
+    /// On `bus`, with the localization when `config` runs it.
+    pub fn open(bus: &B, config: &MocaConfig) -> Result<Self> {
         Ok(Self {
             followme: bus.reader(&graph::FOLLOWME_STATE)?,
             arm_status: bus.reader(&graph::ARM_STATUS)?,
-            odometry: bus.reader(&graph::ODOMETRY)?,
+            odometry: MapOdometry::open(bus, config)?,
             human: bus.reader(&graph::HUMAN)?,
             scan: bus.reader(&graph::SCAN)?,
             events: bus.receiver(&graph::FOLLOWME_EVENTS)?,
@@ -239,7 +213,7 @@ impl<B: Bus> Edge for PlannerEdge<B> {
     fn read(&mut self, now_ns: u64, input: &mut PlannerIn) -> Read {
         input.followme = self.followme.read(now_ns).fresh().map(|s| s.msg);
         input.arm = self.arm_status.read(now_ns).fresh().map(|s| s.msg);
-        input.odometry = self.odometry.read(now_ns).fresh().map(|s| s.msg);
+        input.odometry = self.odometry.fresh(now_ns);
         input.partner = self
             .human
             .read_ref(now_ns)

@@ -7,12 +7,13 @@
 //! A frame or a scan that comes without fresh odometry cannot be placed in the world and is
 //! skipped: the estimate goes stale, and the follow-me machine takes the partner as lost.
 
+use super::localization::MapOdometry;
 use super::{devices::Devices, wire, Edge, Node, Read};
 use crate::config::MocaConfig;
 use crate::graph;
 use anyhow::Result;
 use moca_hal::devices::StereoCamera;
-use moca_msgs::{FollowMeMsg, HumanPose, LaserScan, Odometry, StereoFrame, View};
+use moca_msgs::{FollowMeMsg, HumanPose, LaserScan, StereoFrame, View};
 use moca_runtime::port::{Bus, Input, LatestRead, LatestWrite};
 use moca_tasks::planning::costmap::Box2;
 use moca_tasks::vision::{laser, VisionInput, VisionTask};
@@ -115,7 +116,7 @@ impl Node for VisionNode {
 /// The vision node's edge: the camera, and its topics.
 pub struct VisionEdge<B: Bus> {
     camera: Box<dyn StereoCamera>,
-    odometry: B::Reader<Odometry>,
+    odometry: MapOdometry<B>,
     scan: B::Reader<LaserScan>,
     followme: B::Reader<FollowMeMsg>,
     human_out: B::Writer<HumanPose>,
@@ -132,7 +133,7 @@ impl<B: Bus + 'static> VisionEdge<B> {
         human_out.publish(now_ns, &mut HumanPose::default());
         Ok(Self {
             camera: devices.camera()?,
-            odometry: bus.reader(&graph::ODOMETRY)?,
+            odometry: MapOdometry::open(bus, devices.config)?,
             scan: bus.reader(&graph::SCAN)?,
             followme: bus.reader(&graph::FOLLOWME_STATE)?,
             human_out,
@@ -152,7 +153,7 @@ impl<B: Bus> Edge for VisionEdge<B> {
             .fresh()
             .filter(|s| s.msg.release != 0)
             .map(|s| s.msg.release_near);
-        input.base_pose = self.odometry.read(now_ns).fresh().map(|s| s.msg.pose);
+        input.base_pose = self.odometry.fresh(now_ns).map(|o| o.pose);
         input.new_scan = match self.scan.read_ref(now_ns) {
             Input::Fresh(s) if s.is_new => {
                 *input.scan = *s.msg;

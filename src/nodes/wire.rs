@@ -48,6 +48,8 @@ pub fn human_pose_of(e: &HumanEstimate) -> msg::HumanPose {
         position: e.position.unwrap_or([f64::NAN; 2]),
         position_sigma: e.position_sigma,
         seen_ns: e.seen_ns,
+        people: e.people,
+        people_count: e.people_count as u32,
         ..msg::HumanPose::default()
     }
 }
@@ -79,6 +81,8 @@ pub fn estimate_of(m: &msg::HumanPose) -> Option<HumanEstimate> {
         seen_ns: m.seen_ns,
         velocity: m.velocity,
         people_seen: m.people_seen as usize,
+        people: m.people,
+        people_count: m.tracked_people()?.len(),
     })
 }
 
@@ -171,7 +175,10 @@ mod tests {
             seen_ns: 4,
             velocity: [0.1, -0.2],
             people_seen: 2,
+            people: [[0.0; 2]; 16],
+            people_count: 2,
         };
+        e.people[..2].copy_from_slice(&[[0.4, 0.6], [2.0, -1.0]]);
         e.valid[1] = true;
         e.valid[8] = true;
         let mut m = human_pose_of(&e);
@@ -180,6 +187,9 @@ mod tests {
         m.tracking = 9;
         assert_eq!(estimate_of(&m), None);
         m.tracking = 1;
+        m.people_count = 17;
+        assert_eq!(estimate_of(&m), None, "more people than a message holds");
+        m.people_count = 2;
         m.keypoints[8][0] = f64::NAN;
         assert_eq!(estimate_of(&m), None);
     }

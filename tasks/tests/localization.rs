@@ -102,9 +102,21 @@ const WAYPOINTS: [[f64; 2]; 6] = [
 /// 0.5 m sideways at that time (s). The pose error (m, rad) of every update after `from`
 /// s, and the odometry's own at the end.
 fn drive(kidnap: Option<f64>, from: f64, disks: &[([f64; 2], f64)]) -> (Vec<(f64, f64, f64)>, f64) {
+    let people: Vec<[f64; 2]> = disks.iter().map(|d| d.0).collect();
+    drive_with(LocalizationConfig::default(), kidnap, from, disks, &people)
+}
+
+/// [`drive`] with `cfg`, among `disks` of which the tracker reports `people`.
+fn drive_with(
+    cfg: LocalizationConfig,
+    kidnap: Option<f64>,
+    from: f64,
+    disks: &[([f64; 2], f64)],
+    people: &[[f64; 2]],
+) -> (Vec<(f64, f64, f64)>, f64) {
     let mut rng = Rng::new(5, 1);
     let start = [0.0, 0.0, 0.0];
-    let mut loc = Localizer::new(LocalizationConfig::default(), field(), start, 7);
+    let mut loc = Localizer::new(cfg, field(), start, 7);
     let (mut truth, mut odometry) = (start, [0.0; 3]);
     let mut ranges = vec![0.0; BEAMS];
     let dt = 0.01;
@@ -150,12 +162,7 @@ fn drive(kidnap: Option<f64>, from: f64, disks: &[([f64; 2], f64)]) -> (Vec<(f64
                     MOUNT,
                 )
             });
-            let people: Vec<[f64; 2]> = disks.iter().map(|d| d.0).collect();
-            let out = loc.step(&LocalizationInput {
-                odometry,
-                scan,
-                people: &people,
-            });
+            let out = loc.step(&LocalizationInput { odometry, scan, people });
             if out.updated && t >= from {
                 let e = relative(truth, out.pose);
                 errors.push((t, e[0].hypot(e[1]), e[2].abs()));
@@ -242,4 +249,34 @@ fn a_person_standing_by_is_left_out_of_the_match() {
         let w = compose([1.6, 0.0, 0.0], [q[0], q[1], 0.0]);
         assert!((w[0] - 3.0).hypot(w[1] - 0.9) >= 0.35, "a return at {w:?}");
     }
+}
+
+#[test]
+fn what_is_not_on_the_map_and_no_track_is_left_out_of_the_weighing() {
+    // Crates and people the tracker does not report, beside the route and close to it: their
+    // returns land far from the map's obstacles for nearly every particle and are skipped.
+    let unmapped = [
+        ([2.0, 0.7], 0.3),
+        ([4.0, -0.8], 0.25),
+        ([6.5, 0.8], 0.3),
+        ([9.0, -0.6], 0.3),
+    ];
+    let p95_of = |cfg| {
+        let (errors, _) = drive_with(cfg, None, 0.0, &unmapped, &[]);
+        p95(errors.iter().map(|e| e.1).collect())
+    };
+    let skipping = p95_of(LocalizationConfig::default());
+    let weighing_all = p95_of(LocalizationConfig {
+        beam_skip_threshold: 0.0,
+        ..LocalizationConfig::default()
+    });
+    assert!(
+        skipping < 0.05,
+        "p95 position error {skipping:.3} m among unmapped things"
+    );
+    // Weighed, the same returns pull the estimate off (measured: 1.4 m against 3.7 cm).
+    assert!(
+        weighing_all > 0.1,
+        "weighing every return: p95 {weighing_all:.3} m, as good as skipping"
+    );
 }

@@ -35,6 +35,64 @@ pub struct BaseControlOutput {
     /// The command was past a speed limit before the last check, which brought it within, or
     /// sped up faster than the acceleration limits allow.
     pub past_limits: bool,
+    /// The approach limit slowed the base's speed toward the person it keeps its separation
+    /// from.
+    pub separation_limited: bool,
+}
+
+/// A limit on the base's speed toward a point: ISO/TS 15066's speed and separation
+/// monitoring, toward the person.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ApproachLimit {
+    /// The point (world x, y; m).
+    pub toward: [f64; 2],
+    /// The fastest the base may move toward it (m/s, at least 0).
+    pub speed: f64,
+}
+
+/// `velocity` (world vx, vy, yaw rate) of a base at `pose` with its component toward
+/// `limit.toward` brought down to `limit.speed`, no faster than `deceleration` (m/s^2) over
+/// `ts` from `before`'s component (the base brakes at its limit, as the protective separation
+/// assumes); the motion across and away is kept. A NaN speed is 0; a point that is not finite
+/// brakes the whole planar motion. Whether it slowed.
+pub fn limit_approach(
+    velocity: [f64; 3],
+    before: [f64; 3],
+    pose: &[f64; 3],
+    limit: &ApproachLimit,
+    deceleration: f64,
+    ts: f64,
+) -> ([f64; 3], bool) {
+    let (dx, dy) = (limit.toward[0] - pose[0], limit.toward[1] - pose[1]);
+    let d = dx.hypot(dy);
+    if !d.is_finite() {
+        // No point to keep away from (a malformed limit): the base brakes to rest.
+        let (speed, was) = (velocity[0].hypot(velocity[1]), before[0].hypot(before[1]));
+        let allowed = (was - deceleration * ts).max(0.0);
+        if speed <= allowed {
+            return (velocity, false);
+        }
+        let k = allowed / speed;
+        return ([velocity[0] * k, velocity[1] * k, velocity[2]], true);
+    }
+    if d <= 1e-9 || limit.speed == f64::INFINITY {
+        return (velocity, false);
+    }
+    let u = [dx / d, dy / d];
+    let toward = velocity[0] * u[0] + velocity[1] * u[1];
+    let was = before[0] * u[0] + before[1] * u[1];
+    // An unknown limit is no approach at all.
+    let speed = if limit.speed.is_nan() {
+        0.0
+    } else {
+        limit.speed.max(0.0)
+    };
+    let allowed = speed.max(was - deceleration * ts);
+    if toward <= allowed {
+        return (velocity, false);
+    }
+    let cut = toward - allowed;
+    ([velocity[0] - cut * u[0], velocity[1] - cut * u[1], velocity[2]], true)
 }
 
 /// How far past a speed limit a velocity may read before it counts as past it (a share of the
@@ -88,6 +146,7 @@ pub struct BaseController {
     limits: BaseLimits,
     ts: f64,
     braking: bool,
+    approach: Option<ApproachLimit>,
 }
 
 impl BaseController {
@@ -107,6 +166,7 @@ impl BaseController {
             limits: config.limits,
             ts,
             braking: false,
+            approach: None,
         })
     }
 
@@ -131,7 +191,11 @@ impl BaseController {
             Some(t) if t.whole_body => &self.whole_body_monitor,
             _ => &self.haptic_monitor,
         };
-        let velocity = self.admittance.velocity();
+        let mut velocity = self.admittance.velocity();
+        if let Some(limit) = &self.approach {
+            (velocity, out.separation_limited) =
+                limit_approach(velocity, before, pose, limit, self.limits.linear_acceleration, self.ts);
+        }
         let limited = monitor.limit(map, *pose, velocity);
         self.admittance.set_velocity(limited.velocity);
         out.twist = world_to_body(&limited.velocity, pose[2]);
@@ -139,6 +203,11 @@ impl BaseController {
         out.past_limits = sped_up_past_limits(&self.limits, &before, &limited.velocity, self.ts)
             | within_limits(&self.limits, &mut out.twist);
         out
+    }
+
+    /// Limits the base's speed toward a person from the next cycle on (none: no limit).
+    pub fn set_approach_limit(&mut self, limit: Option<ApproachLimit>) {
+        self.approach = limit;
     }
 
     /// One cycle without a map (nothing to avoid): the command in the base frame for a base at
@@ -203,6 +272,35 @@ mod tests {
             tau: [tau, 0.0, 0.0],
             whole_body: false,
         }
+    }
+
+    #[test]
+    fn only_the_speed_toward_the_point_is_cut_and_no_faster_than_the_brakes() {
+        let limit = ApproachLimit {
+            toward: [3.0, 4.0],
+            speed: 0.2,
+        };
+        let u = [0.6, 0.8];
+        let toward = |v: [f64; 3]| v[0] * u[0] + v[1] * u[1];
+        let across = |v: [f64; 3]| -v[0] * u[1] + v[1] * u[0];
+        let v = [1.0, 0.5, 0.3];
+        // Braking from 1.0 m/s toward it at 3 m/s^2 over 1 ms.
+        let (out, slowed) = limit_approach(v, v, &[0.0; 3], &limit, 3.0, 0.001);
+        assert!(slowed);
+        assert!((toward(out) - (toward(v) - 0.003)).abs() < 1e-12, "{out:?}");
+        assert!((across(out) - across(v)).abs() < 1e-12 && out[2] == 0.3);
+        // Long braked already: at the limit.
+        let (out, _) = limit_approach(v, [0.0; 3], &[0.0; 3], &limit, 3.0, 0.001);
+        assert!((toward(out) - 0.2).abs() < 1e-12, "{out:?}");
+        // Moving away, or slower than the limit: untouched; an unknown limit stops the approach.
+        let away = [-0.5, -0.2, 0.0];
+        assert_eq!(limit_approach(away, away, &[0.0; 3], &limit, 3.0, 0.001), (away, false));
+        let nan = ApproachLimit {
+            speed: f64::NAN,
+            ..limit
+        };
+        let (out, _) = limit_approach(v, [0.0; 3], &[0.0; 3], &nan, 3.0, 0.001);
+        assert!(toward(out).abs() < 1e-12);
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! parameters of what drives the machine (the goal's facing, the search for a lost partner,
 //! the manipulation primitive's waypoints).
 
+use super::separation::{SeparationConfig, SeparationMode};
 use serde::Deserialize;
 
 /// The machine's parameters (`[followme]`); defaults are Table I.
@@ -40,7 +41,10 @@ pub struct FollowMeConfig {
     /// See `settle_radius`.
     pub settle_goal_change: f64,
     /// A partner the camera has not seen for `arrival_unseen` in visual guidance, last placed
-    /// closer than this to the end effector (m, on the floor), has been reached: the goal's
+    /// closer than this to the end effector (m, on the floor), has been reached (and haptic
+    /// guidance entered from following gives way to visual again only once they are seen
+    /// farther than this: a worker standing where the robot came to rest, at the camera's
+    /// near edge, is not walking off): the goal's
     /// tolerance, delta_safety + 0.3 m (the experiment's bound at the end), where the camera
     /// may no longer see them (it loses a standing worker's neck within about 1 m and sees no
     /// one within 0.6 m of itself). Farther off, the robot follows them on the laser's track,
@@ -59,6 +63,11 @@ pub struct FollowMeConfig {
     /// the hand (the worker who stood at it and stepped back into the camera's view) or of
     /// where they were last seen (the worker the camera lost while following them).
     pub reacquire_radius: f64,
+    /// How far from the partner the goal keeps, and whether the base slows for them: the
+    /// paper's fixed `delta_safety`, or ISO/TS 15066's protective separation distance.
+    pub separation: SeparationMode,
+    /// The protective separation distance's parameters.
+    pub iso_ts_15066: SeparationConfig,
     /// The manipulation primitive's waypoints.
     pub primitive: PrimitiveConfig,
 }
@@ -113,6 +122,8 @@ impl Default for FollowMeConfig {
             zone_lookahead: 0.3,
             arrival_unseen: 0.3,
             search_timeout: 10.0,
+            separation: SeparationMode::Fixed,
+            iso_ts_15066: SeparationConfig::default(),
             primitive: PrimitiveConfig::default(),
         }
     }
@@ -183,6 +194,10 @@ impl FollowMeConfig {
                 reason: "must exceed delta_human: the goal lies outside the interaction zone",
             });
         }
+        self.iso_ts_15066.validate().map_err(|e| FollowMeConfigError {
+            key: e.key,
+            reason: e.reason,
+        })?;
         if self.settle_steps == 0 {
             return Err(FollowMeConfigError {
                 key: "settle_steps",

@@ -192,6 +192,9 @@ pub struct FollowMe {
     goal_partner: Option<[f64; 2]>,
     button_was: bool,
     missing: u32,
+    /// Haptic guidance began where following ended (the zone entered, the partner reached):
+    /// it gives way to visual only once the partner is seen beyond `arrival_range`.
+    reached: bool,
     /// Where the partner has stood since `still_steps` steps ago.
     still_anchor: Option<[f64; 2]>,
     still_steps: u32,
@@ -199,6 +202,9 @@ pub struct FollowMe {
     last_partner: Option<[f64; 2]>,
     /// Steps in the current search.
     search_steps: u32,
+    /// The goal's distance from the partner (m): `delta_safety`, or ISO/TS 15066's
+    /// protective separation at rest.
+    goal_radius: f64,
 }
 
 fn xy_distance(a: &[f64], b: &[f64]) -> f64 {
@@ -222,10 +228,20 @@ impl FollowMe {
             goal_partner: None,
             button_was: false,
             missing: 0,
+            reached: false,
             still_anchor: None,
             still_steps: 0,
             last_partner: None,
             search_steps: 0,
+            goal_radius: cfg.delta_safety,
+        }
+    }
+
+    /// Sets the distance from the partner the next goals keep (m; at least `delta_human`,
+    /// outside the interaction zone).
+    pub fn set_goal_radius(&mut self, radius: f64) {
+        if radius.is_finite() {
+            self.goal_radius = radius.max(self.cfg.delta_human);
         }
     }
 
@@ -245,13 +261,14 @@ impl FollowMe {
     }
 
     /// The visual goal for the partner at `p`, seen from the end effector at `ee`: on the
-    /// circle of radius delta_safety around the partner, on the side of the robot.
+    /// circle of radius delta_safety (or the radius set) around the partner, on the side of
+    /// the robot.
     pub fn goal_for(&self, p: &[f64; 2], ee: &[f64; 3]) -> [f64; 3] {
         let (dx, dy) = (ee[0] - p[0], ee[1] - p[1]);
         let d = dx.hypot(dy).max(1e-9);
         [
-            p[0] + dx / d * self.cfg.delta_safety,
-            p[1] + dy / d * self.cfg.delta_safety,
+            p[0] + dx / d * self.goal_radius,
+            p[1] + dy / d * self.goal_radius,
             ee[2],
         ]
     }
@@ -287,6 +304,8 @@ impl FollowMe {
             };
             xy_distance(&p, &input.ee_position).min(xy_distance(&ahead, &input.ee_position)) <= c.delta_human
         });
+        let walked_off =
+            far && (!self.reached || partner.is_some_and(|p| xy_distance(&p, &input.ee_position) > c.arrival_range));
         self.missing = if partner.is_some() {
             0
         } else {
@@ -331,7 +350,7 @@ impl FollowMe {
                 out.hand = Some(true);
                 FollowMode::Manipulation(PrimitiveStep::Grasp)
             }
-            FollowMode::Haptic if far && up && self.still(input) => FollowMode::Visual,
+            FollowMode::Haptic if walked_off && up && self.still(input) => FollowMode::Visual,
             FollowMode::Haptic if out_of_view && up && self.still(input) => {
                 self.search_steps = 0;
                 out.new_goal = Some(input.ee_position);
@@ -395,6 +414,12 @@ impl FollowMe {
                     PrimitiveStep::Grasp | PrimitiveStep::Stopped | PrimitiveStep::Release
                 );
             }
+        }
+        // Haptic guidance where following ended: the partner is reached.
+        if self.mode == FollowMode::Haptic {
+            self.reached |= out.mode.follows_plan();
+        } else {
+            self.reached = false;
         }
         out.mode = self.mode;
         out
@@ -554,6 +579,20 @@ mod tests {
         assert_eq!(m.step(&i).mode, FollowMode::Visual, "a frame dropped");
         i.partner_unseen = 0.4;
         assert_eq!(m.step(&i).mode, FollowMode::Haptic, "arrived: no search");
+        // Glimpsed again where they stand, at the camera's near edge, outside the zone: still
+        // reached. Seen walking off past the arrival range: followed again.
+        // (The hand at (0.5, 0).)
+        i.partner = Some([1.25, 0.0]);
+        i.partner_unseen = 0.0;
+        for _ in 0..50 {
+            assert_eq!(
+                m.step(&i).mode,
+                FollowMode::Haptic,
+                "a glimpse at 0.75 m is no departure"
+            );
+        }
+        i.partner = Some([1.8, 0.0]);
+        assert_eq!(m.step(&i).mode, FollowMode::Visual);
     }
 
     #[test]

@@ -14,4 +14,4 @@ pub mod task;
 pub use config::{FollowMeConfig, FollowMeConfigError, PrimitiveConfig};
 pub use machine::{turns_to_face, FollowMe, FollowMeInput, FollowMeOutput, FollowMode, PrimitiveStep};
 pub use targets::{mode_target, ModeTargets};
-pub use task::{FollowMeTask, FollowMeTaskInput, FollowMeTaskOutput, REFACE_REPORTED};
+pub use task::{FollowMeTask, FollowMeTaskInput, FollowMeTaskOutput, Separation, REFACE_REPORTED};

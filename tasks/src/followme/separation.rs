@@ -18,6 +18,7 @@ pub enum SeparationMode {
     #[default]
     Fixed,
     /// ISO/TS 15066's protective separation distance, computed every cycle.
+    #[serde(rename = "iso_ts_15066")]
     IsoTs15066,
 }
 
@@ -40,6 +41,9 @@ pub struct SeparationConfig {
     pub deceleration: f64,
     /// The intrusion distance C (m).
     pub intrusion: f64,
+    /// The robot's position uncertainty Z_r when no localization estimates it (m): the
+    /// odometry alone drifts without bound, so this is a choice, not a measure.
+    pub odometry_uncertainty: f64,
 }
 
 impl Default for SeparationConfig {
@@ -54,6 +58,7 @@ impl Default for SeparationConfig {
             reaction_time: 0.25,
             deceleration: 3.0,
             intrusion: 0.2,
+            odometry_uncertainty: 0.1,
         }
     }
 }
@@ -89,9 +94,9 @@ impl ProtectiveSeparation {
 
 /// A separation parameter out of its range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("followme.iso_ts_15066.{key}: {reason}")]
+#[error("followme.{key}: {reason}")]
 pub struct SeparationConfigError {
-    /// The key.
+    /// The key (within `[followme]`).
     pub key: &'static str,
     /// What it must be.
     pub reason: &'static str,
@@ -110,11 +115,55 @@ impl SeparationConfig {
                 })
             }
         };
-        check("human_speed", self.human_speed, self.human_speed >= 0.0)?;
-        check("min_human_speed", self.min_human_speed, self.min_human_speed >= 0.0)?;
-        check("reaction_time", self.reaction_time, self.reaction_time >= 0.0)?;
-        check("deceleration", self.deceleration, self.deceleration > 0.0)?;
-        check("intrusion", self.intrusion, self.intrusion >= 0.0)
+        check("iso_ts_15066.human_speed", self.human_speed, self.human_speed >= 0.0)?;
+        check(
+            "iso_ts_15066.min_human_speed",
+            self.min_human_speed,
+            self.min_human_speed >= 0.0,
+        )?;
+        check(
+            "iso_ts_15066.reaction_time",
+            self.reaction_time,
+            self.reaction_time >= 0.0,
+        )?;
+        check("iso_ts_15066.deceleration", self.deceleration, self.deceleration > 0.0)?;
+        check("iso_ts_15066.intrusion", self.intrusion, self.intrusion >= 0.0)?;
+        check(
+            "iso_ts_15066.odometry_uncertainty",
+            self.odometry_uncertainty,
+            self.odometry_uncertainty >= 0.0,
+        )
+    }
+
+    /// The person's speed toward the robot: ISO's, or the tracked speed (at least the floor)
+    /// when asked for and known.
+    fn person_speed(&self, tracked: Option<f64>) -> f64 {
+        match tracked.filter(|v| self.tracked_speed && v.is_finite()) {
+            Some(v) => v.max(self.min_human_speed),
+            None => self.human_speed,
+        }
+    }
+
+    /// The fastest the robot may approach a person `separation` away (m/s) with `S_p` still
+    /// within it: the root of `S_p(v) = separation` (with the person's speed as
+    /// [`Self::protective`] takes it), 0 when even a robot at rest is too close or the
+    /// separation is unknown.
+    pub fn approach_limit(
+        &self,
+        tracked: Option<f64>,
+        separation: f64,
+        human_uncertainty: f64,
+        robot_uncertainty: f64,
+    ) -> f64 {
+        let at_rest = self.protective(tracked, 0.0, human_uncertainty, robot_uncertainty);
+        let v_h = self.person_speed(tracked);
+        let slack = separation - at_rest.total();
+        if slack.is_nan() || slack <= 0.0 {
+            return 0.0;
+        }
+        // v^2 / 2a + v (v_h / a + T_r) = slack.
+        let (a, b) = (0.5 / self.deceleration, v_h / self.deceleration + self.reaction_time);
+        (2.0 * slack) / (b + (b * b + 4.0 * a * slack).sqrt())
     }
 
     /// The protective separation for a person approaching at `tracked` (their tracked speed
@@ -129,10 +178,7 @@ impl SeparationConfig {
         human_uncertainty: f64,
         robot_uncertainty: f64,
     ) -> ProtectiveSeparation {
-        let v_h = match tracked.filter(|v| self.tracked_speed && v.is_finite()) {
-            Some(v) => v.max(self.min_human_speed),
-            None => self.human_speed,
-        };
+        let v_h = self.person_speed(tracked);
         let v_r = if robot_speed.is_nan() {
             f64::INFINITY
         } else {
@@ -179,6 +225,35 @@ mod tests {
                 t += dt;
             }
             assert!(gap.abs() < 1e-3, "v_h {v_h}, v_r {v_r}: {gap} m left");
+        }
+    }
+
+    #[test]
+    fn at_the_approach_limit_the_protective_separation_is_the_separation() {
+        for cfg in [
+            SeparationConfig::default(),
+            SeparationConfig {
+                tracked_speed: true,
+                ..SeparationConfig::default()
+            },
+            SeparationConfig {
+                reaction_time: 0.0,
+                ..SeparationConfig::default()
+            },
+        ] {
+            for (tracked, d) in [(None, 1.2), (Some(0.8), 2.5), (Some(0.1), 0.9), (None, 4.0)] {
+                let v = cfg.approach_limit(tracked, d, 0.08, 0.03);
+                let s = cfg.protective(tracked, v, 0.08, 0.03).total();
+                assert!(
+                    v > 0.0 && (s - d).abs() < 1e-9,
+                    "{tracked:?} at {d} m: {v} m/s gives S_p {s}"
+                );
+            }
+            // Closer than S_p at rest, or not known: no approach.
+            let rest = cfg.protective(None, 0.0, 0.08, 0.03).total();
+            assert_eq!(cfg.approach_limit(None, rest - 0.01, 0.08, 0.03), 0.0);
+            assert_eq!(cfg.approach_limit(None, f64::NAN, 0.08, 0.03), 0.0);
+            assert_eq!(cfg.approach_limit(None, 2.0, f64::NAN, 0.03), 0.0);
         }
     }
 

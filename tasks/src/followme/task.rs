@@ -7,11 +7,16 @@
 //! is the end effector where it is, turned toward where the partner was last placed; the holds are taken on entering a mode;
 //! the manipulation primitive's splines run in the base frame; visual guidance that ends
 //! brakes the base; a lost partner is searched for again near the hand or where they were
-//! last seen.
+//! last seen. Every step the separation from the partner and ISO/TS 15066's protective
+//! separation distance are sensed ([`Separation`]); in the `iso_ts_15066` mode the goal keeps
+//! the distance at rest from the partner and, while following, the base's speed toward them
+//! is limited to what keeps the distance at that speed within the separation.
 
 use super::primitive::{place_trajectory, return_trajectory};
+use super::separation::SeparationMode;
 use super::{turns_to_face, FollowMe, FollowMeConfig, FollowMeInput, FollowMeOutput, FollowMode};
 use crate::control::arm::{ArmTarget, TargetFrame};
+use crate::planning::costmap::Box2;
 use crate::planning::goal::{in_base_frame, Pose6};
 use crate::planning::trajectory::Trajectory;
 use crate::vision::tracker::PartnerState;
@@ -42,6 +47,11 @@ pub struct FollowMeTaskInput {
     pub base_pose: [f64; 3],
     /// The base's planar speed and yaw rate (m/s, rad/s).
     pub base_speed: [f64; 2],
+    /// The base's velocity on the floor (world x, y; m/s).
+    pub base_velocity: [f64; 2],
+    /// The standard deviation of the base's position along its worst axis as the localization
+    /// estimates it (m), when it runs.
+    pub base_position_sigma: Option<f64>,
     /// The button on the hand.
     pub button: bool,
     /// The hand has finished closing (holding or closed empty).
@@ -77,6 +87,34 @@ pub struct FollowMeTaskOutput {
     pub release_near: Option<[f64; 2]>,
 }
 
+/// The robot's separation from the partner as it senses it, each step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Separation {
+    /// The nearer of the end effector and the footprint to the partner, on the floor (m; NaN
+    /// with no partner placed).
+    pub separation: f64,
+    /// ISO/TS 15066's protective separation distance at the base's speed toward them now (m;
+    /// NaN with no partner placed), in either separation mode.
+    pub protective: f64,
+    /// The same with the robot at rest (m; NaN with no partner placed).
+    pub protective_at_rest: f64,
+    /// The fastest the base may move toward the partner (m/s): infinite unless the mode is
+    /// `iso_ts_15066` and the robot follows them.
+    pub approach_limit: f64,
+    /// Where the partner is placed (x, y; NaN with none).
+    pub partner: [f64; 2],
+}
+
+impl Separation {
+    const NONE: Self = Self {
+        separation: f64::NAN,
+        protective: f64::NAN,
+        protective_at_rest: f64::NAN,
+        approach_limit: f64::INFINITY,
+        partner: [f64::NAN; 2],
+    };
+}
+
 /// The follow-me task.
 #[derive(Debug, Clone)]
 pub struct FollowMeTask {
@@ -99,11 +137,15 @@ pub struct FollowMeTask {
     estimate_period: f64,
     /// The goal's heading when it was set or its turn last reported (rad).
     reported_yaw: f64,
+    /// The base's footprint (length, width; m).
+    footprint: [f64; 2],
+    separation: Separation,
 }
 
 impl FollowMeTask {
-    /// With the parameters `cfg` and the carriage's place on the base (x, y, z).
-    pub fn new(cfg: FollowMeConfig, carriage: [f64; 3]) -> Self {
+    /// With the parameters `cfg`, the carriage's place on the base (x, y, z) and the base's
+    /// footprint (length, width; m).
+    pub fn new(cfg: FollowMeConfig, carriage: [f64; 3], footprint: [f64; 2]) -> Self {
         let mut machine = FollowMe::new(cfg);
         // The output before the first real step: what the machine makes of nothing sensed.
         let out = machine.step(&FollowMeInput::default());
@@ -124,6 +166,50 @@ impl FollowMeTask {
             last_ee: None,
             estimate_period: 0.0,
             reported_yaw: 0.0,
+            footprint,
+            separation: Separation::NONE,
+        }
+    }
+
+    /// The separation from the partner sensed at the last step.
+    pub fn separation(&self) -> Separation {
+        self.separation
+    }
+
+    /// The separation from the partner placed at `partner` (or none), the robot's part of it
+    /// from `input`, with the uncertainty of the partner's place `partner_sigma` (m).
+    fn sense_separation(&self, input: &FollowMeTaskInput, partner: Option<[f64; 2]>, partner_sigma: f64) -> Separation {
+        let Some(p) = partner else {
+            return Separation::NONE;
+        };
+        let (ee, base) = (input.ee, input.base_pose);
+        let body = Box2 {
+            center: [base[0], base[1]],
+            size: self.footprint,
+            yaw: base[2],
+        };
+        let separation = (ee[0] - p[0]).hypot(ee[1] - p[1]).min(body.distance(p));
+        // Along the line from the base to the partner: the base's speed toward them, theirs
+        // toward it.
+        let (dx, dy) = (p[0] - base[0], p[1] - base[1]);
+        let d = dx.hypot(dy).max(1e-9);
+        let u = [dx / d, dy / d];
+        let v = input.base_velocity;
+        let robot_speed = v[0] * u[0] + v[1] * u[1];
+        let partner_speed = input.estimate.map(|e| -(e.velocity[0] * u[0] + e.velocity[1] * u[1]));
+        let iso = &self.cfg.iso_ts_15066;
+        let z_r = input.base_position_sigma.unwrap_or(iso.odometry_uncertainty);
+        let limited = self.cfg.separation == SeparationMode::IsoTs15066;
+        Separation {
+            separation,
+            protective: iso.protective(partner_speed, robot_speed, partner_sigma, z_r).total(),
+            protective_at_rest: iso.protective(partner_speed, 0.0, partner_sigma, z_r).total(),
+            approach_limit: if limited {
+                iso.approach_limit(partner_speed, separation, partner_sigma, z_r)
+            } else {
+                f64::INFINITY
+            },
+            partner: p,
         }
     }
 
@@ -201,6 +287,12 @@ impl FollowMeTask {
             }
             _ => f64::INFINITY,
         };
+        let sigma = input.estimate.map_or(f64::NAN, |e| e.position_sigma);
+        self.separation = self.sense_separation(input, tracked, sigma);
+        if self.cfg.separation == SeparationMode::IsoTs15066 {
+            // The goal is where the robot comes to rest: S_p at rest from the partner.
+            self.machine.set_goal_radius(self.separation.protective_at_rest);
+        }
         let partner_unseen = match (tracked, input.estimate) {
             (Some(_), Some(e)) if e.seen_ns > 0 => (now - e.seen_ns as f64 * 1e-9).max(0.0),
             _ => f64::INFINITY,
@@ -289,6 +381,11 @@ impl FollowMeTask {
                 .last_partner()
                 .filter(|_| fm.mode == FollowMode::Search || !self.search_at_hand);
             step.release_near = Some(last_placed.unwrap_or([ee[0], ee[1]]));
+        }
+        if !fm.mode.follows_plan() {
+            // Speed and separation monitoring is for following; in haptic guidance and the
+            // primitive the partner is meant to be at the hand.
+            self.separation.approach_limit = f64::INFINITY;
         }
         self.out = fm;
         step

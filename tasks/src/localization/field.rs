@@ -1,10 +1,11 @@
-//! The likelihood field of a map: at each cell's centre, the distance to the nearest obstacle,
-//! up to a cap, read between cell centres bilinearly. For an occupancy grid, the distance to
-//! the nearest occupied cell's square (the exact distance transform of Felzenszwalb and
-//! Huttenlocher to the cells' centres, a lower envelope of parabolas per column, then per row,
-//! less half a cell); for a map of boxes, the exact distance to their outlines, inside them too
-//! (a laser sees an obstacle's surface: a field of zeros inside would let a scan's returns sink
-//! into a deep obstacle at no cost, pulling the estimate toward it).
+//! The likelihood field of a map: at each cell's centre, the distance to the nearest obstacle's
+//! surface, up to a cap, read between cell centres bilinearly. For an occupancy grid, from a
+//! free cell the distance to the nearest occupied cell's square and from an occupied cell the
+//! distance to the nearest free cell's square (the exact distance transform of Felzenszwalb
+//! and Huttenlocher to the cells' centres, a lower envelope of parabolas per column, then per
+//! row, less half a cell); for a map of boxes, the exact distance to their outlines, inside
+//! them too. A laser sees an obstacle's surface: a field of zeros inside (AMCL's) would let a
+//! scan's returns sink into a deep obstacle at no cost, pulling the estimate toward it.
 
 use super::grid::OccupancyGrid;
 use crate::planning::costmap::Box2;
@@ -54,15 +55,19 @@ fn transform_line(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
 }
 
 impl LikelihoodField {
-    /// The field of `grid`: the distance to the nearest occupied cell's square, capped at
-    /// `cap` (m).
+    /// The field of `grid`: from a free cell the distance to the nearest occupied cell's
+    /// square, from an occupied one to the nearest free cell's, capped at `cap` (m).
     pub fn new(grid: &OccupancyGrid, cap: f64) -> Self {
-        let mut field = Self::to_centres(grid, cap);
+        let mut field = Self::to_centres(grid, cap, true);
+        let inside = Self::to_centres(grid, cap, false);
         let half = 0.5 * grid.resolution;
-        for (d, &occupied) in field.distance.iter_mut().zip(&grid.occupied) {
-            if !occupied && f64::from(*d) < cap {
-                *d = (f64::from(*d) - half).max(0.0) as f32;
-            }
+        for ((d, &occupied), &d_in) in field.distance.iter_mut().zip(&grid.occupied).zip(&inside.distance) {
+            let to_centre = if occupied { d_in } else { *d };
+            *d = if f64::from(to_centre) < cap {
+                (f64::from(to_centre) - half).max(0.0) as f32
+            } else {
+                to_centre
+            };
         }
         field
     }
@@ -70,7 +75,7 @@ impl LikelihoodField {
     /// The field of `boxes` on `grid`'s cells (`grid` being their raster: the cells they reach
     /// into occupied): the exact distance to the nearest box's outline, capped at `cap` (m).
     pub fn from_boxes(grid: &OccupancyGrid, boxes: &[Box2], cap: f64) -> Self {
-        let mut field = Self::to_centres(grid, cap);
+        let mut field = Self::to_centres(grid, cap, true);
         let reach = cap + grid.resolution;
         for i in 0..field.distance.len() {
             // A cell farther than the cap and a cell from every occupied centre is farther
@@ -85,13 +90,17 @@ impl LikelihoodField {
         field
     }
 
-    /// The distance from each cell's centre to the nearest occupied cell's centre, capped at
-    /// `cap` (m).
-    fn to_centres(grid: &OccupancyGrid, cap: f64) -> Self {
+    /// The distance from each cell's centre to the nearest centre of a cell whose occupancy
+    /// is `to_occupied`, capped at `cap` (m).
+    fn to_centres(grid: &OccupancyGrid, cap: f64, to_occupied: bool) -> Self {
         let (w, h) = (grid.width, grid.height);
         // In cells squared; "far" stays finite so that the envelope's arithmetic does too.
         let far = ((w + h) as f64).powi(2) + 1.0;
-        let mut squared: Vec<f64> = grid.occupied.iter().map(|&o| if o { 0.0 } else { far }).collect();
+        let mut squared: Vec<f64> = grid
+            .occupied
+            .iter()
+            .map(|&o| if o == to_occupied { 0.0 } else { far })
+            .collect();
         let n = w.max(h);
         let (mut f, mut d, mut v, mut z) = (vec![0.0; n], vec![0.0; n], vec![0; n], vec![0.0; n + 1]);
         for x in 0..w {
@@ -173,9 +182,9 @@ mod tests {
         }
     }
 
-    /// Against brute force: every cell's distance to every occupied cell's centre.
+    /// Against brute force: every cell's distance to every occupied (and every free) cell's centre.
     #[test]
-    fn the_transform_is_the_distance_to_the_nearest_occupied_centre() {
+    fn the_transform_is_the_distance_to_the_nearest_occupied_centre_and_inside_to_a_free_one() {
         let (w, h) = (23, 17);
         let mut occupied = vec![false; w * h];
         let mut x: u64 = 12345;
@@ -190,25 +199,34 @@ mod tests {
             height: h,
             occupied: occupied.clone(),
         };
-        let field = LikelihoodField::to_centres(&grid, 10.0);
+        let field = LikelihoodField::to_centres(&grid, 10.0, true);
+        let inside = LikelihoodField::to_centres(&grid, 10.0, false);
         for iy in 0..h {
             for ix in 0..w {
-                let brute = (0..w * h)
-                    .filter(|&i| occupied[i])
-                    .map(|i| {
-                        let (dx, dy) = ((i % w) as f64 - ix as f64, (i / w) as f64 - iy as f64);
-                        0.1 * (dx * dx + dy * dy).sqrt()
-                    })
-                    .fold(f64::INFINITY, f64::min);
-                assert!((field.cell(ix, iy) - brute).abs() < 1e-5, "({ix}, {iy})");
+                let brute = |to: bool| {
+                    (0..w * h)
+                        .filter(|&i| occupied[i] == to)
+                        .map(|i| {
+                            let (dx, dy) = ((i % w) as f64 - ix as f64, (i / w) as f64 - iy as f64);
+                            0.1 * (dx * dx + dy * dy).sqrt()
+                        })
+                        .fold(f64::INFINITY, f64::min)
+                };
+                assert!((field.cell(ix, iy) - brute(true)).abs() < 1e-5, "({ix}, {iy})");
+                assert!((inside.cell(ix, iy) - brute(false)).abs() < 1e-5, "({ix}, {iy}) inside");
             }
         }
-        // Capped, and the cap off the map; to the squares, half a cell less.
+        // Capped, and the cap off the map; to the squares' outlines, half a cell less.
         assert!((0..w * h).all(|i| LikelihoodField::new(&grid, 0.15).distance[i] <= 0.15));
         assert_eq!(field.at([-5.0, 0.0]), 10.0);
         let squares = LikelihoodField::new(&grid, 10.0);
-        for i in (0..w * h).filter(|&i| !occupied[i]) {
-            assert!((squares.distance[i] - (field.distance[i] - 0.05)).abs() < 1e-6);
+        for i in 0..w * h {
+            let to = if occupied[i] {
+                inside.distance[i]
+            } else {
+                field.distance[i]
+            };
+            assert!((squares.distance[i] - (to - 0.05)).abs() < 1e-6);
         }
     }
 }

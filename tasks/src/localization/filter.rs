@@ -3,7 +3,10 @@
 //! likelihood field of a scan's beams, resampled (low variance) when their weights' effective
 //! number falls below half, and augmented MCL's recovery: when the scans' short-term
 //! likelihood falls well below its long-term average, particles are drawn afresh around the
-//! estimate.
+//! estimate. As AMCL's beam skipping, a beam that lands far from the map's obstacles for most
+//! particles (a person, a box not on the map) is left out of the weighing, for every particle
+//! alike, unless nearly every beam would be: then the filter may have lost the base, and all
+//! of them count.
 
 use super::field::LikelihoodField;
 use super::LocalizationConfig;
@@ -27,6 +30,12 @@ pub struct ParticleFilter {
     /// Scratch for resampling and the per-particle log-likelihoods.
     spare: Vec<Particle>,
     log_likelihood: Vec<f64>,
+    /// Per particle and beam (particle-major), the beam's log-likelihood; per beam, the
+    /// particles it lands near an obstacle for.
+    beam_ll: Vec<f32>,
+    beam_near: Vec<u32>,
+    /// Beams left out of the last update.
+    skipped: usize,
     rng: Rng,
     /// Augmented MCL's long- and short-term averages of the beams' likelihood.
     w_slow: f64,
@@ -60,6 +69,9 @@ impl ParticleFilter {
             particles: Vec::with_capacity(n),
             spare: Vec::with_capacity(n),
             log_likelihood: vec![0.0; n],
+            beam_ll: vec![0.0; n * super::MAX_BEAMS],
+            beam_near: vec![0; super::MAX_BEAMS],
+            skipped: 0,
             rng: Rng::new(seed, 0x10ca_112e),
             w_slow: 0.0,
             w_fast: 0.0,
@@ -71,7 +83,7 @@ impl ParticleFilter {
     }
 
     /// Draws every particle afresh around `pose` (the initial spread).
-    fn reset(&mut self, pose: [f64; 3]) {
+    pub fn reset(&mut self, pose: [f64; 3]) {
         let s = self.cfg.initial_sigma;
         let n = self.cfg.particles;
         self.particles.clear();
@@ -133,23 +145,42 @@ impl ParticleFilter {
         }
         let per_metre = TABLE as f64 / field.cap();
         let table = &self.table;
-        let mut best = f64::NEG_INFINITY;
-        for (p, ll) in self.particles.iter().zip(self.log_likelihood.iter_mut()) {
+        let points = &points[..points.len().min(super::MAX_BEAMS)];
+        let nb = points.len();
+        let near = (c.beam_skip_distance * per_metre).min(TABLE as f64);
+        self.beam_near[..nb].fill(0);
+        for (p, lls) in self.particles.iter().zip(self.beam_ll.chunks_exact_mut(nb)) {
             let (s, cs) = p.pose[2].sin_cos();
-            let mut sum = 0.0;
-            for q in points {
+            for ((q, ll), n) in points.iter().zip(lls.iter_mut()).zip(self.beam_near.iter_mut()) {
                 let w = [p.pose[0] + cs * q[0] - s * q[1], p.pose[1] + s * q[0] + cs * q[1]];
                 // The table read linearly between its steps.
                 let x = (field.at(w) * per_metre).min(TABLE as f64);
                 let k = x as usize;
-                sum += table[k] + (table[k + 1] - table[k]) * (x - k as f64);
+                *ll = (table[k] + (table[k + 1] - table[k]) * (x - k as f64)) as f32;
+                *n += u32::from(x < near);
+            }
+        }
+        let needed = c.beam_skip_threshold * self.particles.len() as f64;
+        let kept = |n: u32| f64::from(n) >= needed;
+        self.skipped = self.beam_near[..nb].iter().filter(|n| !kept(**n)).count();
+        let all = self.skipped as f64 > c.beam_skip_error_threshold * nb as f64;
+        if all {
+            self.skipped = 0;
+        }
+        let mut best = f64::NEG_INFINITY;
+        for (lls, ll) in self.beam_ll.chunks_exact(nb).zip(self.log_likelihood.iter_mut()) {
+            let mut sum = 0.0;
+            for (b, l) in lls.iter().enumerate() {
+                if all || kept(self.beam_near[b]) {
+                    sum += f64::from(*l);
+                }
             }
             *ll = sum;
             best = best.max(sum);
         }
         // The mean over the particles of the beams' geometric-mean likelihood, for recovery;
         // the weights, relative to the best particle's.
-        let beams = points.len() as f64;
+        let beams = (nb - self.skipped).max(1) as f64;
         let c = &self.cfg;
         let mut mean_likelihood = 0.0;
         let mut total = 0.0;
@@ -182,6 +213,11 @@ impl ParticleFilter {
             return true;
         }
         false
+    }
+
+    /// Beams left out of the last update (none when nearly all would have been).
+    pub fn skipped(&self) -> usize {
+        self.skipped
     }
 
     /// The share of particles recovery draws afresh: `1 - w_fast / w_slow` when positive.

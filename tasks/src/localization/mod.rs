@@ -24,6 +24,8 @@ pub const MAX_BEAMS: usize = 512;
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LocalizationConfig {
+    /// The robot localizes on the map; off, it believes its odometry.
+    pub enabled: bool,
     /// Particles (fixed).
     pub particles: usize,
     /// Returns of a scan weighed, evenly spaced among those that came back.
@@ -39,6 +41,13 @@ pub struct LocalizationConfig {
     /// Each return's log-likelihood counts this much: the returns of one scan are not
     /// independent, and their full product would make the filter falsely sure.
     pub beam_weight: f64,
+    /// A beam that lands this far or farther from the map's obstacles (m) ...
+    pub beam_skip_distance: f64,
+    /// ... for all but this share of the particles is left out of the update (AMCL's beam
+    /// skipping: what is not on the map), ...
+    pub beam_skip_threshold: f64,
+    /// ... unless more than this share of the beams would be: then all count.
+    pub beam_skip_error_threshold: f64,
     /// The odometry's noise: translation per metre, translation per radian, rotation per
     /// radian, rotation per metre (AMCL's `alpha1`-`alpha4` order: `alpha[0]` along and across).
     pub alpha: [f64; 4],
@@ -66,6 +75,7 @@ pub struct LocalizationConfig {
 impl Default for LocalizationConfig {
     fn default() -> Self {
         Self {
+            enabled: true,
             particles: 500,
             beams: 60,
             sigma_hit: 0.1,
@@ -73,6 +83,9 @@ impl Default for LocalizationConfig {
             z_rand: 0.1,
             max_distance: 2.0,
             beam_weight: 0.3,
+            beam_skip_distance: 0.5,
+            beam_skip_threshold: 0.3,
+            beam_skip_error_threshold: 0.9,
             alpha: [0.2, 0.2, 0.2, 0.2],
             update_distance: 0.05,
             update_angle: 0.05,
@@ -118,6 +131,7 @@ impl LocalizationConfig {
             ("sigma_hit", self.sigma_hit),
             ("max_distance", self.max_distance),
             ("beam_weight", self.beam_weight),
+            ("beam_skip_distance", self.beam_skip_distance),
             ("recovery_radius", self.recovery_radius),
             ("cluster_radius", self.cluster_radius),
         ] {
@@ -135,6 +149,8 @@ impl LocalizationConfig {
         }
         for (key, v) in [
             ("z_hit", self.z_hit),
+            ("beam_skip_threshold", self.beam_skip_threshold),
+            ("beam_skip_error_threshold", self.beam_skip_error_threshold),
             ("z_rand", self.z_rand),
             ("recovery_alpha_slow", self.recovery_alpha_slow),
             ("recovery_alpha_fast", self.recovery_alpha_fast),
@@ -200,6 +216,9 @@ pub struct Localizer {
     filter: ParticleFilter,
     /// The odometry at the last update.
     odometry_then: Option<[f64; 3]>,
+    /// A correction to resume from: the particles are drawn where it places the first
+    /// odometry.
+    resume: Option<[f64; 3]>,
     /// The returns of the scan being weighed, in the base frame.
     points: Vec<[f64; 2]>,
     out: LocalizationOutput,
@@ -216,6 +235,7 @@ impl Localizer {
             field,
             filter,
             odometry_then: None,
+            resume: None,
             points: Vec::with_capacity(MAX_BEAMS),
             out: LocalizationOutput {
                 pose,
@@ -226,6 +246,16 @@ impl Localizer {
                 beams: 0,
             },
         }
+    }
+
+    /// The task resumed from `correction` (the map's pose of the odometry's frame that an
+    /// earlier run of it published): its particles are drawn, with the initial spread, where
+    /// the correction places the first odometry. What a restarted localization does, the
+    /// base having moved since it started.
+    pub fn resume(cfg: LocalizationConfig, field: LikelihoodField, correction: [f64; 3], seed: u64) -> Self {
+        let mut task = Self::new(cfg, field, [0.0; 3], seed);
+        task.resume = correction.iter().all(|v| v.is_finite()).then_some(correction);
+        task
     }
 
     /// The returns weighed at the last update, in the base frame.
@@ -242,11 +272,16 @@ impl Localizer {
         if !odometry.iter().all(|v| v.is_finite()) {
             return self.out;
         }
-        let then = *self.odometry_then.get_or_insert_with(|| {
+        if self.odometry_then.is_none() {
+            if let Some(c) = self.resume.take() {
+                self.filter.reset(compose(c, odometry));
+                self.out.pose = compose(c, odometry);
+            }
             // The first odometry: the correction places it at the start.
             self.out.correction = compose(self.out.pose, relative(odometry, [0.0; 3]));
-            odometry
-        });
+            self.odometry_then = Some(odometry);
+        }
+        let then = self.odometry_then.unwrap_or(odometry);
         let delta = relative(then, odometry);
         let moved = delta[0].hypot(delta[1]) >= self.cfg.update_distance || delta[2].abs() >= self.cfg.update_angle;
         if let (true, Some((scan, mount))) = (moved, input.scan) {
@@ -254,15 +289,16 @@ impl Localizer {
             self.odometry_then = Some(odometry);
             let believed = compose(self.out.correction, odometry);
             self.returns(&scan, mount, believed, input.people);
+            self.out.beams = 0;
             if !self.points.is_empty() {
                 self.filter.correct(&self.field, &self.points, scan.range_max);
+                self.out.beams = self.points.len() - self.filter.skipped();
             }
             let (pose, covariance) = self.filter.estimate();
             self.out.correction = compose(pose, relative(odometry, [0.0; 3]));
             self.out.covariance = covariance;
             self.out.updated = true;
             self.out.recovering = self.filter.injection();
-            self.out.beams = self.points.len();
         }
         self.out.pose = compose(self.out.correction, odometry);
         self.out
@@ -338,6 +374,30 @@ mod tests {
             }),
             "recovery_alpha_slow"
         );
+    }
+
+    #[test]
+    fn a_resumed_task_places_its_first_odometry_with_the_correction_it_resumed_from() {
+        let grid = grid::OccupancyGrid::from_boxes([0.0, 0.0], [4.0, 4.0], 0.05, &[]).unwrap();
+        let field = LikelihoodField::new(&grid, 1.0);
+        let correction = [0.3, -0.2, 0.4];
+        let mut task = Localizer::resume(LocalizationConfig::default(), field, correction, 3);
+        let odometry = [1.5, 0.5, -0.2];
+        let out = task.step(&LocalizationInput {
+            odometry,
+            scan: None,
+            people: &[],
+        });
+        let expected = compose(correction, odometry);
+        assert!(
+            out.pose.iter().zip(&expected).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{out:?}"
+        );
+        assert!(out
+            .correction
+            .iter()
+            .zip(&correction)
+            .all(|(a, b)| (a - b).abs() < 1e-12));
     }
 
     #[test]

@@ -150,6 +150,11 @@ pub struct HumanEstimate {
     pub velocity: [f64; 2],
     /// People triangulated in the last frame.
     pub people_seen: usize,
+    /// Every person the tracker follows (the partner among them), predicted to `stamp_ns`
+    /// (world, m), `people_count` of them.
+    pub people: [[f64; 2]; tracker::MAX_TRACKS],
+    /// See `people`.
+    pub people_count: usize,
 }
 
 /// A configuration the task refuses, naming the key.
@@ -494,7 +499,13 @@ impl VisionTask {
                 .and_then(|id| self.tracker.track(id))
                 .map_or([0.0; 2], |t| t.velocity),
             people_seen: np,
+            people: [[0.0; 2]; tracker::MAX_TRACKS],
+            people_count: 0,
         };
+        for (slot, t) in estimate.people.iter_mut().zip(self.tracker.tracks()) {
+            *slot = t.predicted(input.stamp_ns, self.cfg.tracking.acceleration_noise).0;
+            estimate.people_count += 1;
+        }
         for (k, f) in self.filters.iter().enumerate() {
             if let Some((m, _)) = f.median() {
                 estimate.keypoints[k] = m;
