@@ -242,7 +242,7 @@ fn every_robot_node_killed_or_frozen_leaves_the_robot_at_rest_within_its_bounds(
     );
     let outcomes: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("faults.json")).unwrap()).unwrap();
     let outcomes = outcomes.as_array().unwrap();
-    assert_eq!(outcomes.len(), 10, "five nodes, killed and frozen: {stdout}");
+    assert_eq!(outcomes.len(), 12, "six nodes, killed and frozen: {stdout}");
     for o in outcomes {
         // The base was moving when the fault came: the rest is the robot's reaction.
         assert!(o["base_speed"].as_f64().unwrap() > 0.1, "{o}");

@@ -58,7 +58,11 @@ impl Kind {
 #[derive(Debug, clap::Args)]
 pub struct FaultsArgs {
     /// The nodes whose processes get the faults, in turn.
-    #[arg(long, value_delimiter = ',', default_value = "arm,base,followme,planner,vision")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "arm,base,followme,localization,planner,vision"
+    )]
     nodes: Vec<String>,
     /// The faults each gets.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "kill,freeze")]

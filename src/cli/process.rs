@@ -11,7 +11,7 @@ use moca_runtime::rt::RtSettings;
 /// Arguments of `moca process`.
 #[derive(Debug, clap::Args)]
 pub struct ProcessArgs {
-    /// Which node: world, arm, base, vision, followme, planner.
+    /// Which node: world, arm, base, localization, vision, followme, planner.
     node: String,
     /// Instance name (first segment of every topic).
     #[arg(long, default_value = "default")]

@@ -192,9 +192,10 @@ pub struct FollowMe {
     goal_partner: Option<[f64; 2]>,
     button_was: bool,
     missing: u32,
-    /// Haptic guidance began where following ended (the zone entered, the partner reached):
-    /// it gives way to visual only once the partner is seen beyond `arrival_range`.
-    reached: bool,
+    /// Where the partner stood when haptic guidance began where following ended (the zone
+    /// entered, the partner reached): while they stay within `delta_human` of it, haptic
+    /// guidance gives way to visual only once they are seen beyond `arrival_range`.
+    reached_at: Option<[f64; 2]>,
     /// Where the partner has stood since `still_steps` steps ago.
     still_anchor: Option<[f64; 2]>,
     still_steps: u32,
@@ -228,7 +229,7 @@ impl FollowMe {
             goal_partner: None,
             button_was: false,
             missing: 0,
-            reached: false,
+            reached_at: None,
             still_anchor: None,
             still_steps: 0,
             last_partner: None,
@@ -304,8 +305,13 @@ impl FollowMe {
             };
             xy_distance(&p, &input.ee_position).min(xy_distance(&ahead, &input.ee_position)) <= c.delta_human
         });
-        let walked_off =
-            far && (!self.reached || partner.is_some_and(|p| xy_distance(&p, &input.ee_position) > c.arrival_range));
+        // Reached: a worker standing at the camera's near edge is glimpsed there and placed from
+        // one leg in between: not a departure unless they move off or away.
+        let walked_off = far
+            && partner.is_some_and(|p| {
+                self.reached_at.is_none_or(|at| xy_distance(&p, &at) > c.delta_human)
+                    || xy_distance(&p, &input.ee_position) > c.arrival_range
+            });
         self.missing = if partner.is_some() {
             0
         } else {
@@ -415,11 +421,12 @@ impl FollowMe {
                 );
             }
         }
-        // Haptic guidance where following ended: the partner is reached.
-        if self.mode == FollowMode::Haptic {
-            self.reached |= out.mode.follows_plan();
-        } else {
-            self.reached = false;
+        // Haptic guidance where following ended: the partner is reached, where they were last
+        // placed.
+        if self.mode != FollowMode::Haptic {
+            self.reached_at = None;
+        } else if out.mode.follows_plan() {
+            self.reached_at = self.last_partner;
         }
         out.mode = self.mode;
         out
@@ -592,6 +599,15 @@ mod tests {
             );
         }
         i.partner = Some([1.8, 0.0]);
+        assert_eq!(m.step(&i).mode, FollowMode::Visual);
+        // Reached again; they step aside, 0.6 m from where they stood, 0.9 m from the hand:
+        // followed (to be met where they now stand).
+        i.partner = Some([1.4, 0.0]);
+        assert_eq!(m.step(&i).mode, FollowMode::Visual);
+        i.partner_unseen = 0.4;
+        assert_eq!(m.step(&i).mode, FollowMode::Haptic);
+        i.partner = Some([1.2, -0.55]);
+        i.partner_unseen = 0.0;
         assert_eq!(m.step(&i).mode, FollowMode::Visual);
     }
 

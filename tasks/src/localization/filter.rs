@@ -48,6 +48,8 @@ pub struct ParticleFilter {
 
 /// Steps of the log-likelihood table.
 const TABLE: usize = 1024;
+/// Particles tried as the centre of the estimate's region.
+const CANDIDATES: usize = 32;
 
 /// `a` wrapped into (-pi, pi].
 pub fn wrap(a: f64) -> f64 {
@@ -268,15 +270,30 @@ impl ParticleFilter {
 
     /// The estimate and its covariance (x, y, yaw; row-major 3 x 3): the weighted mean of the
     /// particles within `cluster_radius` of the heaviest region (the weighted mean of those
-    /// near the heaviest particle, taken twice), the yaw's mean on the circle.
+    /// near the candidate with the most weight near it, taken twice), the yaw's mean on the
+    /// circle.
     pub fn estimate(&self) -> ([f64; 3], [f64; 9]) {
-        let heaviest = self
-            .particles
-            .iter()
-            .max_by(|a, b| a.weight.total_cmp(&b.weight))
-            .map_or([0.0; 3], |p| p.pose);
         let r2 = self.cfg.cluster_radius.powi(2);
-        let mut centre = heaviest;
+        // The heaviest region: of [`CANDIDATES`] particles spread over the set, the one with the
+        // most weight within the cluster radius (after resampling every weight is the same, and
+        // the heaviest single particle may be a stray drawn by recovery).
+        let n = self.particles.len();
+        let weight_near = |c: &[f64; 3]| -> f64 {
+            self.particles
+                .iter()
+                .filter(|p| (p.pose[0] - c[0]).powi(2) + (p.pose[1] - c[1]).powi(2) <= r2)
+                .map(|p| p.weight)
+                .sum()
+        };
+        let mut centre = self.particles.first().map_or([0.0; 3], |p| p.pose);
+        let mut best = f64::NEG_INFINITY;
+        for k in 0..CANDIDATES.min(n) {
+            let pose = self.particles[k * n / CANDIDATES.min(n)].pose;
+            let w = weight_near(&pose);
+            if w > best {
+                (best, centre) = (w, pose);
+            }
+        }
         let mut cov = [0.0; 9];
         for _ in 0..2 {
             let near = |p: &&Particle| (p.pose[0] - centre[0]).powi(2) + (p.pose[1] - centre[1]).powi(2) <= r2;
@@ -304,5 +321,27 @@ impl ParticleFilter {
             centre = mean;
         }
         (centre, cov)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// After resampling every weight is the same: the estimate is where most particles are,
+    /// wherever in the set the strays recovery drew sit (last, where "the heaviest" found one).
+    #[test]
+    fn the_estimate_is_the_heaviest_region_not_a_stray() {
+        let mut f = ParticleFilter::new(LocalizationConfig::default(), [2.0, 1.0, 0.3], 1);
+        let n = f.particles.len();
+        for (k, p) in f.particles.iter_mut().enumerate() {
+            p.weight = 1.0 / n as f64;
+            if k >= n - n / 20 {
+                p.pose = [2.8, 0.2, -0.1];
+            }
+        }
+        let (pose, _) = f.estimate();
+        assert!((pose[0] - 2.0).hypot(pose[1] - 1.0) < 0.02, "{pose:?}");
+        assert!((pose[2] - 0.3).abs() < 0.01, "{pose:?}");
     }
 }
