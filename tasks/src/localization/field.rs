@@ -220,12 +220,8 @@ mod tests {
         assert!((0..w * h).all(|i| LikelihoodField::new(&grid, 0.15).distance[i] <= 0.15));
         assert_eq!(field.at([-5.0, 0.0]), 10.0);
         let squares = LikelihoodField::new(&grid, 10.0);
-        for i in 0..w * h {
-            let to = if occupied[i] {
-                inside.distance[i]
-            } else {
-                field.distance[i]
-            };
+        for (i, &o) in occupied.iter().enumerate() {
+            let to = if o { inside.distance[i] } else { field.distance[i] };
             assert!((squares.distance[i] - (to - 0.05)).abs() < 1e-6);
         }
     }
