@@ -128,11 +128,12 @@ pub const ODOMETRY: LatestTopic<Odometry> = LatestTopic::stale_after_ms("base", 
 /// laser) a scan is not marked: the costmap stops changing, and its obstacle window, no longer
 /// sent, goes stale.
 pub const SCAN: LatestTopic<LaserScan> = LatestTopic::stale_after_ms("base", "scan", 300);
-/// The base's pose on the map, 100 Hz, corrected with each scan the localization weighed. With
-/// the localization on, its readers place the base at `correction * odometry`; older than 300
-/// ms they cannot tell where on the map the base is, and take their safe output as for stale
-/// odometry.
-pub const LOCALIZED: LatestTopic<LocalizedPose> = LatestTopic::stale_after_ms("localization", "pose", 300);
+/// The base's pose on the map, 100 Hz (with each odometry), corrected with each scan the
+/// localization weighed. With the localization on, its readers place the base at `correction *
+/// odometry`; older than 100 ms (ten of its periods, as the odometry it comes with) they cannot
+/// tell where on the map the base is, and take their safe output as for stale odometry, before
+/// a restarted localization is back (the supervisor waits 0.5 s).
+pub const LOCALIZED: LatestTopic<LocalizedPose> = LatestTopic::stale_after_ms("localization", "pose", 100);
 /// What the base node sent its drive, and why, every 1 ms. Older than 5 ms it is not shown.
 pub const BASE_COMMAND: LatestTopic<BaseCommand> = LatestTopic::stale_after_ms("base", "command", 5);
 /// The follow-me machine's state, 100 Hz. Older than 100 ms the arm holds its pose in the base
