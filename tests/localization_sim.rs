@@ -5,8 +5,6 @@
 mod common;
 
 use moca::config::MocaConfig;
-use moca::exec::lockstep::{run, LockstepOptions};
-use moca::exec::Run;
 use moca_hal::sim::world::Scenario;
 use moca_report::document::{checks, Verdict};
 use moca_report::record::RunReport;
@@ -24,20 +22,7 @@ fn worn_run(localization: bool) -> (RunReport, MocaConfig, Scenario) {
     let scenario = worn_scenario();
     let mut config = MocaConfig::builtin().unwrap();
     config.localization.enabled = localization;
-    let opts = LockstepOptions {
-        run: Run {
-            map: None,
-            seed: scenario.seed,
-            duration_s: scenario.duration,
-            scenario: scenario.clone(),
-            config: config.clone(),
-        },
-        record_every: 10,
-        trace_every: 0,
-        faults: Vec::new(),
-        progress: false,
-    };
-    (run(&opts, None).unwrap(), config, scenario)
+    (common::lockstep_report(&scenario, config.clone()), config, scenario)
 }
 
 #[test]

@@ -9,6 +9,8 @@ use moca_report::document::{checks, phase_starts};
 use moca_report::record::{RunReport, TracePoint, RECORDING_MAGIC, RECORD_COLUMNS};
 use std::process::Command;
 
+mod common;
+
 const MOCA: &str = env!("CARGO_BIN_EXE_moca");
 
 fn options(seed: u64, duration_s: f64) -> LockstepOptions {
@@ -293,20 +295,7 @@ fn a_worker_walking_at_the_robot_at_1_6_m_s_finds_it_stopped_outside_s_p() {
     let report = |separation| {
         let mut config = MocaConfig::builtin().unwrap();
         config.followme.separation = separation;
-        let opts = LockstepOptions {
-            run: Run {
-                map: None,
-                seed: scenario.seed,
-                duration_s: scenario.duration,
-                scenario: scenario.clone(),
-                config,
-            },
-            record_every: 10,
-            trace_every: 0,
-            faults: Vec::new(),
-            progress: false,
-        };
-        run(&opts, None).unwrap()
+        common::lockstep_report(&scenario, config)
     };
     use moca_report::record::STILL_TOWARD;
     use moca_tasks::followme::separation::SeparationMode;

@@ -8,6 +8,28 @@ use std::process::Command;
 /// The binary under test.
 pub const MOCA: &str = env!("CARGO_BIN_EXE_moca");
 
+/// `scenario`'s whole run on its own seed in the lockstep with `config`, recording nothing: its
+/// report.
+pub fn lockstep_report(
+    scenario: &moca_hal::sim::world::Scenario,
+    config: moca::config::MocaConfig,
+) -> moca_report::record::RunReport {
+    let opts = moca::exec::lockstep::LockstepOptions {
+        run: moca::exec::Run {
+            map: None,
+            seed: scenario.seed,
+            duration_s: scenario.duration,
+            scenario: scenario.clone(),
+            config,
+        },
+        record_every: 10,
+        trace_every: 0,
+        faults: Vec::new(),
+        progress: false,
+    };
+    moca::exec::lockstep::run(&opts, None).unwrap()
+}
+
 /// `moca sim` with `args` into a fresh `dir`, which must succeed: its standard output and its
 /// `report.json`.
 pub fn sim(dir: &Path, args: &[&str]) -> (String, Value) {
