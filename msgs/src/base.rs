@@ -91,17 +91,19 @@ pub struct BaseVirtualTorque {
 /// `correction * odometry` with its own, newer odometry.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("moca.LocalizedPose.v1")]
+#[type_name("moca.LocalizedPose.v2")]
 pub struct LocalizedPose {
     /// Message header.
     pub header: Header,
     /// The newest scan matched or passed over (ns; 0: none yet).
     pub scan_stamp_ns: u64,
-    /// The base's pose on the map at the odometry the correction was last computed for: x
-    /// (m), y (m), yaw (rad).
+    /// The base's pose on the map at the newest odometry (the correction placing it): x (m),
+    /// y (m), yaw (rad).
     pub pose: [f64; BASE_DOF],
     /// Its covariance at the last update (row-major 3 x 3: x, y, yaw).
     pub covariance: [f64; 9],
+    /// The position's standard deviation along its worst axis at the last update (m).
+    pub position_sigma: f64,
     /// The map's pose of the odometry's frame: x (m), y (m), yaw (rad).
     pub correction: [f64; BASE_DOF],
     /// The share of particles drawn afresh at the last update (the filter recovering).

@@ -98,7 +98,7 @@ mod tests {
             h + 2 * 8 * MAX_VIEW_PEOPLE * KEYPOINTS * 3 + 8
         );
         assert_eq!(size_of::<HumanPose>(), h + 8 * 81 + 16 + 16 * MAX_TRACKED_PEOPLE + 8);
-        assert_eq!(size_of::<LocalizedPose>(), h + 8 * (1 + 3 + 9 + 3 + 1) + 8);
+        assert_eq!(size_of::<LocalizedPose>(), h + 8 * (1 + 3 + 9 + 1 + 3 + 1) + 8);
         assert_eq!(
             size_of::<FollowMeMsg>(),
             h + 8 + 8 * (6 + 2 + 1 + 7 + 7 + 2) + 8 + 8 * 5

@@ -531,8 +531,8 @@ pub struct FollowMeView {
 pub struct Observation {
     /// The world (after the tick's step).
     pub truth: SimTruth,
-    /// The base's odometry.
-    pub odometry: [f64; 3],
+    /// The base's odometry, when fresh.
+    pub odometry: Option<[f64; 3]>,
     /// The base's pose on the map as the localization places it (its correction on the
     /// odometry), when it runs and is fresh.
     pub localized: Option<[f64; 3]>,
@@ -591,13 +591,13 @@ impl Observation {
     /// Where the robot believes its base is on the map: the localization's pose, or the
     /// odometry's without it.
     pub fn believed(&self) -> [f64; 3] {
-        self.localized.unwrap_or(self.odometry)
+        self.localized.or(self.odometry).unwrap_or_default()
     }
 }
 
 /// The position (m) and heading (rad) error of `pose` against `truth`.
 fn pose_error(pose: &[f64; 3], truth: &[f64; 3]) -> (f64, f64) {
-    let d = (pose[2] - truth[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let d = moca_tasks::localization::filter::wrap(pose[2] - truth[2]);
     ((pose[0] - truth[0]).hypot(pose[1] - truth[1]), d.abs())
 }
 
@@ -764,9 +764,12 @@ impl RunObserver {
         self.last_base = Some(t.base_pose);
         if t.sim_time_ns >= self.next_pose_error_ns {
             self.next_pose_error_ns = t.sim_time_ns - t.sim_time_ns % POSE_ERROR_EVERY_NS + POSE_ERROR_EVERY_NS;
-            let (p, h) = pose_error(&o.odometry, &t.base_pose);
-            self.pose_errors[0].push(p);
-            self.pose_errors[1].push(h.to_degrees());
+            // A stale odometry (a stopped base process) is no pose to judge.
+            if let Some(odometry) = o.odometry {
+                let (p, h) = pose_error(&odometry, &t.base_pose);
+                self.pose_errors[0].push(p);
+                self.pose_errors[1].push(h.to_degrees());
+            }
             if let Some(l) = o.localized {
                 let (p, h) = pose_error(&l, &t.base_pose);
                 self.pose_errors[2].push(p);
@@ -875,7 +878,7 @@ impl RunObserver {
         };
         put(t.sim_time_ns as f64 * 1e-9);
         t.base_pose.iter().for_each(|v| put(*v));
-        o.odometry.iter().for_each(|v| put(*v));
+        o.odometry.unwrap_or_default().iter().for_each(|v| put(*v));
         t.q.iter().chain(t.dq.iter()).for_each(|v| put(*v));
         t.tcp.iter().for_each(|v| put(*v));
         o.tau.iter().for_each(|v| put(*v));
@@ -985,4 +988,54 @@ fn median_and_p95(e: &mut [f64]) -> [f64; 2] {
 /// The partner's position when seen in the estimate.
 fn tracked(e: Option<HumanEstimate>) -> Option<[f64; 2]> {
     e.filter(|e| e.state == PartnerState::Tracked).and_then(|e| e.position)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn observation(t_ms: u64, base: [f64; 3], odometry: Option<[f64; 3]>, localized: Option<[f64; 3]>) -> Observation {
+        let truth = SimTruth {
+            sim_time_ns: t_ms * 1_000_000,
+            base_pose: base,
+            ..SimTruth::default()
+        };
+        Observation {
+            truth,
+            odometry,
+            localized,
+            protective_separation: None,
+            mode: FollowMode::Haptic,
+            followme: None,
+            estimate: None,
+            tau: [0.0; 7],
+            base_torque: [0.0; 3],
+            ee_wrench: [0.0; 6],
+            target_world: None,
+            base_reference: None,
+            gripper: GripState::default(),
+        }
+    }
+
+    /// Every 10 ms: the odometry's and the localization's errors against the truth, the
+    /// heading's across the wrap; a stale odometry (a stopped base process) is not judged.
+    #[test]
+    fn the_pose_errors_are_the_truths_every_10_ms_and_a_stale_odometry_is_none() {
+        let scenario = Scenario::parse(include_str!("../../config/scenarios/follow_me.toml")).unwrap();
+        let mut o = RunObserver::new(&scenario, 1, &FollowMeConfig::default());
+        let base = [1.0, 2.0, 3.1];
+        for ms in 1..=100 {
+            // Odometry 0.3 m and 0.1 rad off (across the yaw's wrap), the localization 0.04 m.
+            let stale = ms > 50;
+            let odometry = (!stale).then_some([1.3, 2.0, 3.1 + 0.1 - std::f64::consts::TAU]);
+            o.observe(&observation(ms, base, odometry, Some([1.0, 2.04, 3.1])), 0.001);
+        }
+        let r = o.finish(&SimTruth::default(), &RunCounters::default(), Vec::new());
+        // Sampled at 1 ms and every 10 ms after; the odometry only while fresh (the first half:
+        // judged as [0, 0, 0] it would be 2.2 m off).
+        assert!((r.odometry_error_m[1] - 0.3).abs() < 1e-9, "{:?}", r.odometry_error_m);
+        assert!((r.odometry_heading_error_deg[1] - 0.1f64.to_degrees()).abs() < 1e-6);
+        assert!((r.localization_error_m[1] - 0.04).abs() < 1e-9);
+        assert!((r.localization_max_error_m - 0.04).abs() < 1e-9);
+    }
 }

@@ -130,7 +130,7 @@ impl<B: Bus> Recorder<B> {
         let correction = self.localized.read(now).fresh().map(|s| s.msg.correction);
         let observation = Observation {
             truth,
-            odometry: odometry.unwrap_or_default(),
+            odometry,
             localized: odometry.zip(correction).map(|(o, c)| compose(c, o)),
             protective_separation: fm.map(|m| m.protective_separation).filter(|s| s.is_finite()),
             mode: fm_mode.unwrap_or(FollowMode::Haptic),

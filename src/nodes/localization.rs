@@ -104,8 +104,6 @@ pub struct LocalizationNode {
     history: OdometryHistory,
     updates: u32,
     scan_stamp_ns: u64,
-    /// Scans that could not be read (a count past the beams a scan holds), since start.
-    pub bad_scans: u64,
 }
 
 impl LocalizationNode {
@@ -130,7 +128,6 @@ impl LocalizationNode {
             history: OdometryHistory::new(),
             updates: 0,
             scan_stamp_ns: 0,
-            bad_scans: 0,
         })
     }
 }
@@ -146,20 +143,16 @@ impl Node for LocalizationNode {
         };
         self.history.push(odometry.header.stamp_ns, odometry.pose);
         let people = &input.people[..input.people_count.min(MAX_TRACKED_PEOPLE)];
-        if input.new_scan {
+        // A malformed scan (a count past the beams it holds) is not matched.
+        if let (true, Some(scan)) = (input.new_scan, wire::scan_of(&input.scan)) {
             let stamp = input.scan.header.stamp_ns;
-            match (wire::scan_of(&input.scan), self.history.at(stamp)) {
-                (Some(scan), Some(then)) => {
-                    let o = self.localizer.step(&LocalizationInput {
-                        odometry: then,
-                        scan: Some((scan, self.mount)),
-                        people,
-                    });
-                    self.updates += u32::from(o.updated);
-                    self.scan_stamp_ns = stamp;
-                }
-                _ => self.bad_scans += 1,
-            }
+            let o = self.localizer.step(&LocalizationInput {
+                odometry: self.history.at(stamp).unwrap_or(odometry.pose),
+                scan: Some((scan, self.mount)),
+                people,
+            });
+            self.updates += u32::from(o.updated);
+            self.scan_stamp_ns = stamp;
         }
         let o = self.localizer.step(&LocalizationInput {
             odometry: odometry.pose,
@@ -170,6 +163,7 @@ impl Node for LocalizationNode {
             scan_stamp_ns: self.scan_stamp_ns,
             pose: o.pose,
             covariance: o.covariance,
+            position_sigma: o.position_sigma,
             correction: o.correction,
             recovering: o.recovering,
             updates: self.updates,
@@ -260,10 +254,7 @@ impl<B: Bus> Correction<B> {
         let read = r.read(now_ns);
         if let Some(s) = read.sample() {
             self.last = s.msg.correction;
-            let c = &s.msg.covariance;
-            // The worst axis of the position's covariance.
-            let (a, b, d) = (c[0], c[1], c[4]);
-            self.sigma = Some(((a + d) / 2.0 + ((a - d) / 2.0).hypot(b)).max(0.0).sqrt());
+            self.sigma = Some(s.msg.position_sigma);
         }
         (self.last, read.fresh().is_some())
     }

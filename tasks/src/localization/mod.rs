@@ -185,6 +185,8 @@ pub struct LocalizationOutput {
     pub pose: [f64; 3],
     /// Its covariance at the last update (row-major 3 x 3: x, y, yaw).
     pub covariance: [f64; 9],
+    /// The position's standard deviation along its worst axis at the last update (m).
+    pub position_sigma: f64,
     /// The map's pose of the odometry's frame (x, y, yaw).
     pub correction: [f64; 3],
     /// Whether this step weighed a scan.
@@ -193,6 +195,11 @@ pub struct LocalizationOutput {
     pub recovering: f64,
     /// Returns weighed at the last update.
     pub beams: usize,
+}
+
+/// The standard deviation of a pose covariance's position along its worst axis (m).
+fn position_sigma(c: &[f64; 9]) -> f64 {
+    crate::vision::worst_sigma(&[[c[0], c[1]], [c[3], c[4]]])
 }
 
 /// `a * b` for planar poses, the yaw wrapped.
@@ -241,6 +248,7 @@ impl Localizer {
                 pose,
                 covariance,
                 correction: pose,
+                position_sigma: position_sigma(&covariance),
                 updated: false,
                 recovering: 0.0,
                 beams: 0,
@@ -297,6 +305,7 @@ impl Localizer {
             let (pose, covariance) = self.filter.estimate();
             self.out.correction = compose(pose, relative(odometry, [0.0; 3]));
             self.out.covariance = covariance;
+            self.out.position_sigma = position_sigma(&covariance);
             self.out.updated = true;
             self.out.recovering = self.filter.injection();
         }

@@ -524,7 +524,7 @@ impl VisionTask {
 }
 
 /// The standard deviation along the worst axis of a 2x2 covariance.
-fn worst_sigma(c: &[[f64; 2]; 2]) -> f64 {
+pub fn worst_sigma(c: &[[f64; 2]; 2]) -> f64 {
     let (a, b, d) = (c[0][0], c[0][1], c[1][1]);
     let mean = (a + d) / 2.0;
     (mean + ((a - d) / 2.0).hypot(b)).max(0.0).sqrt()
